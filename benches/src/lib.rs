@@ -1,0 +1,1 @@
+//! criterion benchmarks of dfid-core live in `benches/kernels.rs`.

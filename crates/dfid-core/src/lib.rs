@@ -1,0 +1,16 @@
+//! dfid-core: the per-sample loops and dense linear algebra behind `dfid`.
+//!
+//! Pure Rust, no Python: FIR banks with streaming state ([`fir`]), LMS identification
+//! ([`lms`]), least-squares FIR fits ([`lstsq`]), the simulated plants of the thesis test
+//! benches ([`plant`]) and the eigensystem realization algorithm ([`era`]). Arrays are flat
+//! row-major slices; a time series is `(K samples, channels)`.
+
+pub mod era;
+pub mod error;
+pub mod fir;
+pub mod kernels;
+pub mod lms;
+pub mod lstsq;
+pub mod plant;
+
+pub use error::{Error, Result};

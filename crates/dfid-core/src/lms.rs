@@ -1,0 +1,394 @@
+//! LMS system identification (thesis 2.2.3, eq 2.25), SISO and MIMO.
+//!
+//! Each output is an adaptive linear combiner over the tap windows of all M inputs:
+//! `ŷ[k] = Σ_m w_m · x_m[k..k-Q+1]`, `e[k] = d[k] - ŷ[k]`, and the weights move by
+//! `w ← (1 - 2μγ) w + 2μ e[k] x[k]` (γ the leakage). The normalized variant divides the
+//! step by `ε + ‖x[k]‖²`, the energy of the whole regressor. Inputs are zero before k = 0.
+
+use crate::error::{check_finite, check_len, Error, Result, POLL_EVERY};
+use crate::fir::extended_columns;
+use crate::kernels::{dot, update_then_dot};
+
+/// Error energy above this multiple of the target energy within one pass means divergence.
+const DIVERGED_NEE: f64 = 1e6;
+
+/// How the step is scaled at each sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Variant {
+    /// `2μ e x` (eq 2.25); stable for `0 < μ < 1 / λmax(R)`.
+    Plain,
+    /// `2μ e x / (ε + ‖x‖²)`; stable for `0 < μ < 1`.
+    Normalized { eps: f64 },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    pub mu: f64,
+    pub variant: Variant,
+    /// Leakage γ ≥ 0: the weights shrink by `2μγ` per sample (0 for plain LMS).
+    pub leakage: f64,
+    /// Passes over the record; the weights carry from one pass to the next.
+    pub passes: usize,
+    /// Also score the frozen weights after every pass (one more filtering per pass).
+    pub score_passes: bool,
+}
+
+/// The identified bank and how well each pass fitted.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    /// `(N, M, Q)` taps, row-major.
+    pub taps: Vec<f64>,
+    /// `(passes, N)`: NEE (eq 2.51) of the a-priori model output during each pass.
+    pub nee: Vec<f64>,
+    /// `(passes, N)`: NEE of the model frozen at the end of each pass, run over the whole
+    /// record from rest; empty unless `score_passes`.
+    pub model_nee: Vec<f64>,
+}
+
+/// The eq 2.28 bound on μ for a plain LMS over these inputs: `1 / (Q Σ_m power_m)`,
+/// with power the mean square of each input column of `x` `(K, M)`.
+pub fn step_bound(x: &[f64], m: usize, q: usize) -> Result<f64> {
+    if m == 0 || q == 0 || x.is_empty() || x.len() % m != 0 {
+        return Err(Error::Shape(
+            "step_bound needs a non-empty (K, M) input and Q > 0".into(),
+        ));
+    }
+    let k = x.len() / m;
+    let power: f64 = x.iter().map(|v| v * v).sum::<f64>() / k as f64;
+    if power == 0.0 {
+        return Err(Error::Parameter(
+            "the drive is all zeros: it excites nothing to identify".into(),
+        ));
+    }
+    Ok(1.0 / (q as f64 * power))
+}
+
+/// Identify an `(N, M, Q)` FIR bank from drive `x` `(K, M)` and response `d` `(K, N)`.
+pub fn identify(
+    x: &[f64],
+    d: &[f64],
+    m: usize,
+    n: usize,
+    q: usize,
+    opts: &Options,
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<Fit> {
+    validate(x, d, m, n, q, opts)?;
+    let k = x.len() / m;
+    let width = k + q - 1;
+    let ext = extended_columns(x, k, m, q, None);
+    let mut taps = vec![0.0; n * m * q];
+    let mut nee = vec![0.0; opts.passes * n];
+    let scored = if opts.score_passes {
+        opts.passes * n
+    } else {
+        0
+    };
+    let mut model_nee = vec![0.0; scored];
+    let (normalized, eps) = match opts.variant {
+        Variant::Plain => (false, 0.0),
+        Variant::Normalized { eps } => (true, eps),
+    };
+    let window = |i: usize, t: usize| &ext[i * width + t..i * width + t + q];
+
+    for o in 0..n {
+        // Weights for output o, input i, reversed so they line up with `window(i, t)`.
+        let w = &mut taps[o * m * q..(o + 1) * m * q];
+        let target: f64 = (0..k).map(|t| d[t * n + o] * d[t * n + o]).sum();
+        for pass in 0..opts.passes {
+            let mut yhat: f64 = (0..m)
+                .map(|i| dot(&w[i * q..(i + 1) * q], window(i, 0)))
+                .sum();
+            let mut energy = 0.0;
+            let mut norm2 = 0.0;
+            for t in 0..k {
+                if t % POLL_EVERY == 0 {
+                    if interrupt() {
+                        return Err(Error::Interrupted);
+                    }
+                    if energy > DIVERGED_NEE * target.max(f64::MIN_POSITIVE) {
+                        return Err(diverged(o, pass, t, opts.mu));
+                    }
+                    // Recomputed now and then so the running sum cannot drift.
+                    norm2 = (0..m).map(|i| dot(window(i, t), window(i, t))).sum();
+                } else if normalized {
+                    for i in 0..m {
+                        let old = ext[i * width + t - 1];
+                        let new = ext[i * width + t + q - 1];
+                        norm2 += new * new - old * old;
+                    }
+                }
+                let e = d[t * n + o] - yhat;
+                if !e.is_finite() {
+                    return Err(diverged(o, pass, t, opts.mu));
+                }
+                energy += e * e;
+                let step = if normalized {
+                    2.0 * opts.mu / (eps + norm2.max(0.0))
+                } else {
+                    2.0 * opts.mu
+                };
+                let scale = 1.0 - step * opts.leakage;
+                let alpha = step * e;
+                yhat = 0.0;
+                for i in 0..m {
+                    let wi = &mut w[i * q..(i + 1) * q];
+                    if t + 1 < k {
+                        yhat += update_then_dot(scale, alpha, window(i, t), wi, window(i, t + 1));
+                    } else {
+                        update_then_dot(scale, alpha, window(i, t), wi, window(i, t));
+                    }
+                }
+            }
+            if !energy.is_finite() || energy > DIVERGED_NEE * target.max(f64::MIN_POSITIVE) {
+                return Err(diverged(o, pass, k, opts.mu));
+            }
+            nee[pass * n + o] = ratio(energy, target);
+            if opts.score_passes {
+                let mut frozen = 0.0;
+                for t in 0..k {
+                    if t % POLL_EVERY == 0 && interrupt() {
+                        return Err(Error::Interrupted);
+                    }
+                    let y: f64 = (0..m)
+                        .map(|i| dot(&w[i * q..(i + 1) * q], window(i, t)))
+                        .sum();
+                    let e = d[t * n + o] - y;
+                    frozen += e * e;
+                }
+                model_nee[pass * n + o] = ratio(frozen, target);
+            }
+        }
+        for path in w.chunks_exact_mut(q) {
+            path.reverse();
+        }
+    }
+    if taps.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Diverged(
+            "LMS weights left the finite range; reduce mu".into(),
+        ));
+    }
+    Ok(Fit {
+        taps,
+        nee,
+        model_nee,
+    })
+}
+
+/// `e·e / d·d`, with a zero target giving 0 for a zero error and infinity otherwise.
+pub fn ratio(error_energy: f64, target_energy: f64) -> f64 {
+    if target_energy > 0.0 {
+        error_energy / target_energy
+    } else if error_energy == 0.0 {
+        0.0
+    } else {
+        f64::INFINITY
+    }
+}
+
+fn diverged(output: usize, pass: usize, sample: usize, mu: f64) -> Error {
+    Error::Diverged(format!(
+        "LMS diverged on output {output} in pass {pass} near sample {sample} with mu = {mu:e}; \
+         reduce mu (the eq 2.28 bound is 1 / (Q * total input power))"
+    ))
+}
+
+fn validate(x: &[f64], d: &[f64], m: usize, n: usize, q: usize, opts: &Options) -> Result<()> {
+    if m == 0 || n == 0 || q == 0 {
+        return Err(Error::Parameter(format!(
+            "LMS needs at least one input, output and tap, got M = {m}, N = {n}, Q = {q}"
+        )));
+    }
+    if x.is_empty() || x.len() % m != 0 {
+        return Err(Error::Shape(format!(
+            "drive has {} values, not a non-empty whole number of rows of {m} inputs",
+            x.len()
+        )));
+    }
+    check_len("response", d.len(), x.len() / m * n)?;
+    check_finite("drive", x)?;
+    check_finite("response", d)?;
+    if !(opts.mu > 0.0 && opts.mu.is_finite()) {
+        return Err(Error::Parameter(format!(
+            "mu must be positive and finite, got {}",
+            opts.mu
+        )));
+    }
+    if !(opts.leakage >= 0.0 && opts.leakage.is_finite()) {
+        return Err(Error::Parameter(format!(
+            "leakage must be ≥ 0, got {}",
+            opts.leakage
+        )));
+    }
+    if let Variant::Normalized { eps } = opts.variant {
+        if !(eps >= 0.0 && eps.is_finite()) {
+            return Err(Error::Parameter(format!("eps must be ≥ 0, got {eps}")));
+        }
+    }
+    if opts.passes == 0 {
+        return Err(Error::Parameter("passes must be at least 1".into()));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fir::FirBank;
+
+    /// A small deterministic white-ish sequence (xorshift), centred, unit variance-ish.
+    fn noise(len: usize, mut s: u64) -> Vec<f64> {
+        (0..len)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 53) as f64 * 3.464 - 1.732
+            })
+            .collect()
+    }
+
+    /// The literal per-sample loop of eq 2.25, no fusion, no reversal: the spec.
+    fn literal(x: &[f64], d: &[f64], m: usize, n: usize, q: usize, opts: &Options) -> Vec<f64> {
+        let k = x.len() / m;
+        let mut w = vec![0.0; n * m * q];
+        let past = |i: usize, t: usize, j: usize| if t >= j { x[(t - j) * m + i] } else { 0.0 };
+        for o in 0..n {
+            for _ in 0..opts.passes {
+                for t in 0..k {
+                    let mut y = 0.0;
+                    let mut norm2 = 0.0;
+                    for i in 0..m {
+                        for j in 0..q {
+                            y += w[(o * m + i) * q + j] * past(i, t, j);
+                            norm2 += past(i, t, j) * past(i, t, j);
+                        }
+                    }
+                    let e = d[t * n + o] - y;
+                    let step = match opts.variant {
+                        Variant::Plain => 2.0 * opts.mu,
+                        Variant::Normalized { eps } => 2.0 * opts.mu / (eps + norm2),
+                    };
+                    for i in 0..m {
+                        for j in 0..q {
+                            let v = &mut w[(o * m + i) * q + j];
+                            *v = (1.0 - step * opts.leakage) * *v + step * e * past(i, t, j);
+                        }
+                    }
+                }
+            }
+        }
+        w
+    }
+
+    fn plant_response(taps: &[f64], x: &[f64], n: usize, m: usize, q: usize) -> Vec<f64> {
+        FirBank::new(taps, n, m, q)
+            .unwrap()
+            .apply(x, None, &mut || false)
+            .unwrap()
+            .0
+    }
+
+    #[test]
+    fn fast_loop_equals_the_literal_update() {
+        let (m, n, q, k) = (2, 3, 21, 700);
+        let truth = noise(n * m * q, 7);
+        let x = noise(k * m, 11);
+        let d = plant_response(&truth, &x, n, m, q);
+        for variant in [Variant::Plain, Variant::Normalized { eps: 1e-3 }] {
+            let opts = Options {
+                mu: 0.004,
+                variant,
+                leakage: 1e-3,
+                passes: 2,
+                score_passes: false,
+            };
+            let fit = identify(&x, &d, m, n, q, &opts, &mut || false).unwrap();
+            let want = literal(&x, &d, m, n, q, &opts);
+            let scale = want.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            for (a, b) in fit.taps.iter().zip(&want) {
+                assert!((a - b).abs() <= 1e-11 * scale, "{variant:?}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn recovers_a_known_fir_from_white_noise() {
+        let (m, n, q, k) = (1, 1, 32, 20_000);
+        let truth = noise(q, 3);
+        let x = noise(k, 5);
+        let d = plant_response(&truth, &x, n, m, q);
+        let mu = 0.5 * step_bound(&x, m, q).unwrap();
+        let opts = Options {
+            mu,
+            variant: Variant::Plain,
+            leakage: 0.0,
+            passes: 3,
+            score_passes: true,
+        };
+        let fit = identify(&x, &d, m, n, q, &opts, &mut || false).unwrap();
+        let err: f64 = fit
+            .taps
+            .iter()
+            .zip(&truth)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum();
+        let norm: f64 = truth.iter().map(|v| v * v).sum();
+        assert!(
+            (err / norm).sqrt() < 1e-8,
+            "relative error {}",
+            (err / norm).sqrt()
+        );
+        assert!(fit.nee[2] < fit.nee[0]);
+        // The frozen model of the last pass is as good as the fit itself.
+        assert!(fit.model_nee[2] < 1e-15, "{}", fit.model_nee[2]);
+    }
+
+    #[test]
+    fn a_step_too_large_raises_diverged() {
+        let x = noise(5_000, 9);
+        let d = plant_response(&noise(16, 1), &x, 1, 1, 16);
+        let mu = 20.0 * step_bound(&x, 1, 16).unwrap();
+        let opts = Options {
+            mu,
+            variant: Variant::Plain,
+            leakage: 0.0,
+            passes: 1,
+            score_passes: false,
+        };
+        let err = identify(&x, &d, 1, 1, 16, &opts, &mut || false).unwrap_err();
+        assert!(matches!(err, Error::Diverged(_)), "{err:?}");
+    }
+
+    #[test]
+    fn rejects_bad_arguments() {
+        let x = noise(100, 9);
+        let d = noise(100, 8);
+        let ok = Options {
+            mu: 1e-3,
+            variant: Variant::Plain,
+            leakage: 0.0,
+            passes: 1,
+            score_passes: false,
+        };
+        let bad_mu = Options { mu: 0.0, ..ok };
+        assert!(matches!(
+            identify(&x, &d, 1, 1, 4, &bad_mu, &mut || false),
+            Err(Error::Parameter(_))
+        ));
+        assert!(matches!(
+            identify(&x, &d[..50], 1, 1, 4, &ok, &mut || false),
+            Err(Error::Shape(_))
+        ));
+        let mut nan = x.clone();
+        nan[3] = f64::NAN;
+        assert!(matches!(
+            identify(&nan, &d, 1, 1, 4, &ok, &mut || false),
+            Err(Error::NonFinite(_))
+        ));
+        assert!(matches!(
+            step_bound(&[0.0; 10], 1, 4),
+            Err(Error::Parameter(_))
+        ));
+    }
+}

@@ -1,0 +1,53 @@
+"""Type stubs of the Rust extension module ``dfid._core`` (see bindings/src/lib.rs)."""
+
+import numpy as np
+from numpy.typing import NDArray
+
+_F = NDArray[np.float64]
+
+def fir_apply(taps: _F, x: _F, zi: _F | None = None) -> tuple[_F, _F]: ...
+def lms_identify(
+    x: _F,
+    d: _F,
+    taps: int,
+    mu: float,
+    normalized: bool,
+    eps: float,
+    leakage: float,
+    passes: int,
+    score_passes: bool,
+) -> tuple[_F, _F, _F | None]: ...
+def lms_step_bound(x: _F, taps: int) -> float: ...
+def lstsq_fit(x: _F, d: _F, taps: int, ridge: float) -> _F: ...
+def era_realize(
+    markov: _F, rows: int, cols: int, order: int | None = None, tol: float = 1e-8
+) -> tuple[_F, _F, _F, _F, _F]: ...
+
+class Plant:
+    @staticmethod
+    def continuous(a: _F, b: _F, c: _F, d: _F, dt: float, substeps: int) -> Plant: ...
+    @staticmethod
+    def lure(
+        a: _F,
+        b: _F,
+        c: _F,
+        d: _F,
+        dt: float,
+        substeps: int,
+        channels: list[tuple[str, list[float], list[float], list[float], list[float], list[float]]],
+    ) -> Plant: ...
+    @staticmethod
+    def discrete(a: _F, b: _F, c: _F, d: _F) -> Plant: ...
+    @property
+    def n_inputs(self) -> int: ...
+    @property
+    def n_outputs(self) -> int: ...
+    @property
+    def n_states(self) -> int: ...
+    @property
+    def state(self) -> _F: ...
+    @state.setter
+    def state(self, x: _F) -> None: ...
+    def reset(self) -> None: ...
+    def step(self, u: _F) -> _F: ...
+    def simulate(self, u: _F) -> _F: ...

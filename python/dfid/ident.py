@@ -1,0 +1,449 @@
+"""System identification: FIR models by LMS (thesis 2.2.3) or least squares, H1 frequency
+response estimates with coherence (2.2.2), and state-space realizations by ERA (App. C.2)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _core
+from ._arrays import as_float_array, as_signal, positive_float, positive_int, same_length
+from .exceptions import ParameterError, ShapeError
+from .plants import Plant
+
+__all__ = ["Frf", "FirModel", "StateSpace", "era", "h1", "lms", "lstsq"]
+
+
+@dataclass
+class FirModel:
+    """A bank of FIR filters: output n responds to input m through ``taps[n, m, :]``.
+
+    Parameters
+    ----------
+    taps : ndarray, shape (n_outputs, n_inputs, n_taps)
+        Impulse responses in output units per input unit, tap q at delay q / fs.
+    fs : float
+        Sample rate in Hz.
+    nee_history : ndarray, shape (passes, n_outputs), optional
+        For LMS fits: the NEE (eq 2.51, linear ratio) of the model frozen at the end of each
+        pass, run over the identification record from rest.
+    prior_nee_history : ndarray, shape (passes, n_outputs), optional
+        For LMS fits: the NEE of the a-priori output while the weights adapt. Lower than
+        ``nee_history`` on a nonlinear plant, because moving weights track it locally.
+    """
+
+    taps: np.ndarray
+    fs: float
+    nee_history: np.ndarray | None = field(default=None, repr=False)
+    prior_nee_history: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self.taps = as_float_array(self.taps, "taps", 3)
+        self.fs = positive_float(self.fs, "fs")
+
+    @property
+    def n_outputs(self) -> int:
+        return self.taps.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.taps.shape[1]
+
+    @property
+    def n_taps(self) -> int:
+        return self.taps.shape[2]
+
+    def simulate(
+        self, drive: object, zi: object | None = None, *, return_state: bool = False
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Filter ``drive`` ``(samples, n_inputs)`` through the bank, from rest or from ``zi``.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, n_inputs)
+        zi : array_like, shape (n_taps - 1, n_inputs), optional
+            The input samples that preceded ``drive``, oldest first (zeros: from rest).
+        return_state : bool
+            Also return ``zf``, the ``zi`` for the record that follows.
+
+        Returns
+        -------
+        y : ndarray, shape (samples, n_outputs)
+        zf : ndarray, shape (n_taps - 1, n_inputs)
+            Only with ``return_state``.
+        """
+        u = as_signal(drive, "drive", self.n_inputs)
+        if zi is not None:
+            zi = as_float_array(zi, "zi", 2)
+            if zi.shape != (self.n_taps - 1, self.n_inputs):
+                raise ShapeError(
+                    f"zi must have shape {(self.n_taps - 1, self.n_inputs)}, got {zi.shape}"
+                )
+        y, zf = _core.fir_apply(self.taps, u, zi)
+        return (y, zf) if return_state else y
+
+    def frf(self, freqs: object) -> np.ndarray:
+        """Frequency response ``H(f) = Σ_q taps[..., q] e^{-j 2π f q / fs}`` (eq 2.30).
+
+        Parameters
+        ----------
+        freqs : array_like, shape (F,)
+            Frequencies in Hz.
+
+        Returns
+        -------
+        ndarray, shape (F, n_outputs, n_inputs), complex
+        """
+        f = as_float_array(freqs, "freqs", 1)
+        z = np.exp(-2j * np.pi * np.outer(f, np.arange(self.n_taps)) / self.fs)
+        return np.einsum("fq,nmq->fnm", z, self.taps)
+
+    def nee(self, drive: object, response: object) -> np.ndarray:
+        """NEE (eq 2.51, linear ratio) of the model output against ``response``, per output."""
+        from .metrics import nee
+
+        y = as_signal(response, "response", self.n_outputs)
+        return nee(y - self.simulate(drive), y)
+
+
+def _pair(drive: object, response: object) -> tuple[np.ndarray, np.ndarray]:
+    u = as_signal(drive, "drive")
+    y = as_signal(response, "response")
+    same_length(u, y, "drive", "response")
+    return u, y
+
+
+def lms(
+    drive: object,
+    response: object,
+    taps: int,
+    *,
+    fs: float,
+    mu: float | None = None,
+    safety: float = 0.5,
+    normalized: bool = False,
+    eps: float = 1e-12,
+    leakage: float = 0.0,
+    passes: int = 1,
+    score_passes: bool = True,
+) -> FirModel:
+    """Identify an FIR bank by LMS (thesis eq 2.25), SISO or MIMO.
+
+    Each output is an adaptive linear combiner over the ``taps``-long windows of every
+    input; the weights start at zero and move by ``2 μ e[k] x[k]`` per sample (plain), or by
+    ``2 μ e[k] x[k] / (eps + ‖x[k]‖²)`` (normalized), shrunk by ``1 - 2 μ leakage`` (leaky).
+
+    Parameters
+    ----------
+    drive : array_like, shape (samples, n_inputs)
+    response : array_like, shape (samples, n_outputs)
+    taps : int
+        FIR length Q.
+    fs : float
+        Sample rate in Hz, kept on the model.
+    mu : float, optional
+        The step. Default: ``safety`` times the eq 2.28 bound ``1 / (Q Σ_m power_m)`` for
+        plain LMS, ``safety`` itself for normalized LMS (stable for ``0 < μ < 1``).
+    safety : float
+        Fraction of the bound used when ``mu`` is not given, in (0, 1].
+    normalized : bool
+    eps : float
+        Regularizer of the normalized step.
+    leakage : float
+        γ ≥ 0.
+    passes : int
+        Passes over the record; weights carry over. More passes refine a short record.
+    score_passes : bool
+        Score the frozen model after every pass (``nee_history``); costs one filtering of the
+        record per pass. The a-priori NEE (``prior_nee_history``) is always kept.
+
+    Returns
+    -------
+    FirModel
+        With ``nee_history`` and ``prior_nee_history``, each ``(passes, n_outputs)``.
+
+    Raises
+    ------
+    DivergenceError
+        If the step is too large and the weights blow up.
+    """
+    u, y = _pair(drive, response)
+    taps = positive_int(taps, "taps")
+    passes = positive_int(passes, "passes")
+    fs = positive_float(fs, "fs")
+    leakage = positive_float(leakage, "leakage", allow_zero=True)
+    eps = positive_float(eps, "eps", allow_zero=True)
+    if mu is None:
+        safety = positive_float(safety, "safety")
+        if safety > 1:
+            raise ParameterError(f"safety must be in (0, 1], got {safety}")
+        mu = safety if normalized else safety * _core.lms_step_bound(u, taps)
+    mu = positive_float(mu, "mu")
+    w, prior, frozen = _core.lms_identify(
+        u, y, taps, mu, bool(normalized), eps, leakage, passes, bool(score_passes)
+    )
+    return FirModel(w, fs, frozen, prior)
+
+
+def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float = 0.0) -> FirModel:
+    """Least-squares FIR fit: the taps that minimise the output error over the whole record
+    (inputs zero before the first sample), from the exact normal equations.
+
+    Parameters
+    ----------
+    drive : array_like, shape (samples, n_inputs)
+    response : array_like, shape (samples, n_outputs)
+    taps : int
+    fs : float
+    ridge : float
+        Tikhonov term, relative to the mean input energy, for drives that do not excite
+        every direction (0: none).
+
+    Returns
+    -------
+    FirModel
+
+    Raises
+    ------
+    SingularError
+        If the drive does not determine the taps and ``ridge`` is 0.
+    """
+    u, y = _pair(drive, response)
+    taps = positive_int(taps, "taps")
+    fs = positive_float(fs, "fs")
+    ridge = positive_float(ridge, "ridge", allow_zero=True)
+    return FirModel(_core.lstsq_fit(u, y, taps, ridge), fs)
+
+
+@dataclass
+class Frf:
+    """A frequency response estimate.
+
+    Attributes
+    ----------
+    freqs : ndarray, shape (F,)
+        Hz.
+    H : ndarray, shape (F, n_outputs, n_inputs), complex
+    coherence : ndarray, shape (F, n_outputs)
+        Multiple coherence of each output with all inputs (eq 2.7; eq 2.6 for one input).
+    ordinary : ndarray, shape (F, n_outputs, n_inputs)
+        Ordinary coherence of each output with each input.
+    """
+
+    freqs: np.ndarray
+    H: np.ndarray
+    coherence: np.ndarray
+    ordinary: np.ndarray
+
+    def coherent(self, threshold: float = 0.75) -> np.ndarray:
+        """Mask ``(F,)`` of the frequencies where every output's coherence exceeds ``threshold``."""
+        return (self.coherence > threshold).all(axis=1)
+
+
+def _spectra(u: np.ndarray, y: np.ndarray, nperseg: int, noverlap: int, window: np.ndarray):
+    """Averaged auto and cross spectra over Welch segments (common scale, which cancels)."""
+    step = nperseg - noverlap
+    starts = range(0, u.shape[0] - nperseg + 1, step)
+    U = np.stack([np.fft.rfft(window[:, None] * u[s : s + nperseg], axis=0) for s in starts])
+    Y = np.stack([np.fft.rfft(window[:, None] * y[s : s + nperseg], axis=0) for s in starts])
+    # Suu[f, i, j] = E[U_i U_j*], Syu[f, n, m] = E[Y_n U_m*], Syy[f, n] = E[|Y_n|²].
+    Suu = np.einsum("sfi,sfj->fij", U, U.conj()) / len(starts)
+    Syu = np.einsum("sfn,sfm->fnm", Y, U.conj()) / len(starts)
+    Syy = np.einsum("sfn,sfn->fn", Y, Y.conj()).real / len(starts)
+    return Suu, Syu, Syy
+
+
+def h1(
+    drive: object | Sequence[object],
+    response: object | Sequence[object],
+    fs: float,
+    *,
+    nperseg: int | None = None,
+    noverlap: int | None = None,
+    window: str = "hann",
+) -> Frf:
+    """H1 estimate ``H = S_yu S_uu⁻¹`` (eq 2.3) with ordinary and multiple coherence.
+
+    Spectra are averaged over Welch segments. Given several records (lists of drives and
+    responses), each record's estimate is weighted by its multiple coherence per output and
+    frequency, and the coherence reported is the mean over records (thesis 3.4.1).
+
+    Parameters
+    ----------
+    drive : array_like, shape (samples, n_inputs), or a list of them
+    response : array_like, shape (samples, n_outputs), or a list of them
+    fs : float
+        Hz.
+    nperseg : int, optional
+        Segment length; default ``min(4096, samples)``.
+    noverlap : int, optional
+        Default ``nperseg // 2``.
+    window : str
+        Any scipy window name.
+
+    Returns
+    -------
+    Frf
+    """
+    import scipy.signal
+
+    fs = positive_float(fs, "fs")
+    many = (
+        isinstance(drive, (list, tuple))
+        and not np.isscalar(drive[0])
+        and np.ndim(drive[0]) >= 1
+        and isinstance(response, (list, tuple))
+        and np.ndim(drive) != 1
+    )
+    drives = list(drive) if many else [drive]
+    responses = list(response) if many else [response]
+    if len(drives) != len(responses):
+        raise ShapeError(f"{len(drives)} drive records but {len(responses)} response records")
+    pairs = [_pair(d, r) for d, r in zip(drives, responses, strict=True)]
+    m, n = pairs[0][0].shape[1], pairs[0][1].shape[1]
+    for i, (u, y) in enumerate(pairs):
+        if u.shape[1] != m or y.shape[1] != n:
+            raise ShapeError(
+                f"record {i} has {u.shape[1]} inputs and {y.shape[1]} outputs, "
+                f"record 0 has {m} and {n}"
+            )
+    shortest = min(u.shape[0] for u, _ in pairs)
+    nperseg = min(4096, shortest) if nperseg is None else positive_int(nperseg, "nperseg")
+    if nperseg > shortest:
+        raise ParameterError(f"nperseg = {nperseg} exceeds the shortest record ({shortest})")
+    noverlap = nperseg // 2 if noverlap is None else int(noverlap)
+    if not 0 <= noverlap < nperseg:
+        raise ParameterError(f"noverlap must be in [0, nperseg), got {noverlap}")
+    win = scipy.signal.get_window(window, nperseg)
+    freqs = np.fft.rfftfreq(nperseg, 1.0 / fs)
+    num = np.zeros((freqs.size, n, m), complex)
+    weight = np.zeros((freqs.size, n))
+    coh_sum = np.zeros((freqs.size, n))
+    ord_sum = np.zeros((freqs.size, n, m))
+    for u, y in pairs:
+        Suu, Syu, Syy = _spectra(u, y, nperseg, noverlap, win)
+        try:
+            # H Suu = Syu  ⇔  Suuᵀ Hᵀ = Syuᵀ
+            H = np.linalg.solve(Suu.transpose(0, 2, 1), Syu.transpose(0, 2, 1)).transpose(0, 2, 1)
+        except np.linalg.LinAlgError:
+            raise ShapeError(
+                "the input cross-spectral matrix is singular: the drives are not independent "
+                "(or are zero) at some frequency"
+            ) from None
+        explained = np.einsum("fnm,fnm->fn", H, Syu.conj()).real
+        with np.errstate(invalid="ignore", divide="ignore"):
+            coh = np.where(Syy > 0, explained / Syy, 0.0)
+            auto = np.einsum("fmm->fm", Suu).real
+            ordinary = np.abs(Syu) ** 2 / (Syy[:, :, None] * auto[:, None, :])
+        coh = np.clip(coh, 0.0, 1.0)
+        ordinary = np.clip(np.nan_to_num(ordinary), 0.0, 1.0)
+        num += coh[:, :, None] * H
+        weight += coh
+        coh_sum += coh
+        ord_sum += ordinary
+    with np.errstate(invalid="ignore", divide="ignore"):
+        H = np.where(weight[:, :, None] > 0, num / weight[:, :, None], 0.0)
+    return Frf(freqs, H, coh_sum / len(pairs), ord_sum / len(pairs))
+
+
+@dataclass
+class StateSpace:
+    """A discrete-time state-space model ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+    Attributes
+    ----------
+    A, B, C, D : ndarray
+    fs : float
+        Hz.
+    singular_values : ndarray, optional
+        From ERA: the Hankel singular values, largest first.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    fs: float
+    singular_values: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def order(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def poles(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A)
+
+    def frf(self, freqs: object) -> np.ndarray:
+        """``H(f) = C (zI - A)⁻¹ B + D`` at ``z = e^{j 2π f / fs}``, shape ``(F, N, M)``."""
+        f = as_float_array(freqs, "freqs", 1)
+        z = np.exp(2j * np.pi * f / self.fs)
+        eye = np.eye(self.order)
+        return np.stack([self.C @ np.linalg.solve(zi * eye - self.A, self.B) + self.D for zi in z])
+
+    def markov(self, length: int) -> np.ndarray:
+        """Impulse response ``(N, M, length)``: ``D, CB, CAB, ...``."""
+        length = positive_int(length, "length")
+        out = np.empty((self.C.shape[0], self.B.shape[1], length))
+        out[:, :, 0] = self.D
+        x = self.B
+        for k in range(1, length):
+            out[:, :, k] = self.C @ x
+            x = self.A @ x
+        return out
+
+    def to_plant(self) -> Plant:
+        """The model as a simulated :class:`~dfid.plants.Plant`."""
+        return Plant.discrete(self.A, self.B, self.C, self.D, fs=self.fs)
+
+
+def era(
+    markov: FirModel | object,
+    *,
+    fs: float | None = None,
+    order: int | None = None,
+    tol: float = 1e-8,
+    rows: int | None = None,
+    cols: int | None = None,
+) -> StateSpace:
+    """Minimal realization by the eigensystem realization algorithm (App. C.2).
+
+    Parameters
+    ----------
+    markov : FirModel or array_like, shape (n_outputs, n_inputs, L)
+        Markov parameters ``Y_0 = D, Y_1 = CB, ...``: an FIR model's taps are exactly these.
+    fs : float, optional
+        Hz; taken from the model when ``markov`` is a FirModel.
+    order : int, optional
+        Number of states. Default: those with singular value above ``tol`` times the largest.
+    tol : float
+        Relative singular-value threshold, in (0, 1).
+    rows, cols : int, optional
+        Block rows and columns of the Hankel matrix (``rows + cols ≤ L - 1``); default
+        ``min((L - 1) // 2, 200)`` each.
+
+    Returns
+    -------
+    StateSpace
+    """
+    if isinstance(markov, FirModel):
+        fs = markov.fs if fs is None else fs
+        y = markov.taps
+    else:
+        y = as_float_array(markov, "markov", 3)
+    if fs is None:
+        raise ParameterError("fs is needed when markov is an array")
+    fs = positive_float(fs, "fs")
+    length = y.shape[2]
+    if length < 3:
+        raise ShapeError(f"ERA needs at least 3 Markov parameters, got {length}")
+    default = min((length - 1) // 2, 200)
+    rows = default if rows is None else positive_int(rows, "rows")
+    cols = default if cols is None else positive_int(cols, "cols")
+    if order is not None:
+        order = positive_int(order, "order")
+    tol = positive_float(tol, "tol")
+    A, B, C, D, sv = _core.era_realize(y, rows, cols, order, tol)
+    return StateSpace(A, B, C, D, fs, sv)

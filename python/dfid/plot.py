@@ -1,0 +1,144 @@
+"""Figures, drawn with matplotlib's object API on a headless backend (the ``plot`` extra).
+
+Each function takes the data it shows and returns a ``matplotlib.figure.Figure``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .exceptions import DfidError
+from .ident import FirModel, Frf
+
+__all__ = ["available", "frf", "impulse_response", "nee_history", "time_histories"]
+
+
+def available() -> bool:
+    """Whether matplotlib can be imported."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _figure(rows: int = 1, cols: int = 1, *, size: tuple[float, float] = (8.0, 4.5)):
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise DfidError("plots need matplotlib: pip install 'dfid[plot]'") from None
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    return fig, axes
+
+
+def nee_history(curves: Mapping[str, np.ndarray], *, title: str = "NEE per pass"):
+    """NEE in dB against pass (or run) number, one line per labelled curve ``(passes,)``."""
+    fig, axes = _figure()
+    ax = axes[0, 0]
+    for label, curve in curves.items():
+        curve = np.asarray(curve, float)
+        ax.plot(np.arange(1, curve.size + 1), curve, marker="o", markersize=2, label=label)
+    ax.set_xlabel("pass")
+    ax.set_ylabel("NEE (dB)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return fig
+
+
+def frf(
+    models: Mapping[str, FirModel],
+    measured: Frf | None = None,
+    *,
+    fmax: float | None = None,
+    output_names: Sequence[str] | None = None,
+    input_names: Sequence[str] | None = None,
+):
+    """Magnitude and phase of each model's FRF per path, with an H1 estimate and its
+    coherence when given."""
+    first = next(iter(models.values()))
+    n, m = first.n_outputs, first.n_inputs
+    fmax = first.fs / 2 if fmax is None else fmax
+    freqs = np.linspace(0.0, fmax, 800)[1:]
+    rows = 3 if measured is not None else 2
+    fig, axes = _figure(rows * n, m, size=(5.0 * m + 3.0, 2.6 * rows * n))
+    out = output_names or [f"y{i}" for i in range(n)]
+    inp = input_names or [f"u{j}" for j in range(m)]
+    if measured is not None:
+        keep = (measured.freqs > 0) & (measured.freqs <= fmax)
+    for label, model in models.items():
+        H = model.frf(freqs)
+        for i in range(n):
+            for j in range(m):
+                axes[rows * i, j].semilogy(freqs, np.abs(H[:, i, j]), label=label)
+                axes[rows * i + 1, j].plot(freqs, np.degrees(np.angle(H[:, i, j])), label=label)
+    for i in range(n):
+        for j in range(m):
+            mag, ph = axes[rows * i, j], axes[rows * i + 1, j]
+            if measured is not None:
+                f = measured.freqs[keep]
+                mag.semilogy(f, np.abs(measured.H[keep, i, j]), "k:", label="H1")
+                ph.plot(f, np.degrees(np.angle(measured.H[keep, i, j])), "k:", label="H1")
+                coh = axes[rows * i + 2, j]
+                coh.plot(f, measured.coherence[keep, i], "k")
+                coh.axhline(0.75, color="r", linewidth=0.8, linestyle="--")
+                coh.set_ylim(0, 1.05)
+                coh.set_ylabel("coherence")
+                coh.set_xlabel("frequency (Hz)")
+            mag.set_title(f"{out[i]} / {inp[j]}")
+            mag.set_ylabel("|H|")
+            ph.set_ylabel("phase (deg)")
+            if measured is None:
+                ph.set_xlabel("frequency (Hz)")
+            for ax in (mag, ph):
+                ax.grid(True, alpha=0.3)
+            mag.legend(fontsize="small")
+    return fig
+
+
+def impulse_response(models: Mapping[str, FirModel]):
+    """The taps of each model, one panel per path, time in seconds."""
+    first = next(iter(models.values()))
+    n, m = first.n_outputs, first.n_inputs
+    fig, axes = _figure(n, m, size=(5.0 * m + 3.0, 2.8 * n + 1.0))
+    for label, model in models.items():
+        t = np.arange(model.n_taps) / model.fs
+        for i in range(n):
+            for j in range(m):
+                axes[i, j].plot(t, model.taps[i, j], label=label)
+    for ax in axes.flat:
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("tap")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    return fig
+
+
+def time_histories(
+    fs: float,
+    target: np.ndarray,
+    responses: Mapping[str, np.ndarray],
+    *,
+    unit: str = "",
+    title: str = "",
+):
+    """Target and responses against time (top) and each response's error (bottom), for
+    one channel (1-D arrays)."""
+    fig, axes = _figure(2, 1, size=(9.0, 5.5))
+    t = np.arange(len(target)) / fs
+    top, bottom = axes[0, 0], axes[1, 0]
+    top.plot(t, target, "k", linewidth=1.2, label="target")
+    for label, y in responses.items():
+        top.plot(t, y, linewidth=0.8, label=label)
+        bottom.plot(t, target - y, linewidth=0.8, label=label)
+    top.set_ylabel(f"response ({unit})" if unit else "response")
+    bottom.set_ylabel(f"error ({unit})" if unit else "error")
+    bottom.set_xlabel("time (s)")
+    top.set_title(title)
+    for ax in (top, bottom):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    return fig

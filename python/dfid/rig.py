@@ -1,0 +1,129 @@
+"""The rig protocol every rig implements, and a simulated rig around a Rust plant."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ._arrays import as_signal, rng_from
+from .exceptions import ShapeError
+from .plants import Plant
+
+__all__ = ["Rig", "SimulatedRig"]
+
+
+@runtime_checkable
+class Rig(Protocol):
+    """What dfid needs of a test rig: play a drive, return the measured response.
+
+    Attributes
+    ----------
+    fs : float
+        Sample rate in Hz of drives and responses.
+    n_inputs, n_outputs : int
+        Actuator and sensor channel counts.
+    input_names, input_units, output_names, output_units : sequence of str
+    """
+
+    fs: float
+    n_inputs: int
+    n_outputs: int
+    input_names: Sequence[str]
+    input_units: Sequence[str]
+    output_names: Sequence[str]
+    output_units: Sequence[str]
+
+    def run(self, drive: np.ndarray) -> np.ndarray:
+        """Play ``drive`` ``(samples, n_inputs)`` from rest; return the response
+        ``(samples, n_outputs)``."""
+        ...
+
+
+def _names(given: Sequence[str] | None, prefix: str, n: int, what: str) -> tuple[str, ...]:
+    if given is None:
+        return tuple(f"{prefix}{i}" for i in range(n))
+    names = tuple(str(g) for g in given)
+    if len(names) != n:
+        raise ShapeError(f"{what} has {len(names)} entries but the plant has {n} channels")
+    return names
+
+
+class SimulatedRig:
+    """A rig simulated by a :class:`~dfid.plants.Plant`, with optional measurement noise.
+
+    Parameters
+    ----------
+    plant : Plant
+    name : str
+    input_names, input_units, output_names, output_units : sequence of str, optional
+    snr_db : float, optional
+        Measurement noise: white Gaussian noise on each output channel at this
+        signal-to-noise ratio (dB, from the RMS of that channel's clean response).
+    seed : int or numpy.random.Generator, optional
+        Seeds the noise; successive runs draw fresh noise from the same stream.
+
+    Every :meth:`run` starts the plant from rest.
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        *,
+        name: str = "simulated rig",
+        input_names: Sequence[str] | None = None,
+        input_units: Sequence[str] | None = None,
+        output_names: Sequence[str] | None = None,
+        output_units: Sequence[str] | None = None,
+        snr_db: float | None = None,
+        seed: int | np.random.Generator | None = None,
+    ) -> None:
+        self.plant = plant
+        self.name = name
+        self.fs = plant.fs
+        self.n_inputs = plant.n_inputs
+        self.n_outputs = plant.n_outputs
+        self.input_names = _names(input_names, "u", self.n_inputs, "input_names")
+        self.input_units = _names(input_units, "", self.n_inputs, "input_units")
+        self.output_names = _names(output_names, "y", self.n_outputs, "output_names")
+        self.output_units = _names(output_units, "", self.n_outputs, "output_units")
+        self.snr_db = None if snr_db is None else float(snr_db)
+        self._rng = rng_from(seed)
+
+    def __repr__(self) -> str:
+        return (
+            f"SimulatedRig({self.name!r}, {self.n_inputs} in x {self.n_outputs} out, "
+            f"fs={self.fs:g} Hz, snr_db={self.snr_db})"
+        )
+
+    def run(self, drive: object) -> np.ndarray:
+        """Play ``drive`` ``(samples, n_inputs)`` from rest.
+
+        Returns
+        -------
+        ndarray, shape (samples, n_outputs)
+            The response, with measurement noise when ``snr_db`` is set.
+        """
+        u = as_signal(drive, "drive", self.n_inputs)
+        self.plant.reset()
+        y = self.plant.simulate(u)
+        if self.snr_db is not None:
+            rms = np.sqrt(np.mean(y**2, axis=0))
+            y = y + self._rng.standard_normal(y.shape) * (rms / 10 ** (self.snr_db / 20))
+        return y
+
+    def with_noise(
+        self, snr_db: float, seed: int | np.random.Generator | None = None
+    ) -> SimulatedRig:
+        """The same rig with measurement noise at ``snr_db`` dB."""
+        return SimulatedRig(
+            self.plant,
+            name=self.name,
+            input_names=self.input_names,
+            input_units=self.input_units,
+            output_names=self.output_names,
+            output_units=self.output_units,
+            snr_db=float(snr_db),
+            seed=seed,
+        )

@@ -1,0 +1,56 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from dfid import benches, signals
+
+FS = 1000.0
+
+#: Spring laws F_s(y) of the four SISO benches (thesis Tables 3.1-3.3), in N for y in m.
+SPRING_LAWS = {
+    "linear": lambda y: 6.5e4 * y,
+    "piecewise_linear": lambda y: 6.5e4 * y + (3e4 * (y + 0.05) if y < -0.05 else 0.0),
+    "mild_cubic": lambda y: 1.2e7 * y**3 + 1.2e6 * y**2 + 9.5e4 * y,
+    "harsh_cubic": lambda y: 2.5e7 * y**3 + 3e5 * y**2 + 6.5e4 * y,
+}
+
+
+def exact_bench_response(law, drive: np.ndarray, fs: float = FS) -> np.ndarray:
+    """m ÿ + b ẏ + F_s(y) = F with F held over each sample, by DOP853 sample by sample;
+    y[k] is the displacement at the start of sample k."""
+    x = np.zeros(2)
+    out = np.empty(len(drive))
+    for k, f in enumerate(drive):
+        out[k] = x[0]
+        sol = solve_ivp(
+            lambda _t, z, f=f: [z[1], (f - 3e3 * z[1] - law(z[0])) / 200.0],
+            (0.0, 1.0 / fs),
+            x,
+            method="DOP853",
+            rtol=1e-12,
+            atol=1e-15,
+        )
+        x = sol.y[:, -1]
+    return out
+
+
+def random_fir(rng: np.random.Generator, n: int, m: int, q: int) -> np.ndarray:
+    """A decaying random FIR bank (N, M, Q)."""
+    return rng.standard_normal((n, m, q)) * np.exp(-np.arange(q) / (q / 4))
+
+
+@pytest.fixture(scope="session")
+def identification_drive() -> np.ndarray:
+    """25 s white-pink force around a -5 kN preload, as thesis Fig 3.5."""
+    x = signals.white_pink_noise(25.0, FS, rms=3000.0, seed=7) - 5000.0
+    return signals.taper(x, FS, 0.5)
+
+
+BENCHES = {
+    "linear": benches.linear,
+    "piecewise_linear": benches.piecewise_linear,
+    "mild_cubic": benches.mild_cubic,
+    "harsh_cubic": benches.harsh_cubic,
+}
