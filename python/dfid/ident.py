@@ -242,12 +242,21 @@ class Frf:
         return (self.coherence > threshold).all(axis=1)
 
 
-def _spectra(u: np.ndarray, y: np.ndarray, nperseg: int, noverlap: int, window: np.ndarray):
+def _spectra(
+    u: np.ndarray, y: np.ndarray, nperseg: int, noverlap: int, window: np.ndarray, detrend: bool
+):
     """Averaged auto and cross spectra over Welch segments (common scale, which cancels)."""
     step = nperseg - noverlap
     starts = range(0, u.shape[0] - nperseg + 1, step)
-    U = np.stack([np.fft.rfft(window[:, None] * u[s : s + nperseg], axis=0) for s in starts])
-    Y = np.stack([np.fft.rfft(window[:, None] * y[s : s + nperseg], axis=0) for s in starts])
+
+    def segment(a: np.ndarray, s: int) -> np.ndarray:
+        seg = a[s : s + nperseg]
+        if detrend:
+            seg = seg - seg.mean(axis=0)
+        return np.fft.rfft(window[:, None] * seg, axis=0)
+
+    U = np.stack([segment(u, s) for s in starts])
+    Y = np.stack([segment(y, s) for s in starts])
     # Suu[f, i, j] = E[U_i U_j*], Syu[f, n, m] = E[Y_n U_m*], Syy[f, n] = E[|Y_n|²].
     Suu = np.einsum("sfi,sfj->fij", U, U.conj()) / len(starts)
     Syu = np.einsum("sfn,sfm->fnm", Y, U.conj()) / len(starts)
@@ -263,6 +272,7 @@ def h1(
     nperseg: int | None = None,
     noverlap: int | None = None,
     window: str = "hann",
+    detrend: bool = True,
 ) -> Frf:
     """H1 estimate ``H = S_yu S_uu⁻¹`` (eq 2.3) with ordinary and multiple coherence.
 
@@ -282,6 +292,9 @@ def h1(
         Default ``nperseg // 2``.
     window : str
         Any scipy window name.
+    detrend : bool
+        Remove each segment's mean first (scipy's ``detrend="constant"``), so a preload does
+        not leak into the lowest lines.
 
     Returns
     -------
@@ -323,7 +336,7 @@ def h1(
     coh_sum = np.zeros((freqs.size, n))
     ord_sum = np.zeros((freqs.size, n, m))
     for u, y in pairs:
-        Suu, Syu, Syy = _spectra(u, y, nperseg, noverlap, win)
+        Suu, Syu, Syy = _spectra(u, y, nperseg, noverlap, win, detrend)
         try:
             # H Suu = Syu  ⇔  Suuᵀ Hᵀ = Syuᵀ
             H = np.linalg.solve(Suu.transpose(0, 2, 1), Syu.transpose(0, 2, 1)).transpose(0, 2, 1)

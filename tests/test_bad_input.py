@@ -1,0 +1,112 @@
+"""Every public entry point refuses bad input with a specific exception naming the argument,
+and accepts lists, ints, float32 and non-contiguous arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dfid import (
+    FirModel,
+    NonFiniteError,
+    ParameterError,
+    Plant,
+    ShapeError,
+    benches,
+    ident,
+    metrics,
+    signals,
+)
+
+RNG = np.random.default_rng(0)
+U = RNG.standard_normal((300, 1))
+Y = np.convolve(U[:, 0], [0.0, 1.0, 0.5])[:300, None]
+NAN = U.copy()
+NAN[7, 0] = np.nan
+INF = U.copy()
+INF[3, 0] = np.inf
+A, B, C = [[0.0, 1.0], [-4.0, -0.4]], [[0.0], [1.0]], [[1.0, 0.0]]
+
+CASES = [
+    # (entry point, exception, message fragment)
+    (lambda: ident.lms(NAN, Y, 4, fs=1.0), NonFiniteError, "drive"),
+    (lambda: ident.lms(U, INF, 4, fs=1.0), NonFiniteError, "response"),
+    (lambda: ident.lms(U, Y[:200], 4, fs=1.0), ShapeError, "samples"),
+    (lambda: ident.lms(U[None], Y, 4, fs=1.0), ShapeError, "drive"),
+    (lambda: ident.lms(np.zeros((0, 1)), Y, 4, fs=1.0), ShapeError, "empty"),
+    (lambda: ident.lms(U, Y, 0, fs=1.0), ParameterError, "taps"),
+    (lambda: ident.lms(U, Y, 4.5, fs=1.0), ParameterError, "taps"),
+    (lambda: ident.lms(U, Y, 4, fs=1.0, mu=0.0), ParameterError, "mu"),
+    (lambda: ident.lms(U, Y, 4, fs=1.0, mu=-1e-3), ParameterError, "mu"),
+    (lambda: ident.lms(U, Y, 4, fs=1.0, passes=0), ParameterError, "passes"),
+    (lambda: ident.lms(U, Y, 4, fs=0.0), ParameterError, "fs"),
+    (lambda: ident.lms(U, Y, 4, fs=1.0, safety=2.0), ParameterError, "safety"),
+    (lambda: ident.lms(np.zeros((300, 1)), Y, 4, fs=1.0), ParameterError, "zeros"),
+    (lambda: ident.lms(U.astype(complex), Y, 4, fs=1.0), ShapeError, "real"),
+    (lambda: ident.lstsq(U, NAN, 4, fs=1.0), NonFiniteError, "response"),
+    (lambda: ident.lstsq(U, Y, -2, fs=1.0), ParameterError, "taps"),
+    (lambda: ident.lstsq(U, Y, 4, fs=1.0, ridge=-1.0), ParameterError, "ridge"),
+    (lambda: ident.lstsq(U[:3], Y[:3], 4, fs=1.0), ShapeError, "samples"),
+    (lambda: ident.h1(NAN, Y, 1.0), NonFiniteError, "drive"),
+    (lambda: ident.h1(U, Y[:100], 1.0), ShapeError, "samples"),
+    (lambda: ident.h1(U, Y, 1.0, nperseg=1000), ParameterError, "nperseg"),
+    (lambda: ident.h1(U, Y, 1.0, nperseg=0), ParameterError, "nperseg"),
+    (lambda: ident.era(np.full((1, 1, 10), np.nan), fs=1.0), NonFiniteError, "markov"),
+    (lambda: ident.era(np.ones((1, 10)), fs=1.0), ShapeError, "markov"),
+    (lambda: ident.era(np.ones((1, 1, 10)), fs=1.0, order=0), ParameterError, "order"),
+    (lambda: FirModel(np.full((1, 1, 3), np.inf), 1.0), NonFiniteError, "taps"),
+    (lambda: FirModel(np.ones((1, 1, 3)), -1.0), ParameterError, "fs"),
+    (lambda: FirModel(np.ones((1, 1, 3)), 1.0).simulate(NAN), NonFiniteError, "drive"),
+    (lambda: FirModel(np.ones((1, 1, 3)), 1.0).frf([np.nan]), NonFiniteError, "freqs"),
+    (lambda: Plant.continuous([[1.0, 2.0]], B, C, fs=1.0), ShapeError, "square"),
+    (lambda: Plant.continuous(A, [[1.0]], C, fs=1.0), ShapeError, "B"),
+    (lambda: Plant.continuous(A, B, [[1.0]], fs=1.0), ShapeError, "C"),
+    (lambda: Plant.continuous(A, B, C, [[0.0, 0.0]], fs=1.0), ShapeError, "D"),
+    (lambda: Plant.continuous(A, B, C, fs=1.0, substeps=0), ParameterError, "substeps"),
+    (lambda: Plant.continuous([[np.nan, 0], [0, 0]], B, C, fs=1.0), NonFiniteError, "A"),
+    (lambda: Plant.discrete(A, B, C, fs=0.0), ParameterError, "fs"),
+    (lambda: Plant.continuous(A, B, C, fs=10.0).simulate(NAN), NonFiniteError, "drive"),
+    (lambda: Plant.continuous(A, B, C, fs=10.0).simulate(np.ones((5, 2))), ShapeError, "channel"),
+    (lambda: Plant.continuous(A, B, C, fs=10.0).step([1.0, 2.0]), ShapeError, "u"),
+    (lambda: benches.linear().run(np.ones((10, 2))), ShapeError, "1 were expected"),
+    (lambda: benches.linear().run(INF), NonFiniteError, "drive"),
+    (lambda: benches.random_mimo(0, 2, 4), ParameterError, "n_outputs"),
+    (lambda: benches.random_mimo(2, 2, 4, pole_radius=(0.5, 1.2)), ParameterError, "pole_radius"),
+    (lambda: benches.service_target(benches.quarter_car()), ParameterError, "SISO"),
+    (lambda: signals.white_pink_noise(-1.0, 1000.0), ParameterError, "seconds"),
+    (lambda: signals.white_pink_noise(1.0, 1000.0, f1=10.0, f2=5.0), ParameterError, "f1"),
+    (lambda: signals.white_pink_noise(1.0, 1000.0, rms=0.0), ParameterError, "rms"),
+    (lambda: signals.white_pink_noise(1.0, np.nan), NonFiniteError, "fs"),
+    (lambda: signals.iso8608_road(1.0, 100.0, speed=0.0), ParameterError, "speed"),
+    (lambda: signals.taper(NAN, 100.0, 0.1), NonFiniteError, "signal"),
+    (lambda: metrics.nee(NAN, U), NonFiniteError, "error"),
+    (lambda: metrics.nee(U, Y[:10]), ShapeError, "samples"),
+]
+
+
+@pytest.mark.parametrize("call,exc,fragment", CASES, ids=[f"case{i}" for i in range(len(CASES))])
+def test_bad_input_raises_a_specific_error(call, exc, fragment):
+    with pytest.raises(exc, match=fragment):
+        call()
+
+
+def test_exceptions_subclass_the_builtins_callers_catch():
+    with pytest.raises(ValueError):
+        ident.lms(U, Y, 0, fs=1.0)
+    with pytest.raises(ArithmeticError):
+        ident.lms(U, Y, 4, fs=1.0, mu=1e3)
+
+
+def test_lists_ints_float32_and_strided_arrays_are_accepted():
+    drive_list = [float(v) for v in U[:, 0]]
+    a = ident.lstsq(drive_list, Y[:, 0].tolist(), 3, fs=1)
+    b = ident.lstsq(U.astype(np.float32).astype(np.float64), Y, 3, fs=1.0)
+    wide = np.zeros((300, 3))
+    wide[:, 1] = U[:, 0]
+    c = ident.lstsq(wide[:, 1], Y, 3, fs=1.0)  # a non-contiguous column
+    np.testing.assert_allclose(a.taps, b.taps, atol=1e-6)  # float32 rounding of the drive
+    np.testing.assert_allclose(a.taps, c.taps)
+    ints = ident.lms(np.arange(300) % 7 - 3, Y, 3, fs=1)
+    assert ints.taps.dtype == np.float64
+    f32 = ident.lms(U.astype(np.float32), Y.astype(np.float32), 3, fs=1.0)
+    assert np.isfinite(f32.taps).all()

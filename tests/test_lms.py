@@ -1,0 +1,107 @@
+from __future__ import annotations
+
+import numpy as np
+import padasip
+import pytest
+
+from dfid import DivergenceError, FirModel, ident
+
+from conftest import BENCHES, FS, random_fir
+
+
+def test_recovers_a_known_fir_from_white_noise():
+    rng = np.random.default_rng(1)
+    truth = FirModel(random_fir(rng, 1, 1, 50), FS)
+    x = rng.standard_normal((20_000, 1))
+    model = ident.lms(x, truth.simulate(x), 50, fs=FS, passes=3)
+    err = np.linalg.norm(model.taps - truth.taps) / np.linalg.norm(truth.taps)
+    assert err < 1e-8
+    assert model.nee_history.shape == (3, 1) and model.prior_nee_history.shape == (3, 1)
+    assert model.nee_history[-1, 0] < 1e-15
+
+
+def test_mimo_identification_recovers_every_path():
+    rng = np.random.default_rng(2)
+    truth = FirModel(random_fir(rng, 3, 2, 20), FS)
+    x = rng.standard_normal((30_000, 2))
+    model = ident.lms(x, truth.simulate(x), 20, fs=FS, passes=4)
+    assert np.abs(model.taps - truth.taps).max() < 1e-8
+
+
+def test_same_weights_as_padasip_filterlms():
+    rng = np.random.default_rng(3)
+    q, k = 16, 3_000
+    x = rng.standard_normal(k)
+    d = np.convolve(x, rng.standard_normal(q))[:k] + 0.1 * rng.standard_normal(k)
+    mu = 0.002
+    model = ident.lms(x, d, q, fs=FS, mu=mu)
+    # padasip: w += mu' e x with the regressor [x_k, x_{k-1}, ...]; eq 2.25 is 2 mu e x.
+    windows = np.lib.stride_tricks.sliding_window_view(np.r_[np.zeros(q - 1), x], q)[:, ::-1]
+    f = padasip.filters.FilterLMS(q, mu=2 * mu, w="zeros")
+    f.run(d, np.ascontiguousarray(windows))
+    np.testing.assert_allclose(model.taps[0, 0], f.w, rtol=1e-10, atol=1e-13)
+
+
+def test_normalized_and_leaky_variants_converge():
+    rng = np.random.default_rng(4)
+    truth = FirModel(random_fir(rng, 1, 1, 30), FS)
+    x = rng.standard_normal(10_000) * np.linspace(0.1, 10, 10_000)  # non-stationary power
+    d = truth.simulate(x)
+    nlms = ident.lms(x, d, 30, fs=FS, normalized=True, mu=0.5, passes=2)
+    assert np.abs(nlms.taps - truth.taps).max() < 1e-6
+    leaky = ident.lms(x, d, 30, fs=FS, normalized=True, mu=0.5, leakage=1e-3)
+    # Leakage biases the weights toward zero.
+    assert np.linalg.norm(leaky.taps) < np.linalg.norm(truth.taps)
+
+
+def test_a_step_too_large_raises_instead_of_returning_nan():
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal(5_000)
+    d = np.convolve(x, rng.standard_normal(10))[:5_000]
+    bound = 1 / (10 * np.mean(x**2))
+    with pytest.raises(DivergenceError, match="reduce mu"):
+        ident.lms(x, d, 10, fs=FS, mu=10 * bound)
+    with pytest.raises(DivergenceError):
+        ident.lms(x, d, 10, fs=FS, normalized=True, mu=3.0)
+
+
+@pytest.fixture(scope="module")
+def bench_fits(identification_drive):
+    fits = {}
+    for name, make in BENCHES.items():
+        rig = make()
+        y = rig.run(identification_drive)
+        fits[name] = (
+            ident.lms(identification_drive, y, 1000, fs=FS, passes=30, safety=0.1),
+            ident.lstsq(identification_drive, y, 1000, fs=FS),
+        )
+    return fits
+
+
+def test_bench_identification_is_near_perfect_only_for_the_linear_bench(bench_fits):
+    """Thesis Fig 3.8: the linear bench is fitted to the FIR truncation floor, the
+    nonlinear ones are limited by the linear model but improve over the passes."""
+    nee_db = {k: 10 * np.log10(v[0].nee_history[:, 0]) for k, v in bench_fits.items()}
+    assert nee_db["linear"][-1] < -60
+    for name in ("piecewise_linear", "mild_cubic", "harsh_cubic"):
+        curve = nee_db[name]
+        assert -30 < curve[-1] < -5, name
+        assert curve[-1] <= curve[0] + 0.5, name
+
+
+def test_the_harsher_the_spring_the_worse_the_best_linear_model(bench_fits, identification_drive):
+    ls_db = [
+        10
+        * np.log10(bench_fits[name][1].nee(identification_drive, make().run(identification_drive)))[
+            0
+        ]
+        for name, make in BENCHES.items()
+    ]
+    assert ls_db == sorted(ls_db)  # linear < piecewise < mild < harsh
+    assert ls_db[0] < -65
+
+
+def test_least_squares_is_the_best_fir_on_its_own_record(bench_fits, identification_drive):
+    for name, (lms_model, ls_model) in bench_fits.items():
+        y = BENCHES[name]().run(identification_drive)
+        assert ls_model.nee(identification_drive, y)[0] <= lms_model.nee(identification_drive, y)[0]

@@ -1,0 +1,41 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from dfid import FirModel, SingularError, ident
+
+from conftest import FS, random_fir
+
+
+def test_equals_numpy_lstsq_on_the_prewindowed_data_matrix():
+    rng = np.random.default_rng(0)
+    k, q = 400, 12
+    x = rng.standard_normal((k, 2))
+    d = rng.standard_normal((k, 1))
+    cols = [np.r_[np.zeros(j), x[: k - j, m]] for m in range(2) for j in range(q)]
+    h, *_ = np.linalg.lstsq(np.column_stack(cols), d[:, 0], rcond=None)
+    model = ident.lstsq(x, d, q, fs=FS)
+    np.testing.assert_allclose(model.taps[0].ravel(), h, rtol=1e-9, atol=1e-12)
+
+
+def test_recovers_a_mimo_fir_exactly():
+    rng = np.random.default_rng(1)
+    truth = FirModel(random_fir(rng, 3, 2, 40), FS)
+    x = rng.standard_normal((3_000, 2))
+    model = ident.lstsq(x, truth.simulate(x), 40, fs=FS)
+    assert np.abs(model.taps - truth.taps).max() < 1e-10
+
+
+def test_ridge_resolves_inputs_that_cannot_be_told_apart():
+    rng = np.random.default_rng(2)
+    u = rng.standard_normal(500)
+    x = np.column_stack([u, u])  # two actuators always playing the same drive
+    h = random_fir(rng, 1, 1, 8)[0, 0]
+    d = np.convolve(u, h)[:500]
+    with pytest.raises(SingularError, match="ridge"):
+        ident.lstsq(x, d, 8, fs=FS)
+    model = ident.lstsq(x, d, 8, fs=FS, ridge=1e-10)
+    # The minimum-norm answer shares the path equally between the two inputs.
+    np.testing.assert_allclose(model.taps[0, 0], h / 2, atol=1e-6)
+    np.testing.assert_allclose(model.taps[0, 1], h / 2, atol=1e-6)
