@@ -7,7 +7,7 @@
 
 use crate::error::{check_finite, check_len, Error, Result, POLL_EVERY};
 use crate::fir::extended_columns;
-use crate::kernels::{dot, update_then_dot};
+use crate::kernels::{dot, update_then_dot, AlignedRows};
 
 /// Error energy above this multiple of the target energy within one pass means divergence.
 const DIVERGED_NEE: f64 = 1e6;
@@ -91,75 +91,75 @@ pub fn identify(
     };
     let window = |i: usize, t: usize| &ext[i * width + t..i * width + t + q];
 
+    let step = Step {
+        mu: opts.mu,
+        leakage: opts.leakage,
+        normalized,
+        eps,
+    };
     for o in 0..n {
-        // Weights for output o, input i, reversed so they line up with `window(i, t)`.
-        let w = &mut taps[o * m * q..(o + 1) * m * q];
+        // Weights for output o, one row per input, reversed so they line up with `window(i, t)`.
+        let w = &mut AlignedRows::zeros(m, q);
         let target: f64 = (0..k).map(|t| d[t * n + o] * d[t * n + o]).sum();
+        let too_much = DIVERGED_NEE * target.max(f64::MIN_POSITIVE);
         for pass in 0..opts.passes {
-            let mut yhat: f64 = (0..m)
-                .map(|i| dot(&w[i * q..(i + 1) * q], window(i, 0)))
-                .sum();
-            let mut energy = 0.0;
-            let mut norm2 = 0.0;
-            for t in 0..k {
-                if t % POLL_EVERY == 0 {
+            let mut run = Running {
+                yhat: (0..m).map(|i| dot(w.row(i), window(i, 0))).sum(),
+                energy: 0.0,
+                norm2: 0.0,
+            };
+            for t0 in (0..k).step_by(POLL_EVERY) {
+                if interrupt() {
+                    return Err(Error::Interrupted);
+                }
+                if run.energy > too_much {
+                    return Err(diverged(o, pass, t0, opts.mu));
+                }
+                // Recomputed at every block so the running sum cannot drift.
+                run.norm2 = (0..m).map(|i| dot(window(i, t0), window(i, t0))).sum();
+                let t1 = (t0 + POLL_EVERY).min(k);
+                let block = Block {
+                    ext: &ext,
+                    width,
+                    q,
+                    m,
+                    d,
+                    n,
+                    o,
+                };
+                let bad = block.adapt(w, t0, t1, &mut run, step);
+                if let Some(t) = bad {
+                    return Err(diverged(o, pass, t, opts.mu));
+                }
+            }
+            if !run.energy.is_finite() || run.energy > too_much {
+                return Err(diverged(o, pass, k, opts.mu));
+            }
+            nee[pass * n + o] = ratio(run.energy, target);
+            if opts.score_passes {
+                let mut frozen = 0.0;
+                for t0 in (0..k).step_by(POLL_EVERY) {
                     if interrupt() {
                         return Err(Error::Interrupted);
                     }
-                    if energy > DIVERGED_NEE * target.max(f64::MIN_POSITIVE) {
-                        return Err(diverged(o, pass, t, opts.mu));
-                    }
-                    // Recomputed now and then so the running sum cannot drift.
-                    norm2 = (0..m).map(|i| dot(window(i, t), window(i, t))).sum();
-                } else if normalized {
-                    for i in 0..m {
-                        let old = ext[i * width + t - 1];
-                        let new = ext[i * width + t + q - 1];
-                        norm2 += new * new - old * old;
-                    }
-                }
-                let e = d[t * n + o] - yhat;
-                if !e.is_finite() {
-                    return Err(diverged(o, pass, t, opts.mu));
-                }
-                energy += e * e;
-                let step = if normalized {
-                    2.0 * opts.mu / (eps + norm2.max(0.0))
-                } else {
-                    2.0 * opts.mu
-                };
-                let scale = 1.0 - step * opts.leakage;
-                let alpha = step * e;
-                yhat = 0.0;
-                for i in 0..m {
-                    let wi = &mut w[i * q..(i + 1) * q];
-                    if t + 1 < k {
-                        yhat += update_then_dot(scale, alpha, window(i, t), wi, window(i, t + 1));
-                    } else {
-                        update_then_dot(scale, alpha, window(i, t), wi, window(i, t));
-                    }
-                }
-            }
-            if !energy.is_finite() || energy > DIVERGED_NEE * target.max(f64::MIN_POSITIVE) {
-                return Err(diverged(o, pass, k, opts.mu));
-            }
-            nee[pass * n + o] = ratio(energy, target);
-            if opts.score_passes {
-                let mut frozen = 0.0;
-                for t in 0..k {
-                    if t % POLL_EVERY == 0 && interrupt() {
-                        return Err(Error::Interrupted);
-                    }
-                    let y: f64 = (0..m)
-                        .map(|i| dot(&w[i * q..(i + 1) * q], window(i, t)))
-                        .sum();
-                    let e = d[t * n + o] - y;
-                    frozen += e * e;
+                    let t1 = (t0 + POLL_EVERY).min(k);
+                    let block = Block {
+                        ext: &ext,
+                        width,
+                        q,
+                        m,
+                        d,
+                        n,
+                        o,
+                    };
+                    frozen += block.frozen_energy(w, t0, t1);
                 }
                 model_nee[pass * n + o] = ratio(frozen, target);
             }
         }
-        for path in w.chunks_exact_mut(q) {
+        for i in 0..m {
+            let path = &mut taps[(o * m + i) * q..(o * m + i + 1) * q];
+            path.copy_from_slice(w.row(i));
             path.reverse();
         }
     }
@@ -173,6 +173,96 @@ pub fn identify(
         nee,
         model_nee,
     })
+}
+
+/// The step rule of one identification, fixed for all samples.
+#[derive(Clone, Copy)]
+struct Step {
+    mu: f64,
+    leakage: f64,
+    normalized: bool,
+    eps: f64,
+}
+
+/// What one pass carries from sample to sample.
+struct Running {
+    /// The a-priori output for the next sample.
+    yhat: f64,
+    /// `Σ e²` so far in this pass.
+    energy: f64,
+    /// `‖x[t]‖²` over every input's window (normalized LMS).
+    norm2: f64,
+}
+
+/// The data one output's adaptation reads: the windowed drive and that output's target.
+#[derive(Clone, Copy)]
+struct Block<'a> {
+    ext: &'a [f64],
+    width: usize,
+    q: usize,
+    m: usize,
+    d: &'a [f64],
+    n: usize,
+    o: usize,
+}
+
+impl Block<'_> {
+    fn window(&self, i: usize, t: usize) -> &[f64] {
+        &self.ext[i * self.width + t..i * self.width + t + self.q]
+    }
+
+    /// Adapt `w` over samples `t0..t1`; the sample where the error left the finite range.
+    fn adapt(
+        &self,
+        w: &mut AlignedRows,
+        t0: usize,
+        t1: usize,
+        run: &mut Running,
+        step: Step,
+    ) -> Option<usize> {
+        let (q, k) = (self.q, self.d.len() / self.n);
+        for t in t0..t1 {
+            if step.normalized && t > t0 {
+                for i in 0..self.m {
+                    let old = self.ext[i * self.width + t - 1];
+                    let new = self.ext[i * self.width + t + q - 1];
+                    run.norm2 += new * new - old * old;
+                }
+            }
+            let e = self.d[t * self.n + self.o] - run.yhat;
+            if !e.is_finite() {
+                return Some(t);
+            }
+            run.energy += e * e;
+            let gain = if step.normalized {
+                2.0 * step.mu / (step.eps + run.norm2.max(0.0))
+            } else {
+                2.0 * step.mu
+            };
+            let scale = 1.0 - gain * step.leakage;
+            let alpha = gain * e;
+            run.yhat = 0.0;
+            for i in 0..self.m {
+                let wi = w.row_mut(i);
+                // Fused: this sample's update and the next sample's output in one sweep.
+                let next = if t + 1 < k { t + 1 } else { t };
+                let y = update_then_dot(scale, alpha, self.window(i, t), wi, self.window(i, next));
+                run.yhat += y;
+            }
+        }
+        None
+    }
+
+    /// `Σ e²` of the frozen weights `w` over samples `t0..t1`.
+    fn frozen_energy(&self, w: &AlignedRows, t0: usize, t1: usize) -> f64 {
+        let mut energy = 0.0;
+        for t in t0..t1 {
+            let y: f64 = (0..self.m).map(|i| dot(w.row(i), self.window(i, t))).sum();
+            let e = self.d[t * self.n + self.o] - y;
+            energy += e * e;
+        }
+        energy
+    }
 }
 
 /// `e·e / d·d`, with a zero target giving 0 for a zero error and infinity otherwise.
