@@ -173,3 +173,15 @@ def test_ctrl_c_interrupts_a_long_simulation():
     elapsed = time.perf_counter() - start
     timer.join()
     assert elapsed < 0.3 + 0.5
+
+
+def test_simulated_rigs_implement_the_rig_protocol():
+    import dfid
+
+    for rig in (benches.linear(), benches.quarter_car(), benches.random_mimo(2, 3, 4, seed=0)):
+        assert isinstance(rig, dfid.Rig)
+        assert len(rig.input_names) == len(rig.input_units) == rig.n_inputs
+        assert len(rig.output_names) == len(rig.output_units) == rig.n_outputs
+        y = rig.run(np.zeros((50, rig.n_inputs)))
+        assert y.shape == (50, rig.n_outputs) and y.dtype == np.float64
+    assert benches.quarter_car().output_units == ("m", "m", "m/s^2")

@@ -1,7 +1,11 @@
 """Type stubs of the Rust extension module ``dfid._core`` (see bindings/src/lib.rs)."""
 
+from typing import final
+
 import numpy as np
 from numpy.typing import NDArray
+
+__all__ = ["Plant", "era_realize", "fir_apply", "lms_identify", "lms_step_bound", "lstsq_fit"]
 
 _F = NDArray[np.float64]
 
@@ -23,6 +27,7 @@ def era_realize(
     markov: _F, rows: int, cols: int, order: int | None = None, tol: float = 1e-8
 ) -> tuple[_F, _F, _F, _F, _F]: ...
 
+@final
 class Plant:
     @staticmethod
     def continuous(a: _F, b: _F, c: _F, d: _F, dt: float, substeps: int) -> Plant: ...

@@ -11,6 +11,7 @@ import numpy as np
 from . import _core
 from ._arrays import as_float_array, as_signal, positive_float, positive_int, same_length
 from .exceptions import ParameterError, ShapeError
+from .metrics import nee
 from .plants import Plant
 
 __all__ = ["Frf", "FirModel", "StateSpace", "era", "h1", "lms", "lstsq"]
@@ -102,8 +103,6 @@ class FirModel:
 
     def nee(self, drive: object, response: object) -> np.ndarray:
         """NEE (eq 2.51, linear ratio) of the model output against ``response``, per output."""
-        from .metrics import nee
-
         y = as_signal(response, "response", self.n_outputs)
         return nee(y - self.simulate(drive), y)
 
@@ -276,14 +275,15 @@ def h1(
 ) -> Frf:
     """H1 estimate ``H = S_yu S_uu⁻¹`` (eq 2.3) with ordinary and multiple coherence.
 
-    Spectra are averaged over Welch segments. Given several records (lists of drives and
-    responses), each record's estimate is weighted by its multiple coherence per output and
-    frequency, and the coherence reported is the mean over records (thesis 3.4.1).
+    Spectra are averaged over Welch segments. Given several records (lists of drive and
+    response arrays, one pair per record), each record's estimate is weighted by its
+    multiple coherence per output and frequency, and the coherence reported is the mean
+    over records (thesis 3.4.1).
 
     Parameters
     ----------
-    drive : array_like, shape (samples, n_inputs), or a list of them
-    response : array_like, shape (samples, n_outputs), or a list of them
+    drive : array_like, shape (samples, n_inputs), or a list of ndarrays, one per record
+    response : array_like, shape (samples, n_outputs), or a list of ndarrays
     fs : float
         Hz.
     nperseg : int, optional
@@ -303,13 +303,7 @@ def h1(
     import scipy.signal
 
     fs = positive_float(fs, "fs")
-    many = (
-        isinstance(drive, (list, tuple))
-        and not np.isscalar(drive[0])
-        and np.ndim(drive[0]) >= 1
-        and isinstance(response, (list, tuple))
-        and np.ndim(drive) != 1
-    )
+    many = isinstance(drive, (list, tuple)) and all(isinstance(d, np.ndarray) for d in drive)
     drives = list(drive) if many else [drive]
     responses = list(response) if many else [response]
     if len(drives) != len(responses):

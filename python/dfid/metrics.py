@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._arrays import as_signal
+from .exceptions import ShapeError
 
 __all__ = ["max_abs_error", "nee", "nee_db"]
 
@@ -13,8 +14,6 @@ def _error_target(error: object, target: object) -> tuple[np.ndarray, np.ndarray
     e = as_signal(error, "error")
     d = as_signal(target, "target", e.shape[1])
     if e.shape[0] != d.shape[0]:
-        from .exceptions import ShapeError
-
         raise ShapeError(f"error has {e.shape[0]} samples but target has {d.shape[0]}")
     return e, d
 

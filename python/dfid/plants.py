@@ -233,7 +233,7 @@ class Plant:
 
     def step(self, u: object) -> np.ndarray:
         """Output for input ``u`` ``(n_inputs,)`` at this sample, then advance one sample."""
-        u = as_float_array(np.atleast_1d(np.asarray(u, dtype=float)), "u", 1)
+        u = as_float_array(np.atleast_1d(u), "u", 1)
         if u.shape != (self.n_inputs,):
             raise ShapeError(f"u must have {self.n_inputs} entries, got {u.shape[0]}")
         return self._handle.step(u)
