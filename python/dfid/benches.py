@@ -62,24 +62,52 @@ def _spring(nonlinearity) -> FeedbackChannel:
 
 
 def linear(*, substeps: int = SUBSTEPS) -> SimulatedRig:
-    """Linear spring k_s = 65 kN/m (Table 3.1, eq 3.1)."""
+    """Linear spring k_s = 65 kN/m (Table 3.1, eq 3.1).
+
+    Parameters
+    ----------
+    substeps : int
+        RK4 steps per 1 ms sample; the default keeps the bench within 1e-9 m of an exact
+        integration (tested against scipy's DOP853).
+    """
     return _spring_bench("linear", None, substeps)
 
 
 def piecewise_linear(*, substeps: int = SUBSTEPS) -> SimulatedRig:
-    """The spring binds at y = -5 cm: k_B = 30 kN/m more below it (Table 3.2, eq 3.5)."""
+    """The spring binds at y = -5 cm: k_B = 30 kN/m more below it (Table 3.2, eq 3.5).
+
+    Parameters
+    ----------
+    substeps : int
+        RK4 steps per 1 ms sample; the default keeps the bench within 1e-9 m of an exact
+        integration (tested against scipy's DOP853).
+    """
     binding = PiecewiseLinear(breakpoints=(-0.05,), slopes=(3e4, 0.0), value_at_first=0.0)
     return _spring_bench("piecewise linear", _spring(binding), substeps)
 
 
 def mild_cubic(*, substeps: int = SUBSTEPS) -> SimulatedRig:
-    """F_s(y) = 1.2e7 y³ + 1.2e6 y² + 9.5e4 y (Table 3.3)."""
+    """F_s(y) = 1.2e7 y³ + 1.2e6 y² + 9.5e4 y (Table 3.3).
+
+    Parameters
+    ----------
+    substeps : int
+        RK4 steps per 1 ms sample; the default keeps the bench within 1e-9 m of an exact
+        integration (tested against scipy's DOP853).
+    """
     extra = Polynomial((0.0, 9.5e4 - STIFFNESS, 1.2e6, 1.2e7))
     return _spring_bench("mild cubic", _spring(extra), substeps)
 
 
 def harsh_cubic(*, substeps: int = SUBSTEPS) -> SimulatedRig:
-    """F'_s(y) = 2.5e7 y³ + 3e5 y² + 6.5e4 y (Table 3.3)."""
+    """F'_s(y) = 2.5e7 y³ + 3e5 y² + 6.5e4 y (Table 3.3).
+
+    Parameters
+    ----------
+    substeps : int
+        RK4 steps per 1 ms sample; the default keeps the bench within 1e-9 m of an exact
+        integration (tested against scipy's DOP853).
+    """
     extra = Polynomial((0.0, 0.0, 3e5, 2.5e7))
     return _spring_bench("harsh cubic", _spring(extra), substeps)
 
@@ -91,6 +119,11 @@ def quarter_car(*, fs: float = FS) -> SimulatedRig:
     displacement under the tyre. Outputs ``[x_s (m), x_s - x_u (m), x_s'' (m/s²)]``. The modes
     are at 0.86 Hz and 10.9 Hz with damping ratios 0.234 and 0.296 (the thesis's "5.4 and
     68.4 Hz" are rad/s).
+
+    Parameters
+    ----------
+    fs : float
+        Sample rate in Hz of the zero-order-hold discretization.
     """
     fs = positive_float(fs, "fs")
     ms, mu, ks, ku, bs = 1000.0, 75.0, 31.65e3, 326.5e3, 3000.0
@@ -139,6 +172,20 @@ def random_mimo(
     the eigenvalues of ``A - B_s K`` (the transmission zeros) at random points with radius in
     ``zero_radius``; a tall or wide plant's transmission zeros are a subset of that block's, so
     the whole plant is minimum phase. Without it, C and D are Gaussian.
+
+    Parameters
+    ----------
+    n_outputs, n_inputs, order : int
+        Sensors N, actuators M and states.
+    seed : int or numpy.random.Generator, optional
+    minimum_phase : bool
+        Place the transmission zeros inside the unit circle (a stable inverse exists).
+    pole_radius : (float, float)
+        Range of pole radii, ``0 ≤ low ≤ high < 1``; the high end bounds the FIR length.
+    zero_radius : (float, float)
+        Range of the transmission zeros' radii when ``minimum_phase``.
+    fs : float
+        Sample rate in Hz.
 
     Returns
     -------

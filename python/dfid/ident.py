@@ -102,7 +102,17 @@ class FirModel:
         return np.einsum("fq,nmq->fnm", z, self.taps)
 
     def nee(self, drive: object, response: object) -> np.ndarray:
-        """NEE (eq 2.51, linear ratio) of the model output against ``response``, per output."""
+        """NEE (eq 2.51, linear ratio) of the model output against ``response``, per output.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, n_inputs)
+        response : array_like, shape (samples, n_outputs)
+
+        Returns
+        -------
+        ndarray, shape (n_outputs,)
+        """
         y = as_signal(response, "response", self.n_outputs)
         return nee(y - self.simulate(drive), y)
 
@@ -237,7 +247,13 @@ class Frf:
     ordinary: np.ndarray
 
     def coherent(self, threshold: float = 0.75) -> np.ndarray:
-        """Mask ``(F,)`` of the frequencies where every output's coherence exceeds ``threshold``."""
+        """Mask ``(F,)`` of the frequencies where every output's coherence exceeds ``threshold``.
+
+        Parameters
+        ----------
+        threshold : float
+            Coherence level; the thesis inverts only where it exceeds 0.75.
+        """
         return (self.coherence > threshold).all(axis=1)
 
 
@@ -384,14 +400,34 @@ class StateSpace:
         return np.linalg.eigvals(self.A)
 
     def frf(self, freqs: object) -> np.ndarray:
-        """``H(f) = C (zI - A)⁻¹ B + D`` at ``z = e^{j 2π f / fs}``, shape ``(F, N, M)``."""
+        """``H(f) = C (zI - A)⁻¹ B + D`` at ``z = e^{j 2π f / fs}``.
+
+        Parameters
+        ----------
+        freqs : array_like, shape (F,)
+            Hz.
+
+        Returns
+        -------
+        ndarray, shape (F, n_outputs, n_inputs), complex
+        """
         f = as_float_array(freqs, "freqs", 1)
         z = np.exp(2j * np.pi * f / self.fs)
         eye = np.eye(self.order)
         return np.stack([self.C @ np.linalg.solve(zi * eye - self.A, self.B) + self.D for zi in z])
 
     def markov(self, length: int) -> np.ndarray:
-        """Impulse response ``(N, M, length)``: ``D, CB, CAB, ...``."""
+        """Impulse response (Markov parameters) ``D, CB, CAB, ...``.
+
+        Parameters
+        ----------
+        length : int
+            Number of samples.
+
+        Returns
+        -------
+        ndarray, shape (n_outputs, n_inputs, length)
+        """
         length = positive_int(length, "length")
         out = np.empty((self.C.shape[0], self.B.shape[1], length))
         out[:, :, 0] = self.D

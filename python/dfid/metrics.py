@@ -45,6 +45,12 @@ def nee(error: object, target: object) -> np.ndarray:
 def nee_db(error: object, target: object) -> np.ndarray:
     """:func:`nee` in dB (``10 log10``): -50 means the error energy is 10⁻⁵ of the target's.
 
+    Parameters
+    ----------
+    error : array_like, shape (samples, channels)
+        Target minus response.
+    target : array_like, shape (samples, channels)
+
     Returns
     -------
     ndarray, shape (channels,)
@@ -54,5 +60,14 @@ def nee_db(error: object, target: object) -> np.ndarray:
 
 
 def max_abs_error(error: object) -> np.ndarray:
-    """Largest absolute error per channel, in the channel's unit; shape ``(channels,)``."""
+    """Largest absolute error per channel, in the channel's unit.
+
+    Parameters
+    ----------
+    error : array_like, shape (samples, channels)
+
+    Returns
+    -------
+    ndarray, shape (channels,)
+    """
     return np.abs(as_signal(error, "error")).max(axis=0)

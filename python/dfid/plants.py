@@ -29,7 +29,13 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Polynomial:
-    """``φ(v) = Σ_i coefficients[i] v**i`` (ascending powers)."""
+    """``φ(v) = Σ_i coefficients[i] v**i``.
+
+    Parameters
+    ----------
+    coefficients : sequence of float
+        In ascending powers, starting with the constant.
+    """
 
     coefficients: tuple[float, ...]
 
@@ -41,7 +47,16 @@ class Polynomial:
 class PiecewiseLinear:
     """Continuous piecewise-linear ``φ``: ``slopes[0]`` left of ``breakpoints[0]``,
     ``slopes[i]`` between ``breakpoints[i-1]`` and ``breakpoints[i]``, last slope beyond, and
-    ``φ(breakpoints[0]) = value_at_first``. ``len(slopes) == len(breakpoints) + 1``."""
+    ``φ(breakpoints[0]) = value_at_first``.
+
+    Parameters
+    ----------
+    breakpoints : sequence of float
+        Strictly increasing.
+    slopes : sequence of float
+        ``len(breakpoints) + 1`` of them.
+    value_at_first : float
+    """
 
     breakpoints: tuple[float, ...]
     slopes: tuple[float, ...]
@@ -62,7 +77,13 @@ class PiecewiseLinear:
 
 @dataclass(frozen=True)
 class Saturation:
-    """``φ(v) = clip(v, lower, upper)``."""
+    """``φ(v) = clip(v, lower, upper)``.
+
+    Parameters
+    ----------
+    lower, upper : float
+        ``lower ≤ upper``.
+    """
 
     lower: float
     upper: float
@@ -73,7 +94,13 @@ class Saturation:
 
 @dataclass(frozen=True)
 class DeadZone:
-    """``φ(v) = 0`` on ``[lower, upper]``, ``v - upper`` above and ``v - lower`` below."""
+    """``φ(v) = 0`` on ``[lower, upper]``, ``v - upper`` above and ``v - lower`` below.
+
+    Parameters
+    ----------
+    lower, upper : float
+        ``lower ≤ upper``.
+    """
 
     lower: float
     upper: float
@@ -176,13 +203,44 @@ class Plant:
     @classmethod
     def continuous(cls, A, B, C, D=None, *, fs: float, substeps: int = 8) -> Plant:
         """Continuous-time linear plant ``ẋ = A x + B u``, ``y = C x + D u``, with a
-        zero-order-hold input at ``fs`` Hz integrated by ``substeps`` RK4 steps per sample."""
+        zero-order-hold input at ``fs`` Hz integrated by ``substeps`` RK4 steps per sample.
+
+        Parameters
+        ----------
+        A : array_like, shape (n_states, n_states)
+        B : array_like, shape (n_states, n_inputs)
+        C : array_like, shape (n_outputs, n_states)
+        D : array_like, shape (n_outputs, n_inputs), optional
+            Zeros when omitted.
+        fs : float
+            Sample rate in Hz.
+        substeps : int
+            RK4 steps per sample.
+        """
         return cls.lure(A, B, C, D, channels=(), fs=fs, substeps=substeps)
 
     @classmethod
     def lure(cls, A, B, C, D=None, *, channels, fs: float, substeps: int = 8) -> Plant:
         """Lur'e plant: the continuous linear part plus static nonlinear feedback channels
-        (a sequence of :class:`FeedbackChannel`). With no channels, exactly the linear plant."""
+        (a sequence of :class:`FeedbackChannel`). With no channels, exactly the linear plant.
+
+        Every φ is evaluated inside every RK4 stage; a substep over which some channel's
+        signal crosses a kink (a breakpoint, a saturation or dead-zone edge) is redone in 32
+        finer steps, so piecewise laws keep the integration's accuracy.
+
+        Parameters
+        ----------
+        A : array_like, shape (n_states, n_states)
+        B : array_like, shape (n_states, n_inputs)
+        C : array_like, shape (n_outputs, n_states)
+        D : array_like, shape (n_outputs, n_inputs), optional
+            Zeros when omitted.
+        channels : sequence of FeedbackChannel
+        fs : float
+            Sample rate in Hz.
+        substeps : int
+            RK4 steps per sample.
+        """
         A, B, C, D = _abcd(A, B, C, D)
         fs = positive_float(fs, "fs")
         substeps = positive_int(substeps, "substeps")
@@ -198,7 +256,18 @@ class Plant:
 
     @classmethod
     def discrete(cls, A, B, C, D=None, *, fs: float) -> Plant:
-        """Discrete-time plant ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``."""
+        """Discrete-time plant ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+        Parameters
+        ----------
+        A : array_like, shape (n_states, n_states)
+        B : array_like, shape (n_states, n_inputs)
+        C : array_like, shape (n_outputs, n_states)
+        D : array_like, shape (n_outputs, n_inputs), optional
+            Zeros when omitted.
+        fs : float
+            Sample rate in Hz.
+        """
         A, B, C, D = _abcd(A, B, C, D)
         fs = positive_float(fs, "fs")
         return cls(A, B, C, D, "discrete", fs, (), 1, _core.Plant.discrete(A, B, C, D))
@@ -232,14 +301,27 @@ class Plant:
         self._handle.reset()
 
     def step(self, u: object) -> np.ndarray:
-        """Output for input ``u`` ``(n_inputs,)`` at this sample, then advance one sample."""
+        """Output for input ``u`` at this sample, then advance one sample.
+
+        Parameters
+        ----------
+        u : array_like, shape (n_inputs,)
+
+        Returns
+        -------
+        ndarray, shape (n_outputs,)
+        """
         u = as_float_array(np.atleast_1d(u), "u", 1)
         if u.shape != (self.n_inputs,):
             raise ShapeError(f"u must have {self.n_inputs} entries, got {u.shape[0]}")
         return self._handle.step(u)
 
     def simulate(self, drive: object) -> np.ndarray:
-        """Run ``drive`` ``(samples, n_inputs)`` from the current state.
+        """Run ``drive`` from the current state.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, n_inputs)
 
         Returns
         -------

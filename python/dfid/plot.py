@@ -35,7 +35,14 @@ def _figure(rows: int = 1, cols: int = 1, *, size: tuple[float, float] = (8.0, 4
 
 
 def nee_history(curves: Mapping[str, np.ndarray], *, title: str = "NEE per pass"):
-    """NEE in dB against pass (or run) number, one line per labelled curve ``(passes,)``."""
+    """NEE in dB against pass (or run) number.
+
+    Parameters
+    ----------
+    curves : mapping of str to array_like, shape (passes,)
+        One labelled line each, in dB.
+    title : str
+    """
     fig, axes = _figure()
     ax = axes[0, 0]
     for label, curve in curves.items():
@@ -58,7 +65,16 @@ def frf(
     input_names: Sequence[str] | None = None,
 ):
     """Magnitude and phase of each model's FRF per path, with an H1 estimate and its
-    coherence when given."""
+    coherence when given.
+
+    Parameters
+    ----------
+    models : mapping of str to FirModel
+    measured : Frf, optional
+    fmax : float, optional
+        Upper frequency in Hz (default Nyquist).
+    output_names, input_names : sequence of str, optional
+    """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
     fmax = first.fs / 2 if fmax is None else fmax
@@ -100,7 +116,12 @@ def frf(
 
 
 def impulse_response(models: Mapping[str, FirModel]):
-    """The taps of each model, one panel per path, time in seconds."""
+    """The taps of each model, one panel per path, time in seconds.
+
+    Parameters
+    ----------
+    models : mapping of str to FirModel
+    """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
     fig, axes = _figure(n, m, size=(5.0 * m + 3.0, 2.8 * n + 1.0))
@@ -125,8 +146,18 @@ def time_histories(
     unit: str = "",
     title: str = "",
 ):
-    """Target and responses against time (top) and each response's error (bottom), for
-    one channel (1-D arrays)."""
+    """Target and responses against time (top) and each response's error (bottom).
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    target : ndarray, shape (samples,)
+        One channel.
+    responses : mapping of str to ndarray, shape (samples,)
+    unit : str
+    title : str
+    """
     fig, axes = _figure(2, 1, size=(9.0, 5.5))
     t = np.arange(len(target)) / fs
     top, bottom = axes[0, 0], axes[1, 0]

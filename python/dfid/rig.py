@@ -36,8 +36,16 @@ class Rig(Protocol):
     output_units: Sequence[str]
 
     def run(self, drive: np.ndarray) -> np.ndarray:
-        """Play ``drive`` ``(samples, n_inputs)`` from rest; return the response
-        ``(samples, n_outputs)``."""
+        """Play ``drive`` from rest and measure.
+
+        Parameters
+        ----------
+        drive : ndarray, shape (samples, n_inputs)
+
+        Returns
+        -------
+        ndarray, shape (samples, n_outputs)
+        """
         ...
 
 
@@ -98,7 +106,11 @@ class SimulatedRig:
         )
 
     def run(self, drive: object) -> np.ndarray:
-        """Play ``drive`` ``(samples, n_inputs)`` from rest.
+        """Play ``drive`` from rest.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, n_inputs)
 
         Returns
         -------
@@ -116,7 +128,18 @@ class SimulatedRig:
     def with_noise(
         self, snr_db: float, seed: int | np.random.Generator | None = None
     ) -> SimulatedRig:
-        """The same rig with measurement noise at ``snr_db`` dB."""
+        """The same rig with measurement noise.
+
+        Parameters
+        ----------
+        snr_db : float
+            Signal-to-noise ratio in dB, per output channel.
+        seed : int or numpy.random.Generator, optional
+
+        Returns
+        -------
+        SimulatedRig
+        """
         return SimulatedRig(
             self.plant,
             name=self.name,

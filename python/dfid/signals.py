@@ -94,6 +94,14 @@ def chirp(
 ) -> np.ndarray:
     """Linear sine sweep from ``f0`` to ``f1`` Hz over ``seconds``.
 
+    Parameters
+    ----------
+    seconds, fs : float
+        Duration (s) and sample rate (Hz).
+    f0, f1 : float
+        Start and end frequencies in Hz, at most ``fs / 2``.
+    amplitude : float
+
     Returns
     -------
     ndarray, shape (samples, 1)
@@ -127,6 +135,17 @@ def iso8608_road(
     ``G(f) = G_d(f / v) / v``. The profile is built with random phases and the exact PSD
     amplitude on every frequency line.
 
+    Parameters
+    ----------
+    seconds, fs : float
+        Duration (s) and sample rate (Hz).
+    speed : float
+        m/s.
+    road_class : {"A", ..., "H"}
+    n_min, n_max : float
+        Spatial band in cycles/m.
+    seed : int or Generator, optional
+
     Returns
     -------
     ndarray, shape (samples, 1)
@@ -153,6 +172,16 @@ def iso8608_road(
 def taper(signal: object, fs: float, seconds: float, *, end: bool = True) -> np.ndarray:
     """Multiply the first (and last) ``seconds`` of ``signal`` by a half-cosine ramp, so a
     record starts (and ends) at zero smoothly.
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples, channels)
+    fs : float
+        Hz.
+    seconds : float
+        Length of each ramp.
+    end : bool
+        Also taper the end.
 
     Returns
     -------

@@ -1,0 +1,72 @@
+"""Every public function and method documents each of its parameters (numpydoc)."""
+
+from __future__ import annotations
+
+import inspect
+import re
+
+import pytest
+
+import dfid
+from dfid import benches, ident, metrics, plants, plot, rig, signals
+
+MODULES = [benches, ident, metrics, plants, plot, rig, signals]
+
+
+def _public_callables():
+    for module in MODULES:
+        for name in getattr(module, "__all__", []):
+            obj = getattr(module, name)
+            if inspect.isfunction(obj):
+                yield f"{module.__name__}.{name}", obj
+            elif inspect.isclass(obj) and obj.__module__ == module.__name__:
+                yield f"{module.__name__}.{name}", obj
+                for attr, member in vars(obj).items():
+                    if attr.startswith("_"):
+                        continue
+                    func = (
+                        member.__func__
+                        if isinstance(member, (classmethod, staticmethod))
+                        else member
+                    )
+                    if inspect.isfunction(func):
+                        yield f"{module.__name__}.{name}.{attr}", func
+
+
+def _documented(doc: str) -> set[str]:
+    names = set()
+    for line in doc.splitlines():
+        m = re.match(r"^\s{0,8}(\*{0,2}[A-Za-z_][\w, ]*?)\s*:\s", line)
+        if m:
+            for part in m.group(1).split(","):
+                names.add(part.strip().lstrip("*"))
+    return names
+
+
+CASES = list(_public_callables())
+
+
+@pytest.mark.parametrize("name,obj", CASES, ids=[c[0] for c in CASES])
+def test_parameters_are_documented(name, obj):
+    doc = inspect.getdoc(obj)
+    assert doc, f"{name} has no docstring"
+    if inspect.isclass(obj):
+        if obj.__init__ is object.__init__:
+            return
+        target = obj.__init__
+    else:
+        target = obj
+    params = [
+        name
+        for name, p in inspect.signature(target).parameters.items()
+        if name not in ("self", "cls")
+        and not name.startswith("_")
+        and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+    ]
+    missing = [p for p in params if p not in _documented(doc)]
+    assert not missing, f"{name} does not document {missing}"
+
+
+def test_the_package_exports_what_it_documents():
+    for name in dfid.__all__:
+        assert hasattr(dfid, name)
