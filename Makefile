@@ -13,7 +13,7 @@ demo: venv
 	$(VENV)/bin/dfid demo --out dfid-report
 
 test: venv
-	cargo test --workspace --exclude dfid-bindings
+	cargo test
 	$(VENV)/bin/pytest
 
 bench: venv

@@ -89,8 +89,6 @@ pub fn identify(
         Variant::Plain => (false, 0.0),
         Variant::Normalized { eps } => (true, eps),
     };
-    let window = |i: usize, t: usize| &ext[i * width + t..i * width + t + q];
-
     let step = Step {
         mu: opts.mu,
         leakage: opts.leakage,
@@ -100,11 +98,20 @@ pub fn identify(
     for o in 0..n {
         // Weights for output o, one row per input, reversed so they line up with `window(i, t)`.
         let w = &mut AlignedRows::zeros(m, q);
+        let block = Block {
+            ext: &ext,
+            width,
+            q,
+            m,
+            d,
+            n,
+            o,
+        };
         let target: f64 = (0..k).map(|t| d[t * n + o] * d[t * n + o]).sum();
         let too_much = DIVERGED_NEE * target.max(f64::MIN_POSITIVE);
         for pass in 0..opts.passes {
             let mut run = Running {
-                yhat: (0..m).map(|i| dot(w.row(i), window(i, 0))).sum(),
+                yhat: (0..m).map(|i| dot(w.row(i), block.window(i, 0))).sum(),
                 energy: 0.0,
                 norm2: 0.0,
             };
@@ -116,17 +123,10 @@ pub fn identify(
                     return Err(diverged(o, pass, t0, opts.mu));
                 }
                 // Recomputed at every block so the running sum cannot drift.
-                run.norm2 = (0..m).map(|i| dot(window(i, t0), window(i, t0))).sum();
+                run.norm2 = (0..m)
+                    .map(|i| dot(block.window(i, t0), block.window(i, t0)))
+                    .sum();
                 let t1 = (t0 + POLL_EVERY).min(k);
-                let block = Block {
-                    ext: &ext,
-                    width,
-                    q,
-                    m,
-                    d,
-                    n,
-                    o,
-                };
                 let bad = block.adapt(w, t0, t1, &mut run, step);
                 if let Some(t) = bad {
                     return Err(diverged(o, pass, t, opts.mu));
@@ -143,15 +143,6 @@ pub fn identify(
                         return Err(Error::Interrupted);
                     }
                     let t1 = (t0 + POLL_EVERY).min(k);
-                    let block = Block {
-                        ext: &ext,
-                        width,
-                        q,
-                        m,
-                        d,
-                        n,
-                        o,
-                    };
                     frozen += block.frozen_energy(w, t0, t1);
                 }
                 model_nee[pass * n + o] = ratio(frozen, target);
