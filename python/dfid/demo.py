@@ -133,7 +133,13 @@ def run(
                 title=f"LMS identification of the {bench} bench",
             ),
             "frf.png": plot.frf(
-                models, frf, fmax=100.0, output_names=rig.output_names, input_names=rig.input_names
+                models,
+                frf,
+                fmax=50.0,
+                output_names=rig.output_names,
+                input_names=rig.input_names,
+                output_units=rig.output_units,
+                input_units=rig.input_units,
             ),
             "impulse_response.png": plot.impulse_response(models),
             "validation.png": plot.time_histories(

@@ -63,6 +63,8 @@ def frf(
     fmax: float | None = None,
     output_names: Sequence[str] | None = None,
     input_names: Sequence[str] | None = None,
+    output_units: Sequence[str] | None = None,
+    input_units: Sequence[str] | None = None,
 ):
     """Magnitude and phase of each model's FRF per path, with an H1 estimate and its
     coherence when given.
@@ -74,11 +76,15 @@ def frf(
     fmax : float, optional
         Upper frequency in Hz (default Nyquist).
     output_names, input_names : sequence of str, optional
+    output_units, input_units : sequence of str, optional
+        For the magnitude axis label (output unit per input unit).
     """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
     fmax = first.fs / 2 if fmax is None else fmax
-    freqs = np.linspace(0.0, fmax, 800)[1:]
+    # Log-spaced from a tenth of the first H1 line (or fs / 10^4) up to fmax.
+    fmin = fmax / 1e3 if measured is None else max(measured.freqs[1] / 2, fmax / 1e4)
+    freqs = np.geomspace(fmin, fmax, 800)
     rows = 3 if measured is not None else 2
     fig, axes = _figure(rows * n, m, size=(5.0 * m + 3.0, 2.6 * rows * n))
     out = output_names or [f"y{i}" for i in range(n)]
@@ -89,24 +95,30 @@ def frf(
         H = model.frf(freqs)
         for i in range(n):
             for j in range(m):
-                axes[rows * i, j].semilogy(freqs, np.abs(H[:, i, j]), label=label)
-                axes[rows * i + 1, j].plot(freqs, np.degrees(np.angle(H[:, i, j])), label=label)
+                axes[rows * i, j].loglog(freqs, np.abs(H[:, i, j]), label=label)
+                axes[rows * i + 1, j].semilogx(freqs, np.degrees(np.angle(H[:, i, j])), label=label)
     for i in range(n):
         for j in range(m):
             mag, ph = axes[rows * i, j], axes[rows * i + 1, j]
             if measured is not None:
                 f = measured.freqs[keep]
-                mag.semilogy(f, np.abs(measured.H[keep, i, j]), "k:", label="H1")
-                ph.plot(f, np.degrees(np.angle(measured.H[keep, i, j])), "k:", label="H1")
+                mag.loglog(f, np.abs(measured.H[keep, i, j]), "k:", label="H1")
+                ph.semilogx(f, np.degrees(np.angle(measured.H[keep, i, j])), "k:", label="H1")
                 coh = axes[rows * i + 2, j]
-                coh.plot(f, measured.coherence[keep, i], "k")
+                coh.semilogx(f, measured.coherence[keep, i], "k")
                 coh.axhline(0.75, color="r", linewidth=0.8, linestyle="--")
                 coh.set_ylim(0, 1.05)
                 coh.set_ylabel("coherence")
                 coh.set_xlabel("frequency (Hz)")
             mag.set_title(f"{out[i]} / {inp[j]}")
-            mag.set_ylabel("|H|")
+            unit = ""
+            if output_units and input_units:
+                unit = f" ({output_units[i]}/{input_units[j]})"
+            mag.set_ylabel("|H|" + unit)
+            for ax in axes[rows * i : rows * (i + 1), j]:
+                ax.set_xlim(fmin, fmax)
             ph.set_ylabel("phase (deg)")
+            ph.set_yticks([-180, -90, 0, 90, 180])
             if measured is None:
                 ph.set_xlabel("frequency (Hz)")
             for ax in (mag, ph):
