@@ -8,9 +8,11 @@ import re
 import pytest
 
 import dfid
-from dfid import benches, ident, metrics, plants, plot, rig, signals
+from dfid import benches, ident, limits, metrics, operator, plants, plot, replicate, rig, signals
+from dfid.methods import base, newton, pulse_train
 
-MODULES = [benches, ident, metrics, plants, plot, rig, signals]
+MODULES = [benches, ident, limits, metrics, operator, plants, plot, replicate, rig, signals]
+MODULES += [base, newton, pulse_train]
 
 
 def _public_callables():

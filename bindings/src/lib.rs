@@ -16,6 +16,7 @@ use dfid_core::plant::{
     self, ContinuousStateSpace, DiscreteStateSpace, FeedbackChannel, LurePlant, Nonlinearity,
     Plant as CorePlant,
 };
+use dfid_core::pulse_train::PulseTrainFxLms;
 use dfid_core::{lstsq, Error};
 use numpy::{
     PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
@@ -100,8 +101,8 @@ fn fir_apply<'py>(
     x: PyReadonlyArray2<'py, f64>,
     zi: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<(Arr2<'py>, Arr2<'py>)> {
-    let [n, m, q] = [taps.shape()[0], taps.shape()[1], taps.shape()[2]];
-    let bank = FirBank::new(slice("taps", &taps)?, n, m, q).map_err(CoreError)?;
+    let bank = bank_of(&taps)?;
+    let (n, m, q) = (bank.n_outputs(), bank.n_inputs(), bank.n_taps());
     let xs = slice("x", &x)?;
     let zs = zi.as_ref().map(|z| slice("zi", z)).transpose()?;
     let k = x.shape()[0];
@@ -170,6 +171,53 @@ fn lstsq_fit<'py>(
     let (xs, ds) = (slice("drive", &x)?, slice("response", &d)?);
     let h = detached(py, |poll| lstsq::fit(xs, ds, m, n, taps, ridge, poll))?;
     PyArray1::from_vec(py, h).reshape([n, m, taps])
+}
+
+fn bank_of(taps: &PyReadonlyArray3<'_, f64>) -> PyResult<FirBank> {
+    let [n, m, q] = [taps.shape()[0], taps.shape()[1], taps.shape()[2]];
+    Ok(FirBank::new(slice("taps", taps)?, n, m, q).map_err(CoreError)?)
+}
+
+/// One literal PT-Fx-LMS pass (eq 4.10): returns the updated drive `(K, M)`.
+#[pyfunction]
+fn pt_batch_pass<'py>(
+    py: Python<'py>,
+    taps: PyReadonlyArray3<'py, f64>,
+    mu: PyReadonlyArray2<'py, f64>,
+    drive: PyReadonlyArray2<'py, f64>,
+    error: PyReadonlyArray2<'py, f64>,
+    wrap: bool,
+) -> PyResult<Arr2<'py>> {
+    let bank = bank_of(&taps)?;
+    let (mus, es) = (slice("mu", &mu)?, slice("error", &error)?);
+    let mut w = slice("drive", &drive)?.to_vec();
+    let (k, m) = (drive.shape()[0], drive.shape()[1]);
+    detached(py, |poll| {
+        PulseTrainFxLms::new(&bank, mus, wrap)?.batch_pass(&mut w, es, poll)
+    })?;
+    matrix(py, w, k, m)
+}
+
+/// One online PT-Fx-LMS pass with `plant` stepped inside: returns `(drive, response)`.
+#[pyfunction]
+fn pt_online_pass<'py>(
+    py: Python<'py>,
+    plant: &mut PyPlant,
+    taps: PyReadonlyArray3<'py, f64>,
+    mu: PyReadonlyArray2<'py, f64>,
+    drive: PyReadonlyArray2<'py, f64>,
+    target: PyReadonlyArray2<'py, f64>,
+    wrap: bool,
+) -> PyResult<(Arr2<'py>, Arr2<'py>)> {
+    let bank = bank_of(&taps)?;
+    let (mus, ds) = (slice("mu", &mu)?, slice("target", &target)?);
+    let mut w = slice("drive", &drive)?.to_vec();
+    let (k, m, n) = (drive.shape()[0], drive.shape()[1], bank.n_outputs());
+    let inner = &mut plant.inner;
+    let y = detached(py, |poll| {
+        PulseTrainFxLms::new(&bank, mus, wrap)?.online_pass(inner.as_mut(), &mut w, ds, poll)
+    })?;
+    Ok((matrix(py, w, k, m)?, matrix(py, y, k, n)?))
 }
 
 type Realized<'py> = (Arr2<'py>, Arr2<'py>, Arr2<'py>, Arr2<'py>, Arr1<'py>);
@@ -379,6 +427,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lms_step_bound, m)?)?;
     m.add_function(wrap_pyfunction!(lstsq_fit, m)?)?;
     m.add_function(wrap_pyfunction!(era_realize, m)?)?;
+    m.add_function(wrap_pyfunction!(pt_batch_pass, m)?)?;
+    m.add_function(wrap_pyfunction!(pt_online_pass, m)?)?;
     m.add_class::<PyPlant>()?;
     Ok(())
 }

@@ -6,7 +6,7 @@ Arrays are float64 ``(samples, channels)`` in SI units; every random thing takes
 
 from __future__ import annotations
 
-from . import benches, exceptions, ident, metrics, plants, signals
+from . import benches, exceptions, ident, methods, metrics, plants, signals
 from .exceptions import (
     DaqError,
     DfidError,
@@ -18,21 +18,30 @@ from .exceptions import (
     SingularError,
 )
 from .ident import FirModel, Frf, StateSpace
+from .limits import DriveLimits
+from .methods import EBPTFxLMS, NewtonILC, PTFxLMS
 from .plants import Plant
+from .replicate import ConvergenceWarning, ReplicationResult, replicate
 from .rig import Rig, SimulatedRig
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ConvergenceWarning",
     "DaqError",
     "DfidError",
     "DivergenceError",
     "DriveLimitError",
+    "DriveLimits",
+    "EBPTFxLMS",
     "FirModel",
     "Frf",
+    "NewtonILC",
     "NonFiniteError",
+    "PTFxLMS",
     "ParameterError",
     "Plant",
+    "ReplicationResult",
     "Rig",
     "ShapeError",
     "SimulatedRig",
@@ -41,7 +50,9 @@ __all__ = [
     "benches",
     "exceptions",
     "ident",
+    "methods",
     "metrics",
     "plants",
+    "replicate",
     "signals",
 ]

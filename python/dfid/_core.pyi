@@ -5,7 +5,16 @@ from typing import final
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Plant", "era_realize", "fir_apply", "lms_identify", "lms_step_bound", "lstsq_fit"]
+__all__ = [
+    "Plant",
+    "era_realize",
+    "fir_apply",
+    "lms_identify",
+    "lms_step_bound",
+    "lstsq_fit",
+    "pt_batch_pass",
+    "pt_online_pass",
+]
 
 _F = NDArray[np.float64]
 
@@ -26,8 +35,12 @@ def lstsq_fit(x: _F, d: _F, taps: int, ridge: float) -> _F: ...
 def era_realize(
     markov: _F, rows: int, cols: int, order: int | None = None, tol: float = 1e-8
 ) -> tuple[_F, _F, _F, _F, _F]: ...
-
 @final
+def pt_batch_pass(taps: _F, mu: _F, drive: _F, error: _F, wrap: bool) -> _F: ...
+def pt_online_pass(
+    plant: Plant, taps: _F, mu: _F, drive: _F, target: _F, wrap: bool
+) -> tuple[_F, _F]: ...
+
 class Plant:
     @staticmethod
     def continuous(a: _F, b: _F, c: _F, d: _F, dt: float, substeps: int) -> Plant: ...

@@ -43,6 +43,12 @@ impl FirBank {
         self.q
     }
 
+    /// Path `(n, m)` with its taps reversed: `h[n, m, Q - 1 - j]` at `j`.
+    pub(crate) fn reversed_path(&self, n: usize, m: usize) -> &[f64] {
+        let i = n * self.m + m;
+        &self.rev[i * self.q..(i + 1) * self.q]
+    }
+
     /// The taps in their natural `(N, M, Q)` order.
     pub fn taps(&self) -> Vec<f64> {
         let mut taps = self.rev.clone();

@@ -48,12 +48,20 @@ pub fn update_then_dot(scale: f64, alpha: f64, x: &[f64], w: &mut [f64], next: &
 }
 
 /// `y[i] += alpha * x[i]`.
-#[inline]
+#[allow(unsafe_code)] // calls the build of itself the CPU can run
 pub fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    debug_assert_eq!(x.len(), y.len());
-    for (yi, xi) in y.iter_mut().zip(x) {
-        *yi += alpha * *xi;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { x86::axpy_v4(alpha, x, y) };
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA, checked just above.
+            return unsafe { x86::axpy_v3(alpha, x, y) };
+        }
     }
+    axpy_generic::<false>(alpha, x, y);
 }
 
 /// One cache line of f64.
@@ -108,6 +116,16 @@ mod x86 {
     }
 
     #[target_feature(enable = "avx512f")]
+    pub(super) fn axpy_v4(alpha: f64, x: &[f64], y: &mut [f64]) {
+        super::axpy_generic::<true>(alpha, x, y);
+    }
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn axpy_v3(alpha: f64, x: &[f64], y: &mut [f64]) {
+        super::axpy_generic::<true>(alpha, x, y);
+    }
+
+    #[target_feature(enable = "avx512f")]
     pub(super) fn update_then_dot_v4(
         scale: f64,
         alpha: f64,
@@ -155,6 +173,14 @@ fn dot_generic<const FMA: bool>(a: &[f64], b: &[f64]) -> f64 {
         tail += a[i] * b[i];
     }
     reduce(&acc) + tail
+}
+
+#[inline(always)]
+fn axpy_generic<const FMA: bool>(alpha: f64, x: &[f64], y: &mut [f64]) {
+    assert_eq!(x.len(), y.len());
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi = madd::<FMA>(alpha, *xi, *yi);
+    }
 }
 
 #[inline(always)]
@@ -273,6 +299,11 @@ mod dispatch_tests {
         }
         if std::is_x86_feature_detected!("avx512f") {
             // SAFETY: feature checked just above.
+            let mut y = b.clone();
+            unsafe { x86::axpy_v4(0.7, &a, &mut y) };
+            let mut y0 = b.clone();
+            axpy_generic::<false>(0.7, &a, &mut y0);
+            assert!(y.iter().zip(&y0).all(|(p, q)| close(*p, *q)));
             assert!(close(unsafe { x86::dot_v4(&a, &b) }, want));
             let mut w = b.clone();
             assert!(close(

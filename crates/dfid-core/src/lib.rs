@@ -12,5 +12,6 @@ pub mod kernels;
 pub mod lms;
 pub mod lstsq;
 pub mod plant;
+pub mod pulse_train;
 
 pub use error::{Error, Result};

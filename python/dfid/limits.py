@@ -1,0 +1,170 @@
+"""Actuator limits, checked before any drive reaches a rig."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._arrays import as_signal
+from .exceptions import DriveLimitError, ParameterError, ShapeError
+
+__all__ = ["DriveLimits", "Violation"]
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One way a drive breaks a limit.
+
+    Attributes
+    ----------
+    channel : int
+    kind : {"min", "max", "rate", "rms"}
+    limit, value : float
+        The limit and the worst value found, in the channel's unit (per second for rate).
+    sample : int or None
+        Where the worst value is (None for RMS).
+    """
+
+    channel: int
+    kind: str
+    limit: float
+    value: float
+    sample: int | None
+
+    def __str__(self) -> str:
+        where = "" if self.sample is None else f" at sample {self.sample}"
+        return (
+            f"channel {self.channel}: {self.kind} {self.value:.6g} beyond {self.limit:.6g}{where}"
+        )
+
+
+def _per_channel(value: object, name: str) -> np.ndarray | None:
+    if value is None:
+        return None
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.ndim != 1:
+        raise ShapeError(f"{name} must be a scalar or one value per channel")
+    if np.isnan(arr).any():
+        raise ParameterError(f"{name} holds NaN")
+    return arr
+
+
+@dataclass(frozen=True)
+class DriveLimits:
+    """Per-channel actuator limits.
+
+    Each is a scalar (every channel) or one value per channel; ``None`` means unlimited.
+
+    Parameters
+    ----------
+    min, max : float or array_like, optional
+        Amplitude bounds in the drive's unit.
+    max_rate : float or array_like, optional
+        Largest ``|u[k+1] - u[k]| · fs``, unit per second.
+    max_rms : float or array_like, optional
+        Largest RMS over the record.
+    """
+
+    min: object = None
+    max: object = None
+    max_rate: object = None
+    max_rms: object = None
+    _arrays: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        arrays = {
+            k: _per_channel(getattr(self, k), k) for k in ("min", "max", "max_rate", "max_rms")
+        }
+        lo, hi = arrays["min"], arrays["max"]
+        if lo is not None and hi is not None and np.any(np.broadcast_arrays(lo, hi)[0] > hi):
+            raise ParameterError("min exceeds max on some channel")
+        for k in ("max_rate", "max_rms"):
+            if arrays[k] is not None and np.any(arrays[k] <= 0):
+                raise ParameterError(f"{k} must be positive")
+        object.__setattr__(self, "_arrays", arrays)
+
+    def _limit(self, name: str, channels: int) -> np.ndarray | None:
+        arr = self._arrays[name]
+        if arr is None:
+            return None
+        if arr.size not in (1, channels):
+            raise ShapeError(f"{name} has {arr.size} values but the drive has {channels} channels")
+        return np.broadcast_to(arr, (channels,))
+
+    def violations(self, drive: object, fs: float) -> list[Violation]:
+        """Every limit ``drive`` breaks, worst value per channel and kind.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, channels)
+        fs : float
+            Hz, for the rate limit.
+        """
+        u = as_signal(drive, "drive")
+        c = u.shape[1]
+        found = []
+        lo, hi = self._limit("min", c), self._limit("max", c)
+        rate, rms = self._limit("max_rate", c), self._limit("max_rms", c)
+        for ch in range(c):
+            x = u[:, ch]
+            if lo is not None and x.min() < lo[ch]:
+                i = int(x.argmin())
+                found.append(Violation(ch, "min", float(lo[ch]), float(x[i]), i))
+            if hi is not None and x.max() > hi[ch]:
+                i = int(x.argmax())
+                found.append(Violation(ch, "max", float(hi[ch]), float(x[i]), i))
+            if rate is not None and x.size > 1:
+                r = np.abs(np.diff(x)) * fs
+                if r.max() > rate[ch]:
+                    i = int(r.argmax())
+                    found.append(Violation(ch, "rate", float(rate[ch]), float(r[i]), i))
+            if rms is not None:
+                value = float(np.sqrt(np.mean(x**2)))
+                if value > rms[ch]:
+                    found.append(Violation(ch, "rms", float(rms[ch]), value, None))
+        return found
+
+    def check(self, drive: object, fs: float) -> None:
+        """Raise :class:`~dfid.exceptions.DriveLimitError` if ``drive`` breaks any limit.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, channels)
+        fs : float
+        """
+        found = self.violations(drive, fs)
+        if found:
+            raise DriveLimitError(
+                "the drive exceeds the actuator limits and was not played: "
+                + "; ".join(str(v) for v in found)
+            )
+
+    def clip(self, drive: object, fs: float) -> np.ndarray:
+        """The nearest drive within the limits: amplitudes clipped, then each step limited to
+        the rate, then the channel scaled down to its RMS limit (scaling keeps the others).
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, channels)
+        fs : float
+
+        Returns
+        -------
+        ndarray, shape (samples, channels)
+        """
+        u = as_signal(drive, "drive").copy()
+        c = u.shape[1]
+        lo, hi = self._limit("min", c), self._limit("max", c)
+        rate, rms = self._limit("max_rate", c), self._limit("max_rms", c)
+        if lo is not None or hi is not None:
+            u = np.clip(u, -np.inf if lo is None else lo, np.inf if hi is None else hi)
+        if rate is not None:
+            step = rate / fs
+            for k in range(1, u.shape[0]):
+                u[k] = np.clip(u[k], u[k - 1] - step, u[k - 1] + step)
+        if rms is not None:
+            now = np.sqrt(np.mean(u**2, axis=0))
+            scale = np.where(now > rms, rms / np.where(now > 0, now, 1.0), 1.0)
+            u = u * scale
+        return u

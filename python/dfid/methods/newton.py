@@ -1,0 +1,256 @@
+"""Beyond the thesis: norm-optimal (Gauss-Newton) ILC with run-to-run Anderson acceleration."""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft
+
+from .._arrays import as_signal, positive_float, positive_int
+from ..exceptions import ParameterError
+from ..ident import FirModel
+from ..operator import ModelOperator
+
+__all__ = ["NewtonILC"]
+
+
+class NewtonILC:
+    """Gauss-Newton ILC: ``u ← u + α (ĜᵀĜ + λI)⁻¹ Ĝᵀ e``, accelerated across runs.
+
+    The normal equations are solved matrix-free by conjugate gradients on the model's
+    Toeplitz operator (FFT products), preconditioned by its circulant approximation
+    ``(Ĝ(f)ᴴ Ĝ(f) + λ I)⁻¹`` per frequency line, so a handful of iterations reach ``cg_tol``
+    for any conditioning. MIMO plants are handled whole (no per-path steps).
+
+    On a nonlinear rig the fixed linear model is only an approximation of the plant's
+    tangent, and plain Gauss-Newton converges linearly at the rate of that mismatch. The
+    measured runs are used to correct it: Anderson acceleration (``memory`` > 0) keeps the
+    last few runs' updates and residuals and takes the combination that a multisecant
+    (Broyden type-II) model of the rig predicts to cancel the residual. On a linear rig with
+    an exact model it changes nothing; on the benches' stiffening springs it turns linear
+    convergence into nearly superlinear.
+
+    With ``refine`` the model itself is re-identified around the trajectory being learned:
+    after each accepted run, an FIR correction is fitted by least squares to the last
+    ``refine_runs`` run-to-run differences ``(Δu, Δy - Ĝ Δu)`` (ridge-regularized toward the
+    identified model), so the Newton steps use the rig's average tangent along the target
+    instead of the identification drive's linearization. Anderson acceleration and
+    refinement are alternatives (a changing model breaks the secant history).
+
+    A run whose error grew is rejected by the replication loop, which calls :meth:`relax`:
+    α halves and the secant history is cleared.
+
+    Parameters
+    ----------
+    model : FirModel
+    alpha : float
+        Step on the Gauss-Newton direction, in (0, 1].
+    regularization : float
+        λ relative to λmax(ĜᵀĜ): suppresses the frequencies the model barely transmits
+        (where its inverse would amplify noise and model error).
+    memory : int
+        Runs kept for Anderson acceleration; 0 is plain Gauss-Newton.
+    cg_tol : float
+        Relative residual of the CG solve.
+    cg_maxiter : int
+    refine : bool
+        Re-identify the model from the runs (see above); turns Anderson acceleration off.
+    refine_runs : int
+        Run-to-run differences used by each refit.
+    refine_ridge : float
+        Ridge of the correction fit, relative to the drive differences' energy.
+    """
+
+    name = "Newton ILC"
+
+    def __init__(
+        self,
+        model: FirModel,
+        *,
+        alpha: float = 1.0,
+        regularization: float = 1e-6,
+        memory: int = 5,
+        cg_tol: float = 1e-8,
+        cg_maxiter: int = 100,
+        refine: bool = False,
+        refine_runs: int = 3,
+        refine_ridge: float = 1e-4,
+    ) -> None:
+        if not isinstance(model, FirModel):
+            raise ParameterError("model must be a dfid.FirModel")
+        self.model = model
+        self.alpha = positive_float(alpha, "alpha")
+        if self.alpha > 1:
+            raise ParameterError(f"alpha must be in (0, 1], got {alpha}")
+        self.regularization = positive_float(regularization, "regularization", allow_zero=True)
+        if memory < 0:
+            raise ParameterError(f"memory must be ≥ 0, got {memory}")
+        self.memory = int(memory)
+        self.cg_tol = positive_float(cg_tol, "cg_tol")
+        self.cg_maxiter = positive_int(cg_maxiter, "cg_maxiter")
+        self.refine = bool(refine)
+        self.refine_runs = positive_int(refine_runs, "refine_runs")
+        self.refine_ridge = positive_float(refine_ridge, "refine_ridge")
+        if self.refine:
+            self.memory = 0
+        self.history: list[dict] = []
+
+    def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
+        """Prepare the operator, its preconditioner and λ for ``target``.
+
+        Parameters
+        ----------
+        target : ndarray, shape (samples, n_outputs)
+        fs : float
+        mask : ndarray of bool, shape (samples,), optional
+            The adapted samples: the solve is confined to them.
+        """
+        d = as_signal(target, "target", self.model.n_outputs)
+        k = d.shape[0]
+        self.mask = np.ones(k, bool) if mask is None else np.asarray(mask, bool)
+        self._use(self.model)
+        self._history_u: list[np.ndarray] = []
+        self._history_f: list[np.ndarray] = []
+        self._runs: list[tuple[np.ndarray, np.ndarray]] = []
+        self.history = []
+
+    def _use(self, model: FirModel) -> None:
+        """Build the operator, λ and the circulant preconditioner of ``model``."""
+        k = self.mask.shape[0]
+        self.op = ModelOperator(model, k)
+        self.lam = self.regularization * self.op.lambda_max()
+        # Circulant preconditioner: (GᴴG + λI)⁻¹ per line of the operator's FFT grid.
+        S = self.op.spectrum  # (F, N, M)
+        normal = np.einsum("fnm,fnk->fmk", S.conj(), S)
+        eye = np.eye(self.model.n_inputs)
+        floor = max(self.lam, 1e-12 * self.op.lambda_max())
+        self._precond = np.linalg.inv(normal + floor * eye)
+
+    def _refit(self) -> None:
+        """Fit the model to the run-to-run differences of the last runs."""
+        from .. import _core
+
+        pairs = [
+            (b[0] - a[0], b[1] - a[1]) for a, b in zip(self._runs, self._runs[1:], strict=False)
+        ][-self.refine_runs :]
+        if not pairs:
+            return
+        du = np.concatenate([p[0] for p in pairs])
+        miss = np.concatenate([p[1] - self.op_base.apply(p[0]) for p in pairs])
+        q = self.model.n_taps
+        correction = _core.lstsq_fit(du, miss, q, self.refine_ridge)
+        self._use(FirModel(self.model.taps + correction, self.model.fs))
+
+    def _apply_precond(self, r: np.ndarray) -> np.ndarray:
+        n = self.op.length
+        R = scipy.fft.rfft(r, n=n, axis=0)
+        X = np.einsum("fmk,fk->fm", self._precond, R)
+        return scipy.fft.irfft(X, n=n, axis=0)[: r.shape[0]] * self.mask[:, None]
+
+    def _normal(self, x: np.ndarray) -> np.ndarray:
+        x = x * self.mask[:, None]
+        return self.op.normal(x) * self.mask[:, None] + self.lam * x
+
+    def solve(self, rhs: np.ndarray) -> tuple[np.ndarray, int, float]:
+        """Preconditioned CG for ``(ĜᵀĜ + λI) x = rhs`` over the adapted samples.
+
+        Parameters
+        ----------
+        rhs : ndarray, shape (samples, n_inputs)
+
+        Returns
+        -------
+        x : ndarray, shape (samples, n_inputs)
+        iterations : int
+        residual : float
+            Relative residual reached.
+        """
+        b = rhs * self.mask[:, None]
+        norm_b = np.linalg.norm(b)
+        if norm_b == 0:
+            return np.zeros_like(b), 0, 0.0
+        x = self._apply_precond(b)
+        r = b - self._normal(x)
+        z = self._apply_precond(r)
+        p = z.copy()
+        rz = float(np.vdot(r, z))
+        it = 0
+        res = np.linalg.norm(r) / norm_b
+        while res > self.cg_tol and it < self.cg_maxiter:
+            ap = self._normal(p)
+            step = rz / float(np.vdot(p, ap))
+            x += step * p
+            r -= step * ap
+            res = np.linalg.norm(r) / norm_b
+            it += 1
+            z = self._apply_precond(r)
+            rz_next = float(np.vdot(r, z))
+            p = z + (rz_next / rz) * p
+            rz = rz_next
+        return x, it, float(res)
+
+    def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
+        """The next drive: a Gauss-Newton step, Anderson-combined with the last runs.
+
+        Parameters
+        ----------
+        drive : ndarray, shape (samples, n_inputs)
+        response : ndarray, shape (samples, n_outputs)
+        error : ndarray, shape (samples, n_outputs)
+        """
+        if self.refine:
+            if not hasattr(self, "op_base"):
+                self.op_base = self.op
+            if not self._runs or not np.array_equal(self._runs[-1][0], drive):
+                self._runs.append((drive.copy(), response.copy()))
+                del self._runs[: -(self.refine_runs + 1)]
+                self._refit()
+        step, iterations, residual = self.solve(self.op.adjoint(error))
+        f = self.alpha * step  # the fixed-point residual g(u) - u
+        used = 0
+        if self.memory:
+            if self._history_u and np.array_equal(self._history_u[-1], drive):
+                self._history_u.pop()
+                self._history_f.pop()
+            self._history_u.append(drive.copy())
+            self._history_f.append(f)
+            del self._history_u[: -(self.memory + 1)]
+            del self._history_f[: -(self.memory + 1)]
+        nxt = drive + f
+        if self.memory and len(self._history_u) > 1:
+            dF = np.stack(
+                [
+                    (b - a).ravel()
+                    for a, b in zip(self._history_f, self._history_f[1:], strict=False)
+                ],
+                1,
+            )
+            dU = np.stack(
+                [
+                    (b - a).ravel()
+                    for a, b in zip(self._history_u, self._history_u[1:], strict=False)
+                ],
+                1,
+            )
+            gamma, *_ = np.linalg.lstsq(dF, f.ravel(), rcond=1e-10)
+            nxt = nxt - ((dU + dF) @ gamma).reshape(drive.shape)
+            used = dF.shape[1]
+        self.history.append(
+            {
+                "cg_iterations": iterations,
+                "cg_residual": residual,
+                "alpha": self.alpha,
+                "secants": used,
+            }
+        )
+        return nxt
+
+    def relax(self, factor: float) -> None:
+        """Scale α by ``factor`` and forget the secant history.
+
+        Parameters
+        ----------
+        factor : float
+        """
+        self.alpha *= positive_float(factor, "factor")
+        self._history_u.clear()
+        self._history_f.clear()

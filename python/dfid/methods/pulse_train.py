@@ -1,0 +1,286 @@
+"""Pulse-train Fx-LMS (thesis chapter 4, MIMO chapter 6) and its estimation-based variant
+(chapter 5), with the Fast EB termination criterion."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import _core
+from .._arrays import as_signal, positive_float, positive_int
+from ..exceptions import ParameterError, ShapeError
+from ..ident import FirModel
+from ..operator import ModelOperator
+from ..plants import Plant
+from .base import gradient_step
+
+__all__ = ["EBPTFxLMS", "PTFxLMS", "online_pass"]
+
+
+class PTFxLMS:
+    """Pulse-train Fx-LMS (eq 4.10; MIMO with a step per path, 6.2).
+
+    Each rig run is one pass of the update over the played record. Within a pass no drive
+    sample is read after it is written, so the pass equals ``u += μ Ĝᵀ e``: computed by FFT
+    (``fast=True``, O(K log K)) or by the literal per-sample loop in Rust; they agree to
+    ~1e-12.
+
+    Parameters
+    ----------
+    model : FirModel
+        The identified plant, taps ``(N, M, Q)``.
+    mu : float or array_like, shape (N, M), optional
+        Step. Default from ``step``.
+    safety : float
+        With ``step="svd"``, the fraction of the stability limit ``2 / λmax(ĜᵀĜ)``.
+    step : {"svd", "eq6.1"}
+        The default step rule; see :func:`dfid.methods.base.gradient_step`. The thesis's
+        eq 6.1 is available but fragile, hence not the default.
+    fos : float
+        Factor of safety of eq 6.1.
+    wrap : bool
+        Treat the record as one period (the thesis's ``q = k mod K``): errors in the first
+        Q - 1 samples also update the end of the drive. Off by default: a target that
+        starts and ends at rest gains nothing from it.
+    fast : bool
+        FFT form of the pass instead of the literal loop.
+    """
+
+    name = "PT-Fx-LMS"
+
+    def __init__(
+        self,
+        model: FirModel,
+        mu: float | np.ndarray | None = None,
+        *,
+        safety: float = 0.5,
+        step: str = "svd",
+        fos: float = 50.0,
+        wrap: bool = False,
+        fast: bool = True,
+    ) -> None:
+        if not isinstance(model, FirModel):
+            raise ParameterError("model must be a dfid.FirModel")
+        self.model = model
+        self._mu_given = mu
+        self.safety = safety
+        self.rule = step
+        self.fos = fos
+        self.wrap = bool(wrap)
+        self.fast = bool(fast)
+        self.mu: np.ndarray | None = None
+        self.op: ModelOperator | None = None
+        self.history: list[dict] = []
+
+    def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
+        """Prepare the model operator and the step for ``target``.
+
+        Parameters
+        ----------
+        target : ndarray, shape (samples, n_outputs)
+        fs : float
+        mask : ndarray of bool, shape (samples,), optional
+            The adapted samples; the replication loop confines the update to them.
+        """
+        d = as_signal(target, "target", self.model.n_outputs)
+        self.op = ModelOperator(self.model, d.shape[0], wrap=self.wrap)
+        self.mu = gradient_step(self.op, self._mu_given, self.safety, self.rule, self.fos)
+        self.history = []
+
+    def pass_(self, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
+        """One pass: the drive updated by the error it produced.
+
+        Parameters
+        ----------
+        drive : ndarray, shape (samples, n_inputs)
+        error : ndarray, shape (samples, n_outputs)
+        """
+        if self.op is None or self.mu is None:
+            raise ParameterError("call start(target, fs) first")
+        if self.fast:
+            return drive + self.op.adjoint(error, weights=self.mu)
+        return _core.pt_batch_pass(self.model.taps, self.mu, drive, error, self.wrap)
+
+    def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
+        """The drive after one pass over the played record.
+
+        Parameters
+        ----------
+        drive : ndarray, shape (samples, n_inputs)
+        response : ndarray, shape (samples, n_outputs)
+        error : ndarray, shape (samples, n_outputs)
+        """
+        self.history.append({"mu": float(self.mu.max())})
+        return self.pass_(drive, error)
+
+    def relax(self, factor: float) -> None:
+        """Scale the step by ``factor``.
+
+        Parameters
+        ----------
+        factor : float
+        """
+        self.mu = self.mu * positive_float(factor, "factor")
+
+
+def online_pass(
+    plant: Plant,
+    model: FirModel,
+    drive: object,
+    target: object,
+    mu: float | np.ndarray,
+    *,
+    wrap: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One online PT-Fx-LMS pass, the thesis's simulation set-up: ``plant`` is stepped in
+    Rust from rest sample by sample, and the drive is updated from each sample's error as it
+    goes. Without ``wrap`` this equals playing the drive and then applying the batch pass.
+
+    Parameters
+    ----------
+    plant : Plant
+    model : FirModel
+    drive : array_like, shape (samples, n_inputs)
+    target : array_like, shape (samples, n_outputs)
+    mu : float or array_like, shape (n_outputs, n_inputs)
+    wrap : bool
+
+    Returns
+    -------
+    drive : ndarray, shape (samples, n_inputs)
+        Updated.
+    response : ndarray, shape (samples, n_outputs)
+        What the plant did during the pass.
+    """
+    u = as_signal(drive, "drive", model.n_inputs)
+    d = as_signal(target, "target", model.n_outputs)
+    if u.shape[0] != d.shape[0]:
+        raise ShapeError(f"drive has {u.shape[0]} samples but target has {d.shape[0]}")
+    steps = np.ascontiguousarray(
+        np.broadcast_to(np.asarray(mu, float), (model.n_outputs, model.n_inputs))
+    )
+    plant.reset()
+    return _core.pt_online_pass(plant._handle, model.taps, steps, u, d, bool(wrap))
+
+
+class EBPTFxLMS:
+    """Estimation-based PT-Fx-LMS (chapter 5): between rig runs, ``sims`` passes against the
+    FIR model, toward the target augmented by the model's last miss.
+
+    Before run p's simulations, ``δ_p = ε_{p-1} - γ_{p-1} = Ĝ u_{p-1} - y_{p-1}`` (eq 5.1) and
+    the simulations chase ``D_p = d + δ_p`` (eq 5.2): ``u ← u + μ_s Ĝᵀ (D_p - Ĝ u)`` (5.5). With
+    ``stop_ratio = c`` (Fast EB, eqs 5.7-5.9) a sequence stops at the first s > 2 where the slope
+    ``m_s = 10 log10(Δ_s / Δ_{s-1})`` of ``Δ_s = ‖z_s - y_{p-1}‖²`` falls below ``c`` times the
+    initial slope ``m_i = 10 log10(Δ_2 / Δ_1)``; never in the first sequence.
+
+    Parameters
+    ----------
+    model : FirModel
+    mu_s : float or array_like, shape (N, M), optional
+        Simulation step; default ``safety · 2 / λmax(ĜᵀĜ)``.
+    sims : int
+        Simulation passes per rig run, S.
+    stop_ratio : float, optional
+        c in (0, 1): enables the Fast EB termination.
+    safety : float
+    wrap : bool
+    """
+
+    name = "EB-PT-Fx-LMS"
+
+    def __init__(
+        self,
+        model: FirModel,
+        mu_s: float | np.ndarray | None = None,
+        *,
+        sims: int = 20,
+        stop_ratio: float | None = None,
+        safety: float = 0.5,
+        wrap: bool = False,
+    ) -> None:
+        if not isinstance(model, FirModel):
+            raise ParameterError("model must be a dfid.FirModel")
+        self.model = model
+        self._mu_given = mu_s
+        self.sims = positive_int(sims, "sims")
+        if stop_ratio is not None and not 0 < float(stop_ratio) < 1:
+            raise ParameterError(f"stop_ratio must be in (0, 1), got {stop_ratio}")
+        self.stop_ratio = None if stop_ratio is None else float(stop_ratio)
+        self.safety = safety
+        self.wrap = bool(wrap)
+        self.mu: np.ndarray | None = None
+        self.op: ModelOperator | None = None
+        self.target: np.ndarray | None = None
+        self.history: list[dict] = []
+
+    @property
+    def name_full(self) -> str:
+        return "Fast EB-PT-Fx-LMS" if self.stop_ratio else self.name
+
+    def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
+        """Prepare for ``target``.
+
+        Parameters
+        ----------
+        target : ndarray, shape (samples, n_outputs)
+        fs : float
+        mask : ndarray of bool, shape (samples,), optional
+            The adapted samples: the simulations change the drive and chase the target only
+            there.
+        """
+        self.target = as_signal(target, "target", self.model.n_outputs)
+        k = self.target.shape[0]
+        self.mask = np.ones(k, bool) if mask is None else np.asarray(mask, bool)
+        self.op = ModelOperator(self.model, self.target.shape[0], wrap=self.wrap)
+        self.mu = gradient_step(self.op, self._mu_given, self.safety, "svd", 1.0)
+        self.history = []
+
+    def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
+        """Run one simulation sequence from the played drive.
+
+        Parameters
+        ----------
+        drive : ndarray, shape (samples, n_inputs)
+        response : ndarray, shape (samples, n_outputs)
+        error : ndarray, shape (samples, n_outputs)
+            Target minus response, zero outside the adapted slices.
+        """
+        op = self.op
+        keep = self.mask[:, None]
+        z = op.apply(drive)
+        delta = z - response  # ε_{p-1} - γ_{p-1}
+        first = not self.history
+        goal = np.where(keep, self.target + delta, z)  # D_p; outside the slices, no pull
+        u = drive
+        deltas: list[float] = []
+        sim_nee: list[float] = []
+        energy = float(np.sum(goal**2)) or 1.0
+        stop_at = None
+        for s in range(1, self.sims + 1):
+            u = np.where(keep, u + op.adjoint(goal - z, weights=self.mu), drive)
+            z = op.apply(u)
+            sim_nee.append(float(np.sum((goal - z) ** 2)) / energy)
+            deltas.append(float(np.sum((z - response) ** 2)))
+            if self.stop_ratio and not first and s > 2 and deltas[0] > 0 and deltas[-2] > 0:
+                m_i = 10 * np.log10(deltas[1] / deltas[0])
+                m_s = 10 * np.log10(deltas[-1] / deltas[-2])
+                if m_s < self.stop_ratio * m_i:
+                    stop_at = s
+                    break
+        self.history.append(
+            {
+                "sims": len(deltas),
+                "stopped_early": stop_at is not None,
+                "nee_sim_db": 10 * np.log10(max(sim_nee[-1], 1e-300)),
+                "delta_db": [10 * np.log10(max(v, 1e-300)) for v in deltas],
+            }
+        )
+        return u
+
+    def relax(self, factor: float) -> None:
+        """Scale the simulation step by ``factor``.
+
+        Parameters
+        ----------
+        factor : float
+        """
+        self.mu = self.mu * positive_float(factor, "factor")

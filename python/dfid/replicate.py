@@ -1,0 +1,269 @@
+"""The replication loop: play, measure, update, until the response matches the target."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._arrays import as_signal, positive_float, positive_int
+from .exceptions import DivergenceError, ParameterError, ShapeError
+from .limits import DriveLimits
+from .metrics import max_abs_error, nee_db
+from .rig import Rig
+
+__all__ = ["ConvergenceWarning", "ReplicationResult", "replicate", "slice_mask"]
+
+
+class ConvergenceWarning(UserWarning):
+    """The run budget ended before the target NEE was reached."""
+
+
+@dataclass
+class ReplicationResult:
+    """What a replication produced (scipy ``OptimizeResult`` vocabulary).
+
+    Attributes
+    ----------
+    drive, response, error : ndarray
+        The best accepted run's drive ``(samples, n_inputs)``, response and error
+        ``(samples, n_outputs)`` (error = target - response).
+    nee_db : ndarray, shape (runs, n_outputs)
+        NEE of every rig run, in dB, over the whole record; run 0 plays the initial drive.
+    max_abs_error : ndarray, shape (runs, n_outputs)
+    accepted : ndarray of bool, shape (runs,)
+        False for runs discarded by a step relaxation.
+    runs : int
+        Rig runs made.
+    status : int
+        0: reached ``tol_db``; 1: used the run budget; 2: stopped after ``max_relaxations``
+        consecutive rejected runs.
+    success : bool
+        ``status == 0``.
+    message : str
+    relaxations : list of dict
+        One per rejected run: ``run``, ``factor``, ``nee_db`` of the rejected run.
+    clipped : list of int
+        Runs whose drive was clipped to the limits (only with ``clip=True``).
+    history : list of dict
+        What the method reported for each update (e.g. simulation passes used).
+    """
+
+    drive: np.ndarray
+    response: np.ndarray
+    error: np.ndarray
+    nee_db: np.ndarray
+    max_abs_error: np.ndarray
+    accepted: np.ndarray
+    runs: int
+    status: int
+    message: str
+    relaxations: list[dict] = field(default_factory=list)
+    clipped: list[int] = field(default_factory=list)
+    history: list[dict] = field(default_factory=list)
+
+    @property
+    def success(self) -> bool:
+        return self.status == 0
+
+
+def slice_mask(slices: Sequence[tuple[float, float]] | None, samples: int, fs: float) -> np.ndarray:
+    """Boolean mask ``(samples,)`` of the samples inside any ``(start, stop)`` slice, in s.
+
+    Parameters
+    ----------
+    slices : sequence of (float, float), optional
+        None means the whole record.
+    samples : int
+    fs : float
+    """
+    if slices is None:
+        return np.ones(samples, bool)
+    mask = np.zeros(samples, bool)
+    for pair in slices:
+        try:
+            t0, t1 = (float(v) for v in pair)
+        except (TypeError, ValueError):
+            raise ParameterError(
+                f"each slice must be (start, stop) in seconds, got {pair!r}"
+            ) from None
+        if not 0 <= t0 < t1 or t0 * fs >= samples:
+            raise ParameterError(f"slice {pair} is empty or outside the {samples / fs:g} s record")
+        mask[int(round(t0 * fs)) : int(round(t1 * fs))] = True
+    return mask
+
+
+def replicate(
+    rig: Rig,
+    target: object,
+    method,
+    iterations: int = 50,
+    *,
+    drive: object | None = None,
+    tol_db: float | None = None,
+    limits: DriveLimits | None = None,
+    clip: bool = False,
+    slices: Sequence[tuple[float, float]] | None = None,
+    relax: bool = True,
+    relax_tol: float = 0.0,
+    max_relaxations: int = 8,
+    callback: Callable[[int, dict], None] | None = None,
+    progress: bool = False,
+) -> ReplicationResult:
+    """Iterate drives on ``rig`` until its response matches ``target``.
+
+    Each rig run plays a drive, measures, and asks ``method`` for the next drive. Run 0
+    plays the initial drive (zeros unless given).
+
+    Parameters
+    ----------
+    rig : Rig
+    target : array_like, shape (samples, n_outputs)
+    method : Method
+        e.g. :class:`dfid.PTFxLMS`.
+    iterations : int
+        Rig runs at most, the first included.
+    drive : array_like, shape (samples, n_inputs), optional
+        Initial drive (default zeros).
+    tol_db : float, optional
+        Stop once every output's NEE is at or below this (dB).
+    limits : DriveLimits, optional
+        Default: the rig's ``limits`` attribute, if it has one. No drive that breaks them is
+        passed to ``rig.run``.
+    clip : bool
+        Clip a drive that breaks the limits (recorded in ``clipped``) instead of raising
+        :class:`~dfid.exceptions.DriveLimitError`.
+    slices : sequence of (float, float), optional
+        Adapt only within these time intervals (s): the drive outside stays bit for bit as
+        it was, and the error outside is not used.
+    relax : bool
+        Step-size relaxation (thesis 7.2.3): when a run's error energy (within the slices)
+        grows by more than ``relax_tol`` (a fraction), halve the method's step, discard the
+        run's drive and update again from the previous one.
+    relax_tol : float
+    max_relaxations : int
+        Consecutive rejected runs before giving up (status 2).
+    callback : callable, optional
+        ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
+        ``accepted``, ``drive``, ``response``.
+    progress : bool
+        One line per run on stderr.
+
+    Returns
+    -------
+    ReplicationResult
+
+    Raises
+    ------
+    DriveLimitError
+        A drive broke the limits and ``clip`` is False.
+    DivergenceError
+        The rig's response was not finite.
+    """
+    d = as_signal(target, "target", rig.n_outputs)
+    k, fs = d.shape[0], float(rig.fs)
+    iterations = positive_int(iterations, "iterations")
+    max_relaxations = positive_int(max_relaxations, "max_relaxations")
+    relax_tol = positive_float(relax_tol, "relax_tol", allow_zero=True)
+    u = np.zeros((k, rig.n_inputs)) if drive is None else as_signal(drive, "drive", rig.n_inputs)
+    if u.shape[0] != k:
+        raise ShapeError(f"drive has {u.shape[0]} samples but target has {k}")
+    limits = getattr(rig, "limits", None) if limits is None else limits
+    mask = slice_mask(slices, k, fs)
+    keep = mask[:, None]
+    clipped: list[int] = []
+
+    def play(u: np.ndarray, run: int) -> tuple[np.ndarray, np.ndarray]:
+        if limits is not None and limits.violations(u, fs):
+            if not clip:
+                limits.check(u, fs)
+            u = limits.clip(u, fs)
+            limits.check(u, fs)  # a clip that cannot satisfy every limit still refuses
+            clipped.append(run)
+        y = as_signal(rig.run(u), "response", rig.n_outputs)
+        if y.shape[0] != k:
+            raise ShapeError(f"the rig returned {y.shape[0]} samples for a {k}-sample drive")
+        return u, y
+
+    method.start(d, fs, mask)
+    u, y = play(u, 0)
+    e = d - y
+    nees = [nee_db(e, d)]
+    maxes = [max_abs_error(e)]
+    accepted = [True]
+    relaxations: list[dict] = []
+    energy = float(np.sum((e * keep) ** 2))
+    status, message = 1, f"used the budget of {iterations} rig runs"
+    rejected_in_a_row = 0
+
+    def report(run: int, ok: bool, u: np.ndarray, y: np.ndarray) -> None:
+        if progress:
+            worst = float(np.max(nees[-1]))
+            flag = "" if ok else "  (rejected: step halved)"
+            print(f"[dfid] run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
+        if callback is not None:
+            callback(run, {"nee_db": nees[-1], "accepted": ok, "drive": u, "response": y})
+
+    report(0, True, u, y)
+    for run in range(1, iterations + 1):
+        if tol_db is not None and np.all(nees_accepted_last(nees, accepted) <= tol_db):
+            status, message = 0, f"reached {tol_db} dB NEE on every output"
+            break
+        if run == iterations:
+            break
+        proposal = method.update(u, y, e * keep)
+        proposal = np.where(keep, as_signal(proposal, "drive", rig.n_inputs), u)
+        proposal, y_new = play(proposal, run)
+        e_new = d - y_new
+        if not np.isfinite(e_new).all():
+            raise DivergenceError(f"run {run}: the rig's response is not finite")
+        nees.append(nee_db(e_new, d))
+        maxes.append(max_abs_error(e_new))
+        energy_new = float(np.sum((e_new * keep) ** 2))
+        ok = not relax or energy_new <= (1.0 + relax_tol) * energy
+        accepted.append(ok)
+        report(run, ok, proposal, y_new)
+        if ok:
+            u, y, e, energy = proposal, y_new, e_new, energy_new
+            rejected_in_a_row = 0
+        else:
+            method.relax(0.5)
+            relaxations.append({"run": run, "factor": 0.5, "nee_db": nees[-1].copy()})
+            rejected_in_a_row += 1
+            if rejected_in_a_row >= max_relaxations:
+                status = 2
+                message = (
+                    f"{max_relaxations} runs in a row made the error grow; "
+                    f"step shrunk {2**max_relaxations}x"
+                )
+                break
+    runs = len(nees)
+    if status == 1 and tol_db is not None:
+        warnings.warn(
+            f"replicate: {message} before reaching {tol_db} dB", ConvergenceWarning, stacklevel=2
+        )
+    return ReplicationResult(
+        drive=u,
+        response=y,
+        error=e,
+        nee_db=np.array(nees),
+        max_abs_error=np.array(maxes),
+        accepted=np.array(accepted),
+        runs=runs,
+        status=status,
+        message=message,
+        relaxations=relaxations,
+        clipped=clipped,
+        history=list(getattr(method, "history", [])),
+    )
+
+
+def nees_accepted_last(nees: list[np.ndarray], accepted: list[bool]) -> np.ndarray:
+    """The NEE of the last accepted run."""
+    for value, ok in zip(reversed(nees), reversed(accepted), strict=True):
+        if ok:
+            return value
+    return nees[0]

@@ -1,0 +1,51 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dfid
+from dfid import benches, ident
+
+from conftest import FS
+
+
+@pytest.fixture(scope="module")
+def setups(identification_drive):
+    out = {}
+    for name in ("linear", "piecewise_linear", "mild_cubic", "harsh_cubic"):
+        rig = getattr(benches, name)()
+        model = ident.lstsq(identification_drive, rig.run(identification_drive), 1000, fs=FS)
+        out[name] = rig, model, benches.service_target(rig)
+    return out
+
+
+@pytest.mark.parametrize("name", ["linear", "piecewise_linear", "mild_cubic"])
+def test_newton_ilc_reaches_minus_60_db_within_10_runs(setups, name):
+    rig, model, target = setups[name]
+    r = dfid.replicate(rig, target, dfid.NewtonILC(model, refine=name != "linear"), iterations=10)
+    assert r.nee_db[r.accepted].min() <= -60
+
+
+def test_one_newton_step_inverts_an_exact_linear_model(setups):
+    rig, model, target = setups["linear"]
+    r = dfid.replicate(rig, target, dfid.NewtonILC(model, memory=0), iterations=2)
+    assert r.nee_db[1, 0] < -70
+
+
+def test_the_safeguard_never_ends_a_run_above_where_it_started(setups):
+    rig, model, target = setups["harsh_cubic"]
+    r = dfid.replicate(rig, target, dfid.NewtonILC(model, refine=True), iterations=12)
+    accepted = r.nee_db[r.accepted, 0]
+    assert np.all(np.diff(accepted) <= 1e-12)
+    assert accepted[-1] < -25
+
+
+def test_cg_solves_the_normal_equations(setups):
+    rig, model, target = setups["linear"]
+    m = dfid.NewtonILC(model, regularization=1e-4)
+    m.start(target, FS)
+    rhs = m.op.adjoint(target)
+    x, iterations, residual = m.solve(rhs)
+    lhs = m.op.normal(x) + m.lam * x
+    assert np.linalg.norm(lhs - rhs) <= 1e-7 * np.linalg.norm(rhs)
+    assert residual <= 1e-8 and iterations < 100

@@ -1,0 +1,123 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import dfid
+from dfid import FirModel, ParameterError, benches, ident
+from dfid.methods import online_pass
+from dfid.methods.base import gradient_step
+from dfid.operator import ModelOperator
+
+from conftest import FS, random_fir
+
+
+@pytest.fixture(scope="module")
+def mimo():
+    rng = np.random.default_rng(0)
+    model = FirModel(random_fir(rng, 3, 2, 40), FS)
+    drive = rng.standard_normal((600, 2))
+    error = rng.standard_normal((600, 3))
+    mu = rng.uniform(0.01, 0.05, (3, 2))
+    return model, drive, error, mu
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_literal_and_fft_passes_agree(mimo, wrap):
+    model, drive, error, mu = mimo
+    fast = dfid.PTFxLMS(model, mu, wrap=wrap)
+    literal = dfid.PTFxLMS(model, mu, wrap=wrap, fast=False)
+    target = np.zeros((drive.shape[0], 3))
+    fast.start(target, FS)
+    literal.start(target, FS)
+    a, b = fast.pass_(drive, error), literal.pass_(drive, error)
+    assert np.abs(a - b).max() <= 1e-9 * np.abs(b - drive).max()
+    assert not np.allclose(a, drive)
+
+
+def test_the_fft_pass_is_the_model_adjoint(mimo):
+    model, drive, error, _ = mimo
+    op = ModelOperator(model, drive.shape[0])
+    # <G u, e> = <u, Gᵀ e>: the pass really is the transpose of the model run from rest.
+    assert np.vdot(op.apply(drive), error) == pytest.approx(
+        np.vdot(drive, op.adjoint(error)), rel=1e-10
+    )
+    np.testing.assert_allclose(op.apply(drive), model.simulate(drive), atol=1e-10)
+
+
+def test_online_pass_equals_play_then_batch_pass():
+    rig = benches.random_mimo(2, 2, 4, seed=1)
+    rng = np.random.default_rng(1)
+    drive = rng.standard_normal((800, 2))
+    target = rig.run(rng.standard_normal((800, 2)))
+    x = rng.standard_normal((5000, 2))
+    model = ident.lstsq(x, rig.run(x), 30, fs=FS)
+    mu = np.full((2, 2), 0.05)
+    online, y = online_pass(rig.plant, model, drive, target, mu)
+    played = rig.run(drive)
+    np.testing.assert_array_equal(y, played)
+    pt = dfid.PTFxLMS(model, mu, fast=False)
+    pt.start(target, FS)
+    batch = pt.pass_(drive, target - played)
+    np.testing.assert_allclose(online, batch, rtol=1e-12, atol=1e-14)
+    pt_fast = dfid.PTFxLMS(model, mu)
+    pt_fast.start(target, FS)
+    scale = np.abs(batch - drive).max()
+    assert np.abs(pt_fast.pass_(drive, target - played) - batch).max() <= 1e-9 * scale
+
+
+def test_default_step_is_half_the_stability_limit(mimo):
+    model, drive, _, _ = mimo
+    op = ModelOperator(model, drive.shape[0])
+    # λmax(GᵀG) ≤ max over frequency of σmax(G(f))² (the Toeplitz symbol bound), and is close.
+    grid = np.linspace(0, FS / 2, 4001)
+    symbol = max(np.linalg.svd(h, compute_uv=False)[0] ** 2 for h in model.frf(grid))
+    assert 0.9 * symbol < op.lambda_max() < 1.02 * symbol
+    mu = gradient_step(op, None, 0.5, "svd", 50.0)
+    np.testing.assert_allclose(mu, 1.0 / op.lambda_max())
+    eq61 = gradient_step(op, None, 0.5, "eq6.1", 50.0)
+    energy = (model.taps**2).sum(axis=2)
+    np.testing.assert_allclose(eq61, 2 / (energy * 50.0))
+    with pytest.raises(ParameterError, match="step rule"):
+        gradient_step(op, None, 0.5, "thesis", 50.0)
+
+
+@pytest.fixture(scope="module")
+def bench_models(identification_drive):
+    out = {}
+    for name in ("linear", "piecewise_linear", "mild_cubic"):
+        rig = getattr(benches, name)()
+        out[name] = (
+            rig,
+            ident.lstsq(identification_drive, rig.run(identification_drive), 1000, fs=FS),
+            benches.service_target(rig),
+        )
+    return out
+
+
+@pytest.mark.parametrize("name", ["linear", "piecewise_linear", "mild_cubic"])
+def test_case_study_1_pt_fx_lms_reaches_minus_50_db_in_100_runs(bench_models, name):
+    rig, model, target = bench_models[name]
+    result = dfid.replicate(rig, target, dfid.PTFxLMS(model), iterations=101)
+    assert result.nee_db[-1, 0] <= -50
+    assert result.nee_db[1, 0] < result.nee_db[0, 0]
+
+
+def test_eb_reaches_minus_60_db_within_50_runs_on_the_linear_bench(bench_models):
+    rig, model, target = bench_models["linear"]
+    eb = dfid.replicate(rig, target, dfid.EBPTFxLMS(model, sims=20), iterations=51)
+    assert eb.nee_db[-1, 0] <= -60
+    assert all(h["sims"] == 20 for h in eb.history)
+
+
+def test_fast_eb_stops_early_and_loses_at_most_3_db(bench_models):
+    rig, model, target = bench_models["mild_cubic"]
+    full = dfid.replicate(rig, target, dfid.EBPTFxLMS(model, sims=40), iterations=21)
+    fast = dfid.replicate(
+        rig, target, dfid.EBPTFxLMS(model, sims=40, stop_ratio=0.3), iterations=21
+    )
+    used = sum(h["sims"] for h in fast.history)
+    assert used < 0.8 * sum(h["sims"] for h in full.history)
+    assert fast.nee_db[fast.accepted][-1, 0] <= full.nee_db[full.accepted][-1, 0] + 3.0
+    assert fast.history[0]["sims"] == 40  # never in the first sequence
+    assert all(len(h["delta_db"]) == h["sims"] for h in fast.history)

@@ -1,0 +1,153 @@
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import dfid
+from dfid import DriveLimitError, DriveLimits, benches, ident
+from dfid.replicate import ConvergenceWarning, slice_mask
+
+from conftest import FS
+
+
+class SpyRig:
+    """Wraps a rig and records every drive that reaches it."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        self.played = []
+        for attr in (
+            "fs",
+            "n_inputs",
+            "n_outputs",
+            "input_names",
+            "input_units",
+            "output_names",
+            "output_units",
+        ):
+            setattr(self, attr, getattr(rig, attr))
+
+    def run(self, drive):
+        self.played.append(np.array(drive))
+        return self.rig.run(drive)
+
+
+@pytest.fixture(scope="module")
+def linear_setup(identification_drive):
+    rig = benches.linear()
+    model = ident.lstsq(identification_drive, rig.run(identification_drive), 1000, fs=FS)
+    target, truth = benches.service_target(rig, return_drive=True)
+    return rig, model, target, truth
+
+
+def test_a_drive_over_the_limits_never_reaches_the_rig(linear_setup):
+    rig, model, target, truth = linear_setup
+    spy = SpyRig(rig)
+    limits = DriveLimits(min=0.5 * truth.min(), max=1000.0)
+    with pytest.raises(DriveLimitError, match="not played"):
+        dfid.replicate(spy, target, dfid.NewtonILC(model), iterations=5, limits=limits)
+    assert spy.played  # the zero drive was fine
+    for u in spy.played:
+        assert not limits.violations(u, FS)
+
+
+def test_clipping_is_opt_in_and_recorded(linear_setup):
+    rig, model, target, truth = linear_setup
+    spy = SpyRig(rig)
+    limits = DriveLimits(min=0.8 * truth.min(), max_rate=2e6)
+    r = dfid.replicate(spy, target, dfid.NewtonILC(model), iterations=4, limits=limits, clip=True)
+    assert r.clipped
+    for u in spy.played:
+        assert not limits.violations(u, FS)
+
+
+def test_rig_limits_are_used_when_none_are_given(linear_setup):
+    rig, model, target, _ = linear_setup
+    spy = SpyRig(rig)
+    spy.limits = DriveLimits(max_rms=1.0)
+    with pytest.raises(DriveLimitError, match="rms"):
+        dfid.replicate(spy, target, dfid.PTFxLMS(model), iterations=3)
+
+
+def test_time_slices_leave_the_drive_outside_bit_for_bit(linear_setup):
+    rig, model, target, truth = linear_setup
+    start = truth.copy()
+    mask = slice_mask([(5.0, 7.0), (15.0, 20.0)], truth.shape[0], FS)
+    start[mask] *= 0.5  # spoil the drive inside the slices only
+    spoiled_target = target.copy()
+    r = dfid.replicate(
+        rig,
+        spoiled_target,
+        dfid.PTFxLMS(model),
+        iterations=30,
+        drive=start,
+        slices=[(5.0, 7.0), (15.0, 20.0)],
+    )
+    np.testing.assert_array_equal(r.drive[~mask], start[~mask])
+    assert r.nee_db[-1, 0] < r.nee_db[0, 0] - 20
+
+
+def test_error_outside_the_slices_is_not_used(linear_setup):
+    rig, model, target, truth = linear_setup
+    mask = slice_mask([(5.0, 7.0)], truth.shape[0], FS)
+    elsewhere = target.copy()
+    elsewhere[~mask] += 0.01  # a target change outside the slice must not matter
+    a = dfid.replicate(
+        rig, target, dfid.PTFxLMS(model), iterations=3, drive=truth * 0.9, slices=[(5.0, 7.0)]
+    )
+    b = dfid.replicate(
+        rig, elsewhere, dfid.PTFxLMS(model), iterations=3, drive=truth * 0.9, slices=[(5.0, 7.0)]
+    )
+    np.testing.assert_array_equal(a.drive, b.drive)
+
+
+def test_relaxation_halves_the_step_and_never_lets_the_error_grow(linear_setup):
+    rig, model, target, _ = linear_setup
+    too_big = dfid.PTFxLMS(model, safety=3.0)  # 1.5x the stability limit
+    r = dfid.replicate(rig, target, too_big, iterations=15)
+    assert r.relaxations and all(rel["factor"] == 0.5 for rel in r.relaxations)
+    accepted = r.nee_db[r.accepted, 0]
+    assert np.all(np.diff(accepted) <= 1e-12)
+    assert accepted[-1] < accepted[0]
+    assert not r.accepted.all()
+
+
+def test_tolerance_stops_and_the_budget_warns(linear_setup):
+    rig, model, target, _ = linear_setup
+    r = dfid.replicate(rig, target, dfid.NewtonILC(model), iterations=10, tol_db=-60)
+    assert r.success and r.status == 0 and r.runs <= 3
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        short = dfid.replicate(rig, target, dfid.PTFxLMS(model), iterations=3, tol_db=-100)
+    assert short.status == 1 and not short.success
+    assert any(issubclass(w.category, ConvergenceWarning) for w in caught)
+    assert short.nee_db.shape == (3, 1) and short.max_abs_error.shape == (3, 1)
+
+
+def test_callback_sees_every_run(linear_setup):
+    rig, model, target, _ = linear_setup
+    seen = []
+    dfid.replicate(
+        rig,
+        target,
+        dfid.PTFxLMS(model),
+        iterations=4,
+        callback=lambda run, info: seen.append((run, info["accepted"])),
+    )
+    assert [s[0] for s in seen] == [0, 1, 2, 3]
+
+
+def test_bad_arguments(linear_setup):
+    rig, model, target, _ = linear_setup
+    with pytest.raises(dfid.ShapeError):
+        dfid.replicate(rig, target[:, [0, 0]], dfid.PTFxLMS(model))
+    with pytest.raises(dfid.ShapeError):
+        dfid.replicate(rig, target, dfid.PTFxLMS(model), drive=np.zeros((10, 1)))
+    with pytest.raises(dfid.ParameterError, match="slice"):
+        dfid.replicate(rig, target, dfid.PTFxLMS(model), slices=[(30.0, 40.0)])
+    with pytest.raises(dfid.ParameterError):
+        dfid.replicate(rig, target, dfid.PTFxLMS(model), iterations=0)
+    with pytest.raises(dfid.ParameterError):
+        DriveLimits(min=1.0, max=0.0)
