@@ -9,10 +9,10 @@ import pytest
 
 import dfid
 from dfid import benches, ident, limits, metrics, operator, plants, plot, replicate, rig, signals
-from dfid.methods import base, newton, pulse_train
+from dfid.methods import base, ilc, newton, pulse_train
 
 MODULES = [benches, ident, limits, metrics, operator, plants, plot, replicate, rig, signals]
-MODULES += [base, newton, pulse_train]
+MODULES += [base, ilc, newton, pulse_train]
 
 
 def _public_callables():

@@ -11,6 +11,7 @@
 
 use dfid_core::era::{self, Order};
 use dfid_core::fir::FirBank;
+use dfid_core::fxlms;
 use dfid_core::lms::{self, Options, Variant};
 use dfid_core::plant::{
     self, ContinuousStateSpace, DiscreteStateSpace, FeedbackChannel, LurePlant, Nonlinearity,
@@ -220,6 +221,29 @@ fn pt_online_pass<'py>(
     Ok((matrix(py, w, k, m)?, matrix(py, y, k, n)?))
 }
 
+/// Fx-LMS delayed inverse: returns `(taps (M, N, L), nee (passes, N))`.
+#[pyfunction]
+fn fxlms_inverse<'py>(
+    py: Python<'py>,
+    taps: PyReadonlyArray3<'py, f64>,
+    reference: PyReadonlyArray2<'py, f64>,
+    length: usize,
+    delay: usize,
+    mu: f64,
+    passes: usize,
+) -> PyResult<(Arr3<'py>, Arr2<'py>)> {
+    let bank = bank_of(&taps)?;
+    let rs = slice("reference", &reference)?;
+    let inv = detached(py, |poll| {
+        fxlms::inverse(&bank, rs, length, delay, mu, passes, poll)
+    })?;
+    let (n, m) = (bank.n_outputs(), bank.n_inputs());
+    Ok((
+        PyArray1::from_vec(py, inv.taps).reshape([m, n, length])?,
+        matrix(py, inv.nee, passes, n)?,
+    ))
+}
+
 type Realized<'py> = (Arr2<'py>, Arr2<'py>, Arr2<'py>, Arr2<'py>, Arr1<'py>);
 
 /// ERA from Markov parameters `(N, M, L)`: returns `(A, B, C, D, singular_values)`.
@@ -427,6 +451,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lms_step_bound, m)?)?;
     m.add_function(wrap_pyfunction!(lstsq_fit, m)?)?;
     m.add_function(wrap_pyfunction!(era_realize, m)?)?;
+    m.add_function(wrap_pyfunction!(fxlms_inverse, m)?)?;
     m.add_function(wrap_pyfunction!(pt_batch_pass, m)?)?;
     m.add_function(wrap_pyfunction!(pt_online_pass, m)?)?;
     m.add_class::<PyPlant>()?;

@@ -19,7 +19,7 @@ from .exceptions import (
 )
 from .ident import FirModel, Frf, StateSpace
 from .limits import DriveLimits
-from .methods import EBPTFxLMS, NewtonILC, PTFxLMS
+from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
 from .plants import Plant
 from .replicate import ConvergenceWarning, ReplicationResult, replicate
 from .rig import Rig, SimulatedRig
@@ -35,6 +35,7 @@ __all__ = [
     "DriveLimits",
     "EBPTFxLMS",
     "FirModel",
+    "FreqILC",
     "Frf",
     "NewtonILC",
     "NonFiniteError",
@@ -47,6 +48,7 @@ __all__ = [
     "SimulatedRig",
     "SingularError",
     "StateSpace",
+    "TimeILC",
     "benches",
     "exceptions",
     "ident",

@@ -9,6 +9,7 @@ __all__ = [
     "Plant",
     "era_realize",
     "fir_apply",
+    "fxlms_inverse",
     "lms_identify",
     "lms_step_bound",
     "lstsq_fit",
@@ -35,6 +36,9 @@ def lstsq_fit(x: _F, d: _F, taps: int, ridge: float) -> _F: ...
 def era_realize(
     markov: _F, rows: int, cols: int, order: int | None = None, tol: float = 1e-8
 ) -> tuple[_F, _F, _F, _F, _F]: ...
+def fxlms_inverse(
+    taps: _F, reference: _F, length: int, delay: int, mu: float, passes: int
+) -> tuple[_F, _F]: ...
 def pt_batch_pass(taps: _F, mu: _F, drive: _F, error: _F, wrap: bool) -> _F: ...
 def pt_online_pass(
     plant: Plant, taps: _F, mu: _F, drive: _F, target: _F, wrap: bool

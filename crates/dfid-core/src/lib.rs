@@ -8,6 +8,7 @@
 pub mod era;
 pub mod error;
 pub mod fir;
+pub mod fxlms;
 pub mod kernels;
 pub mod lms;
 pub mod lstsq;

@@ -6,7 +6,8 @@ All follow :class:`Method`; :func:`dfid.replicate` runs any of them against any 
 from __future__ import annotations
 
 from .base import Method
+from .ilc import FreqILC, TimeILC
 from .newton import NewtonILC
 from .pulse_train import EBPTFxLMS, PTFxLMS, online_pass
 
-__all__ = ["EBPTFxLMS", "Method", "NewtonILC", "PTFxLMS", "online_pass"]
+__all__ = ["EBPTFxLMS", "FreqILC", "Method", "NewtonILC", "PTFxLMS", "TimeILC", "online_pass"]
