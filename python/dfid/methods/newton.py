@@ -55,7 +55,8 @@ class NewtonILC:
     refine : bool
         Re-identify the model from the runs (see above); turns Anderson acceleration off.
     refine_runs : int
-        Run-to-run differences used by each refit.
+        Run-to-run differences used by each refit; the latest alone tracks the tangent best
+        on the thesis benches.
     refine_ridge : float
         Ridge of the correction fit, relative to the drive differences' energy.
     """
@@ -72,7 +73,7 @@ class NewtonILC:
         cg_tol: float = 1e-8,
         cg_maxiter: int = 100,
         refine: bool = False,
-        refine_runs: int = 3,
+        refine_runs: int = 1,
         refine_ridge: float = 1e-4,
     ) -> None:
         if not isinstance(model, FirModel):
