@@ -62,8 +62,10 @@ def main() -> None:
             cells = " | ".join(f"{best[min(p, len(best) - 1)]:.1f}" for p in picks)
             hit = np.flatnonzero(best <= -50)
             reach = str(hit[0]) if hit.size else "—"
-            print(f"| {name} | {label} | {cells} | {reach} | {len(r.relaxations)} | {seconds:.1f} |",
-                  flush=True)
+            print(
+                f"| {name} | {label} | {cells} | {reach} | {len(r.relaxations)} | {seconds:.1f} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -56,11 +56,11 @@ def test_online_pass_equals_play_then_batch_pass():
     online, y = online_pass(rig.plant, model, drive, target, mu)
     played = rig.run(drive)
     np.testing.assert_array_equal(y, played)
-    pt = dfid.PTFxLMS(model, mu, fast=False)
+    pt = dfid.PTFxLMS(model, mu, fast=False, output_weights=None, scale_inputs=False)
     pt.start(target, FS)
     batch = pt.pass_(drive, target - played)
     np.testing.assert_allclose(online, batch, rtol=1e-12, atol=1e-14)
-    pt_fast = dfid.PTFxLMS(model, mu)
+    pt_fast = dfid.PTFxLMS(model, mu, output_weights=None, scale_inputs=False)
     pt_fast.start(target, FS)
     scale = np.abs(batch - drive).max()
     assert np.abs(pt_fast.pass_(drive, target - played) - batch).max() <= 1e-9 * scale

@@ -9,6 +9,7 @@ from .._arrays import as_signal, positive_float, positive_int
 from ..exceptions import ParameterError
 from ..ident import FirModel
 from ..operator import ModelOperator
+from .base import input_scale, output_weights
 
 __all__ = ["NewtonILC"]
 
@@ -59,6 +60,8 @@ class NewtonILC:
         on the thesis benches.
     refine_ridge : float
         Ridge of the correction fit, relative to the drive differences' energy.
+    output_weights : {"target", None} or array_like, shape (N,)
+        Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`).
     """
 
     name = "Newton ILC"
@@ -75,6 +78,7 @@ class NewtonILC:
         refine: bool = False,
         refine_runs: int = 1,
         refine_ridge: float = 1e-4,
+        output_weights: str | np.ndarray | None = "target",
     ) -> None:
         if not isinstance(model, FirModel):
             raise ParameterError("model must be a dfid.FirModel")
@@ -91,6 +95,7 @@ class NewtonILC:
         self.refine = bool(refine)
         self.refine_runs = positive_int(refine_runs, "refine_runs")
         self.refine_ridge = positive_float(refine_ridge, "refine_ridge")
+        self.output_weights = output_weights
         if self.refine:
             self.memory = 0
         self.history: list[dict] = []
@@ -108,7 +113,15 @@ class NewtonILC:
         d = as_signal(target, "target", self.model.n_outputs)
         k = d.shape[0]
         self.mask = np.ones(k, bool) if mask is None else np.asarray(mask, bool)
-        self._use(self.model)
+        # Everything runs in weighted output space (W e, W y) and scaled input space
+        # (u = s v): the model becomes W Ĝ S, with each input's column of unit energy, so that
+        # λ (relative to λmax) regularizes every actuator alike whatever its unit.
+        self.weights = output_weights(d, self.output_weights)
+        taps = self.model.taps * self.weights[:, None, None]
+        self.scale = input_scale(taps)
+        self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
+        self._use(self.weighted)
+        self.op_base = self.op
         self._history_u: list[np.ndarray] = []
         self._history_f: list[np.ndarray] = []
         self._runs: list[tuple[np.ndarray, np.ndarray]] = []
@@ -139,7 +152,7 @@ class NewtonILC:
         miss = np.concatenate([p[1] - self.op_base.apply(p[0]) for p in pairs])
         q = self.model.n_taps
         correction = _core.lstsq_fit(du, miss, q, self.refine_ridge)
-        self._use(FirModel(self.model.taps + correction, self.model.fs))
+        self._use(FirModel(self.weighted.taps + correction, self.model.fs))
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
         n = self.op.length
@@ -198,9 +211,10 @@ class NewtonILC:
         response : ndarray, shape (samples, n_outputs)
         error : ndarray, shape (samples, n_outputs)
         """
+        response = response * self.weights
+        error = error * self.weights
+        drive = drive / self.scale
         if self.refine:
-            if not hasattr(self, "op_base"):
-                self.op_base = self.op
             if not self._runs or not np.array_equal(self._runs[-1][0], drive):
                 self._runs.append((drive.copy(), response.copy()))
                 del self._runs[: -(self.refine_runs + 1)]
@@ -243,7 +257,7 @@ class NewtonILC:
                 "secants": used,
             }
         )
-        return nxt
+        return nxt * self.scale
 
     def relax(self, factor: float) -> None:
         """Scale α by ``factor`` and forget the secant history.

@@ -11,7 +11,7 @@ from ..exceptions import ParameterError, ShapeError
 from ..ident import FirModel
 from ..operator import ModelOperator
 from ..plants import Plant
-from .base import gradient_step
+from .base import gradient_step, input_scale, output_weights
 
 __all__ = ["EBPTFxLMS", "PTFxLMS", "online_pass"]
 
@@ -43,6 +43,13 @@ class PTFxLMS:
         starts and ends at rest gains nothing from it.
     fast : bool
         FFT form of the pass instead of the literal loop.
+    output_weights : {"target", None} or array_like, shape (N,)
+        Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`); they
+        matter only for MIMO rigs whose outputs differ in unit or scale.
+    scale_inputs : bool
+        Take the gradient step in scaled drive coordinates (see
+        :func:`dfid.methods.base.input_scale`): a consistent per-input step, unlike eq 6.1's
+        per-path one. No effect on a single-input rig; off for the literal thesis algorithm.
     """
 
     name = "PT-Fx-LMS"
@@ -57,16 +64,20 @@ class PTFxLMS:
         fos: float = 50.0,
         wrap: bool = False,
         fast: bool = True,
+        output_weights: str | np.ndarray | None = "target",
+        scale_inputs: bool = True,
     ) -> None:
         if not isinstance(model, FirModel):
             raise ParameterError("model must be a dfid.FirModel")
         self.model = model
         self._mu_given = mu
+        self.scale_inputs = bool(scale_inputs)
         self.safety = safety
         self.rule = step
         self.fos = fos
         self.wrap = bool(wrap)
         self.fast = bool(fast)
+        self.output_weights = output_weights
         self.mu: np.ndarray | None = None
         self.op: ModelOperator | None = None
         self.history: list[dict] = []
@@ -82,7 +93,11 @@ class PTFxLMS:
             The adapted samples; the replication loop confines the update to them.
         """
         d = as_signal(target, "target", self.model.n_outputs)
-        self.op = ModelOperator(self.model, d.shape[0], wrap=self.wrap)
+        self.weights = output_weights(d, self.output_weights)
+        taps = self.model.taps * self.weights[:, None, None]
+        self.scale = input_scale(taps) if self.scale_inputs else np.ones(self.model.n_inputs)
+        self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
+        self.op = ModelOperator(self.weighted, d.shape[0], wrap=self.wrap)
         self.mu = gradient_step(self.op, self._mu_given, self.safety, self.rule, self.fos)
         self.history = []
 
@@ -96,9 +111,13 @@ class PTFxLMS:
         """
         if self.op is None or self.mu is None:
             raise ParameterError("call start(target, fs) first")
+        error = error * self.weights
+        v = drive / self.scale
         if self.fast:
-            return drive + self.op.adjoint(error, weights=self.mu)
-        return _core.pt_batch_pass(self.model.taps, self.mu, drive, error, self.wrap)
+            v = v + self.op.adjoint(error, weights=self.mu)
+        else:
+            v = _core.pt_batch_pass(self.weighted.taps, self.mu, v, error, self.wrap)
+        return v * self.scale
 
     def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
         """The drive after one pass over the played record.
@@ -183,6 +202,8 @@ class EBPTFxLMS:
         c in (0, 1): enables the Fast EB termination.
     safety : float
     wrap : bool
+    output_weights : {"target", None} or array_like, shape (N,)
+        Per-output weights of the cost (MIMO).
     """
 
     name = "EB-PT-Fx-LMS"
@@ -196,10 +217,12 @@ class EBPTFxLMS:
         stop_ratio: float | None = None,
         safety: float = 0.5,
         wrap: bool = False,
+        output_weights: str | np.ndarray | None = "target",
     ) -> None:
         if not isinstance(model, FirModel):
             raise ParameterError("model must be a dfid.FirModel")
         self.model = model
+        self.output_weights = output_weights
         self._mu_given = mu_s
         self.sims = positive_int(sims, "sims")
         if stop_ratio is not None and not 0 < float(stop_ratio) < 1:
@@ -227,10 +250,14 @@ class EBPTFxLMS:
             The adapted samples: the simulations change the drive and chase the target only
             there.
         """
-        self.target = as_signal(target, "target", self.model.n_outputs)
+        d = as_signal(target, "target", self.model.n_outputs)
+        # The whole sequence runs in weighted output space: W d, W y, W Ĝ.
+        self.weights = output_weights(d, self.output_weights)
+        self.target = d * self.weights
         k = self.target.shape[0]
         self.mask = np.ones(k, bool) if mask is None else np.asarray(mask, bool)
-        self.op = ModelOperator(self.model, self.target.shape[0], wrap=self.wrap)
+        weighted = FirModel(self.model.taps * self.weights[:, None, None], self.model.fs)
+        self.op = ModelOperator(weighted, self.target.shape[0], wrap=self.wrap)
         self.mu = gradient_step(self.op, self._mu_given, self.safety, "svd", 1.0)
         self.history = []
 
@@ -246,6 +273,7 @@ class EBPTFxLMS:
         """
         op = self.op
         keep = self.mask[:, None]
+        response = response * self.weights
         z = op.apply(drive)
         delta = z - response  # ε_{p-1} - γ_{p-1}
         first = not self.history
