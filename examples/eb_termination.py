@@ -1,0 +1,45 @@
+"""Thesis 5.3 (Figs 5.5-5.8): too many simulation passes make EB-PT-Fx-LMS diverge on a
+nonlinear bench; the Fast EB termination (eqs 5.7-5.9) and the replication loop's step
+relaxation each keep it in check.
+
+S = 100 simulation passes per rig run at 0.9 of the stability limit, 15 rig runs. Printed:
+NEE (dB) after runs 1, 4, 8 and 15, the best accepted NEE, and the simulation passes used.
+
+    python examples/eb_termination.py
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import dfid
+from dfid import benches, ident
+from dfid.demo import identification_drive
+
+
+def main() -> None:
+    print("| bench | variant | run 1 | run 4 | run 8 | run 15 | best | passes used |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in ("mild_cubic", "harsh_cubic"):
+        rig = getattr(benches, name)()
+        d = identification_drive(rig.fs)
+        model = ident.lstsq(d, rig.run(d), 1000, fs=rig.fs)
+        target = benches.service_target(rig)
+        for label, c, relax in (
+            ("EB, S = 100", None, False),
+            ("Fast EB, c = 0.3", 0.3, False),
+            ("Fast EB, c = 0.1", 0.1, False),
+            ("EB, S = 100, step relaxation", None, True),
+        ):
+            method = dfid.EBPTFxLMS(model, sims=100, stop_ratio=c, safety=0.9)
+            r = dfid.replicate(rig, target, method, iterations=16, relax=relax)
+            nee = r.nee_db[:, 0]
+            cells = " | ".join(f"{nee[min(i, len(nee) - 1)]:.1f}" for i in (1, 4, 8, 15))
+            best = nee[r.accepted].min()
+            used = sum(h["sims"] for h in r.history)
+            print(f"| {name} | {label} | {cells} | {best:.1f} | {used} |", flush=True)
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    main()
