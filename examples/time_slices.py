@@ -41,7 +41,8 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=100)
     args = parser.parse_args()
     print(
-        "| bench | case | method | NEE before | NEE after | max error outside (mm) | drive outside unchanged |"
+        "| bench | case | method | NEE before | NEE after | max error outside (mm) | "
+        "drive outside unchanged |"
     )
     print("|---|---|---|---|---|---|---|")
     for name in ("linear", "piecewise_linear", "mild_cubic", "harsh_cubic"):
