@@ -76,7 +76,17 @@ class PiecewiseLinear:
 
 
 @dataclass(frozen=True)
-class Saturation:
+class _Interval:
+    lower: float
+    upper: float
+    _kind = ""
+
+    def _spec(self) -> tuple[str, list[float]]:
+        return self._kind, [float(self.lower), float(self.upper)]
+
+
+@dataclass(frozen=True)
+class Saturation(_Interval):
     """``φ(v) = clip(v, lower, upper)``.
 
     Parameters
@@ -85,15 +95,11 @@ class Saturation:
         ``lower ≤ upper``.
     """
 
-    lower: float
-    upper: float
-
-    def _spec(self) -> tuple[str, list[float]]:
-        return "saturation", [float(self.lower), float(self.upper)]
+    _kind = "saturation"
 
 
 @dataclass(frozen=True)
-class DeadZone:
+class DeadZone(_Interval):
     """``φ(v) = 0`` on ``[lower, upper]``, ``v - upper`` above and ``v - lower`` below.
 
     Parameters
@@ -102,11 +108,7 @@ class DeadZone:
         ``lower ≤ upper``.
     """
 
-    lower: float
-    upper: float
-
-    def _spec(self) -> tuple[str, list[float]]:
-        return "dead_zone", [float(self.lower), float(self.upper)]
+    _kind = "dead_zone"
 
 
 Nonlinearity = Polynomial | PiecewiseLinear | Saturation | DeadZone

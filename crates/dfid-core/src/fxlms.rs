@@ -158,15 +158,7 @@ mod tests {
     fn inverts_a_minimum_phase_fir_with_a_delay() {
         // ĝ = [1, 0.5]: its inverse Σ (-0.5)^l z^-l is short and causal.
         let model = FirBank::new(&[1.0, 0.5], 1, 1, 2).unwrap();
-        let mut s = 7u64;
-        let r: Vec<f64> = (0..4000)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect();
+        let r = crate::test_signals::uniform(4000, 7);
         let inv = inverse(&model, &r, 24, 3, 0.05, 20, &mut || false).unwrap();
         // Cascade = δ at 3: w[l] = (-0.5)^(l-3) for l ≥ 3.
         for l in 3..12 {

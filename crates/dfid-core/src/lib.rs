@@ -14,5 +14,7 @@ pub mod lms;
 pub mod lstsq;
 pub mod plant;
 pub mod pulse_train;
+#[cfg(test)]
+mod test_signals;
 
 pub use error::{Error, Result};

@@ -317,15 +317,11 @@ mod tests {
     use super::*;
     use crate::fir::FirBank;
 
-    /// A small deterministic white-ish sequence (xorshift), centred, unit variance-ish.
-    fn noise(len: usize, mut s: u64) -> Vec<f64> {
-        (0..len)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 11) as f64 / (1u64 << 53) as f64 * 3.464 - 1.732
-            })
+    /// White noise of unit variance.
+    fn noise(len: usize, seed: u64) -> Vec<f64> {
+        crate::test_signals::uniform(len, seed)
+            .into_iter()
+            .map(|v| v * 3.464)
             .collect()
     }
 

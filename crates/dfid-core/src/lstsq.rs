@@ -125,16 +125,7 @@ mod tests {
     use super::*;
     use crate::fir::FirBank;
 
-    fn noise(len: usize, mut s: u64) -> Vec<f64> {
-        (0..len)
-            .map(|_| {
-                s ^= s << 13;
-                s ^= s >> 7;
-                s ^= s << 17;
-                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-            })
-            .collect()
-    }
+    use crate::test_signals::uniform as noise;
 
     #[test]
     fn recovers_a_mimo_fir_exactly() {

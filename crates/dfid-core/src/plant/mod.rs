@@ -149,3 +149,11 @@ pub(crate) fn cx_plus_du(c: &[f64], x: &[f64], d: &[f64], u: &[f64], y: &mut [f6
         *yr = acc;
     }
 }
+
+/// `state = x` after checking its length and values.
+pub(crate) fn overwrite_state(state: &mut [f64], x: &[f64]) -> Result<()> {
+    check_len("state", x.len(), state.len())?;
+    check_finite("state", x)?;
+    state.copy_from_slice(x);
+    Ok(())
+}

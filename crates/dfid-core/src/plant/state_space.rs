@@ -1,7 +1,7 @@
 //! Linear state-space plants: continuous time under RK4 with a held input, and discrete time.
 
-use super::{check_abcd, cx_plus_du, mat_vec, mat_vec_add, Plant};
-use crate::error::{check_finite, check_len, Error, Result};
+use super::{check_abcd, cx_plus_du, mat_vec, mat_vec_add, overwrite_state, Plant};
+use crate::error::{Error, Result};
 
 /// `ẋ = A x + B u`, `y = C x + D u`, sampled every `dt` seconds with `u` held over the sample
 /// and integrated by `substeps` classic Runge-Kutta steps per sample.
@@ -97,10 +97,7 @@ impl Plant for ContinuousStateSpace {
         &self.x
     }
     fn set_state(&mut self, x: &[f64]) -> Result<()> {
-        check_len("state", x.len(), self.n_states)?;
-        check_finite("state", x)?;
-        self.x.copy_from_slice(x);
-        Ok(())
+        overwrite_state(&mut self.x, x)
     }
     fn reset(&mut self) {
         self.x.fill(0.0);
@@ -216,10 +213,7 @@ impl Plant for DiscreteStateSpace {
         &self.x
     }
     fn set_state(&mut self, x: &[f64]) -> Result<()> {
-        check_len("state", x.len(), self.n_states)?;
-        check_finite("state", x)?;
-        self.x.copy_from_slice(x);
-        Ok(())
+        overwrite_state(&mut self.x, x)
     }
     fn reset(&mut self) {
         self.x.fill(0.0);
