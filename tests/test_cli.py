@@ -8,11 +8,23 @@ from dfid import cli
 
 def test_demo_writes_a_report(tmp_path):
     out = tmp_path / "report"
-    assert cli.main(["demo", "--bench", "linear", "--out", str(out), "--passes", "5"]) == 0
+    args = ["demo", "--bench", "linear", "--out", str(out), "--passes", "5"]
+    assert cli.main([*args, "--newton-runs", "2", "--pt-runs", "3"]) == 0
     summary = (out / "summary.md").read_text()
     assert "linear bench" in summary and "| LMS |" in summary
-    for name in ("lms_passes.png", "frf.png", "impulse_response.png", "validation.png"):
+    figures = (
+        "lms_passes.png",
+        "frf.png",
+        "impulse_response.png",
+        "validation.png",
+        "replication_nee.png",
+        "replication.png",
+    )
+    for name in figures:
         assert (out / name).stat().st_size > 10_000
+    # Newton ILC inverts the linear bench's exact model in one run.
+    newton = next(line for line in summary.splitlines() if line.startswith("| Newton ILC |"))
+    assert float(newton.split("|")[2]) < -60
     # The linear bench is identified to the FIR truncation floor.
     row = next(line for line in summary.splitlines() if line.startswith("| least squares |"))
     assert float(row.split("|")[2]) < -60

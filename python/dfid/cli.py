@@ -35,12 +35,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--version", action="version", version=f"dfid {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="identify a thesis bench end to end and write a report")
+    demo = sub.add_parser(
+        "demo", help="identify a thesis bench, replicate its service target, write a report"
+    )
     demo.add_argument("--bench", default="mild_cubic", choices=sorted(BENCHES))
     demo.add_argument("--out", default="dfid-report", help="report folder (default: dfid-report)")
     demo.add_argument("--taps", type=int, default=1000)
     demo.add_argument("--passes", type=int, default=100)
     demo.add_argument("--seed", type=int, default=7)
+    demo.add_argument("--newton-runs", type=int, default=10, help="Newton ILC rig runs")
+    demo.add_argument("--pt-runs", type=int, default=30, help="PT-Fx-LMS rig runs")
     demo.add_argument("-v", "--verbose", action="store_true", help="print each stage")
     demo.set_defaults(func=_demo)
     args = parser.parse_args(argv)

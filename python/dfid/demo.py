@@ -1,9 +1,11 @@
-"""The README's main job: identify a thesis bench end to end and write a report folder.
+"""The README's main job: replicate a service target on a thesis bench end to end and write
+a report folder.
 
-Until the replication loop lands this is the identification half of the workflow: play a
-white-pink identification drive (thesis Fig 3.5) on the bench, fit 1000-tap FIR models by
-LMS and by least squares, check them against an H1 estimate, and validate them on the drive
-that produces the service target (thesis Fig 3.4).
+Identification: play a white-pink identification drive (thesis Fig 3.5) on the bench, fit
+1000-tap FIR models by LMS and by least squares, check them against an H1 estimate, and
+validate them on the drive that produces the service target (thesis Fig 3.4). Replication:
+iterate drives for the service target with Newton ILC (refined from the runs) and, for
+comparison, the thesis's PT-Fx-LMS, within the bench's drive limits.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from . import benches, ident, metrics, plot, signals
+from .limits import DriveLimits
+from .methods import NewtonILC, PTFxLMS
+from .replicate import replicate
 
 __all__ = ["BENCHES", "DemoResult", "identification_drive", "run"]
 
@@ -43,6 +48,7 @@ class DemoResult:
     bench: str
     lms_pass_nee_db: np.ndarray
     lms_prior_nee_db: np.ndarray
+    replication_nee_db: dict[str, np.ndarray]
     nee_db: dict[str, dict[str, float]]
     seconds: dict[str, float]
     files: list[Path] = field(default_factory=list)
@@ -56,6 +62,8 @@ def run(
     taps: int = 1000,
     passes: int = 100,
     seed: int = 7,
+    newton_runs: int = 10,
+    pt_runs: int = 30,
     progress: bool = False,
 ) -> DemoResult:
     """Identify ``bench`` and write ``summary.md`` (and PNG figures with matplotlib) to ``out``.
@@ -71,6 +79,8 @@ def run(
         LMS passes over the identification record.
     seed : int
         Seeds the identification drive and the service target.
+    newton_runs, pt_runs : int
+        Rig runs after the first (zero-drive) one for each replication method.
     progress : bool
         Print each stage as it starts.
     """
@@ -121,7 +131,31 @@ def run(
     }
     lms_curve = 10 * np.log10(lms_model.nee_history[:, 0])
     prior_curve = 10 * np.log10(lms_model.prior_nee_history[:, 0])
-    result = DemoResult(bench, lms_curve, prior_curve, nee_db, seconds)
+    # A force actuator of the bench's size: ±40 kN, 4 MN/s.
+    limits = DriveLimits(min=-40e3, max=40e3, max_rate=4e6)
+    runs = {
+        "Newton ILC": timed(
+            "replication, Newton ILC",
+            replicate,
+            rig,
+            target,
+            NewtonILC(ls_model, refine=True),
+            iterations=newton_runs + 1,
+            tol_db=-80.0,
+            limits=limits,
+        ),
+        "PT-Fx-LMS": timed(
+            "replication, PT-Fx-LMS",
+            replicate,
+            rig,
+            target,
+            PTFxLMS(ls_model),
+            iterations=pt_runs + 1,
+            limits=limits,
+        ),
+    }
+    curves = {label: r.nee_db[:, 0] for label, r in runs.items()}
+    result = DemoResult(bench, lms_curve, prior_curve, curves, nee_db, seconds)
 
     if plot.available():
         figures = {
@@ -142,6 +176,19 @@ def run(
                 input_units=rig.input_units,
             ),
             "impulse_response.png": plot.impulse_response(models),
+            "replication_nee.png": plot.nee_history(
+                curves,
+                title=f"Replication of the service target on the {bench} bench",
+                xlabel="rig run",
+                start=0,
+            ),
+            "replication.png": plot.time_histories(
+                fs,
+                target[:, 0],
+                {f"{label}, run {r.runs - 1}": r.response[:, 0] for label, r in runs.items()},
+                unit="m",
+                title="Target and the final responses",
+            ),
             "validation.png": plot.time_histories(
                 fs,
                 target[:, 0],
@@ -166,13 +213,25 @@ def _summary(r: DemoResult, rig, taps: int, passes: int, frf: ident.Frf) -> str:
     band = f"{coherent.min():.1f}-{coherent.max():.1f} Hz" if coherent.size else "none"
     picks = sorted({0, 9, 49, passes - 1} & set(range(passes)))
     lines = [
-        f"# dfid identification report: {r.bench} bench",
+        f"# dfid report: {r.bench} bench",
+        "",
+        "## Replication of the service target (NEE in dB per rig run; run 0 plays zeros)",
+        "",
+        "| method | " + " | ".join(f"run {i}" for i in (1, 2, 3, 5, 10)) + " | last | runs |",
+        "|---|" + "---|" * 7,
+    ]
+    for label, curve in r.replication_nee_db.items():
+        cells = " | ".join(f"{curve[i]:.1f}" if i < curve.size else "" for i in (1, 2, 3, 5, 10))
+        lines.append(f"| {label} | {cells} | {curve[-1]:.1f} | {curve.size - 1} |")
+    lines += [
+        "",
+        "## Identification",
         "",
         f"Rig: {rig!r}. Drive: 25 s white-pink force, 3 kN RMS about -5 kN. "
         f"Models: {taps}-tap FIR by LMS ({passes} passes, step {LMS_SAFETY} × the eq 2.28 bound) "
         "and by least squares.",
         "",
-        "## Model output NEE (dB, thesis eq 2.51)",
+        "### Model output NEE (dB, thesis eq 2.51)",
         "",
         "| model | identification record | service target (exact drive) |",
         "|---|---|---|",
@@ -181,7 +240,7 @@ def _summary(r: DemoResult, rig, taps: int, passes: int, frf: ident.Frf) -> str:
         lines.append(f"| {label} | {v['identification record']:.1f} | {v['service target']:.1f} |")
     lines += [
         "",
-        "## LMS NEE by pass (dB)",
+        "### LMS NEE by pass (dB)",
         "",
         "| pass | " + " | ".join(str(p + 1) for p in picks) + " |",
         "|---|" + "---|" * len(picks),

@@ -34,21 +34,29 @@ def _figure(rows: int = 1, cols: int = 1, *, size: tuple[float, float] = (8.0, 4
     return fig, axes
 
 
-def nee_history(curves: Mapping[str, np.ndarray], *, title: str = "NEE per pass"):
+def nee_history(
+    curves: Mapping[str, np.ndarray],
+    *,
+    title: str = "NEE per pass",
+    xlabel: str = "pass",
+    start: int = 1,
+):
     """NEE in dB against pass (or run) number.
 
     Parameters
     ----------
     curves : mapping of str to array_like, shape (passes,)
         One labelled line each, in dB.
-    title : str
+    title, xlabel : str
+    start : int
+        Number of the first point (1 for passes, 0 for rig runs from the zero drive).
     """
     fig, axes = _figure()
     ax = axes[0, 0]
     for label, curve in curves.items():
         curve = np.asarray(curve, float)
-        ax.plot(np.arange(1, curve.size + 1), curve, marker="o", markersize=2, label=label)
-    ax.set_xlabel("pass")
+        ax.plot(np.arange(start, start + curve.size), curve, marker="o", markersize=2, label=label)
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("NEE (dB)")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
