@@ -209,7 +209,7 @@ def replicate(
 
     report(0, True, u, y)
     for run in range(1, iterations + 1):
-        if tol_db is not None and np.all(nees_accepted_last(nees, accepted) <= tol_db):
+        if tol_db is not None and np.all(_last_accepted(nees, accepted) <= tol_db):
             status, message = 0, f"reached {tol_db} dB NEE on every output"
             break
         if run == iterations:
@@ -261,7 +261,7 @@ def replicate(
     )
 
 
-def nees_accepted_last(nees: list[np.ndarray], accepted: list[bool]) -> np.ndarray:
+def _last_accepted(nees: list[np.ndarray], accepted: list[bool]) -> np.ndarray:
     """The NEE of the last accepted run."""
     for value, ok in zip(reversed(nees), reversed(accepted), strict=True):
         if ok:

@@ -235,10 +235,6 @@ class EBPTFxLMS:
         self.target: np.ndarray | None = None
         self.history: list[dict] = []
 
-    @property
-    def name_full(self) -> str:
-        return "Fast EB-PT-Fx-LMS" if self.stop_ratio else self.name
-
     def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
         """Prepare for ``target``.
 
