@@ -60,7 +60,11 @@ def main() -> None:
         for case, (goal, start) in cases.items():
             for label, method, runs in (
                 ("PT-Fx-LMS", dfid.PTFxLMS(model), args.runs),
-                ("Newton ILC", dfid.NewtonILC(model, refine=True), min(args.runs, 20)),
+                (
+                    "Newton ILC (full error)",
+                    dfid.NewtonILC(model, refine=True, full_error=True),
+                    min(args.runs, 20),
+                ),
             ):
                 r = dfid.replicate(
                     rig, goal, method, iterations=runs + 1, drive=start, slices=SLICES

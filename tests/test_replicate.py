@@ -151,3 +151,16 @@ def test_bad_arguments(linear_setup):
         dfid.replicate(rig, target, dfid.PTFxLMS(model), iterations=0)
     with pytest.raises(dfid.ParameterError):
         DriveLimits(min=1.0, max=0.0)
+
+
+def test_newton_ilc_in_slices_with_the_full_error(linear_setup):
+    rig, model, target, truth = linear_setup
+    slices = [(5.0, 7.0), (15.0, 20.0)]
+    mask = slice_mask(slices, truth.shape[0], FS)
+    start = truth.copy()
+    start[mask] *= 0.5
+    method = dfid.NewtonILC(model, full_error=True)
+    r = dfid.replicate(rig, target, method, iterations=6, drive=start, slices=slices)
+    np.testing.assert_array_equal(r.drive[~mask], start[~mask])
+    assert r.nee_db[r.accepted, 0].min() < -60
+    assert np.abs(r.error[~mask]).max() < 1e-5  # m: no error bought just after the slices

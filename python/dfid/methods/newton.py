@@ -62,6 +62,10 @@ class NewtonILC:
         Ridge of the correction fit, relative to the drive differences' energy.
     output_weights : {"target", None} or array_like, shape (N,)
         Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`).
+    full_error : bool
+        With time slices, minimise the error over the whole record (the drive still changes
+        only inside the slices) instead of the in-slice error alone, so a correction cannot
+        buy in-slice accuracy with error just after a slice.
     """
 
     name = "Newton ILC"
@@ -79,10 +83,12 @@ class NewtonILC:
         refine_runs: int = 1,
         refine_ridge: float = 1e-4,
         output_weights: str | np.ndarray | None = "target",
+        full_error: bool = False,
     ) -> None:
         if not isinstance(model, FirModel):
             raise ParameterError("model must be a dfid.FirModel")
         self.model = model
+        self.full_error = bool(full_error)
         self.alpha = positive_float(alpha, "alpha")
         if self.alpha > 1:
             raise ParameterError(f"alpha must be in (0, 1], got {alpha}")
@@ -117,6 +123,7 @@ class NewtonILC:
         # (u = s v): the model becomes W Ĝ S, with each input's column of unit energy, so that
         # λ (relative to λmax) regularizes every actuator alike whatever its unit.
         self.weights = output_weights(d, self.output_weights)
+        self.target = d
         taps = self.model.taps * self.weights[:, None, None]
         self.scale = input_scale(taps)
         self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
@@ -211,6 +218,8 @@ class NewtonILC:
         response : ndarray, shape (samples, n_outputs)
         error : ndarray, shape (samples, n_outputs)
         """
+        if self.full_error:
+            error = self.target - response
         response = response * self.weights
         error = error * self.weights
         drive = drive / self.scale
