@@ -8,10 +8,34 @@ import re
 import pytest
 
 import dfid
-from dfid import benches, ident, limits, metrics, operator, plants, plot, replicate, rig, signals
+from dfid import (
+    benches,
+    ident,
+    limits,
+    metrics,
+    operator,
+    plants,
+    plot,
+    replicate,
+    rig,
+    signals,
+    transfer,
+)
 from dfid.methods import base, ilc, newton, pulse_train
 
-MODULES = [benches, ident, limits, metrics, operator, plants, plot, replicate, rig, signals]
+MODULES = [
+    benches,
+    ident,
+    limits,
+    metrics,
+    operator,
+    plants,
+    plot,
+    replicate,
+    rig,
+    signals,
+    transfer,
+]
 MODULES += [base, ilc, newton, pulse_train]
 
 

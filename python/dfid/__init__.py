@@ -6,7 +6,7 @@ Arrays are float64 ``(samples, channels)`` in SI units; every random thing takes
 
 from __future__ import annotations
 
-from . import benches, exceptions, ident, methods, metrics, plants, signals
+from . import benches, exceptions, ident, methods, metrics, plants, signals, transfer
 from .exceptions import (
     DaqError,
     DfidError,
@@ -57,4 +57,5 @@ __all__ = [
     "plants",
     "replicate",
     "signals",
+    "transfer",
 ]
