@@ -2,41 +2,34 @@
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import re
 
 import pytest
 
 import dfid
-from dfid import (
-    benches,
-    ident,
-    limits,
-    metrics,
-    operator,
-    plants,
-    plot,
-    replicate,
-    rig,
-    signals,
-    transfer,
-)
-from dfid.methods import base, ilc, newton, pulse_train
 
 MODULES = [
-    benches,
-    ident,
-    limits,
-    metrics,
-    operator,
-    plants,
-    plot,
-    replicate,
-    rig,
-    signals,
-    transfer,
+    importlib.import_module(f"dfid.{name}")
+    for name in (
+        "benches",
+        "ident",
+        "limits",
+        "metrics",
+        "operator",
+        "plants",
+        "plot",
+        "replicate",
+        "rig",
+        "signals",
+        "transfer",
+        "methods.base",
+        "methods.ilc",
+        "methods.newton",
+        "methods.pulse_train",
+    )
 ]
-MODULES += [base, ilc, newton, pulse_train]
 
 
 def _public_callables():
