@@ -13,7 +13,12 @@ import dfid
 MODULES = [
     importlib.import_module(f"dfid.{name}")
     for name in (
+        "acoustic",
+        "alignment",
         "benches",
+        "daq.analog_discovery",
+        "daq.room",
+        "daq.sound_device",
         "ident",
         "limits",
         "metrics",

@@ -6,7 +6,8 @@ Arrays are float64 ``(samples, channels)`` in SI units; every random thing takes
 
 from __future__ import annotations
 
-from . import benches, exceptions, ident, methods, metrics, plants, signals, transfer
+from . import acoustic, benches, daq, exceptions, ident, methods, metrics, plants, signals, transfer
+from .alignment import align
 from .exceptions import (
     DaqError,
     DfidError,
@@ -22,7 +23,7 @@ from .limits import DriveLimits
 from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
 from .plants import Plant
 from .replicate import ConvergenceWarning, ReplicationResult, replicate
-from .rig import Rig, SimulatedRig
+from .rig import ModelRig, Rig, SimulatedRig
 
 __version__ = "0.1.0"
 
@@ -37,6 +38,7 @@ __all__ = [
     "FirModel",
     "FreqILC",
     "Frf",
+    "ModelRig",
     "NewtonILC",
     "NonFiniteError",
     "PTFxLMS",
@@ -49,7 +51,10 @@ __all__ = [
     "SingularError",
     "StateSpace",
     "TimeILC",
+    "acoustic",
+    "align",
     "benches",
+    "daq",
     "exceptions",
     "ident",
     "methods",

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -11,7 +11,11 @@ from ._arrays import as_signal, rng_from
 from .exceptions import ShapeError
 from .plants import Plant
 
-__all__ = ["Rig", "SimulatedRig"]
+if TYPE_CHECKING:
+    from .ident import FirModel
+    from .limits import DriveLimits
+
+__all__ = ["ModelRig", "Rig", "SimulatedRig"]
 
 
 @runtime_checkable
@@ -150,3 +154,42 @@ class SimulatedRig:
             snr_db=float(snr_db),
             seed=seed,
         )
+
+
+class ModelRig:
+    """An identified FIR model standing in for a rig: model-in-the-loop iteration (7.2.3)
+    and estimation-based simulation passes run against it.
+
+    Parameters
+    ----------
+    model : FirModel
+    limits : DriveLimits, optional
+        The real rig's limits, so that drives found against the model respect them.
+    """
+
+    def __init__(self, model: FirModel, *, limits: DriveLimits | None = None) -> None:
+        self.model = model
+        self.fs = model.fs
+        self.n_inputs = model.n_inputs
+        self.n_outputs = model.n_outputs
+        self.input_names = _names(None, "u", self.n_inputs, "input_names")
+        self.input_units = ("",) * self.n_inputs
+        self.output_names = _names(None, "y", self.n_outputs, "output_names")
+        self.output_units = ("",) * self.n_outputs
+        self.limits = limits
+
+    def __repr__(self) -> str:
+        return f"ModelRig({self.n_inputs} in x {self.n_outputs} out, {self.model.n_taps} taps)"
+
+    def run(self, drive: object) -> np.ndarray:
+        """The model's response to ``drive`` from rest.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, n_inputs)
+
+        Returns
+        -------
+        ndarray, shape (samples, n_outputs)
+        """
+        return self.model.simulate(drive)

@@ -1,0 +1,138 @@
+"""A sound card as a rig, through ``sounddevice`` (needs the system PortAudio library)."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+from types import ModuleType
+
+import numpy as np
+
+from .._arrays import positive_float
+from ..exceptions import DaqError, ParameterError
+from ..limits import DriveLimits
+from .base import checked_drive
+
+__all__ = ["SoundDeviceRig", "available"]
+
+
+def _import() -> ModuleType:
+    try:
+        return importlib.import_module("sounddevice")
+    except (ImportError, OSError) as exc:  # OSError: PortAudio itself is missing
+        raise DaqError(
+            "SoundDeviceRig needs the sounddevice package and the PortAudio library "
+            "(pip install sounddevice; Debian: apt-get install libportaudio2)"
+        ) from exc
+
+
+def available() -> bool:
+    """Whether ``sounddevice`` and PortAudio can be loaded here."""
+    try:
+        _import()
+    except DaqError:
+        return False
+    return True
+
+
+def _channels(given: Sequence[int], name: str) -> tuple[int, ...]:
+    chans = tuple(int(c) for c in given)
+    if not chans or len(set(chans)) != len(chans) or min(chans) < 1:
+        raise ParameterError(f"{name} must be distinct channel numbers from 1, got {given}")
+    return chans
+
+
+class SoundDeviceRig:
+    """Play a drive on sound-card outputs and record inputs in the same stream.
+
+    The way to reproduce chapter 7 at a desk: a speaker on an output, a microphone on an
+    input. The drive is in sound-card full-scale units (±1); the response likewise.
+    One ``playrec`` call per run, so playback and recording share the card's clock; the
+    card's own input-output latency stays in the record (align it, or iterate with the model
+    in the loop, see :mod:`dfid.acoustic`).
+
+    Parameters
+    ----------
+    fs : float
+        Sample rate (Hz); the card must support it.
+    speakers : sequence of int
+        Output channel numbers (from 1) that the drive's columns go to.
+    mics : sequence of int
+        Input channel numbers (from 1) recorded, in the response's column order.
+    device : int or str, optional
+        A PortAudio device (``sounddevice.query_devices()``); default the system's.
+    limits : DriveLimits, optional
+        Default ±0.9 full scale, below the card's clipping.
+    backend : module, optional
+        Stands in for ``sounddevice`` (tests pass a fake).
+    """
+
+    def __init__(
+        self,
+        fs: float = 48_000.0,
+        *,
+        speakers: Sequence[int] = (1,),
+        mics: Sequence[int] = (1,),
+        device: int | str | None = None,
+        limits: DriveLimits | None = None,
+        backend: ModuleType | None = None,
+    ) -> None:
+        self.fs = positive_float(fs, "fs")
+        self.speakers = _channels(speakers, "speakers")
+        self.mics = _channels(mics, "mics")
+        self.device = device
+        self.limits = DriveLimits(min=-0.9, max=0.9) if limits is None else limits
+        self._sd = _import() if backend is None else backend
+        self.n_inputs = len(self.speakers)
+        self.n_outputs = len(self.mics)
+        self.input_names = tuple(f"out {c}" for c in self.speakers)
+        self.input_units = ("FS",) * self.n_inputs
+        self.output_names = tuple(f"in {c}" for c in self.mics)
+        self.output_units = ("FS",) * self.n_outputs
+
+    def __repr__(self) -> str:
+        return (
+            f"SoundDeviceRig(fs={self.fs:g}, speakers={list(self.speakers)}, "
+            f"mics={list(self.mics)}, device={self.device!r})"
+        )
+
+    def run(self, drive: object) -> np.ndarray:
+        """Play ``drive`` and record, blocking until done.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, n_inputs)
+            Full-scale units.
+
+        Returns
+        -------
+        ndarray, shape (samples, n_outputs)
+
+        Raises
+        ------
+        DriveLimitError
+            The drive exceeds ``limits``; nothing was played.
+        DaqError
+            PortAudio failed, or a buffer over- or underran (the record has a gap).
+        """
+        u = checked_drive(drive, self.n_inputs, self.limits, self.fs)
+        sd = self._sd
+        try:
+            y = sd.playrec(
+                u.astype(np.float32),
+                samplerate=self.fs,
+                input_mapping=list(self.mics),
+                output_mapping=list(self.speakers),
+                device=self.device,
+                dtype="float32",
+                blocking=True,
+            )
+            status = sd.get_status()
+        except sd.PortAudioError as exc:
+            raise DaqError(f"the sound card failed: {exc}") from exc
+        if status.input_overflow or status.output_underflow:
+            raise DaqError(f"the stream dropped samples ({status}); the record has a gap")
+        y = np.asarray(y, dtype=np.float64)
+        if y.shape != (u.shape[0], self.n_outputs):
+            raise DaqError(f"the card returned shape {y.shape}, not {(u.shape[0], self.n_outputs)}")
+        return y
