@@ -74,10 +74,10 @@ def shift(x: object, lag: float) -> np.ndarray:
     return out
 
 
-def _refine(spectrum: np.ndarray, n: int, lag: float, steps: int = 6) -> float:
+def _refine(spectrum: np.ndarray, n: int, lag: float, steps: int = 6) -> tuple[float, float]:
     """Newton steps on the band-limited cross-correlation ``c(τ) = Re Σ_f w S(f) e^{jωτ}``
     from the whole-sample peak: an unbiased fractional delay, where a parabola through three
-    samples of the peak is biased toward the nearest sample."""
+    samples of the peak is biased toward the nearest sample. Returns ``(τ, c(τ))``."""
     omega = 2 * np.pi * np.fft.rfftfreq(n)
     w = np.full(omega.size, 2.0)
     w[0] = 1.0
@@ -95,7 +95,9 @@ def _refine(spectrum: np.ndarray, n: int, lag: float, steps: int = 6) -> float:
         tau += float(np.clip(step, -0.5, 0.5))
         if abs(step) < 1e-9:
             break
-    return tau if abs(tau - lag) <= 1.0 else lag
+    if abs(tau - lag) > 1.0:
+        tau = lag
+    return tau, float(np.sum((s * np.exp(1j * omega * tau)).real) / n)
 
 
 def align(
@@ -144,12 +146,12 @@ def align(
     lags = np.arange(-limit, limit + 1)
     values = cross[lags % n]
     i = int(np.argmax(values))
-    lag = float(lags[i])
+    lag, peak = float(lags[i]), float(values[i])
     if fractional:
-        lag = _refine(spectrum, n, lag)
+        lag, peak = _refine(spectrum, n, lag)
     return Alignment(
         aligned=shift(y, lag),
         lag=lag,
         seconds=lag / fs,
-        correlation=float(values[i] / np.sqrt(ey * ed)),
+        correlation=peak / np.sqrt(ey * ed),
     )

@@ -191,5 +191,13 @@ class ModelRig:
         Returns
         -------
         ndarray, shape (samples, n_outputs)
+
+        Raises
+        ------
+        DriveLimitError
+            The drive exceeds ``limits``.
         """
-        return self.model.simulate(drive)
+        u = as_signal(drive, "drive", self.n_inputs)
+        if self.limits is not None:
+            self.limits.check(u, self.fs)
+        return self.model.simulate(u)

@@ -121,24 +121,29 @@ def _sinc_kernel(frac: np.ndarray) -> np.ndarray:
     """
     offsets = np.arange(-_HALF + 1, _HALF + 1)
     x = offsets - frac[..., None]
+    # sin(π(o - f)) = (-1)^(o+1) sin(πf) for whole o: one sine per position, not per tap.
+    sign = np.where(offsets % 2 == 0, -1.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kernel = sign * np.sin(np.pi * frac)[..., None] / (np.pi * x)
+    kernel[x == 0] = 1.0
     window = np.kaiser(2 * _HALF + 1, _KAISER_BETA)
-    # Evaluate the Kaiser window at the continuous offset by interpolating its samples.
-    w = np.interp(x, np.arange(-_HALF, _HALF + 1), window, left=0.0, right=0.0)
-    kernel = np.sinc(x) * w
+    # The Kaiser window at the continuous offset, interpolated from its samples.
+    kernel *= np.interp(x, np.arange(-_HALF, _HALF + 1), window, left=0.0, right=0.0)
     return kernel / kernel.sum(axis=-1, keepdims=True)  # unit gain at DC
 
 
 def _resample(x: np.ndarray, positions: np.ndarray, block: int = 16384) -> np.ndarray:
-    """Band-limited values of ``x`` (1-D, zero outside) at fractional sample ``positions``."""
-    out = np.empty(positions.shape[0])
-    pad = np.concatenate([np.zeros(_HALF), x, np.zeros(_HALF + 1)])
+    """Band-limited values of ``x`` ``(samples, channels)``, zero outside, at fractional
+    sample ``positions``; returns ``(positions, channels)``."""
+    out = np.empty((positions.shape[0], x.shape[1]))
+    pad = np.concatenate([np.zeros((_HALF, x.shape[1])), x, np.zeros((_HALF + 1, x.shape[1]))])
     offsets = np.arange(-_HALF + 1, _HALF + 1)
     for start in range(0, positions.size, block):
         p = positions[start : start + block]
         base = np.floor(p)
         idx = base.astype(np.int64)[:, None] + offsets[None, :] + _HALF
-        np.clip(idx, 0, pad.size - 1, out=idx)
-        out[start : start + block] = np.einsum("ij,ij->i", pad[idx], _sinc_kernel(p - base))
+        np.clip(idx, 0, pad.shape[0] - 1, out=idx)
+        out[start : start + block] = np.einsum("ijc,ij->ic", pad[idx], _sinc_kernel(p - base))
     return out
 
 
@@ -440,7 +445,7 @@ class AcousticRoom:
             p += self._rng.standard_normal(p.shape) * (P_REF * 10 ** (self.noise_spl / 20))
         v = sps.sosfilt(self._mic_sos, p * self.volts_per_pascal, axis=0)
         positions = np.arange(k) * (1.0 + self.drift) - latency
-        y = np.column_stack([_resample(v[:, c], positions) for c in range(self.n_outputs)])
+        y = _resample(v, positions)
         np.clip(y, -self.adc_range, self.adc_range, out=y)
         if self.adc_bits is not None:
             lsb = 2 * self.adc_range / 2**self.adc_bits

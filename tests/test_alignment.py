@@ -1,0 +1,74 @@
+"""Alignment by cross-correlation, and the phase-blind spectral NEE that needs none."""
+
+import numpy as np
+import pytest
+from scipy import signal as sps
+
+import dfid
+from dfid.alignment import shift
+from dfid.metrics import spectral_nee, spectral_nee_db
+
+FS = 12_000.0
+
+
+@pytest.fixture(scope="module")
+def noise():
+    rng = np.random.default_rng(7)
+    x = rng.standard_normal((20_000, 2))
+    return sps.sosfiltfilt(sps.butter(6, 4000, fs=FS, output="sos"), x, axis=0)
+
+
+@pytest.mark.parametrize("lag", [0.0, 3.0, 7.3, -12.71, 250.5])
+def test_a_fractional_delay_is_recovered(noise, lag):
+    delayed = shift(noise, -lag)
+    a = dfid.align(delayed, noise, fs=FS)
+    assert a.lag == pytest.approx(lag, abs=1e-3)
+    assert a.seconds == pytest.approx(lag / FS, abs=1e-3 / FS)
+    assert a.correlation > 0.97 * (1 - abs(lag) / noise.shape[0])
+    inner = slice(300, -300)
+    err = a.aligned[inner] - noise[inner]
+    assert dfid.metrics.nee_db(err, noise[inner]).max() < -60
+
+
+def test_shift_is_a_band_limited_delay(noise):
+    # A whole-sample shift is exact; a fractional one undoes itself away from the ends.
+    assert np.allclose(shift(noise, 5)[:-5], noise[5:], atol=1e-12)
+    assert np.all(shift(noise, 5)[-5:] == 0)
+    back = shift(shift(noise, 2.5), -2.5)
+    assert np.allclose(back[2000:-2000], noise[2000:-2000], atol=1e-3 * noise.std())
+
+
+def test_max_lag_bounds_the_search(noise):
+    far = shift(noise, -400.0)
+    assert dfid.align(far, noise, fs=FS, max_lag=0.05).lag == pytest.approx(400, abs=1e-3)
+    assert abs(dfid.align(far, noise, fs=FS, max_lag=0.01).lag) <= 120
+
+
+def test_alignment_refuses_silence_and_mismatched_records(noise):
+    with pytest.raises(dfid.ParameterError, match="all zeros"):
+        dfid.align(np.zeros_like(noise), noise)
+    with pytest.raises(dfid.ShapeError):
+        dfid.align(noise[:100], noise)
+    with pytest.raises(dfid.ShapeError):
+        dfid.align(noise[:, :1], noise)
+
+
+def test_spectral_nee_is_blind_to_delay_but_not_to_gain(noise):
+    delayed = shift(noise, -40.0)
+    time_domain = dfid.metrics.nee_db(noise - delayed, noise)
+    assert np.all(time_domain > -3)  # a 40-sample delay ruins the time-domain match
+    assert np.all(spectral_nee_db(delayed, noise, FS) < -30)
+    # Half the amplitude: the ASD halves, so the spectral NEE is (1 - 0.5)² exactly.
+    assert spectral_nee(0.5 * noise, noise, FS) == pytest.approx([0.25, 0.25], rel=1e-12)
+    assert spectral_nee(np.zeros_like(noise), noise, FS) == pytest.approx([1.0, 1.0])
+
+
+def test_spectral_nee_sums_only_the_band(noise):
+    # An error confined to 4.5-5.5 kHz counts in the full band, not in 60 Hz - 4 kHz.
+    t = np.arange(noise.shape[0]) / FS
+    tone = 0.3 * np.sin(2 * np.pi * 5000 * t)[:, None]
+    full = spectral_nee_db(noise + tone, noise, FS)
+    band = spectral_nee_db(noise + tone, noise, FS, band=(60.0, 4000.0))
+    assert np.all(band < full - 20)
+    with pytest.raises(dfid.ShapeError, match="band"):
+        spectral_nee(noise, noise, FS, band=(7000.0, 8000.0))

@@ -1,0 +1,254 @@
+"""Real DAQ backends against fakes of their drivers, and the rig protocol on every rig."""
+
+import ctypes
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import dfid
+from dfid import benches
+from dfid.daq import (
+    AcousticRoom,
+    AnalogDiscoveryRig,
+    SoundDeviceRig,
+    analog_discovery,
+    sound_device,
+)
+
+# --- a fake sounddevice -------------------------------------------------------------------
+
+
+class FakeSoundDevice:
+    """``playrec`` loops each output back to the input of the same number, at half gain."""
+
+    class PortAudioError(Exception):
+        pass
+
+    def __init__(self, overflow=False, fail=False):
+        self.calls = []
+        self.overflow = overflow
+        self.fail = fail
+
+    def playrec(self, data, samplerate, input_mapping, output_mapping, device, dtype, blocking):
+        self.calls.append(("playrec", data.dtype, samplerate, input_mapping, output_mapping))
+        assert blocking and dtype == "float32"
+        if self.fail:
+            raise self.PortAudioError("Error opening stream")
+        out = np.zeros((data.shape[0], len(input_mapping)), np.float32)
+        for j, ch in enumerate(input_mapping):
+            if ch in output_mapping:
+                out[:, j] = 0.5 * data[:, output_mapping.index(ch)]
+        return out
+
+    def get_status(self):
+        self.calls.append(("get_status",))
+        return SimpleNamespace(input_overflow=self.overflow, output_underflow=False)
+
+
+def test_sound_device_rig_plays_and_records_in_one_stream():
+    sd = FakeSoundDevice()
+    rig = SoundDeviceRig(48_000, speakers=[1, 2], mics=[2], backend=sd)
+    u = np.column_stack([np.linspace(-0.5, 0.5, 1000), np.linspace(0.5, -0.5, 1000)])
+    y = rig.run(u)
+    assert [c[0] for c in sd.calls] == ["playrec", "get_status"]
+    assert sd.calls[0][1:] == (np.float32, 48_000.0, [2], [1, 2])
+    assert y.dtype == np.float64 and y.shape == (1000, 1)
+    assert np.allclose(y[:, 0], 0.5 * u[:, 1], atol=1e-7)
+
+
+def test_sound_device_faults_become_daq_errors():
+    with pytest.raises(dfid.DaqError, match="dropped"):
+        SoundDeviceRig(backend=FakeSoundDevice(overflow=True)).run(np.zeros((100, 1)))
+    with pytest.raises(dfid.DaqError, match="failed"):
+        SoundDeviceRig(backend=FakeSoundDevice(fail=True)).run(np.zeros((100, 1)))
+    with pytest.raises(dfid.ParameterError, match="channel numbers"):
+        SoundDeviceRig(speakers=[0], backend=FakeSoundDevice())
+
+
+def test_missing_drivers_say_what_to_install(monkeypatch):
+    import importlib
+
+    def refuse(name):
+        raise OSError("PortAudio library not found")
+
+    monkeypatch.setattr(importlib, "import_module", refuse)
+    assert sound_device.available() is False
+    assert analog_discovery.available() is False
+    with pytest.raises(dfid.DaqError, match="PortAudio"):
+        SoundDeviceRig()
+    with pytest.raises(dfid.DaqError, match="WaveForms"):
+        AnalogDiscoveryRig()
+
+
+# --- a fake dwfpy ------------------------------------------------------------------------
+
+
+class FakeDwf:
+    """An Analog Discovery 2 whose scope channel c records generator channel c (loopback)."""
+
+    class WaveformsError(Exception):
+        pass
+
+    TriggerSource = SimpleNamespace(ANALOG_IN=4)
+
+    def __init__(self, lose=0, buffer=1000, fail=False):
+        self.log = []
+        self.lose = lose
+        self.buffer = buffer
+        self.fail = fail
+        self.opened = 0
+
+    def AnalogDiscovery2(self, serial_number=None):  # noqa: N802 - the driver's class name
+        fake = self
+        if fake.fail:
+            raise fake.WaveformsError("Device not found")
+        fake.opened += 1
+
+        class Node:
+            def __init__(self, ch):
+                self.ch, self.samples = ch, []
+
+            def set_data_samples(self, samples):
+                fake.log.append(("prefill", self.ch, len(samples)))
+                self.samples.extend(samples)
+
+            def set_play_samples(self, samples):
+                assert isinstance(samples, ctypes.Array)
+                self.samples.extend(list(samples))
+
+            def play_status(self):
+                return fake.buffer, fake.lose, 0
+
+        class Channel:
+            def __init__(self, ch):
+                self.ch, self.node = ch, Node(ch)
+                self.trigger = SimpleNamespace(source=None)
+
+            def setup(self, function, frequency, amplitude):
+                fake.log.append(("setup", self.ch, function, frequency, amplitude))
+                self.amplitude = amplitude
+
+            def __getitem__(self, i):
+                assert i == 0
+                return self.node
+
+            def configure(self, start):
+                fake.log.append(("start awg", self.ch, self.trigger.source))
+
+        channels = [Channel(0), Channel(1)]
+
+        class Recorder:
+            def __init__(self, samples):
+                self.samples = samples
+                self.lost_samples = self.corrupted_samples = 0
+                self.channels = [SimpleNamespace(data_samples=None) for _ in range(2)]
+
+            def record(self, callback):
+                fake.log.append(("record",))
+                for _ in range(10 * self.samples // fake.buffer + 10):
+                    callback(self)
+                for c in channels:
+                    played = np.array(c.node.samples[: self.samples]) * getattr(c, "amplitude", 0)
+                    self.channels[c.ch].data_samples = np.pad(
+                        played, (0, self.samples - len(played))
+                    )
+
+        class AnalogInput:
+            def setup_channel(self, ch, range):
+                fake.log.append(("scope", ch, range))
+
+            def record(self, sample_rate, length, configure):
+                fake.log.append(("record setup", sample_rate, round(length * sample_rate)))
+                return Recorder(round(length * sample_rate))
+
+        class Device:
+            analog_input = AnalogInput()
+            analog_output = channels
+
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *exc):
+                fake.log.append(("close",))
+
+        return Device()
+
+
+def test_analog_discovery_streams_the_drive_and_records_it():
+    dwf = FakeDwf()
+    rig = AnalogDiscoveryRig(12_000, awg=[0, 1], scope=[1, 0], backend=dwf)
+    t = np.arange(10_000) / 12_000
+    u = np.column_stack([3 * np.sin(2 * np.pi * 50 * t), np.cos(2 * np.pi * 80 * t)])
+    y = rig.run(u)
+    assert y.shape == (10_000, 2) and y.dtype == np.float64
+    assert np.allclose(y, u[:, ::-1], atol=1e-12)  # scope 1 sees W2, scope 0 sees W1
+    kinds = [entry[0] for entry in dwf.log]
+    assert kinds.index("setup") < kinds.index("start awg") < kinds.index("record")
+    assert ("start awg", 0, FakeDwf.TriggerSource.ANALOG_IN) in dwf.log  # one start for both
+    assert ("record setup", 12_000.0, 10_000) in dwf.log
+    assert kinds[-1] == "close"
+
+
+def test_analog_discovery_faults_become_daq_errors():
+    with pytest.raises(dfid.DaqError, match="lost"):
+        AnalogDiscoveryRig(backend=FakeDwf(lose=3)).run(np.zeros((5000, 1)))
+    with pytest.raises(dfid.DaqError, match="Device not found"):
+        AnalogDiscoveryRig(backend=FakeDwf(fail=True)).run(np.zeros((100, 1)))
+    with pytest.raises(dfid.DriveLimitError, match="full scale"):
+        AnalogDiscoveryRig(
+            amplitude=1.0, limits=dfid.DriveLimits(min=-3, max=3), backend=FakeDwf()
+        ).run(np.full((100, 1), 2.0))
+
+
+# --- the rig protocol, on every rig --------------------------------------------------------
+
+
+def _rigs():
+    model = dfid.FirModel(np.random.default_rng(0).standard_normal((2, 1, 8)), 1000.0)
+    return {
+        "acoustic room": lambda: (AcousticRoom(seed=0), None),
+        "simulated bench": lambda: (benches.linear(), None),
+        "model": lambda: (dfid.ModelRig(model, limits=dfid.DriveLimits(min=-1, max=1)), None),
+        "sound card": lambda: (lambda sd: (SoundDeviceRig(backend=sd), sd))(FakeSoundDevice()),
+        "analog discovery": lambda: (lambda d: (AnalogDiscoveryRig(backend=d), d))(FakeDwf()),
+    }
+
+
+def _touched(rig, device):
+    if isinstance(rig, AcousticRoom):
+        return rig.last_latency is not None
+    if isinstance(device, FakeSoundDevice):
+        return bool(device.calls)
+    if isinstance(device, FakeDwf):
+        return device.opened > 0
+    return None
+
+
+@pytest.mark.parametrize("name", list(_rigs()))
+def test_rig_protocol(name):
+    rig, device = _rigs()[name]()
+    assert isinstance(rig, dfid.Rig)
+    for attr in ("input_names", "input_units"):
+        assert len(getattr(rig, attr)) == rig.n_inputs
+    for attr in ("output_names", "output_units"):
+        assert len(getattr(rig, attr)) == rig.n_outputs
+    limits = getattr(rig, "limits", None)
+    if limits is not None:
+        over = np.zeros((2000, rig.n_inputs))
+        over[100, -1] = 1e3
+        with pytest.raises(dfid.DriveLimitError):
+            rig.run(over)
+        assert not _touched(rig, device)  # refused before anything reached the hardware
+    with pytest.raises(dfid.ShapeError, match="channel"):
+        rig.run(np.zeros((2000, rig.n_inputs + 1)))
+    bad = np.zeros((2000, rig.n_inputs))
+    bad[5, 0] = np.nan
+    with pytest.raises(dfid.NonFiniteError):
+        rig.run(bad)
+    drive = np.zeros((2000, rig.n_inputs), dtype=np.float32)
+    drive[:200, 0] = 0.1
+    y = rig.run(drive)
+    assert isinstance(y, np.ndarray) and y.dtype == np.float64
+    assert y.shape == (2000, rig.n_outputs)
+    assert np.isfinite(y).all()
