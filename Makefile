@@ -19,4 +19,5 @@ test: venv
 bench: venv
 	$(PY) benches/python/lms_compare.py
 	$(PY) benches/python/methods_compare.py
+	$(PY) benches/python/acoustic_compare.py
 	cargo bench -p dfid-benches

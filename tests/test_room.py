@@ -181,3 +181,25 @@ def test_layouts_and_selection():
         Layout(np.array([[0.5, 0.5, 9.0]]), np.array([[1.0, 1.0, 1.0]]), np.array([[1, 0, 0]]))
     with pytest.raises(dfid.ShapeError, match="mic_axes"):
         Layout(np.array([[0.5, 0.5, 1.0]]), np.array([[1.0, 1.0, 1.0]]), np.ones((2, 3)))
+
+
+def test_image_sources_match_pyroomacoustics():
+    pra = pytest.importorskip("pyroomacoustics")
+    from dfid.daq.room import _image_sources
+
+    lay = LAYOUTS["unshifted"]
+    ours = _image_sources(lay, 0.8, 2)
+    for s, (pos, amp) in enumerate(ours):
+        room = pra.ShoeBox(
+            list(lay.chamber), fs=FS, materials=pra.Material(1 - 0.8**2), max_order=2
+        )
+        room.add_source(lay.speakers[s])
+        room.add_microphone(lay.mics[0])
+        room.image_source_model()
+        src = room.sources[0]
+        theirs = np.column_stack([src.images.T, src.damping[0]])
+        mine = np.column_stack([pos, amp])
+        order = np.lexsort(mine.T[::-1])
+        ref = np.lexsort(theirs.T[::-1])
+        assert mine.shape == theirs.shape
+        assert np.allclose(mine[order], theirs[ref], atol=1e-12)
