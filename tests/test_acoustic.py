@@ -141,3 +141,11 @@ def test_measured_in_the_loop_aligns_every_acquisition(identified):
     assert res.drives.shape == (res.replication.accepted.sum(), 100_000, 1)
     # The aligned time-domain NEE follows the spectral one for a sine (7.3.2.1).
     assert res.nee_db[-1, 0] < -20
+
+
+def test_lms_identification_of_a_chirp_needs_a_small_step():
+    rig = room("SISO")
+    lms = acoustic.identify_paths(rig, seconds=10.0, method="lms")
+    fast = acoustic.identify_paths(rig, seconds=10.0, method="lms", safety=0.5, passes=2)
+    assert lms.nee_db[0, 0] < -20
+    assert fast.nee_db[0, 0] > -5  # the weights track the sweep and forget its start

@@ -169,7 +169,8 @@ def identify_paths(
     amplitude: float = 1.0,
     gap: float = 0.5,
     method: str = "lstsq",
-    passes: int = 5,
+    passes: int = 20,
+    safety: float = 0.005,
     ridge: float = 1e-6,
     nperseg: int = 2048,
 ) -> PathIdentification:
@@ -196,9 +197,14 @@ def identify_paths(
     gap : float
         Silence after each chirp (s), longer than the room's ring plus the DAQ latency.
     method : {"lstsq", "lms"}
-        Exact least squares, or LMS (eq 2.25) at half its stability bound.
+        Exact least squares, or LMS (eq 2.25).
     passes : int
         LMS passes over each block.
+    safety : float
+        LMS step as a fraction of the eq 2.28 bound. A chirp excites one frequency at a time,
+        and a step near the bound tracks the sweep instead of averaging over it: the frozen
+        model then fits only the last frequencies (0.5 gives ~0 dB NEE on the room, 0.005
+        with 20 passes ~-33 dB; least squares ~-44 dB).
     ridge : float
         Least-squares regularisation relative to the drive's energy: a chirp leaves the band
         above ``f1`` unexcited, which makes the exact normal equations singular.
@@ -237,7 +243,7 @@ def identify_paths(
         if method == "lstsq":
             path = ident.lstsq(u, y, taps, fs=fs, ridge=ridge)
         else:
-            path = ident.lms(u, y, taps, fs=fs, passes=passes, score_passes=False)
+            path = ident.lms(u, y, taps, fs=fs, passes=passes, safety=safety, score_passes=False)
         h[:, i, :] = path.taps[:, 0, :]
         fit_nee[:, i] = 10 * np.log10(path.nee(u, y))
         frfs.append(ident.h1(u, y, fs, nperseg=nperseg))
