@@ -20,6 +20,7 @@ MODULES = [
         "daq.room",
         "daq.sound_device",
         "ident",
+        "io",
         "limits",
         "metrics",
         "operator",

@@ -6,15 +6,29 @@ Arrays are float64 ``(samples, channels)`` in SI units; every random thing takes
 
 from __future__ import annotations
 
-from . import acoustic, benches, daq, exceptions, ident, methods, metrics, plants, signals, transfer
+from . import (
+    acoustic,
+    benches,
+    daq,
+    exceptions,
+    ident,
+    io,
+    methods,
+    metrics,
+    plants,
+    signals,
+    transfer,
+)
 from .alignment import align
 from .exceptions import (
     DaqError,
     DfidError,
     DivergenceError,
     DriveLimitError,
+    FileFormatError,
     NonFiniteError,
     ParameterError,
+    SessionError,
     ShapeError,
     SingularError,
 )
@@ -34,6 +48,7 @@ __all__ = [
     "DivergenceError",
     "DriveLimitError",
     "DriveLimits",
+    "FileFormatError",
     "EBPTFxLMS",
     "FirModel",
     "FreqILC",
@@ -45,6 +60,7 @@ __all__ = [
     "ParameterError",
     "Plant",
     "ReplicationResult",
+    "SessionError",
     "Rig",
     "ShapeError",
     "SimulatedRig",
@@ -57,6 +73,7 @@ __all__ = [
     "daq",
     "exceptions",
     "ident",
+    "io",
     "methods",
     "metrics",
     "plants",

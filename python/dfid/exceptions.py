@@ -7,8 +7,10 @@ __all__ = [
     "DfidError",
     "DivergenceError",
     "DriveLimitError",
+    "FileFormatError",
     "NonFiniteError",
     "ParameterError",
+    "SessionError",
     "ShapeError",
     "SingularError",
 ]
@@ -44,3 +46,11 @@ class DriveLimitError(DfidError, ValueError):
 
 class DaqError(DfidError, OSError):
     """A data-acquisition device failed or refused a request."""
+
+
+class FileFormatError(DfidError, ValueError):
+    """A file is not the format it claims, or is truncated or inconsistent."""
+
+
+class SessionError(DfidError, RuntimeError):
+    """A session folder cannot be created, loaded or resumed as asked."""
