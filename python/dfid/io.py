@@ -58,6 +58,8 @@ class TimeHistory:
         Sample rate (Hz).
     names, units : sequence of str, optional
         One per channel (default ``ch1``, ``ch2``... and empty units).
+    header : dict, optional
+        What the file's header said beyond these (RPC III keys and values, as text).
     """
 
     data: np.ndarray
