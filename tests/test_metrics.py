@@ -22,3 +22,81 @@ def test_zero_target_and_shape_checks():
         metrics.nee(np.zeros((3, 2)), np.ones((3, 1)))
     with pytest.raises(ShapeError):
         metrics.nee(np.zeros(3), np.ones(4))
+
+
+# --- durability metrics ---------------------------------------------------------------------
+
+
+def test_rainflow_matches_astm_e1049_example():
+    # The standard's worked example (its Fig. 6 history and the table of counts beside it).
+    from dfid.metrics import rainflow
+
+    r, n = rainflow(np.array([-2, 1, -3, 5, -1, 3, -4, 4, -2], float))
+    table = {}
+    for rr, nn in zip(r, n, strict=True):
+        table[rr] = table.get(rr, 0) + nn
+    assert table == {3.0: 0.5, 4.0: 1.5, 6.0: 0.5, 8.0: 1.0, 9.0: 0.5}
+
+
+def test_rainflow_agrees_with_the_rainflow_package():
+    rf = pytest.importorskip("rainflow")
+    from dfid.metrics import pseudo_damage, rainflow
+
+    x = np.random.default_rng(0).standard_normal(20_000).cumsum()
+    r, n = rainflow(x)
+    ref = rf.count_cycles(x)
+    assert n.sum() == pytest.approx(sum(c for _, c in ref))
+    for m in (3.0, 5.0, 8.0):
+        expected = sum(c * rr**m for rr, c in ref)
+        assert pseudo_damage(x[:, None], m)[0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_pseudo_damage_ratio_scales_with_the_basquin_exponent():
+    from dfid.metrics import pseudo_damage_ratio
+
+    x = np.random.default_rng(1).standard_normal((5000, 2)).cumsum(axis=0)
+    assert pseudo_damage_ratio(1.1 * x, x, 5.0) == pytest.approx([1.1**5] * 2, rel=1e-12)
+    assert pseudo_damage_ratio(x, x, 3.0) == pytest.approx([1.0, 1.0])
+
+
+def test_rms_and_asd_errors():
+    from dfid.metrics import asd_error, rms_error, rms_ratio_db
+
+    rng = np.random.default_rng(2)
+    d = rng.standard_normal((20_000, 1))
+    assert rms_ratio_db(2 * d, d) == pytest.approx([20 * np.log10(2)])
+    assert rms_error(d - 0.9 * d) == pytest.approx(0.1 * np.sqrt(np.mean(d**2, axis=0)))
+    a = asd_error(2 * d, d, 1000.0, band=(10.0, 400.0))
+    assert a.freqs.min() >= 10 and a.freqs.max() <= 400
+    assert np.allclose(a.ratio_db, 20 * np.log10(2))
+    assert a.max_db == pytest.approx(a.min_db)
+
+
+def test_stop_criterion_ends_a_replication():
+    import dfid
+    from dfid import benches, ident
+    from dfid.metrics import Criterion
+
+    rig = benches.linear()
+    u = np.random.default_rng(0).standard_normal((4000, 1)) * 1000
+    model = ident.lstsq(u, rig.run(u), 300, fs=rig.fs)
+    target = rig.run(np.random.default_rng(1).standard_normal((4000, 1)) * 500)
+    crit = Criterion(pseudo_damage=0.1, rms_ratio_db=0.5)
+    r = dfid.replicate(rig, target, dfid.PTFxLMS(model), 200, stop=crit)
+    assert r.status == 0 and "stop criterion" in r.message
+    assert crit.met(r.response, target, rig.fs)
+    assert r.runs < 200
+    with pytest.raises(dfid.ParameterError, match="bound"):
+        Criterion().met(target, target, rig.fs)
+
+
+def test_the_callback_can_stop_the_loop():
+    import dfid
+    from dfid import benches, ident
+
+    rig = benches.linear()
+    u = np.random.default_rng(0).standard_normal((2000, 1)) * 1000
+    model = ident.lstsq(u, rig.run(u), 200, fs=rig.fs)
+    target = rig.run(np.random.default_rng(1).standard_normal((2000, 1)) * 500)
+    r = dfid.replicate(rig, target, dfid.PTFxLMS(model), 50, callback=lambda run, info: run == 3)
+    assert r.status == 3 and r.runs == 4

@@ -2,13 +2,31 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
+
 import numpy as np
 from scipy import signal as sps
 
 from ._arrays import as_signal, positive_float
-from .exceptions import ShapeError
+from .exceptions import ParameterError, ShapeError
 
-__all__ = ["max_abs_error", "nee", "nee_db", "spectral_nee", "spectral_nee_db"]
+__all__ = [
+    "AsdError",
+    "Criterion",
+    "asd_error",
+    "max_abs_error",
+    "nee",
+    "nee_db",
+    "pseudo_damage",
+    "pseudo_damage_ratio",
+    "rainflow",
+    "rms_error",
+    "rms_ratio_db",
+    "spectral_nee",
+    "spectral_nee_db",
+    "summary",
+]
 
 
 def _error_target(error: object, target: object) -> tuple[np.ndarray, np.ndarray]:
@@ -147,3 +165,321 @@ def spectral_nee_db(
     """
     with np.errstate(divide="ignore"):
         return 10.0 * np.log10(spectral_nee(response, target, fs, band=band, nperseg=nperseg))
+
+
+def rms_error(error: object) -> np.ndarray:
+    """RMS of the error per channel, in the channel's unit.
+
+    Parameters
+    ----------
+    error : array_like, shape (samples, channels)
+
+    Returns
+    -------
+    ndarray, shape (channels,)
+    """
+    e = as_signal(error, "error")
+    return np.sqrt(np.mean(e**2, axis=0))
+
+
+def rms_ratio_db(response: object, target: object) -> np.ndarray:
+    """Global RMS error (MIL-STD-810H 525.2): ``20 log10(RMS response / RMS target)`` per
+    channel; 0 dB is a match of overall level whatever the waveform.
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+
+    Returns
+    -------
+    ndarray, shape (channels,)
+    """
+    y = as_signal(response, "response")
+    d = as_signal(target, "target", y.shape[1])
+    with np.errstate(divide="ignore"):
+        return 20 * np.log10(np.sqrt(np.mean(y**2, axis=0)) / np.sqrt(np.mean(d**2, axis=0)))
+
+
+@dataclass(frozen=True)
+class AsdError:
+    """The response's ASD against the target's, line by line (MIL-STD-810H 525.2 style).
+
+    Attributes
+    ----------
+    freqs : ndarray, shape (F,)
+        Hz, within the band.
+    ratio_db : ndarray, shape (F, channels)
+        ``10 log10(S_yy / S_dd)``: + where the response has too much power.
+    max_db, min_db : ndarray, shape (channels,)
+        The worst excess and deficit over the band.
+    rms_db : ndarray, shape (channels,)
+        RMS over the band of ``ratio_db``.
+    """
+
+    freqs: np.ndarray
+    ratio_db: np.ndarray
+    max_db: np.ndarray
+    min_db: np.ndarray
+    rms_db: np.ndarray
+
+
+def asd_error(
+    response: object,
+    target: object,
+    fs: float,
+    *,
+    band: tuple[float, float] | None = None,
+    nperseg: int | None = None,
+) -> AsdError:
+    """Line-by-line ratio of the response's auto-spectral density to the target's.
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    fs : float
+        Hz.
+    band : (float, float), optional
+        Hz; default every line where the target has power.
+    nperseg : int, optional
+        Welch segment (default ``fs / 10`` rounded to a power of two).
+
+    Returns
+    -------
+    AsdError
+    """
+    y = as_signal(response, "response")
+    d = as_signal(target, "target", y.shape[1])
+    if y.shape[0] != d.shape[0]:
+        raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
+    fs = positive_float(fs, "fs")
+    if nperseg is None:
+        nperseg = 1 << max(4, int(round(np.log2(fs / 10))))
+    nperseg = min(int(nperseg), y.shape[0])
+    f, syy = sps.welch(y, fs, nperseg=nperseg, axis=0)
+    _, sdd = sps.welch(d, fs, nperseg=nperseg, axis=0)
+    keep = np.ones(f.size, bool) if band is None else (f >= band[0]) & (f <= band[1])
+    keep &= np.all(sdd > 1e-12 * sdd.max(axis=0), axis=1)
+    if not keep.any():
+        raise ShapeError(f"the band {band} Hz holds no line where the target has power")
+    with np.errstate(divide="ignore"):
+        ratio = 10 * np.log10(syy[keep] / sdd[keep])
+    return AsdError(
+        freqs=f[keep],
+        ratio_db=ratio,
+        max_db=ratio.max(axis=0),
+        min_db=ratio.min(axis=0),
+        rms_db=np.sqrt(np.mean(ratio**2, axis=0)),
+    )
+
+
+def _reversals(x: np.ndarray) -> np.ndarray:
+    """Peaks and valleys of ``x``, the ends included (plateaus count once)."""
+    keep = np.concatenate([[True], np.diff(x) != 0])
+    x = x[keep]
+    if x.size < 3:
+        return x
+    slope = np.sign(np.diff(x))
+    turn = np.concatenate([[True], slope[1:] != slope[:-1], [True]])
+    return x[turn]
+
+
+def rainflow(signal: object) -> tuple[np.ndarray, np.ndarray]:
+    """Rainflow cycle counting of one channel, ASTM E1049-85 section 5.4.4.
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples,)
+
+    Returns
+    -------
+    ranges : ndarray, shape (n,)
+        Cycle ranges, in the signal's unit.
+    counts : ndarray, shape (n,)
+        1.0 for a full cycle, 0.5 for a half cycle (the residue is counted as halves).
+    """
+    x = np.asarray(signal, dtype=np.float64).ravel()
+    if not np.isfinite(x).all():
+        from .exceptions import NonFiniteError
+
+        raise NonFiniteError("signal holds NaN or infinity")
+    ranges: list[float] = []
+    counts: list[float] = []
+    stack: list[float] = []
+    for point in _reversals(x):
+        stack.append(float(point))
+        while len(stack) >= 3:
+            newest = abs(stack[-1] - stack[-2])
+            previous = abs(stack[-2] - stack[-3])
+            if newest < previous:
+                break
+            ranges.append(previous)
+            if len(stack) == 3:  # the range holds the starting point: a half cycle
+                counts.append(0.5)
+                stack.pop(0)
+            else:
+                counts.append(1.0)
+                del stack[-3:-1]
+    for a, b in zip(stack, stack[1:], strict=False):
+        ranges.append(abs(b - a))
+        counts.append(0.5)
+    return np.array(ranges), np.array(counts)
+
+
+def pseudo_damage(signal: object, exponent: float = 5.0) -> np.ndarray:
+    """Relative fatigue damage per channel: ``Σ n_i · S_i^m`` over rainflow cycles.
+
+    A Basquin S-N curve ``N = C S^-m`` with Miner's rule makes damage proportional to this
+    sum; the unknown constant ``C`` cancels in :func:`pseudo_damage_ratio`.
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples, channels)
+    exponent : float
+        Basquin exponent m (3-5 for welded steel, 5-8 for components; 5 by default).
+
+    Returns
+    -------
+    ndarray, shape (channels,)
+    """
+    x = as_signal(signal, "signal")
+    m = positive_float(exponent, "exponent")
+    out = np.empty(x.shape[1])
+    for c in range(x.shape[1]):
+        r, n = rainflow(x[:, c])
+        out[c] = float(np.sum(n * r**m))
+    return out
+
+
+def pseudo_damage_ratio(response: object, target: object, exponent: float = 5.0) -> np.ndarray:
+    """Pseudo-damage of the response over that of the target, per channel (1 is a match).
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    exponent : float
+        Basquin exponent.
+
+    Returns
+    -------
+    ndarray, shape (channels,)
+    """
+    y = as_signal(response, "response")
+    d = as_signal(target, "target", y.shape[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return pseudo_damage(y, exponent) / pseudo_damage(d, exponent)
+
+
+def summary(
+    response: object,
+    target: object,
+    fs: float,
+    *,
+    band: tuple[float, float] | None = None,
+    exponent: float = 5.0,
+) -> dict[str, np.ndarray]:
+    """Every per-channel metric of a response against its target, by name.
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    fs : float
+        Hz.
+    band : (float, float), optional
+        For the spectral metrics (Hz).
+    exponent : float
+        Basquin exponent of the pseudo-damage.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (channels,)
+        ``nee_db``, ``spectral_nee_db``, ``rms_error``, ``peak_error``, ``rms_ratio_db``,
+        ``asd_max_db``, ``asd_min_db``, ``pseudo_damage_ratio``.
+    """
+    y = as_signal(response, "response")
+    d = as_signal(target, "target", y.shape[1])
+    e = d - y
+    asd = asd_error(y, d, fs, band=band)
+    return {
+        "nee_db": nee_db(e, d),
+        "spectral_nee_db": spectral_nee_db(y, d, fs, band=band),
+        "rms_error": rms_error(e),
+        "peak_error": max_abs_error(e),
+        "rms_ratio_db": rms_ratio_db(y, d),
+        "asd_max_db": asd.max_db,
+        "asd_min_db": asd.min_db,
+        "pseudo_damage_ratio": pseudo_damage_ratio(y, d, exponent),
+    }
+
+
+@dataclass(frozen=True)
+class Criterion:
+    """A stop criterion over :func:`summary`'s metrics, for :func:`dfid.replicate`'s ``stop``.
+
+    Met when every channel satisfies every bound given.
+
+    Parameters
+    ----------
+    nee_db : float, optional
+        NEE at or below this (dB).
+    spectral_nee_db : float, optional
+    rms_ratio_db : float, optional
+        ``|global RMS error|`` at most this (dB).
+    asd_db : float, optional
+        Every ASD line within ± this (dB) of the target's.
+    pseudo_damage : float, optional
+        Pseudo-damage ratio within ``1 ± pseudo_damage`` (0.1: ±10 %).
+    exponent : float
+        Basquin exponent of the pseudo-damage.
+    band : (float, float), optional
+        For the spectral metrics (Hz).
+    """
+
+    nee_db: float | None = None
+    spectral_nee_db: float | None = None
+    rms_ratio_db: float | None = None
+    asd_db: float | None = None
+    pseudo_damage: float | None = None
+    exponent: float = 5.0
+    band: tuple[float, float] | None = None
+
+    def values(self, response: object, target: object, fs: float) -> Mapping[str, np.ndarray]:
+        """:func:`summary` with this criterion's band and exponent.
+
+        Parameters
+        ----------
+        response, target : array_like, shape (samples, channels)
+        fs : float
+        """
+        return summary(response, target, fs, band=self.band, exponent=self.exponent)
+
+    def met(self, response: object, target: object, fs: float) -> bool:
+        """Whether every bound holds on every channel.
+
+        Parameters
+        ----------
+        response, target : array_like, shape (samples, channels)
+        fs : float
+        """
+        v = self.values(response, target, fs)
+        checks = []
+        if self.nee_db is not None:
+            checks.append(v["nee_db"] <= self.nee_db)
+        if self.spectral_nee_db is not None:
+            checks.append(v["spectral_nee_db"] <= self.spectral_nee_db)
+        if self.rms_ratio_db is not None:
+            checks.append(np.abs(v["rms_ratio_db"]) <= self.rms_ratio_db)
+        if self.asd_db is not None:
+            checks.append((v["asd_max_db"] <= self.asd_db) & (v["asd_min_db"] >= -self.asd_db))
+        if self.pseudo_damage is not None:
+            checks.append(np.abs(v["pseudo_damage_ratio"] - 1) <= self.pseudo_damage)
+        if not checks:
+            raise ParameterError("a Criterion needs at least one bound")
+        return bool(np.all(checks))
+
+    def __str__(self) -> str:
+        parts = []
+        for name in ("nee_db", "spectral_nee_db", "rms_ratio_db", "asd_db", "pseudo_damage"):
+            value = getattr(self, name)
+            if value is not None:
+                parts.append(f"{name} {value:g}")
+        return ", ".join(parts)

@@ -12,7 +12,7 @@ import numpy as np
 from ._arrays import as_signal, positive_float, positive_int
 from .exceptions import DivergenceError, ParameterError, ShapeError
 from .limits import DriveLimits
-from .metrics import max_abs_error, nee_db
+from .metrics import Criterion, max_abs_error, nee_db
 from .rig import Rig
 
 __all__ = ["ConvergenceWarning", "ReplicationResult", "replicate", "slice_mask"]
@@ -39,8 +39,8 @@ class ReplicationResult:
     runs : int
         Rig runs made.
     status : int
-        0: reached ``tol_db``; 1: used the run budget; 2: stopped after ``max_relaxations``
-        consecutive rejected runs.
+        0: reached ``tol_db`` or met ``stop``; 1: used the run budget; 2: stopped after
+        ``max_relaxations`` consecutive rejected runs; 3: stopped by the callback.
     success : bool
         ``status == 0``.
     message : str
@@ -110,8 +110,9 @@ def replicate(
     relax: bool = True,
     relax_tol: float = 0.0,
     max_relaxations: int = 8,
-    callback: Callable[[int, dict], None] | None = None,
+    callback: Callable[[int, dict], bool | None] | None = None,
     progress: bool = False,
+    stop: Criterion | Callable[[np.ndarray, np.ndarray, float], bool] | None = None,
 ) -> ReplicationResult:
     """Iterate drives on ``rig`` until its response matches ``target``.
 
@@ -148,9 +149,14 @@ def replicate(
         Consecutive rejected runs before giving up (status 2).
     callback : callable, optional
         ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
-        ``accepted``, ``drive``, ``response``.
+        ``accepted``, ``drive``, ``response``. Returning True stops the loop after this run
+        (status 3), e.g. on an operator's request.
     progress : bool
         One line per run on stderr.
+    stop : Criterion or callable, optional
+        A stop criterion on the last accepted response: a :class:`dfid.metrics.Criterion`
+        (e.g. pseudo-damage within ±10 % on every channel) or ``stop(response, target, fs)
+        -> bool``. Met: status 0.
 
     Returns
     -------
@@ -199,18 +205,34 @@ def replicate(
     status, message = 1, f"used the budget of {iterations} rig runs"
     rejected_in_a_row = 0
 
-    def report(run: int, ok: bool, u: np.ndarray, y: np.ndarray) -> None:
+    def report(run: int, ok: bool, u: np.ndarray, y: np.ndarray) -> bool:
         if progress:
             worst = float(np.max(nees[-1]))
             flag = "" if ok else "  (rejected: step halved)"
             print(f"[dfid] run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
         if callback is not None:
-            callback(run, {"nee_db": nees[-1], "accepted": ok, "drive": u, "response": y})
+            info = {"nee_db": nees[-1], "accepted": ok, "drive": u, "response": y}
+            return bool(callback(run, info))
+        return False
 
-    report(0, True, u, y)
+    def stop_met(y: np.ndarray) -> bool:
+        if stop is None:
+            return False
+        if isinstance(stop, Criterion):
+            return stop.met(y, d, fs)
+        return bool(stop(y, d, fs))
+
+    halted = report(0, True, u, y)
+    met = stop_met(y)
     for run in range(1, iterations + 1):
+        if halted:
+            status, message = 3, f"stopped by the callback after run {run - 1}"
+            break
         if tol_db is not None and np.all(_last_accepted(nees, accepted) <= tol_db):
             status, message = 0, f"reached {tol_db} dB NEE on every output"
+            break
+        if met:
+            status, message = 0, f"met the stop criterion ({stop})"
             break
         if run == iterations:
             break
@@ -225,10 +247,11 @@ def replicate(
         energy_new = float(np.sum((e_new * keep) ** 2))
         ok = not relax or energy_new <= (1.0 + relax_tol) * energy
         accepted.append(ok)
-        report(run, ok, proposal, y_new)
+        halted = report(run, ok, proposal, y_new)
         if ok:
             u, y, e, energy = proposal, y_new, e_new, energy_new
             rejected_in_a_row = 0
+            met = stop_met(y)
         else:
             method.relax(0.5)
             relaxations.append({"run": run, "factor": 0.5, "nee_db": nees[-1].copy()})
