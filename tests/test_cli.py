@@ -38,3 +38,136 @@ def test_bad_arguments_exit_with_a_message(tmp_path, capsys):
 def test_module_entry_point():
     r = subprocess.run([sys.executable, "-m", "dfid", "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.startswith("dfid ")
+
+
+CAMPAIGN = """
+[rig]
+bench = "linear"
+
+[target]
+service = true
+
+[model]
+identify = "lstsq"
+taps = 300
+seconds = 8.0
+
+[method]
+name = "newton"
+
+[limits]
+min = -30000.0
+max = 10000.0
+
+[run]
+iterations = 4
+tol_db = -300.0
+
+[stop]
+pseudo_damage = 0.001
+rms_ratio_db = 0.01
+"""
+
+
+def test_replicate_report_export_resume(tmp_path, capsys):
+    import numpy as np
+
+    from dfid import io
+    from dfid.session import Session
+
+    cfg = tmp_path / "camp.toml"
+    cfg.write_text(CAMPAIGN)
+    assert cli.main(["replicate", str(cfg), "-q"]) == 0
+    folder = tmp_path / "camp-session"
+    session = Session.open(folder)
+    assert session.manifest["status"] == "finished" and len(session.runs) >= 2
+    out = capsys.readouterr().out
+    assert "camp-session" in out
+    assert cli.main(["replicate", str(cfg), "-q"]) == 2  # the folder holds a session
+    assert "dfid resume" in capsys.readouterr().err
+
+    assert cli.main(["report", str(folder)]) == 0
+    summary = (folder / "report" / "summary.md").read_text()
+    assert "pseudo-damage ratio" in summary and "| NEE (dB) |" in summary
+    for name in ("nee_per_run", "max_error", "time_histories", "psd", "model"):
+        assert (folder / "report" / f"{name}.png").stat().st_size > 10_000
+
+    best = session.drive().data
+    for fmt, ext in (("rpc3", ".drv"), ("wav", ".wav"), ("csv", ".csv"), ("npz", ".npz")):
+        assert cli.main(["export", str(folder), "--format", fmt]) == 0
+        back = io.read(folder / f"drive{ext}")
+        assert back.data.shape == best.shape
+        assert np.allclose(back.data, best, atol=np.abs(best).max() / 30000)
+    assert io.read(folder / "drive.drv").names == ("F",)
+    assert io.read(folder / "drive.drv").units == ("N",)
+
+    # Resuming a finished session with a larger budget carries on from its last run.
+    runs = len(session.runs)
+    assert cli.main(["resume", str(folder), "--iterations", str(runs + 2), "-q"]) in (0, 130)
+    assert len(Session.open(folder).runs) >= runs
+
+
+def test_ctrl_c_stops_after_the_current_run_and_resume_finishes(tmp_path):
+    import os
+    import signal
+    import time
+
+    from dfid.session import Session
+
+    cfg = tmp_path / "long.toml"
+    cfg.write_text(
+        CAMPAIGN.replace("iterations = 4", "iterations = 400")
+        .replace('name = "newton"', 'name = "pt"')
+        .split("[stop]")[0]
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dfid", "replicate", str(cfg), "-q"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    folder = tmp_path / "long-session"
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if (folder / "manifest.json").exists() and len(Session.open(folder).runs) >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "dfid resume" in out
+    session = Session.open(folder)
+    assert session.manifest["status"] == "stopped"
+    stopped_at = len(session.runs)
+    assert 3 <= stopped_at < 400
+    env = dict(os.environ)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dfid",
+            "resume",
+            str(folder),
+            "--iterations",
+            str(stopped_at + 3),
+            "-q",
+        ],
+        check=True,
+        env=env,
+    )
+    assert len(Session.open(folder).runs) == stopped_at + 3
+
+
+def test_bad_configurations_are_explained(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[rig]\nbench = "linear"\n[method]\nname = "magic"\n')
+    assert cli.main(["replicate", str(bad)]) == 2
+    assert "[method] name must be one of" in capsys.readouterr().err
+    bad.write_text('[rig]\nbench = "lnear"\n[method]\nname = "pt"\n')
+    assert cli.main(["replicate", str(bad)]) == 2
+    assert "unknown bench" in capsys.readouterr().err
+    bad.write_text("[rig\n")
+    assert cli.main(["replicate", str(bad)]) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+    assert cli.main(["resume", str(tmp_path)]) == 2
+    assert "no session" in capsys.readouterr().err

@@ -239,7 +239,8 @@ def asd_error(
     fs : float
         Hz.
     band : (float, float), optional
-        Hz; default every line where the target has power.
+        Hz. Within it (or everywhere by default), lines where the target's PSD is more than
+        60 dB below its peak are left out: there the ratio measures noise, not replication.
     nperseg : int, optional
         Welch segment (default ``fs / 10`` rounded to a power of two).
 
@@ -258,7 +259,7 @@ def asd_error(
     f, syy = sps.welch(y, fs, nperseg=nperseg, axis=0)
     _, sdd = sps.welch(d, fs, nperseg=nperseg, axis=0)
     keep = np.ones(f.size, bool) if band is None else (f >= band[0]) & (f <= band[1])
-    keep &= np.all(sdd > 1e-12 * sdd.max(axis=0), axis=1)
+    keep &= np.all(sdd > 1e-6 * sdd.max(axis=0), axis=1)
     if not keep.any():
         raise ShapeError(f"the band {band} Hz holds no line where the target has power")
     with np.errstate(divide="ignore"):

@@ -12,7 +12,18 @@ import numpy as np
 from .exceptions import DfidError
 from .ident import FirModel, Frf
 
-__all__ = ["available", "frf", "impulse_response", "nee_history", "time_histories"]
+__all__ = [
+    "available",
+    "cascade",
+    "channels",
+    "frf",
+    "impulse_response",
+    "max_error",
+    "nee_history",
+    "psd",
+    "run_history",
+    "time_histories",
+]
 
 
 def available() -> bool:
@@ -192,4 +203,224 @@ def time_histories(
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
+    return fig
+
+
+def _names(names: Sequence[str] | None, n: int, prefix: str) -> list[str]:
+    return list(names) if names is not None else [f"{prefix}{i}" for i in range(n)]
+
+
+def run_history(
+    nee_db: np.ndarray,
+    accepted: np.ndarray,
+    *,
+    names: Sequence[str] | None = None,
+    title: str = "NEE per rig run",
+):
+    """NEE (dB) per rig run and output channel; runs rejected by a step relaxation marked.
+
+    Parameters
+    ----------
+    nee_db : array_like, shape (runs, channels)
+    accepted : array_like of bool, shape (runs,)
+    names : sequence of str, optional
+        Channel names.
+    title : str
+    """
+    nee_db = np.atleast_2d(np.asarray(nee_db, float))
+    accepted = np.asarray(accepted, bool)
+    runs = np.arange(nee_db.shape[0])
+    fig, axes = _figure()
+    ax = axes[0, 0]
+    for c, name in enumerate(_names(names, nee_db.shape[1], "y")):
+        (line,) = ax.plot(runs[accepted], nee_db[accepted, c], marker="o", markersize=3, label=name)
+        if (~accepted).any():
+            ax.plot(
+                runs[~accepted],
+                nee_db[~accepted, c],
+                "x",
+                color=line.get_color(),
+                markersize=7,
+                label=f"{name}: rejected, step halved",
+            )
+    ax.set_xlabel("rig run")
+    ax.set_ylabel("NEE (dB)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return fig
+
+
+def max_error(
+    max_abs: np.ndarray,
+    *,
+    names: Sequence[str] | None = None,
+    units: Sequence[str] | None = None,
+):
+    """Largest absolute error per rig run, one panel per output channel (log scale).
+
+    Parameters
+    ----------
+    max_abs : array_like, shape (runs, channels)
+    names, units : sequence of str, optional
+    """
+    max_abs = np.atleast_2d(np.asarray(max_abs, float))
+    c = max_abs.shape[1]
+    fig, axes = _figure(c, 1, size=(8.0, 2.6 * c + 0.6))
+    units = list(units) if units is not None else [""] * c
+    for i, name in enumerate(_names(names, c, "y")):
+        ax = axes[i, 0]
+        ax.semilogy(
+            np.arange(max_abs.shape[0]), max_abs[:, i], marker="o", markersize=3, label=name
+        )
+        ax.set_ylabel(f"max |error| ({units[i]})" if units[i] else "max |error|")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small")
+    axes[-1, 0].set_xlabel("rig run")
+    axes[0, 0].set_title("Largest error per run")
+    return fig
+
+
+def channels(
+    fs: float,
+    target: np.ndarray,
+    response: np.ndarray,
+    *,
+    names: Sequence[str] | None = None,
+    units: Sequence[str] | None = None,
+    title: str = "",
+):
+    """The MIMO grid: per output channel, target and response (left) and the error (right).
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    target, response : array_like, shape (samples, channels)
+    names, units : sequence of str, optional
+    title : str
+    """
+    d = np.atleast_2d(np.asarray(target, float).T).T
+    y = np.atleast_2d(np.asarray(response, float).T).T
+    c = d.shape[1]
+    fig, axes = _figure(c, 2, size=(12.0, 2.4 * c + 0.8))
+    t = np.arange(d.shape[0]) / fs
+    units = list(units) if units is not None else [""] * c
+    for i, name in enumerate(_names(names, c, "y")):
+        left, right = axes[i, 0], axes[i, 1]
+        left.plot(t, d[:, i], "k", linewidth=1.0, label="target")
+        left.plot(t, y[:, i], linewidth=0.7, label="response")
+        right.plot(t, d[:, i] - y[:, i], color="tab:red", linewidth=0.7, label="error")
+        unit = f" ({units[i]})" if units[i] else ""
+        left.set_ylabel(name + unit)
+        right.set_ylabel("error" + unit)
+        for ax in (left, right):
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="small", loc="upper right")
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[-1, 1].set_xlabel("time (s)")
+    fig.suptitle(title)
+    return fig
+
+
+def psd(
+    fs: float,
+    target: np.ndarray,
+    response: np.ndarray,
+    drive: np.ndarray | None = None,
+    *,
+    names: Sequence[str] | None = None,
+    units: Sequence[str] | None = None,
+    drive_names: Sequence[str] | None = None,
+    drive_units: Sequence[str] | None = None,
+    band: tuple[float, float] | None = None,
+    nperseg: int | None = None,
+):
+    """Welch PSDs: target, response and error per output channel, and the drive's PSD.
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    target, response : array_like, shape (samples, channels)
+    drive : array_like, shape (samples, inputs), optional
+    names, units : sequence of str, optional
+        Output channels.
+    drive_names, drive_units : sequence of str, optional
+    band : (float, float), optional
+        Frequency axis limits (Hz).
+    nperseg : int, optional
+        Welch segment (default ``fs / 10`` rounded to a power of two).
+    """
+    import scipy.signal
+
+    d = np.atleast_2d(np.asarray(target, float).T).T
+    y = np.atleast_2d(np.asarray(response, float).T).T
+    c = d.shape[1]
+    rows = c + (drive is not None)
+    fig, axes = _figure(rows, 1, size=(8.0, 2.6 * rows + 0.6))
+    if nperseg is None:
+        nperseg = 1 << max(4, int(round(np.log2(fs / 10))))
+    nperseg = min(nperseg, d.shape[0])
+    units = list(units) if units is not None else [""] * c
+
+    def welch(x):
+        return scipy.signal.welch(x, fs, nperseg=nperseg, axis=0)
+
+    f, sd = welch(d)
+    _, sy = welch(y)
+    _, se = welch(d - y)
+    for i, name in enumerate(_names(names, c, "y")):
+        ax = axes[i, 0]
+        ax.semilogy(f, sd[:, i], "k", linewidth=1.0, label="target")
+        ax.semilogy(f, sy[:, i], linewidth=0.8, label="response")
+        ax.semilogy(f, se[:, i], color="tab:red", linewidth=0.8, label="error")
+        ax.set_ylabel(f"{name} PSD ({units[i]}²/Hz)" if units[i] else f"{name} PSD (/Hz)")
+    if drive is not None:
+        u = np.atleast_2d(np.asarray(drive, float).T).T
+        _, su = welch(u)
+        ax = axes[-1, 0]
+        dunits = list(drive_units) if drive_units is not None else [""] * u.shape[1]
+        for j, name in enumerate(_names(drive_names, u.shape[1], "u")):
+            ax.semilogy(f, su[:, j], linewidth=0.8, label=f"drive {name}")
+        unit = dunits[0] if len(set(dunits)) == 1 and dunits[0] else ""
+        ax.set_ylabel(f"drive PSD ({unit}²/Hz)" if unit else "drive PSD (/Hz)")
+    for ax in axes[:, 0]:
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small")
+        if band is not None:
+            ax.set_xlim(*band)
+    axes[-1, 0].set_xlabel("frequency (Hz)")
+    return fig
+
+
+def cascade(values: np.ndarray, fs: float, *, delay: int | None = None):
+    """The model x inverse cascade, one panel per (output, target) pair (Figs 3.10, 6.5).
+
+    A perfect delayed inverse is a unit impulse at the delay on the diagonal and zero
+    elsewhere.
+
+    Parameters
+    ----------
+    values : array_like, shape (n_outputs, n_outputs, taps)
+        :func:`dfid.ident.cascade`'s result.
+    fs : float
+        Hz.
+    delay : int, optional
+        The inverse's delay Δ in samples, marked on every panel.
+    """
+    values = np.asarray(values, float)
+    n = values.shape[0]
+    fig, axes = _figure(n, n, size=(4.0 * n + 2.0, 2.8 * n + 0.8))
+    t = np.arange(values.shape[2]) / fs
+    for i in range(n):
+        for j in range(n):
+            ax = axes[i, j]
+            ax.plot(t, values[i, j], linewidth=0.8, label=f"({i}, {j})")
+            if delay is not None:
+                ax.axvline(delay / fs, color="r", linestyle="--", linewidth=0.8, label="Δ")
+            ax.set_xlabel("time (s)")
+            ax.set_ylabel("cascade")
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize="small")
     return fig

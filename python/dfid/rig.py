@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from ._arrays import as_signal, rng_from
+from ._arrays import as_signal
 from .exceptions import ShapeError
 from .plants import Plant
 
@@ -74,7 +74,15 @@ class SimulatedRig:
         Measurement noise: white Gaussian noise on each output channel at this
         signal-to-noise ratio (dB, from the RMS of that channel's clean response).
     seed : int or numpy.random.Generator, optional
-        Seeds the noise; successive runs draw fresh noise from the same stream.
+        Seeds the noise. With an int (or None) the noise of each acquisition is drawn from
+        ``default_rng([entropy, n])`` for the acquisition counter ``n``, so a rig made again
+        with the same seed and ``acquisitions`` set to n measures acquisition n exactly
+        again (what resuming a session relies on); a Generator is drawn from in turn.
+
+    Attributes
+    ----------
+    acquisitions : int
+        Runs played so far; it selects the noise of the next run.
 
     Every :meth:`run` starts the plant from rest.
     """
@@ -101,7 +109,10 @@ class SimulatedRig:
         self.output_names = _names(output_names, "y", self.n_outputs, "output_names")
         self.output_units = _names(output_units, "", self.n_outputs, "output_units")
         self.snr_db = None if snr_db is None else float(snr_db)
-        self._rng = rng_from(seed)
+        self._seed = seed
+        self._generator = seed if isinstance(seed, np.random.Generator) else None
+        self._entropy = None if self._generator else np.random.SeedSequence(seed).entropy
+        self.acquisitions = 0
 
     def __repr__(self) -> str:
         return (
@@ -125,8 +136,10 @@ class SimulatedRig:
         self.plant.reset()
         y = self.plant.simulate(u)
         if self.snr_db is not None:
+            rng = self._generator or np.random.default_rng([self._entropy, self.acquisitions])
             rms = np.sqrt(np.mean(y**2, axis=0))
-            y = y + self._rng.standard_normal(y.shape) * (rms / 10 ** (self.snr_db / 20))
+            y = y + rng.standard_normal(y.shape) * (rms / 10 ** (self.snr_db / 20))
+        self.acquisitions += 1
         return y
 
     def with_noise(

@@ -1,0 +1,470 @@
+"""Replication sessions on disk that lose nothing.
+
+A session folder holds::
+
+    manifest.json        what is in the folder: configuration, channels, status, every
+                         completed run with its metrics and the SHA-256 of its file
+    config.toml          the configuration it was started from (when there was one)
+    target.npz           the target (dfid.io NPZ)
+    model.npz            the FIR model (taps, fs)
+    runs/run-0003.npz    per rig run: drive, response, error
+
+Every file is written atomically (:func:`dfid.io.atomic_write`: temporary file, fsync,
+rename, folder fsync), a run's file before the manifest that lists it, so whatever moment a
+process dies at, the folder holds complete runs only: a run is complete when the manifest
+lists it and its file's hash matches. Nothing is ever unpickled.
+
+Resuming replays the recorded runs through the method (no rig run: the recorded responses
+stand in for the rig, and each recorded drive must come out again bit for bit), which rebuilds
+the method's state exactly, then carries on with the rig from the first run not recorded; a
+run that was cut off is redone.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import io as _io
+import json
+import os
+import signal
+from collections.abc import Callable
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from ._arrays import as_signal
+from .exceptions import SessionError
+from .ident import FirModel
+from .io import TimeHistory, atomic_write, read_npz, write_npz
+from .limits import DriveLimits
+from .metrics import Criterion, summary
+from .replicate import ReplicationResult, replicate
+from .rig import Rig
+
+__all__ = ["ReplayRig", "Session", "run", "stop_on_interrupt"]
+
+FORMAT = "dfid-session"
+VERSION = 1
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _npz_bytes(**arrays: np.ndarray) -> bytes:
+    buf = _io.BytesIO()
+    np.savez(buf, **arrays)
+    return buf.getvalue()
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [_jsonable(v) for v in value.tolist()]
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if np.isfinite(v) else str(v)
+    if isinstance(value, (np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+class Session:
+    """A session folder (see the module docstring). Make one with :meth:`create`, open an
+    existing one with :meth:`open`.
+
+    Parameters
+    ----------
+    path : path
+    manifest : dict
+    """
+
+    def __init__(self, path: Path, manifest: dict) -> None:
+        self.path = Path(path)
+        self.manifest = manifest
+
+    # --- creating and opening ------------------------------------------------------------
+
+    @classmethod
+    def create(
+        cls,
+        path: str | os.PathLike,
+        *,
+        rig: Rig,
+        target: TimeHistory,
+        model: FirModel,
+        config: dict | None = None,
+        config_text: str | None = None,
+        config_dir: str | os.PathLike | None = None,
+        acquisitions: int = 0,
+    ) -> Session:
+        """Start a session in ``path`` (created; it must not hold a session already).
+
+        Parameters
+        ----------
+        path : path
+        rig : Rig
+            Its channel names and units are recorded.
+        target : TimeHistory
+        model : FirModel
+        config : dict, optional
+            The parsed configuration, stored in the manifest.
+        config_text : str, optional
+            The configuration file as written, stored as ``config.toml``.
+        config_dir : path, optional
+            Where the configuration's relative paths start (for resuming).
+        acquisitions : int
+            Rig acquisitions made before the first run (identification), so a resumed
+            simulated rig draws the same noise.
+
+        Returns
+        -------
+        Session
+        """
+        path = Path(path)
+        if (path / "manifest.json").exists():
+            raise SessionError(f"{path} already holds a session; resume it or choose another")
+        (path / "runs").mkdir(parents=True, exist_ok=True)
+        write_npz(path / "target.npz", target)
+        atomic_write(path / "model.npz", _npz_bytes(taps=model.taps, fs=np.float64(model.fs)))
+        if config_text is not None:
+            atomic_write(path / "config.toml", config_text.encode())
+        manifest = {
+            "format": FORMAT,
+            "version": VERSION,
+            "dfid": __version__,
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+            "config": _jsonable(config or {}),
+            "config_dir": None if config_dir is None else str(Path(config_dir).resolve()),
+            "fs": float(rig.fs),
+            "inputs": {"names": list(rig.input_names), "units": list(rig.input_units)},
+            "outputs": {"names": list(rig.output_names), "units": list(rig.output_units)},
+            "files": {
+                "target.npz": _sha256(path / "target.npz"),
+                "model.npz": _sha256(path / "model.npz"),
+            },
+            "acquisitions_before_runs": int(acquisitions),
+            "status": "running",
+            "message": "",
+            "runs": [],
+        }
+        session = cls(path, manifest)
+        session._save_manifest()
+        return session
+
+    @classmethod
+    def open(cls, path: str | os.PathLike) -> Session:
+        """Open a session read-only and verify every file it lists.
+
+        Safe while another process runs the session: it reads, never deletes.
+
+        Parameters
+        ----------
+        path : path
+
+        Returns
+        -------
+        Session
+
+        Raises
+        ------
+        SessionError
+            Not a session, a newer format, or a listed file is missing or damaged.
+        """
+        path = Path(path)
+        try:
+            manifest = json.loads((path / "manifest.json").read_text())
+        except FileNotFoundError:
+            raise SessionError(f"{path} holds no session (no manifest.json)") from None
+        except json.JSONDecodeError as exc:
+            raise SessionError(f"{path}/manifest.json is damaged: {exc}") from None
+        if manifest.get("format") != FORMAT or manifest.get("version", 0) > VERSION:
+            raise SessionError(f"{path} is not a dfid session this version can read")
+        session = cls(path, manifest)
+        for name, digest in manifest["files"].items():
+            session._verify(name, digest)
+        for rec in manifest["runs"]:
+            session._verify(rec["file"], rec["sha256"])
+        return session
+
+    @contextmanager
+    def writing(self):
+        """Hold the session's write lock, after clearing what a crashed writer left.
+
+        Temporary files and run files the manifest does not list (written, but the process
+        died before listing them) are deleted. The lock is an ``flock`` on ``.lock``, which
+        the kernel releases when its holder dies, even by SIGKILL.
+
+        Raises
+        ------
+        SessionError
+            Another process holds the lock.
+        """
+        import fcntl
+
+        fd = os.open(self.path / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise SessionError(f"another process is running the session {self.path}") from None
+            listed = {rec["file"] for rec in self.runs}
+            for stray in [*self.path.glob(".*.tmp"), *(self.path / "runs").glob(".*.tmp")]:
+                stray.unlink()
+            for orphan in (self.path / "runs").glob("run-*.npz"):
+                if f"runs/{orphan.name}" not in listed:
+                    orphan.unlink()
+            yield self
+        finally:
+            os.close(fd)
+
+    def _verify(self, name: str, digest: str) -> None:
+        f = self.path / name
+        if not f.is_file():
+            raise SessionError(f"{f} is listed in the manifest but missing")
+        if _sha256(f) != digest:
+            raise SessionError(f"{f} does not match its checksum: the session is damaged")
+
+    def _save_manifest(self) -> None:
+        payload = json.dumps(self.manifest, indent=1, allow_nan=False).encode()
+        atomic_write(self.path / "manifest.json", payload)
+
+    # --- contents ------------------------------------------------------------------------
+
+    @property
+    def runs(self) -> list[dict]:
+        """The completed runs' records, in order."""
+        return self.manifest["runs"]
+
+    @property
+    def fs(self) -> float:
+        return float(self.manifest["fs"])
+
+    def target(self) -> TimeHistory:
+        """The target."""
+        return read_npz(self.path / "target.npz")
+
+    def model(self) -> FirModel:
+        """The FIR model."""
+        with np.load(self.path / "model.npz", allow_pickle=False) as z:
+            return FirModel(z["taps"], float(z["fs"]))
+
+    def load_run(self, index: int) -> dict[str, np.ndarray]:
+        """``drive``, ``response`` and ``error`` of run ``index``.
+
+        Parameters
+        ----------
+        index : int
+        """
+        rec = self.runs[index]
+        with np.load(self.path / rec["file"], allow_pickle=False) as z:
+            return {k: z[k] for k in ("drive", "response", "error")}
+
+    def best_run(self) -> int:
+        """The index of the last accepted run (the drive a rig should play)."""
+        accepted = [r["run"] for r in self.runs if r["accepted"]]
+        if not accepted:
+            raise SessionError(f"{self.path} has no completed run yet")
+        return accepted[-1]
+
+    def drive(self, index: int | None = None) -> TimeHistory:
+        """A run's drive (default :meth:`best_run`) with the rig's input names and units.
+
+        Parameters
+        ----------
+        index : int, optional
+        """
+        i = self.best_run() if index is None else int(index)
+        if not 0 <= i < len(self.runs):
+            raise SessionError(f"run {i} is not in the session (0..{len(self.runs) - 1})")
+        ins = self.manifest["inputs"]
+        return TimeHistory(self.load_run(i)["drive"], self.fs, ins["names"], ins["units"])
+
+    def record(self, run: int, info: dict, target: np.ndarray, band=None) -> None:
+        """Write run ``run`` and list it in the manifest (in that order).
+
+        Parameters
+        ----------
+        run : int
+            Must be the next index.
+        info : dict
+            As :func:`dfid.replicate` gives its callback: ``drive``, ``response``,
+            ``accepted``, ``nee_db``.
+        target : ndarray, shape (samples, n_outputs)
+        band : (float, float), optional
+            For the spectral metrics.
+        """
+        if run != len(self.runs):
+            raise SessionError(f"run {run} recorded out of order (expected {len(self.runs)})")
+        drive, response = info["drive"], info["response"]
+        error = target - response
+        name = f"runs/run-{run:04d}.npz"
+        atomic_write(self.path / name, _npz_bytes(drive=drive, response=response, error=error))
+        self.runs.append(
+            {
+                "run": run,
+                "file": name,
+                "sha256": _sha256(self.path / name),
+                "accepted": bool(info["accepted"]),
+                "metrics": _jsonable(summary(response, target, self.fs, band=band)),
+            }
+        )
+        self._save_manifest()
+
+    def finish(self, result: ReplicationResult, stopped: bool) -> None:
+        """Record how the replication ended.
+
+        Parameters
+        ----------
+        result : ReplicationResult
+        stopped : bool
+            The operator stopped it (status "stopped", resumable).
+        """
+        self.manifest["status"] = "stopped" if stopped else "finished"
+        self.manifest["message"] = result.message
+        self.manifest["relaxations"] = _jsonable(result.relaxations)
+        self._save_manifest()
+
+
+class ReplayRig:
+    """Stands in for ``rig`` while a session's recorded runs are replayed.
+
+    Returns the recorded responses for the first runs, checking that each drive asked for is
+    the recorded one bit for bit, then plays on ``rig``.
+
+    Parameters
+    ----------
+    rig : Rig
+    session : Session
+    """
+
+    def __init__(self, rig: Rig, session: Session) -> None:
+        self.rig = rig
+        self.session = session
+        self.played = 0
+        for name in ("fs", "n_inputs", "n_outputs", "input_names", "input_units"):
+            setattr(self, name, getattr(rig, name))
+        self.output_names, self.output_units = rig.output_names, rig.output_units
+        self.limits = getattr(rig, "limits", None)
+
+    def run(self, drive: object) -> np.ndarray:
+        """The recorded response while there is one, else the rig's.
+
+        Parameters
+        ----------
+        drive : array_like, shape (samples, n_inputs)
+        """
+        i = self.played
+        self.played += 1
+        if i < len(self.session.runs):
+            rec = self.session.load_run(i)
+            if not np.array_equal(as_signal(drive, "drive", self.n_inputs), rec["drive"]):
+                raise SessionError(
+                    f"replaying run {i}, the method asked for another drive than the one "
+                    "recorded: the method or its configuration changed, so the session cannot "
+                    "be resumed exactly"
+                )
+            return rec["response"]
+        if hasattr(self.rig, "acquisitions"):
+            self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i
+        return self.rig.run(drive)
+
+
+@contextmanager
+def stop_on_interrupt():
+    """While active, the first Ctrl-C asks to stop after the current run (yields a list that
+    becomes non-empty); a second one interrupts at once."""
+    requests: list[int] = []
+    previous = signal.getsignal(signal.SIGINT)
+
+    def handler(signum, frame):
+        if requests:
+            signal.signal(signal.SIGINT, previous)
+            raise KeyboardInterrupt
+        requests.append(signum)
+
+    try:
+        signal.signal(signal.SIGINT, handler)
+    except ValueError:  # not the main thread: leave Ctrl-C alone
+        yield requests
+        return
+    try:
+        yield requests
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def run(
+    session: Session,
+    rig: Rig,
+    method,
+    *,
+    iterations: int,
+    limits: DriveLimits | None = None,
+    clip: bool = False,
+    stop: Criterion | None = None,
+    on_run: Callable[[int, dict], None] | None = None,
+    stop_requested: list | None = None,
+    **options,
+) -> ReplicationResult:
+    """Replicate the session's target on ``rig``, recording every run; resumes where the
+    session stopped. Holds the session's write lock (:meth:`Session.writing`) throughout.
+
+    Parameters
+    ----------
+    session : Session
+    rig : Rig
+    method : Method
+        A fresh method over the session's model, configured as when the session started.
+    iterations : int
+        Rig runs in total, the recorded ones included.
+    limits : DriveLimits, optional
+    clip : bool
+    stop : Criterion, optional
+    on_run : callable, optional
+        ``on_run(run, info)`` after each new run is recorded (progress display).
+    stop_requested : list, optional
+        Stop after the current run once this list is non-empty (see
+        :func:`stop_on_interrupt`).
+    **options
+        Passed to :func:`dfid.replicate` (``tol_db``, ``slices``, ...).
+
+    Returns
+    -------
+    ReplicationResult
+    """
+    target = session.target()
+    recorded = len(session.runs)
+    replay = ReplayRig(rig, session)
+
+    def callback(run_index: int, info: dict) -> bool:
+        if run_index >= recorded:
+            session.record(run_index, info, target.data)
+            if on_run is not None:
+                on_run(run_index, info)
+        return bool(stop_requested)
+
+    with session.writing():
+        result = replicate(
+            replay,
+            target.data,
+            method,
+            iterations,
+            limits=limits,
+            clip=clip,
+            stop=stop,
+            callback=callback,
+            **options,
+        )
+        session.finish(result, stopped=result.status == 3)
+    return result
