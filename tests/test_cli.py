@@ -171,3 +171,42 @@ def test_bad_configurations_are_explained(tmp_path, capsys):
     assert "not valid TOML" in capsys.readouterr().err
     assert cli.main(["resume", str(tmp_path)]) == 2
     assert "no session" in capsys.readouterr().err
+
+
+def test_a_users_rig_factory_with_file_target_and_identification_drive(tmp_path, monkeypatch):
+    import numpy as np
+
+    from dfid import benches, io
+    from dfid.session import Session
+
+    (tmp_path / "myrigs.py").write_text(
+        "from dfid import benches\n"
+        "def make(snr_db):\n"
+        "    return benches.linear().with_noise(snr_db, seed=1)\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    clean = benches.linear()
+    target = benches.service_target(clean, seconds=10.0)
+    io.write(
+        tmp_path / "target.rsp",
+        io.TimeHistory(target, clean.fs, ["y"], ["m"]),
+        data_type="FLOATING_POINT",
+    )
+    drive = np.random.default_rng(0).standard_normal((8000, 1)) * 3000 - 5000
+    io.write(
+        tmp_path / "ident.drv",
+        io.TimeHistory(drive, clean.fs, ["F"], ["N"]),
+        data_type="FLOATING_POINT",
+    )
+    (tmp_path / "c.toml").write_text(
+        '[rig]\nfactory = "myrigs:make"\n[rig.options]\nsnr_db = 60.0\n'
+        '[target]\nfile = "target.rsp"\n'
+        '[model]\nidentify = "lstsq"\ndrive = "ident.drv"\ntaps = 300\n'
+        '[method]\nname = "newton"\n[run]\niterations = 3\n'
+    )
+    assert cli.main(["replicate", str(tmp_path / "c.toml"), "-q"]) == 0
+    session = Session.open(tmp_path / "c-session")
+    assert len(session.runs) == 3
+    assert session.runs[-1]["metrics"]["nee_db"][0] < -30
+    (tmp_path / "bad.toml").write_text('[rig]\nfactory = "myrigs:nothing"\n[method]\nname = "pt"\n')
+    assert cli.main(["replicate", str(tmp_path / "bad.toml"), "-q"]) == 2

@@ -1,0 +1,119 @@
+"""One test per figure type: it draws, and holds the artists a reader needs (lines, labels,
+units, legends)."""
+
+import numpy as np
+import pytest
+
+from dfid import ident, plot
+
+pytest.importorskip("matplotlib")
+
+FS = 1000.0
+RNG = np.random.default_rng(0)
+
+
+def labels(ax):
+    return ax.get_xlabel(), ax.get_ylabel()
+
+
+def legend_texts(ax):
+    legend = ax.get_legend()
+    return [t.get_text() for t in legend.get_texts()] if legend else []
+
+
+@pytest.fixture(scope="module")
+def model():
+    taps = RNG.standard_normal((2, 2, 64)) * np.exp(-np.arange(64) / 10)
+    return ident.FirModel(taps, FS)
+
+
+def test_run_history_marks_rejected_runs():
+    nee = np.array([[0.0, 0.0], [-10, -8], [-5, -4], [-20, -18]])
+    fig = plot.run_history(nee, [True, True, False, True], names=["fz", "ax"])
+    ax = fig.axes[0]
+    assert labels(ax) == ("rig run", "NEE (dB)")
+    texts = legend_texts(ax)
+    assert "fz" in texts and "fz: rejected, step halved" in texts
+    rejected = [line for line in ax.get_lines() if line.get_marker() == "x"]
+    assert len(rejected) == 2 and list(rejected[0].get_xdata()) == [2]
+
+
+def test_max_error_has_a_log_panel_per_channel():
+    fig = plot.max_error(
+        np.abs(RNG.standard_normal((5, 3))), names=["a", "b", "c"], units=["m", "N", "V"]
+    )
+    assert len(fig.axes) == 3
+    assert all(ax.get_yscale() == "log" for ax in fig.axes)
+    assert fig.axes[1].get_ylabel() == "max |error| (N)"
+    assert fig.axes[-1].get_xlabel() == "rig run"
+
+
+def test_channels_grid_shows_target_response_and_error():
+    d = RNG.standard_normal((500, 3))
+    fig = plot.channels(FS, d, 0.9 * d, names=["x", "y", "z"], units=["m"] * 3)
+    assert len(fig.axes) == 6
+    assert legend_texts(fig.axes[0]) == ["target", "response"]
+    assert legend_texts(fig.axes[1]) == ["error"]
+    assert fig.axes[2].get_ylabel() == "y (m)"
+    assert np.allclose(fig.axes[1].get_lines()[0].get_ydata(), 0.1 * d[:, 0])
+
+
+def test_psd_overlays_and_the_drive():
+    d = RNG.standard_normal((4000, 2))
+    u = RNG.standard_normal((4000, 1))
+    fig = plot.psd(
+        FS,
+        d,
+        0.5 * d,
+        u,
+        names=["a", "b"],
+        units=["m", "m"],
+        drive_names=["F"],
+        drive_units=["N"],
+        band=(1.0, 300.0),
+    )
+    assert len(fig.axes) == 3
+    assert legend_texts(fig.axes[0]) == ["target", "response", "error"]
+    assert legend_texts(fig.axes[2]) == ["drive F"]
+    assert fig.axes[2].get_ylabel() == "drive PSD (N²/Hz)"
+    assert fig.axes[0].get_xlim() == (1.0, 300.0)
+    target, response, _ = (line.get_ydata() for line in fig.axes[0].get_lines())
+    assert np.allclose(response, 0.25 * target)
+
+
+def test_frf_with_coherence(model):
+    u = RNG.standard_normal((8000, 2))
+    frf = ident.h1(u, model.simulate(u), FS, nperseg=256)
+    fig = plot.frf(
+        {"model": model},
+        frf,
+        output_names=["y0", "y1"],
+        input_names=["u0", "u1"],
+        output_units=["m", "m"],
+        input_units=["N", "N"],
+    )
+    assert len(fig.axes) == 3 * 2 * 2
+    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert "y1 / u0" in titles
+    assert any(ax.get_ylabel() == "coherence" for ax in fig.axes)
+    assert any(ax.get_ylabel() == "|H| (m/N)" for ax in fig.axes)
+
+
+def test_impulse_response_and_cascade(model):
+    fig = plot.impulse_response({"model": model})
+    assert len(fig.axes) == 4 and labels(fig.axes[0]) == ("time (s)", "tap")
+    inverse = ident.lstsq_inverse(model, 256, 64)
+    values = ident.cascade(model, inverse)
+    fig = plot.cascade(values, FS, delay=64)
+    assert len(fig.axes) == 4
+    diag = fig.axes[0].get_lines()[0].get_ydata()
+    assert np.argmax(diag) == 64  # a delayed identity peaks at Δ on the diagonal
+    assert "Δ" in legend_texts(fig.axes[0])
+
+
+def test_nee_history_and_time_histories():
+    fig = plot.nee_history({"LMS": [-10, -20, -30]}, title="passes")
+    assert legend_texts(fig.axes[0]) == ["LMS"] and fig.axes[0].get_title() == "passes"
+    d = RNG.standard_normal(300)
+    fig = plot.time_histories(FS, d, {"run 3": 0.5 * d}, unit="m")
+    assert len(fig.axes) == 2 and fig.axes[0].get_ylabel() == "response (m)"
