@@ -210,3 +210,11 @@ def test_a_users_rig_factory_with_file_target_and_identification_drive(tmp_path,
     assert session.runs[-1]["metrics"]["nee_db"][0] < -30
     (tmp_path / "bad.toml").write_text('[rig]\nfactory = "myrigs:nothing"\n[method]\nname = "pt"\n')
     assert cli.main(["replicate", str(tmp_path / "bad.toml"), "-q"]) == 2
+
+
+def test_demo_picks_the_method(tmp_path):
+    out = tmp_path / "r"
+    args = ["demo", "--bench", "linear", "--out", str(out), "--passes", "2", "--method", "pt"]
+    assert cli.main([*args, "--pt-runs", "2"]) == 0
+    summary = (out / "summary.md").read_text()
+    assert "| PT-Fx-LMS |" in summary and "| Newton ILC |" not in summary

@@ -21,6 +21,7 @@ def _demo(args: argparse.Namespace) -> int:
         seed=args.seed,
         newton_runs=args.newton_runs,
         pt_runs=args.pt_runs,
+        methods=("newton", "pt") if args.method == "both" else (args.method,),
         progress=sys.stderr.isatty() or args.verbose,
     )
     print(result.summary)
@@ -182,6 +183,12 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--seed", type=int, default=7)
     demo.add_argument("--newton-runs", type=int, default=10, help="Newton ILC rig runs")
     demo.add_argument("--pt-runs", type=int, default=30, help="PT-Fx-LMS rig runs")
+    demo.add_argument(
+        "--method",
+        choices=("both", "newton", "pt"),
+        default="both",
+        help="replicate with Newton ILC, the thesis's PT-Fx-LMS, or both (default)",
+    )
     demo.add_argument("-v", "--verbose", action="store_true", help="print each stage")
     demo.set_defaults(func=_demo)
 

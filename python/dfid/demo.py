@@ -11,6 +11,7 @@ comparison, the thesis's PT-Fx-LMS, within the bench's drive limits.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,6 +65,7 @@ def run(
     seed: int = 7,
     newton_runs: int = 10,
     pt_runs: int = 30,
+    methods: Sequence[str] = ("newton", "pt"),
     progress: bool = False,
 ) -> DemoResult:
     """Identify ``bench`` and write ``summary.md`` (and PNG figures with matplotlib) to ``out``.
@@ -81,13 +83,19 @@ def run(
         Seeds the identification drive and the service target.
     newton_runs, pt_runs : int
         Rig runs after the first (zero-drive) one for each replication method.
+    methods : sequence of {"newton", "pt"}
+        The replication methods to run: Newton ILC (with model refinement) and the thesis's
+        PT-Fx-LMS.
     progress : bool
         Print each stage as it starts.
     """
-    if bench not in BENCHES:
-        from .exceptions import ParameterError
+    from .exceptions import ParameterError
 
+    if bench not in BENCHES:
         raise ParameterError(f"unknown bench {bench!r}; choose one of {', '.join(BENCHES)}")
+    methods = tuple(methods)
+    if not methods or set(methods) - {"newton", "pt"}:
+        raise ParameterError(f"methods must be among 'newton' and 'pt', got {methods}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = print if progress else (lambda *_a, **_k: None)
@@ -133,8 +141,9 @@ def run(
     prior_curve = 10 * np.log10(lms_model.prior_nee_history[:, 0])
     # A force actuator of the bench's size: ±40 kN, 4 MN/s.
     limits = DriveLimits(min=-40e3, max=40e3, max_rate=4e6)
-    runs = {
-        "Newton ILC": timed(
+    runs = {}
+    if "newton" in methods:
+        runs["Newton ILC"] = timed(
             "replication, Newton ILC",
             replicate,
             rig,
@@ -143,8 +152,9 @@ def run(
             iterations=newton_runs + 1,
             tol_db=-80.0,
             limits=limits,
-        ),
-        "PT-Fx-LMS": timed(
+        )
+    if "pt" in methods:
+        runs["PT-Fx-LMS"] = timed(
             "replication, PT-Fx-LMS",
             replicate,
             rig,
@@ -152,8 +162,7 @@ def run(
             PTFxLMS(ls_model),
             iterations=pt_runs + 1,
             limits=limits,
-        ),
-    }
+        )
     curves = {label: r.nee_db[:, 0] for label, r in runs.items()}
     result = DemoResult(bench, lms_curve, prior_curve, curves, nee_db, seconds)
 
