@@ -45,21 +45,9 @@ def write_config(folder: Path, iterations: int) -> Path:
     return path
 
 
-def start(path: Path, folder: Path, iterations: int | None = None):
+def start(path: Path, folder: Path):
     config = configs.load(path)
-    rig = config.rig()
-    target = config.target(rig)
-    model = config.model(rig)
-    session = Session.create(
-        folder,
-        rig=rig,
-        target=target,
-        model=model,
-        config=config.raw,
-        config_text=path.read_text(),
-        config_dir=config.base,
-        acquisitions=rig.acquisitions,
-    )
+    session, rig = sessions.start(config, folder, path.read_text())
     return session, config, rig
 
 

@@ -9,20 +9,11 @@ path-by-path identification with its two 40 s chirps. Medians of repeated runs.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+
+from timing import median_seconds
 
 from dfid import acoustic
 from dfid.daq import LAYOUTS, AcousticRoom
-
-
-def median_seconds(f, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

@@ -34,13 +34,14 @@ def _say(args: argparse.Namespace, text: str) -> None:
         print(f"dfid: {text}", file=sys.stderr, flush=True)
 
 
-def _campaign(session, config, args: argparse.Namespace, iterations: int | None) -> int:
-    """Run (or go on with) the replication of ``session`` as ``config`` describes."""
+def _campaign(session, config, args: argparse.Namespace, iterations: int | None, rig=None) -> int:
+    """Run (or go on with) the replication of ``session`` as ``config`` describes, on
+    ``rig`` (default: a new one from ``config``)."""
     from . import session as sessions
     from .progress import ProgressBar
     from .replicate import ConvergenceWarning
 
-    rig = config.rig()
+    rig = config.rig() if rig is None else rig
     method = config.method(session.model())
     limits, clip = config.limits()
     options = config.run_options
@@ -87,7 +88,7 @@ def _campaign(session, config, args: argparse.Namespace, iterations: int | None)
 
 def _replicate(args: argparse.Namespace) -> int:
     from . import config as configs
-    from .session import Session
+    from . import session as sessions
 
     path = Path(args.config)
     config = configs.load(path)
@@ -99,22 +100,10 @@ def _replicate(args: argparse.Namespace) -> int:
     if (folder / "manifest.json").exists():
         print(f"dfid: {folder} already holds a session; run: dfid resume {folder}", file=sys.stderr)
         return 2
-    rig = config.rig()
+    _say(args, "building the rig and target, then identifying the model")
+    session, rig = sessions.start(config, folder, path.read_text())
     _say(args, f"rig: {rig!r}")
-    target = config.target(rig)
-    _say(args, "identifying the model" if "file" not in config.raw.get("model", {}) else "model")
-    model = config.model(rig)
-    session = Session.create(
-        folder,
-        rig=rig,
-        target=target,
-        model=model,
-        config=config.raw,
-        config_text=path.read_text(),
-        config_dir=config.base,
-        acquisitions=getattr(rig, "acquisitions", 0),
-    )
-    return _campaign(session, config, args, args.iterations)
+    return _campaign(session, config, args, args.iterations, rig)
 
 
 def _resume(args: argparse.Namespace) -> int:

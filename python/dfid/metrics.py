@@ -15,6 +15,7 @@ __all__ = [
     "AsdError",
     "Criterion",
     "asd_error",
+    "default_nperseg",
     "max_abs_error",
     "nee",
     "nee_db",
@@ -92,6 +93,30 @@ def max_abs_error(error: object) -> np.ndarray:
     return np.abs(as_signal(error, "error")).max(axis=0)
 
 
+def default_nperseg(fs: float) -> int:
+    """Welch segment giving ~10 Hz lines: ``fs / 10`` rounded to a power of two (≥ 16).
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    """
+    return 1 << max(4, int(round(np.log2(fs / 10))))
+
+
+def _welch_pair(response: object, target: object, fs: float, nperseg: int | None):
+    """Frequencies and the Welch PSDs of response and target, checked to match."""
+    y = as_signal(response, "response")
+    d = as_signal(target, "target", y.shape[1])
+    if y.shape[0] != d.shape[0]:
+        raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
+    fs = positive_float(fs, "fs")
+    nperseg = min(int(default_nperseg(fs) if nperseg is None else nperseg), y.shape[0])
+    f, syy = sps.welch(y, fs, nperseg=nperseg, axis=0)
+    _, sdd = sps.welch(d, fs, nperseg=nperseg, axis=0)
+    return f, syy, sdd
+
+
 def spectral_nee(
     response: object,
     target: object,
@@ -121,16 +146,7 @@ def spectral_nee(
     ndarray, shape (channels,)
         Linear ratios; 1 for a response that is all zero.
     """
-    y = as_signal(response, "response")
-    d = as_signal(target, "target", y.shape[1])
-    if y.shape[0] != d.shape[0]:
-        raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
-    fs = positive_float(fs, "fs")
-    if nperseg is None:
-        nperseg = 1 << max(4, int(round(np.log2(fs / 10))))
-    nperseg = min(int(nperseg), y.shape[0])
-    f, syy = sps.welch(y, fs, nperseg=nperseg, axis=0)
-    _, sdd = sps.welch(d, fs, nperseg=nperseg, axis=0)
+    f, syy, sdd = _welch_pair(response, target, fs, nperseg)
     keep = np.ones(f.size, bool) if band is None else (f >= band[0]) & (f <= band[1])
     if not keep.any():
         raise ShapeError(f"the band {band} Hz holds no spectral line")
@@ -248,16 +264,7 @@ def asd_error(
     -------
     AsdError
     """
-    y = as_signal(response, "response")
-    d = as_signal(target, "target", y.shape[1])
-    if y.shape[0] != d.shape[0]:
-        raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
-    fs = positive_float(fs, "fs")
-    if nperseg is None:
-        nperseg = 1 << max(4, int(round(np.log2(fs / 10))))
-    nperseg = min(int(nperseg), y.shape[0])
-    f, syy = sps.welch(y, fs, nperseg=nperseg, axis=0)
-    _, sdd = sps.welch(d, fs, nperseg=nperseg, axis=0)
+    f, syy, sdd = _welch_pair(response, target, fs, nperseg)
     keep = np.ones(f.size, bool) if band is None else (f >= band[0]) & (f <= band[1])
     keep &= np.all(sdd > 1e-6 * sdd.max(axis=0), axis=1)
     if not keep.any():

@@ -359,9 +359,9 @@ def psd(
     c = d.shape[1]
     rows = c + (drive is not None)
     fig, axes = _figure(rows, 1, size=(8.0, 2.6 * rows + 0.6))
-    if nperseg is None:
-        nperseg = 1 << max(4, int(round(np.log2(fs / 10))))
-    nperseg = min(nperseg, d.shape[0])
+    from .metrics import default_nperseg
+
+    nperseg = min(default_nperseg(fs) if nperseg is None else nperseg, d.shape[0])
     units = list(units) if units is not None else [""] * c
 
     def welch(x):

@@ -44,7 +44,7 @@ from .metrics import Criterion, summary
 from .replicate import ReplicationResult, replicate
 from .rig import Rig
 
-__all__ = ["ReplayRig", "Session", "run", "stop_on_interrupt"]
+__all__ = ["ReplayRig", "Session", "run", "start", "stop_on_interrupt"]
 
 FORMAT = "dfid-session"
 VERSION = 1
@@ -378,6 +378,41 @@ class ReplayRig:
         if hasattr(self.rig, "acquisitions"):
             self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i
         return self.rig.run(drive)
+
+
+def start(config, folder: str | os.PathLike, config_text: str | None = None):
+    """Build what ``config`` describes and create its session in ``folder``.
+
+    Makes the rig, reads or records the target, reads or identifies the model on the rig,
+    then creates the session (the rig's acquisition count is recorded for resuming).
+
+    Parameters
+    ----------
+    config : dfid.config.Config
+    folder : path
+    config_text : str, optional
+        The configuration file's text, kept as ``config.toml``.
+
+    Returns
+    -------
+    session : Session
+    rig : Rig
+        The rig, ready for :func:`run`.
+    """
+    rig = config.rig()
+    target = config.target(rig)
+    model = config.model(rig)
+    session = Session.create(
+        folder,
+        rig=rig,
+        target=target,
+        model=model,
+        config=config.raw,
+        config_text=config_text,
+        config_dir=config.base,
+        acquisitions=getattr(rig, "acquisitions", 0),
+    )
+    return session, rig
 
 
 @contextmanager

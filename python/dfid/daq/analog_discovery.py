@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from types import ModuleType
 
@@ -11,29 +10,19 @@ import numpy as np
 from .._arrays import positive_float
 from ..exceptions import DaqError, DriveLimitError, ParameterError
 from ..limits import DriveLimits
-from .base import checked_drive
+from .base import checked_drive, driver_available, load_driver
 
 __all__ = ["AnalogDiscoveryRig", "available"]
 
 _CHUNK = 4096  # samples pushed to the generator per status poll
 
 
-def _import() -> ModuleType:
-    try:
-        return importlib.import_module("dwfpy")
-    except (ImportError, OSError) as exc:  # OSError: the WaveForms runtime is missing
-        raise DaqError(
-            "AnalogDiscoveryRig needs dwfpy and Digilent WaveForms (pip install dwfpy)"
-        ) from exc
+_HINT = "AnalogDiscoveryRig needs dwfpy and Digilent WaveForms (pip install dwfpy)"
 
 
 def available() -> bool:
     """Whether ``dwfpy`` and the WaveForms runtime can be loaded here."""
-    try:
-        _import()
-    except DaqError:
-        return False
-    return True
+    return driver_available("dwfpy")
 
 
 def _channels(given: Sequence[int], name: str) -> tuple[int, ...]:
@@ -90,7 +79,7 @@ class AnalogDiscoveryRig:
         self.scope_range = positive_float(scope_range, "scope_range")
         self.limits = DriveLimits(min=-3.5, max=3.5) if limits is None else limits
         self.serial_number = serial_number
-        self._dwf = _import() if backend is None else backend
+        self._dwf = load_driver("dwfpy", _HINT) if backend is None else backend
         self.n_inputs = len(self.awg)
         self.n_outputs = len(self.scope)
         self.input_names = tuple(f"W{c + 1}" for c in self.awg)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Sequence
 from types import ModuleType
 
@@ -11,28 +10,20 @@ import numpy as np
 from .._arrays import positive_float
 from ..exceptions import DaqError, ParameterError
 from ..limits import DriveLimits
-from .base import checked_drive
+from .base import checked_drive, driver_available, load_driver
 
 __all__ = ["SoundDeviceRig", "available"]
 
 
-def _import() -> ModuleType:
-    try:
-        return importlib.import_module("sounddevice")
-    except (ImportError, OSError) as exc:  # OSError: PortAudio itself is missing
-        raise DaqError(
-            "SoundDeviceRig needs the sounddevice package and the PortAudio library "
-            "(pip install sounddevice; Debian: apt-get install libportaudio2)"
-        ) from exc
+_HINT = (
+    "SoundDeviceRig needs the sounddevice package and the PortAudio library "
+    "(pip install sounddevice; Debian: apt-get install libportaudio2)"
+)
 
 
 def available() -> bool:
     """Whether ``sounddevice`` and PortAudio can be loaded here."""
-    try:
-        _import()
-    except DaqError:
-        return False
-    return True
+    return driver_available("sounddevice")
 
 
 def _channels(given: Sequence[int], name: str) -> tuple[int, ...]:
@@ -82,7 +73,7 @@ class SoundDeviceRig:
         self.mics = _channels(mics, "mics")
         self.device = device
         self.limits = DriveLimits(min=-0.9, max=0.9) if limits is None else limits
-        self._sd = _import() if backend is None else backend
+        self._sd = load_driver("sounddevice", _HINT) if backend is None else backend
         self.n_inputs = len(self.speakers)
         self.n_outputs = len(self.mics)
         self.input_names = tuple(f"out {c}" for c in self.speakers)
