@@ -218,3 +218,20 @@ def test_demo_picks_the_method(tmp_path):
     assert cli.main([*args, "--pt-runs", "2"]) == 0
     summary = (out / "summary.md").read_text()
     assert "| PT-Fx-LMS |" in summary and "| Newton ILC |" not in summary
+
+
+def test_an_acoustic_campaign(tmp_path):
+    from dfid.session import Session
+
+    (tmp_path / "room.toml").write_text(
+        '[rig]\nacoustic = "SISO"\nlayout = "unshifted"\nseed = 0\n'
+        '[target]\nacoustic = "sine"\n'
+        '[model]\nidentify = "lstsq"\ntaps = 512\nseconds = 5.0\n'
+        '[method]\nname = "newton"\n[run]\niterations = 3\n'
+    )
+    assert cli.main(["replicate", str(tmp_path / "room.toml"), "-q"]) == 0
+    session = Session.open(tmp_path / "room-session")
+    assert session.manifest["inputs"]["units"] == ["V"]
+    first, last = (session.runs[i]["metrics"]["spectral_nee_db"][0] for i in (0, -1))
+    assert last < first - 20  # the room's latency and noise: spectral, not time-domain NEE
+    assert cli.main(["export", str(tmp_path / "room-session"), "--format", "wav"]) == 0

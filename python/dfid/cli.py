@@ -42,7 +42,12 @@ def _campaign(session, config, args: argparse.Namespace, iterations: int | None,
     from .replicate import ConvergenceWarning
 
     rig = config.rig() if rig is None else rig
-    method = config.method(session.model())
+    model = session.model()
+    method = config.method(model)
+    if config.align:
+        from .acoustic import AlignedRig
+
+        rig = AlignedRig(rig, model)
     limits, clip = config.limits()
     options = config.run_options
     configured = options.pop("iterations")

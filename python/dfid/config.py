@@ -12,10 +12,12 @@ which limits, how many runs. ``dfid replicate CONFIG.toml`` reads one.
 
     [target]
     service = true              # the bench's service target; or
+    # acoustic = "speech"       # "sine" or "speech" recorded in the unshifted room; or
     # file = "target.rsp"       # any dfid.io format (RPC III, WAV, CSV, NPZ)
 
     [model]
-    identify = "lstsq"          # "lstsq" or "lms" (with taps, seconds, seed); or
+    identify = "lstsq"          # "lstsq" or "lms" (with taps, seconds, seed: the length of
+                                # the bench's white-pink drive or of each acoustic chirp); or
     # file = "model.npz"        # taps (n_outputs, n_inputs, n_taps) and fs
     taps = 1000
 
@@ -31,6 +33,7 @@ which limits, how many runs. ``dfid replicate CONFIG.toml`` reads one.
     [run]
     iterations = 10
     tol_db = -60.0
+    # align = true              # align each measurement to the model (default: acoustic)
     # slices = [[5.0, 7.0], [15.0, 20.0]]
 
     [stop]                      # an optional dfid.metrics.Criterion
@@ -134,7 +137,7 @@ class Config:
     def run_options(self) -> dict:
         """``iterations``, ``tol_db``, ``slices``, ``relax_tol`` as given."""
         run = _table(self.raw, "run")
-        unknown = set(run) - {"iterations", "tol_db", "slices", "relax_tol", "relax"}
+        unknown = set(run) - {"iterations", "tol_db", "slices", "relax_tol", "relax", "align"}
         if unknown:
             raise ParameterError(f"unknown [run] keys {sorted(unknown)}")
         out = {"iterations": int(run.get("iterations", 20))}
@@ -144,6 +147,13 @@ class Config:
         if "slices" in run:
             out["slices"] = [tuple(float(t) for t in s) for s in run["slices"]]
         return out
+
+    @property
+    def align(self) -> bool:
+        """Whether each measurement is aligned to the model's prediction before it drives the
+        update (``[run] align``; by default for the acoustic room, whose DAQ starts every
+        acquisition after an unknown latency)."""
+        return bool(_table(self.raw, "run").get("align", "acoustic" in _table(self.raw, "rig")))
 
     def rig(self) -> Rig:
         """The rig described by ``[rig]``."""
@@ -245,7 +255,8 @@ class Config:
         taps = int(spec.get("taps", 1000))
         kind = _table(self.raw, "rig")
         if "acoustic" in kind:
-            return acoustic.identify_paths(rig, taps=taps, method=how).model
+            seconds = float(spec.get("seconds", 40.0))
+            return acoustic.identify_paths(rig, taps=taps, method=how, seconds=seconds).model
         if "drive" in spec:
             drive = read_history(self.path(spec["drive"])).data
         elif "bench" in kind:
