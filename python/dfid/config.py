@@ -260,12 +260,9 @@ class Config:
         if "drive" in spec:
             drive = read_history(self.path(spec["drive"])).data
         elif "bench" in kind:
-            from .demo import identification_drive
-
-            drive = identification_drive(
-                rig.fs, float(spec.get("seconds", 25.0)), int(spec.get("seed", 7))
+            drive = _bench_drive(
+                kind["bench"], rig.fs, spec.get("seconds"), int(spec.get("seed", 7))
             )
-            drive = np.tile(drive, (1, rig.n_inputs))
         else:
             raise ParameterError("[model] for a factory rig needs file or drive")
         response = rig.run(drive)
@@ -312,6 +309,25 @@ class Config:
             return Criterion(**{k: (tuple(v) if k == "band" else v) for k, v in spec.items()})
         except TypeError as exc:
             raise ParameterError(f"[stop]: {exc}") from None
+
+
+def _bench_drive(bench: str, fs: float, seconds: float | None, seed: int) -> np.ndarray:
+    """The identification drive a bench is meant for: the SISO benches' white-pink force
+    about their preload (25 s), or the quarter car's actuator force and road displacement,
+    white-pink from 2 to 50 Hz (60 s)."""
+    from .signals import white_pink_noise
+
+    if bench == "quarter_car":
+        t = 60.0 if seconds is None else float(seconds)
+        return np.column_stack(
+            [
+                1500.0 * white_pink_noise(t, fs, f1=2.0, f2=50.0, seed=seed)[:, 0],
+                0.01 * white_pink_noise(t, fs, f1=2.0, f2=50.0, seed=seed + 1)[:, 0],
+            ]
+        )
+    from .demo import identification_drive
+
+    return identification_drive(fs, 25.0 if seconds is None else float(seconds), seed)
 
 
 def load(path: str | Path) -> Config:

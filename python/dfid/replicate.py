@@ -141,9 +141,10 @@ def replicate(
         Adapt only within these time intervals (s): the drive outside stays bit for bit as
         it was, and the error outside is not used.
     relax : bool
-        Step-size relaxation (thesis 7.2.3): when a run's error energy (within the slices)
-        grows by more than ``relax_tol`` (a fraction), halve the method's step, discard the
-        run's drive and update again from the previous one.
+        Step-size relaxation (thesis 7.2.3): when a run's error energy (within the slices,
+        each output's normalised by its target's energy there so that outputs in different
+        units count alike) grows by more than ``relax_tol`` (a fraction), halve the method's
+        step, discard the run's drive and update again from the previous one.
     relax_tol : float
     max_relaxations : int
         Consecutive rejected runs before giving up (status 2).
@@ -201,7 +202,13 @@ def replicate(
     maxes = [max_abs_error(e)]
     accepted = [True]
     relaxations: list[dict] = []
-    energy = float(np.sum((e * keep) ** 2))
+    target_energy = np.sum((d * keep) ** 2, axis=0)
+    scale = 1.0 / np.where(target_energy > 0, target_energy, 1.0)
+
+    def error_energy(err: np.ndarray) -> float:
+        return float(np.sum((err * keep) ** 2 * scale))
+
+    energy = error_energy(e)
     status, message = 1, f"used the budget of {iterations} rig runs"
     rejected_in_a_row = 0
 
@@ -244,7 +251,7 @@ def replicate(
             raise DivergenceError(f"run {run}: the rig's response is not finite")
         nees.append(nee_db(e_new, d))
         maxes.append(max_abs_error(e_new))
-        energy_new = float(np.sum((e_new * keep) ** 2))
+        energy_new = error_energy(e_new)
         ok = not relax or energy_new <= (1.0 + relax_tol) * energy
         accepted.append(ok)
         halted = report(run, ok, proposal, y_new)

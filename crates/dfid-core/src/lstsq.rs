@@ -3,8 +3,9 @@
 //! For output n the taps minimise `Σ_k (d[k, n] - Σ_m Σ_q h[n, m, q] x[k - q, m])²` with the
 //! inputs zero before k = 0 (the "pre-windowed" covariance method). The normal equations
 //! `R h = p` are built exactly: the `(MQ × MQ)` matrix from lagged correlations and an O(1)
-//! update per entry, then solved by Cholesky (faer). `ridge > 0` adds
-//! `ridge · mean(diag R)` to the diagonal for inputs that do not excite every direction.
+//! update per entry, then solved by Cholesky (faer). `ridge > 0` adds, on each input's
+//! block, `ridge` times that block's mean diagonal (the input's energy), so inputs in
+//! different units are regularised alike, for drives that do not excite every direction.
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
@@ -76,14 +77,16 @@ pub fn fit(
             }
         }
     }
-    let mean_diag = (0..size).map(|i| r[(i, i)]).sum::<f64>() / size as f64;
-    if mean_diag == 0.0 {
+    if (0..size).all(|i| r[(i, i)] == 0.0) {
         return Err(Error::Parameter(
             "the drive is all zeros: it excites nothing to identify".into(),
         ));
     }
-    for i in 0..size {
-        r[(i, i)] += ridge * mean_diag;
+    for i in 0..m {
+        let block_mean = (0..q).map(|a| r[(i * q + a, i * q + a)]).sum::<f64>() / q as f64;
+        for a in 0..q {
+            r[(i * q + a, i * q + a)] += ridge * block_mean;
+        }
     }
     let mut p = Mat::<f64>::zeros(size, n);
     for o in 0..n {
@@ -157,5 +160,20 @@ mod tests {
             Err(Error::Singular(_))
         ));
         assert!(fit(&x2, &d2, 2, 1, 4, 1e-6, &mut || false).is_ok());
+    }
+
+    #[test]
+    fn the_ridge_is_relative_to_each_input() {
+        // Scaling one input by 1e4 (another unit) scales its taps by 1e-4 and nothing else.
+        let (m, n, q, k) = (2, 1, 10, 3_000);
+        let x = noise(k * m, 6);
+        let d = noise(k * n, 7);
+        let scaled: Vec<f64> = x.chunks(m).flat_map(|row| [row[0] * 1e4, row[1]]).collect();
+        let a = fit(&x, &d, m, n, q, 1e-3, &mut || false).unwrap();
+        let b = fit(&scaled, &d, m, n, q, 1e-3, &mut || false).unwrap();
+        for t in 0..q {
+            assert!((a[t] - b[t] * 1e4).abs() < 1e-9 * a[t].abs().max(1e-12));
+            assert!((a[q + t] - b[q + t]).abs() < 1e-9 * a[q + t].abs().max(1e-12));
+        }
     }
 }
