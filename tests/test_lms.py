@@ -105,3 +105,34 @@ def test_least_squares_is_the_best_fir_on_its_own_record(bench_fits, identificat
     for name, (lms_model, ls_model) in bench_fits.items():
         y = BENCHES[name]().run(identification_drive)
         assert ls_model.nee(identification_drive, y)[0] <= lms_model.nee(identification_drive, y)[0]
+
+
+def test_pass_by_pass_with_progress_gives_the_same_taps():
+    import io as _io
+    import sys
+
+    import dfid.progress
+
+    rng = np.random.default_rng(4)
+    u = rng.standard_normal((3000, 2))
+    truth = rng.standard_normal((1, 2, 20))
+    y = dfid.FirModel(truth, 100.0).simulate(u)
+    whole = ident.lms(u, y, 20, fs=100.0, passes=4, safety=0.3)
+    shown = _io.StringIO()
+    shown.isatty = lambda: True
+    old = sys.stderr
+    sys.stderr = shown
+    try:
+        stepped = ident.lms(u, y, 20, fs=100.0, passes=4, safety=0.3, progress=True)
+    finally:
+        sys.stderr = old
+    assert np.array_equal(whole.taps, stepped.taps)
+    assert np.array_equal(whole.nee_history, stepped.nee_history)
+    assert np.array_equal(whole.prior_nee_history, stepped.prior_nee_history)
+    assert "LMS pass 4/4" in shown.getvalue()
+    # A warm start continues where a model left off.
+    more = ident.lms(u, y, 20, fs=100.0, passes=2, safety=0.3, initial=whole)
+    assert np.array_equal(more.taps, ident.lms(u, y, 20, fs=100.0, passes=6, safety=0.3).taps)
+    with pytest.raises(dfid.ShapeError, match="initial"):
+        ident.lms(u, y, 10, fs=100.0, initial=whole)
+    assert dfid.progress.ProgressBar(3, enabled=False).enabled is False

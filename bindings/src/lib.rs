@@ -114,7 +114,7 @@ fn fir_apply<'py>(
 /// LMS identification: returns `(taps (N, M, Q), a-priori nee (passes, N), frozen-model
 /// nee (passes, N) or None)`.
 #[pyfunction]
-#[pyo3(signature = (x, d, taps, mu, normalized, eps, leakage, passes, score_passes))]
+#[pyo3(signature = (x, d, taps, mu, normalized, eps, leakage, passes, score_passes, initial=None))]
 fn lms_identify<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f64>,
@@ -126,9 +126,11 @@ fn lms_identify<'py>(
     leakage: f64,
     passes: usize,
     score_passes: bool,
+    initial: Option<PyReadonlyArray3<'py, f64>>,
 ) -> PyResult<(Arr3<'py>, Arr2<'py>, Option<Arr2<'py>>)> {
     let (m, n) = (x.shape()[1], d.shape()[1]);
     let (xs, ds) = (slice("drive", &x)?, slice("response", &d)?);
+    let init = initial.as_ref().map(|a| slice("initial", a)).transpose()?;
     let opts = Options {
         mu,
         variant: if normalized {
@@ -140,7 +142,9 @@ fn lms_identify<'py>(
         passes,
         score_passes,
     };
-    let fit = detached(py, |poll| lms::identify(xs, ds, m, n, taps, &opts, poll))?;
+    let fit = detached(py, |poll| {
+        lms::identify_from(xs, ds, m, n, taps, &opts, init, poll)
+    })?;
     let model_nee = if score_passes {
         Some(matrix(py, fit.model_nee, passes, n)?)
     } else {

@@ -106,7 +106,7 @@ def _replicate(args: argparse.Namespace) -> int:
         print(f"dfid: {folder} already holds a session; run: dfid resume {folder}", file=sys.stderr)
         return 2
     _say(args, "building the rig and target, then identifying the model")
-    session, rig = sessions.start(config, folder, path.read_text())
+    session, rig = sessions.start(config, folder, path.read_text(), progress=not args.quiet)
     _say(args, f"rig: {rig!r}")
     return _campaign(session, config, args, args.iterations, rig)
 

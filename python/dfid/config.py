@@ -232,12 +232,14 @@ class Config:
             raise ParameterError(f"the target is sampled at {history.fs} Hz, the rig at {rig.fs}")
         return history
 
-    def model(self, rig: Rig) -> FirModel:
+    def model(self, rig: Rig, *, progress: bool = False) -> FirModel:
         """The model: read from ``[model] file`` or identified on ``rig`` now.
 
         Parameters
         ----------
         rig : Rig
+        progress : bool
+            A progress bar over the LMS passes (on a terminal).
         """
         spec = _table(self.raw, "model")
         if "file" in spec:
@@ -268,7 +270,8 @@ class Config:
         response = rig.run(drive)
         if how == "lstsq":
             return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=1e-9)
-        return ident.lms(drive, response, taps, fs=rig.fs, passes=int(spec.get("passes", 20)))
+        passes = int(spec.get("passes", 20))
+        return ident.lms(drive, response, taps, fs=rig.fs, passes=passes, progress=progress)
 
     def method(self, model: FirModel):
         """The method of ``[method]`` over ``model``, with its options.

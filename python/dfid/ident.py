@@ -148,6 +148,8 @@ def lms(
     leakage: float = 0.0,
     passes: int = 1,
     score_passes: bool = True,
+    initial: FirModel | None = None,
+    progress: bool = False,
 ) -> FirModel:
     """Identify an FIR bank by LMS (thesis eq 2.25), SISO or MIMO.
 
@@ -178,6 +180,11 @@ def lms(
     score_passes : bool
         Score the frozen model after every pass (``nee_history``); costs one filtering of the
         record per pass. The a-priori NEE (``prior_nee_history``) is always kept.
+    initial : FirModel, optional
+        Start the weights from this model's taps (same shape) instead of zero.
+    progress : bool
+        A progress bar over the passes on stderr (on a terminal). The passes then run one
+        call each, which gives the same taps bit for bit.
 
     Returns
     -------
@@ -201,10 +208,27 @@ def lms(
             raise ParameterError(f"safety must be in (0, 1], got {safety}")
         mu = safety if normalized else safety * _core.lms_step_bound(u, taps)
     mu = positive_float(mu, "mu")
-    w, prior, frozen = _core.lms_identify(
-        u, y, taps, mu, bool(normalized), eps, leakage, passes, bool(score_passes)
-    )
-    return FirModel(w, fs, frozen, prior)
+    w = None
+    if initial is not None:
+        w = np.ascontiguousarray(initial.taps)
+        if w.shape != (y.shape[1], u.shape[1], taps):
+            raise ShapeError(f"initial has taps {w.shape}, not {(y.shape[1], u.shape[1], taps)}")
+    args = (u, y, taps, mu, bool(normalized), eps, leakage)
+    if not progress:
+        w, prior, frozen = _core.lms_identify(*args, passes, bool(score_passes), w)
+        return FirModel(w, fs, frozen, prior)
+    from .progress import ProgressBar
+
+    bar = ProgressBar(passes, "LMS pass")
+    priors, frozens = [], []
+    for p in range(passes):
+        w, prior, frozen = _core.lms_identify(*args, 1, bool(score_passes), w)
+        priors.append(prior)
+        frozens.append(frozen)
+        bar.update(p + 1, f"a-priori NEE {10 * np.log10(prior.max()):7.2f} dB")
+    bar.close()
+    frozen_all = np.vstack(frozens) if score_passes else None
+    return FirModel(w, fs, frozen_all, np.vstack(priors))
 
 
 def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float = 0.0) -> FirModel:

@@ -380,7 +380,9 @@ class ReplayRig:
         return self.rig.run(drive)
 
 
-def start(config, folder: str | os.PathLike, config_text: str | None = None):
+def start(
+    config, folder: str | os.PathLike, config_text: str | None = None, *, progress: bool = False
+):
     """Build what ``config`` describes and create its session in ``folder``.
 
     Makes the rig, reads or records the target, reads or identifies the model on the rig,
@@ -392,6 +394,8 @@ def start(config, folder: str | os.PathLike, config_text: str | None = None):
     folder : path
     config_text : str, optional
         The configuration file's text, kept as ``config.toml``.
+    progress : bool
+        Progress bars during identification (on a terminal).
 
     Returns
     -------
@@ -401,7 +405,7 @@ def start(config, folder: str | os.PathLike, config_text: str | None = None):
     """
     rig = config.rig()
     target = config.target(rig)
-    model = config.model(rig)
+    model = config.model(rig, progress=progress)
     session = Session.create(
         folder,
         rig=rig,

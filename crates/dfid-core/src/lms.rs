@@ -73,7 +73,32 @@ pub fn identify(
     opts: &Options,
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<Fit> {
+    identify_from(x, d, m, n, q, opts, None, interrupt)
+}
+
+/// [`identify`] with the weights starting at `initial` `(N, M, Q)` instead of zero: passes
+/// run one call at a time give the same taps as one call with all of them.
+#[allow(clippy::too_many_arguments)]
+pub fn identify_from(
+    x: &[f64],
+    d: &[f64],
+    m: usize,
+    n: usize,
+    q: usize,
+    opts: &Options,
+    initial: Option<&[f64]>,
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<Fit> {
     validate(x, d, m, n, q, opts)?;
+    if let Some(init) = initial {
+        if init.len() != n * m * q {
+            return Err(Error::Shape(format!(
+                "initial taps hold {} values, not N·M·Q = {}",
+                init.len(),
+                n * m * q
+            )));
+        }
+    }
     let k = x.len() / m;
     let width = k + q - 1;
     let ext = extended_columns(x, k, m, q, None);
@@ -98,6 +123,13 @@ pub fn identify(
     for o in 0..n {
         // Weights for output o, one row per input, reversed so they line up with `window(i, t)`.
         let w = &mut AlignedRows::zeros(m, q);
+        if let Some(init) = initial {
+            for i in 0..m {
+                let row = w.row_mut(i);
+                row.copy_from_slice(&init[(o * m + i) * q..(o * m + i + 1) * q]);
+                row.reverse();
+            }
+        }
         let block = Block {
             ext: &ext,
             width,
