@@ -72,3 +72,33 @@ def test_spectral_nee_sums_only_the_band(noise):
     assert np.all(band < full - 20)
     with pytest.raises(dfid.ShapeError, match="band"):
         spectral_nee(noise, noise, FS, band=(7000.0, 8000.0))
+
+
+def test_drift_and_latency_are_estimated_and_removed(noise):
+    from dfid.alignment import resample
+
+    k = noise.shape[0]
+    drift, latency = 80e-6, 23.4  # 80 ppm: the delay grows by 1.6 samples over the record
+    # measured[n] = reference at n (1 + drift) - latency, as the room's DAQ records
+    measured = resample(noise, np.arange(k) * (1 + drift) - latency)
+    plain = dfid.align(measured, noise, fs=FS)
+    fixed = dfid.align(measured, noise, fs=FS, drift=True)
+    # Aligned: reference[m] = measured at (m + latency) / (1 + drift).
+    assert fixed.drift == pytest.approx(1 / (1 + drift) - 1, abs=2e-6)
+    assert fixed.lag == pytest.approx(latency / (1 + drift), abs=0.02)
+    inner = slice(500, -500)
+    nee_plain = dfid.metrics.nee_db(plain.aligned[inner] - noise[inner], noise[inner]).max()
+    nee_fixed = dfid.metrics.nee_db(fixed.aligned[inner] - noise[inner], noise[inner]).max()
+    assert nee_fixed < -45 and nee_fixed < nee_plain - 20
+    with pytest.raises(dfid.ParameterError, match="windows"):
+        dfid.align(measured[:500], noise[:500], fs=FS, drift=True)
+
+
+def test_resample_is_band_limited_interpolation(noise):
+    from dfid.alignment import resample
+
+    # Whole positions give the samples back; half positions match an FFT-domain shift.
+    assert np.allclose(resample(noise, np.arange(100, 200)), noise[100:200], atol=1e-12)
+    half = resample(noise, np.arange(noise.shape[0]) + 0.5)
+    assert np.allclose(half[2000:-2000], shift(noise, 0.5)[2000:-2000], atol=2e-3 * noise.std())
+    assert np.all(resample(noise, [-100.0, 1e6]) == 0)

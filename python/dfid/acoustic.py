@@ -392,12 +392,17 @@ class AlignedRig:
     model : FirModel
     max_lag : float
         Largest delay to look for (s).
+    drift : bool
+        Also estimate and remove a sample-clock drift (see :func:`dfid.align`).
     """
 
-    def __init__(self, rig: Rig, model: FirModel, *, max_lag: float = 0.05) -> None:
+    def __init__(
+        self, rig: Rig, model: FirModel, *, max_lag: float = 0.05, drift: bool = True
+    ) -> None:
         self.rig = rig
         self.model = model
         self.max_lag = positive_float(max_lag, "max_lag")
+        self.drift = bool(drift)
         for name in (
             "fs",
             "n_inputs",
@@ -410,6 +415,7 @@ class AlignedRig:
             setattr(self, name, getattr(rig, name))
         self.limits = getattr(rig, "limits", None)
         self.lags: list[float] = []
+        self.drifts: list[float] = []
 
     def run(self, drive: object) -> np.ndarray:
         """Play ``drive`` on the rig; return the measurement aligned to ``model(drive)``.
@@ -422,9 +428,11 @@ class AlignedRig:
         predicted = self.model.simulate(drive)
         if not np.any(predicted) or not np.any(y):
             self.lags.append(0.0)
+            self.drifts.append(0.0)
             return y
-        a = align(y, predicted, fs=self.fs, max_lag=self.max_lag)
+        a = align(y, predicted, fs=self.fs, max_lag=self.max_lag, drift=self.drift)
         self.lags.append(a.lag)
+        self.drifts.append(a.drift)
         return a.aligned
 
 
@@ -437,14 +445,15 @@ def measured_in_the_loop(
     *,
     band: tuple[float, float] = BAND,
     max_lag: float = 0.05,
+    drift: bool = True,
     **replicate_options,
 ) -> LoopResult:
     """Drive the update by the aligned measurement (7.2.3, the sine experiments).
 
     Each acquisition is aligned to the model's prediction of the drive played (not to the
     target, which the first drives are far from), so the error the method sees is free of
-    the DAQ's start latency; clock drift still leaves a phase error that grows with frequency
-    and time (see :mod:`dfid.alignment`).
+    the DAQ's start latency and, with ``drift``, of its clock's rate error: the thesis's DAQ
+    could not be aligned this way for speech, which is why it kept the model in the loop.
 
     Parameters
     ----------
@@ -459,6 +468,8 @@ def measured_in_the_loop(
         Where spectral NEE is summed (Hz).
     max_lag : float
         Largest acquisition delay to look for (s).
+    drift : bool
+        Estimate and remove the clock drift of each acquisition too.
     **replicate_options
         Passed to :func:`dfid.replicate`.
 
@@ -467,7 +478,7 @@ def measured_in_the_loop(
     LoopResult
     """
     d = as_signal(target, "target", rig.n_outputs)
-    aligned = AlignedRig(rig, model, max_lag=max_lag)
+    aligned = AlignedRig(rig, model, max_lag=max_lag, drift=drift)
     drives: list[np.ndarray] = []
     measured: list[np.ndarray] = []
 

@@ -6,11 +6,13 @@ per acquisition is estimated from the cross-correlation summed over channels (th
 clock), refined to a fraction of a sample by Newton steps on the band-limited correlation, and
 removed by a band-limited (FFT) shift.
 
-What this cannot fix: a sample clock that drifts against the generator stretches the record,
-so the delay grows along it; one delay aligns one instant (or one dominant frequency of a
-sine) and leaves a phase error that grows with frequency and with distance from it. That is
-why the thesis drove its speech experiments with the model in the loop (7.2.3); see
-:func:`dfid.acoustic.model_in_the_loop`.
+A sample clock that drifts against the generator stretches the record, so the delay grows
+along it; one delay aligns one instant (or one dominant frequency of a sine) and leaves a phase
+error that grows with frequency and with distance from it. That is why the thesis drove its
+speech experiments with the model in the loop (7.2.3). With ``drift=True`` the delay is
+estimated in windows along the record, a line ``lag(t) = lag₀ + d·t`` is fitted to them, and
+the measurement is resampled (band-limited) along that line, which removes the latency and the
+clock's rate error together.
 """
 
 from __future__ import annotations
@@ -22,7 +24,10 @@ import numpy as np
 from ._arrays import as_signal, positive_float, same_length
 from .exceptions import ParameterError
 
-__all__ = ["Alignment", "align", "shift"]
+__all__ = ["HALF_TAPS", "Alignment", "align", "resample", "shift", "sinc_kernel"]
+
+HALF_TAPS = 16  # half-length of the windowed-sinc interpolation kernel
+_KAISER_BETA = 8.0
 
 
 @dataclass(frozen=True)
@@ -39,12 +44,77 @@ class Alignment:
         ``lag / fs``.
     correlation : float
         Normalised cross-correlation at the lag, in [-1, 1].
+    drift : float
+        The measurement's clock rate error against the reference (a fraction: 1e-6 is
+        1 ppm; 0 unless estimated): its delay grows by ``drift`` samples per sample.
     """
 
     aligned: np.ndarray
     lag: float
     seconds: float
     correlation: float
+    drift: float = 0.0
+
+
+def sinc_kernel(frac: np.ndarray) -> np.ndarray:
+    """Fractional-delay weights: a Kaiser-windowed sinc (β = 8) with unit DC gain.
+
+    Parameters
+    ----------
+    frac : ndarray
+        Fractional parts of the positions, in [0, 1).
+
+    Returns
+    -------
+    ndarray, shape ``frac.shape + (2 · HALF_TAPS,)``
+        Weights of the samples ``floor(position) - HALF_TAPS + 1 .. floor(position) +
+        HALF_TAPS``.
+    """
+    offsets = np.arange(-HALF_TAPS + 1, HALF_TAPS + 1)
+    x = offsets - frac[..., None]
+    # sin(π(o - f)) = (-1)^(o+1) sin(πf) for whole o: one sine per position, not per tap.
+    sign = np.where(offsets % 2 == 0, -1.0, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kernel = sign * np.sin(np.pi * frac)[..., None] / (np.pi * x)
+    kernel[x == 0] = 1.0
+    window = np.kaiser(2 * HALF_TAPS + 1, _KAISER_BETA)
+    # The Kaiser window at the continuous offset, interpolated from its samples.
+    kernel *= np.interp(x, np.arange(-HALF_TAPS, HALF_TAPS + 1), window, left=0.0, right=0.0)
+    return kernel / kernel.sum(axis=-1, keepdims=True)  # unit gain at DC
+
+
+def resample(x: object, positions: object, block: int = 16384) -> np.ndarray:
+    """Band-limited values of ``x`` at fractional sample ``positions`` (zero outside).
+
+    A 32-tap Kaiser-windowed sinc (β = 8) with unit DC gain: accurate to about -60 dB up to
+    0.4 of the sample rate.
+
+    Parameters
+    ----------
+    x : array_like, shape (samples, channels)
+    positions : array_like, shape (P,)
+        In samples of ``x``; any real values.
+    block : int
+        Positions evaluated per vectorised step (memory ``block × 32 × channels``).
+
+    Returns
+    -------
+    ndarray, shape (P, channels)
+    """
+    a = as_signal(x, "x")
+    p_all = np.asarray(positions, dtype=np.float64).ravel()
+    out = np.empty((p_all.shape[0], a.shape[1]))
+    pad = np.concatenate(
+        [np.zeros((HALF_TAPS, a.shape[1])), a, np.zeros((HALF_TAPS + 1, a.shape[1]))]
+    )
+    offsets = np.arange(-HALF_TAPS + 1, HALF_TAPS + 1)
+    for start in range(0, p_all.size, block):
+        p = p_all[start : start + block]
+        base = np.floor(p)
+        idx = base.astype(np.int64)[:, None] + offsets[None, :] + HALF_TAPS
+        np.clip(idx, 0, pad.shape[0] - 1, out=idx)
+        out[start : start + block] = np.einsum("ijc,ij->ic", pad[idx], sinc_kernel(p - base))
+    return out
 
 
 def shift(x: object, lag: float) -> np.ndarray:
@@ -100,6 +170,22 @@ def _refine(spectrum: np.ndarray, n: int, lag: float, steps: int = 6) -> tuple[f
     return tau, float(np.sum((s * np.exp(1j * omega * tau)).real) / n)
 
 
+def _lag(y: np.ndarray, d: np.ndarray, limit: int, fractional: bool) -> tuple[float, float]:
+    """Delay of ``y`` behind ``d`` within ±``limit`` samples, and the normalised correlation."""
+    k = y.shape[0]
+    ey, ed = float(np.sum(y * y)), float(np.sum(d * d))
+    n = 1 << int(np.ceil(np.log2(2 * k)))
+    spectrum = np.sum(np.fft.rfft(y, n, axis=0) * np.conj(np.fft.rfft(d, n, axis=0)), axis=1)
+    cross = np.fft.irfft(spectrum, n)
+    lags = np.arange(-limit, limit + 1)
+    values = cross[lags % n]
+    i = int(np.argmax(values))
+    lag, peak = float(lags[i]), float(values[i])
+    if fractional:
+        lag, peak = _refine(spectrum, n, lag)
+    return lag, peak / np.sqrt(ey * ed)
+
+
 def align(
     measured: object,
     reference: object,
@@ -107,6 +193,8 @@ def align(
     fs: float = 1.0,
     max_lag: float | None = None,
     fractional: bool = True,
+    drift: bool = False,
+    windows: int = 8,
 ) -> Alignment:
     """Estimate the delay of ``measured`` behind ``reference`` and remove it.
 
@@ -120,6 +208,12 @@ def align(
         Largest delay to consider, in seconds either way (default: a quarter of the record).
     fractional : bool
         Refine the peak to a fraction of a sample.
+    drift : bool
+        Also estimate a clock rate error: the delay in each of ``windows`` windows, a
+        line fitted through them (weighted by each window's correlation energy), and the
+        measurement resampled along it.
+    windows : int
+        Windows of the drift estimate (each must hold enough signal to correlate).
 
     Returns
     -------
@@ -137,21 +231,43 @@ def align(
     k = y.shape[0]
     limit = k // 4 if max_lag is None else int(positive_float(max_lag, "max_lag") * fs)
     limit = max(1, min(limit, k - 1))
-    ey, ed = float(np.sum(y * y)), float(np.sum(d * d))
-    if ey == 0 or ed == 0:
+    if not np.any(y) or not np.any(d):
         raise ParameterError("cannot align on a record that is all zeros")
-    n = 1 << int(np.ceil(np.log2(2 * k)))
-    spectrum = np.sum(np.fft.rfft(y, n, axis=0) * np.conj(np.fft.rfft(d, n, axis=0)), axis=1)
-    cross = np.fft.irfft(spectrum, n)
-    lags = np.arange(-limit, limit + 1)
-    values = cross[lags % n]
-    i = int(np.argmax(values))
-    lag, peak = float(lags[i]), float(values[i])
-    if fractional:
-        lag, peak = _refine(spectrum, n, lag)
+    lag, correlation = _lag(y, d, limit, fractional)
+    if not drift:
+        return Alignment(shift(y, lag), lag, lag / fs, correlation)
+    windows = int(windows)
+    if windows < 2 or k // windows < 16 * HALF_TAPS:
+        raise ParameterError(
+            f"{windows} windows of {k // windows} samples are too few or too short to follow "
+            f"a drifting delay (each needs {16 * HALF_TAPS})"
+        )
+    edges = np.linspace(0, k, windows + 1).astype(int)
+    # Windows search near the whole delay (it is shifted out first), so a periodic signal
+    # cannot make a window lock a period away; drift moves the delay by a few samples only.
+    whole = round(lag)
+    y0 = shift(y, whole)
+    centres, lags, weights = [], [], []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        ys, ds = y0[a:b], d[a:b]
+        energy = float(np.sqrt(np.sum(ys * ys) * np.sum(ds * ds)))
+        if energy == 0:
+            continue
+        w_lag, w_corr = _lag(ys, ds, HALF_TAPS, True)
+        if w_corr <= 0.3:  # too little common signal in this window to trust its delay
+            continue
+        centres.append(0.5 * (a + b - 1))
+        lags.append(w_lag + whole)
+        weights.append(energy * w_corr)
+    if len(lags) < 2:
+        return Alignment(shift(y, lag), lag, lag / fs, correlation)
+    slope, intercept = np.polyfit(centres, lags, 1, w=np.sqrt(weights))
+    m = np.arange(k)
+    aligned = resample(y, m + intercept + slope * m)
     return Alignment(
-        aligned=shift(y, lag),
-        lag=lag,
-        seconds=lag / fs,
-        correlation=peak / np.sqrt(ey * ed),
+        aligned,
+        float(intercept),
+        float(intercept) / fs,
+        float(np.sum(aligned * d) / np.sqrt(np.sum(aligned * aligned) * np.sum(d * d))),
+        float(slope),
     )

@@ -28,6 +28,7 @@ import numpy as np
 from scipy import signal as sps
 
 from .._arrays import as_float_array, positive_float, rng_from
+from ..alignment import HALF_TAPS, resample, sinc_kernel
 from ..exceptions import ParameterError, ShapeError
 from ..limits import DriveLimits
 from .base import checked_drive
@@ -36,8 +37,6 @@ __all__ = ["LAYOUTS", "AcousticRoom", "Layout"]
 
 SPEED_OF_SOUND = 343.0  # m/s at 20 °C
 P_REF = 20e-6  # Pa, 0 dB SPL
-_HALF = 16  # half-length of the windowed-sinc fractional-delay kernel
-_KAISER_BETA = 8.0
 
 
 @dataclass(frozen=True)
@@ -112,39 +111,6 @@ LAYOUTS = {
         mic_axes=np.array([[-1.0, -0.27, -0.07], [-1.0, -0.13, -0.06]]),
     ),
 }
-
-
-def _sinc_kernel(frac: np.ndarray) -> np.ndarray:
-    """Kaiser-windowed sinc weights for taps ``-_HALF+1 .. _HALF`` around ``floor(position)``.
-
-    ``frac`` holds the fractional parts in [0, 1); returns shape ``frac.shape + (2·_HALF,)``.
-    """
-    offsets = np.arange(-_HALF + 1, _HALF + 1)
-    x = offsets - frac[..., None]
-    # sin(π(o - f)) = (-1)^(o+1) sin(πf) for whole o: one sine per position, not per tap.
-    sign = np.where(offsets % 2 == 0, -1.0, 1.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        kernel = sign * np.sin(np.pi * frac)[..., None] / (np.pi * x)
-    kernel[x == 0] = 1.0
-    window = np.kaiser(2 * _HALF + 1, _KAISER_BETA)
-    # The Kaiser window at the continuous offset, interpolated from its samples.
-    kernel *= np.interp(x, np.arange(-_HALF, _HALF + 1), window, left=0.0, right=0.0)
-    return kernel / kernel.sum(axis=-1, keepdims=True)  # unit gain at DC
-
-
-def _resample(x: np.ndarray, positions: np.ndarray, block: int = 16384) -> np.ndarray:
-    """Band-limited values of ``x`` ``(samples, channels)``, zero outside, at fractional
-    sample ``positions``; returns ``(positions, channels)``."""
-    out = np.empty((positions.shape[0], x.shape[1]))
-    pad = np.concatenate([np.zeros((_HALF, x.shape[1])), x, np.zeros((_HALF + 1, x.shape[1]))])
-    offsets = np.arange(-_HALF + 1, _HALF + 1)
-    for start in range(0, positions.size, block):
-        p = positions[start : start + block]
-        base = np.floor(p)
-        idx = base.astype(np.int64)[:, None] + offsets[None, :] + _HALF
-        np.clip(idx, 0, pad.shape[0] - 1, out=idx)
-        out[start : start + block] = np.einsum("ijc,ij->ic", pad[idx], _sinc_kernel(p - base))
-    return out
 
 
 class AcousticRoom:
@@ -347,13 +313,13 @@ class AcousticRoom:
             delays.append(row_d)
             gains.append(row_g)
         longest = max(float(d.max()) for row in delays for d in row)
-        taps = int(np.ceil(longest)) + _HALF + 1
+        taps = int(np.ceil(longest)) + HALF_TAPS + 1
         h = np.zeros((len(self.mics), len(self.speakers), taps))
-        offsets = np.arange(-_HALF + 1, _HALF + 1)
+        offsets = np.arange(-HALF_TAPS + 1, HALF_TAPS + 1)
         for a, (row_d, row_g) in enumerate(zip(delays, gains, strict=True)):
             for b, (d, g) in enumerate(zip(row_d, row_g, strict=True)):
                 base = np.floor(d)
-                kern = _sinc_kernel(d - base) * g[:, None]
+                kern = sinc_kernel(d - base) * g[:, None]
                 idx = base.astype(np.int64)[:, None] + offsets[None, :]
                 ok = (idx >= 0) & (idx < taps)
                 np.add.at(h[a, b], idx[ok], kern[ok])
@@ -438,14 +404,16 @@ class AcousticRoom:
         latency = self._rng.uniform(0.0, self.max_latency) * self.fs
         self.last_latency = latency / self.fs
         # The room keeps ringing after the generator stops: simulate past the drive's end.
-        extra = self.free_field.shape[2] + int(np.ceil(latency + abs(self.drift) * k)) + 2 * _HALF
+        extra = (
+            self.free_field.shape[2] + int(np.ceil(latency + abs(self.drift) * k)) + 2 * HALF_TAPS
+        )
         padded = np.vstack([u, np.zeros((extra, self.n_inputs))])
         p = self._pressure(padded, ideal=False)
         if self.noise_spl is not None:
             p += self._rng.standard_normal(p.shape) * (P_REF * 10 ** (self.noise_spl / 20))
         v = sps.sosfilt(self._mic_sos, p * self.volts_per_pascal, axis=0)
         positions = np.arange(k) * (1.0 + self.drift) - latency
-        y = _resample(v, positions)
+        y = resample(v, positions)
         np.clip(y, -self.adc_range, self.adc_range, out=y)
         if self.adc_bits is not None:
             lsb = 2 * self.adc_range / 2**self.adc_bits
