@@ -11,6 +11,10 @@ the model output, the drive NEE against the ground truth (unshifted only, after 
 acquisition delay), and, for the shifted layout, what the old unshifted model gets.
 
     python examples/acoustic_matrix.py [--runs 30] [--method pt|newton] [--seconds 40]
+                                       [--loop model|measured]
+
+``--loop measured`` drives the update by each acquisition aligned (latency and clock drift)
+to the model's prediction instead, and plays every run on the room.
 """
 
 from __future__ import annotations
@@ -42,7 +46,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seconds", type=float, default=40.0, help="identification chirp length")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--configs", nargs="*", default=list(acoustic.CONFIGURATIONS))
+    ap.add_argument("--loop", choices=("model", "measured"), default="model")
     args = ap.parse_args(argv)
+
+    def loop(rig, model, target):
+        method = method_for(args.method, model)
+        if args.loop == "measured":
+            return acoustic.measured_in_the_loop(rig, model, target, method, args.runs)
+        return acoustic.model_in_the_loop(
+            rig, model, target, method, args.runs, validate_every=args.runs
+        )
 
     rows = []
     start = time.perf_counter()
@@ -61,29 +74,14 @@ def main(argv: list[str] | None = None) -> None:
             target, truth = acoustic.record_target(room("unshifted"), kind)
             for layout, rig in (("unshifted", unshifted), ("shifted", shifted)):
                 model = models[layout]
-                res = acoustic.model_in_the_loop(
-                    rig,
-                    model,
-                    target,
-                    method_for(args.method, model),
-                    args.runs,
-                    validate_every=args.runs,
-                )
+                res = loop(rig, model, target)
                 drive_nee = None
                 if layout == "unshifted":
                     u = dfid.align(res.drives[-1], truth, fs=rig.fs).aligned
                     drive_nee = dfid.metrics.nee_db(truth - u, truth)
                 stale = None
                 if layout == "shifted":
-                    old = models["unshifted"]
-                    stale = acoustic.model_in_the_loop(
-                        rig,
-                        old,
-                        target,
-                        method_for(args.method, old),
-                        args.runs,
-                        validate_every=args.runs,
-                    ).spectral_nee_db[-1]
+                    stale = loop(rig, models["unshifted"], target).spectral_nee_db[-1]
                 rows.append((config, kind, layout, res, drive_nee, stale))
                 print(
                     f"{config} {kind:6s} {layout:9s} reduction {fmt(res.reduction_db)} dB "
@@ -91,7 +89,8 @@ def main(argv: list[str] | None = None) -> None:
                     flush=True,
                 )
 
-    print(f"\n### Spectral NEE reduction (dB), {args.method}, {args.runs} model runs (Table 7.2)\n")
+    what = f"{args.method}, {args.runs} runs, {args.loop} in the loop"
+    print(f"\n### Spectral NEE reduction (dB), {what} (Table 7.2)\n")
     print("| system | sine, unshifted | sine, shifted | speech, unshifted | speech, shifted |")
     print("|---|---|---|---|---|")
     for config in args.configs:
