@@ -89,7 +89,7 @@ def test_replicate_report_export_resume(tmp_path, capsys):
     assert cli.main(["report", str(folder)]) == 0
     summary = (folder / "report" / "summary.md").read_text()
     assert "pseudo-damage ratio" in summary and "| NEE (dB) |" in summary
-    for name in ("nee_per_run", "max_error", "time_histories", "psd", "model"):
+    for name in ("nee_per_run", "max_error", "time_histories", "psd", "model", "frf"):
         assert (folder / "report" / f"{name}.png").stat().st_size > 10_000
 
     best = session.drive().data

@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import importlib
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -104,10 +104,13 @@ class Config:
         The TOML document.
     base : Path
         The folder relative paths start from.
+    identification : (ndarray, ndarray), optional
+        Set by :meth:`model` when it identifies: the drive played and the response measured.
     """
 
     raw: dict
     base: Path
+    identification: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         unknown = set(self.raw) - _SECTIONS
@@ -258,7 +261,9 @@ class Config:
         kind = _table(self.raw, "rig")
         if "acoustic" in kind:
             seconds = float(spec.get("seconds", 40.0))
-            return acoustic.identify_paths(rig, taps=taps, method=how, seconds=seconds).model
+            paths = acoustic.identify_paths(rig, taps=taps, method=how, seconds=seconds)
+            self.identification = (paths.drive, paths.response)
+            return paths.model
         if "drive" in spec:
             drive = read_history(self.path(spec["drive"])).data
         elif "bench" in kind:
@@ -268,6 +273,7 @@ class Config:
         else:
             raise ParameterError("[model] for a factory rig needs file or drive")
         response = rig.run(drive)
+        self.identification = (drive, response)
         if how == "lstsq":
             return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=1e-9)
         passes = int(spec.get("passes", 20))

@@ -1,4 +1,6 @@
-"""A session's report: ``summary.md`` with the run and metric tables, and its figures."""
+"""A session's report: ``summary.md`` with the run and metric tables, and its figures
+(NEE per run, largest error, time histories, PSDs, the model, and its FRF against the H1
+estimate with coherence when the session kept its identification record)."""
 
 from __future__ import annotations
 
@@ -121,6 +123,20 @@ def _figures(session: Session, out: Path, best: int) -> list[Path]:
         ),
         "model": plot.impulse_response({"model": session.model()}),
     }
+    recorded = session.identification()
+    if recorded is not None:
+        from .ident import h1
+
+        drive, response = recorded
+        frf = h1(drive, response, fs, nperseg=min(4096, drive.shape[0] // 8))
+        figures["frf"] = plot.frf(
+            {"model": session.model()},
+            frf,
+            output_names=names,
+            input_names=m["inputs"]["names"],
+            output_units=units,
+            input_units=m["inputs"]["units"],
+        )
     files = []
     for name, fig in figures.items():
         path = out / f"{name}.png"

@@ -107,6 +107,7 @@ class Session:
         config_text: str | None = None,
         config_dir: str | os.PathLike | None = None,
         acquisitions: int = 0,
+        identification: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> Session:
         """Start a session in ``path`` (created; it must not hold a session already).
 
@@ -126,6 +127,8 @@ class Session:
         acquisitions : int
             Rig acquisitions made before the first run (identification), so a resumed
             simulated rig draws the same noise.
+        identification : (ndarray, ndarray), optional
+            The identification drive and response, kept for the report's FRF and coherence.
 
         Returns
         -------
@@ -139,6 +142,11 @@ class Session:
         atomic_write(path / "model.npz", _npz_bytes(taps=model.taps, fs=np.float64(model.fs)))
         if config_text is not None:
             atomic_write(path / "config.toml", config_text.encode())
+        files = ["target.npz", "model.npz"]
+        if identification is not None:
+            drive, response = identification
+            atomic_write(path / "identification.npz", _npz_bytes(drive=drive, response=response))
+            files.append("identification.npz")
         manifest = {
             "format": FORMAT,
             "version": VERSION,
@@ -149,10 +157,7 @@ class Session:
             "fs": float(rig.fs),
             "inputs": {"names": list(rig.input_names), "units": list(rig.input_units)},
             "outputs": {"names": list(rig.output_names), "units": list(rig.output_units)},
-            "files": {
-                "target.npz": _sha256(path / "target.npz"),
-                "model.npz": _sha256(path / "model.npz"),
-            },
+            "files": {name: _sha256(path / name) for name in files},
             "acquisitions_before_runs": int(acquisitions),
             "status": "running",
             "message": "",
@@ -258,6 +263,13 @@ class Session:
         """The FIR model."""
         with np.load(self.path / "model.npz", allow_pickle=False) as z:
             return FirModel(z["taps"], float(z["fs"]))
+
+    def identification(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The identification drive and response, when the session keeps them."""
+        if "identification.npz" not in self.manifest["files"]:
+            return None
+        with np.load(self.path / "identification.npz", allow_pickle=False) as z:
+            return z["drive"], z["response"]
 
     def load_run(self, index: int) -> dict[str, np.ndarray]:
         """``drive``, ``response`` and ``error`` of run ``index``.
@@ -415,6 +427,7 @@ def start(
         config_text=config_text,
         config_dir=config.base,
         acquisitions=getattr(rig, "acquisitions", 0),
+        identification=config.identification,
     )
     return session, rig
 
