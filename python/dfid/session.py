@@ -79,6 +79,25 @@ def _jsonable(value):
     return value
 
 
+def _try_lock(fd: int) -> bool:
+    """Take an exclusive, non-blocking lock on ``fd``; the OS drops it when the process dies."""
+    try:
+        import fcntl
+    except ImportError:  # Windows
+        import msvcrt
+
+        try:
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+        except OSError:
+            return False
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    return True
+
+
 class Session:
     """A session folder (see the module docstring). Make one with :meth:`create`, open an
     existing one with :meth:`open`.
@@ -208,21 +227,18 @@ class Session:
 
         Temporary files and run files the manifest does not list (written, but the process
         died before listing them) are deleted. The lock is an ``flock`` on ``.lock``, which
-        the kernel releases when its holder dies, even by SIGKILL.
+        the kernel releases when its holder dies, even by SIGKILL (``msvcrt.locking`` on
+        Windows).
 
         Raises
         ------
         SessionError
             Another process holds the lock.
         """
-        import fcntl
-
         fd = os.open(self.path / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
         try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                raise SessionError(f"another process is running the session {self.path}") from None
+            if not _try_lock(fd):
+                raise SessionError(f"another process is running the session {self.path}")
             listed = {rec["file"] for rec in self.runs}
             for stray in [*self.path.glob(".*.tmp"), *(self.path / "runs").glob(".*.tmp")]:
                 stray.unlink()
