@@ -109,7 +109,7 @@ def atomic_write(path: str | os.PathLike, payload: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    if os.name == "nt":  # Windows cannot open a folder to fsync it; its rename is durable
+    if os.name == "nt":  # Windows cannot open a folder to fsync it
         return
     dirfd = os.open(path.parent, os.O_RDONLY)
     try:
