@@ -83,7 +83,7 @@ def _campaign(session, config, args: argparse.Namespace, iterations: int | None,
         )
     bar.close()
     best = session.best_run()
-    nee = ", ".join(f"{v:.2f}" for v in session.runs[best]["metrics"]["nee_db"])
+    nee = ", ".join(f"{float(v):.2f}" for v in session.runs[best]["metrics"]["nee_db"])
     print(f"{result.message}; best run {best}: NEE [{nee}] dB; session in {session.path}")
     if result.status == 3:
         print(f"stopped on request; go on with: dfid resume {session.path}")
