@@ -83,6 +83,22 @@ def sinc_kernel(frac: np.ndarray) -> np.ndarray:
     return kernel / kernel.sum(axis=-1, keepdims=True)  # unit gain at DC
 
 
+_TABLE_ROWS = 1024
+_table: np.ndarray | None = None
+
+
+def _kernels(frac: np.ndarray) -> np.ndarray:
+    """:func:`sinc_kernel` by linear interpolation in a table of 1025 fractions: the kernel
+    is smooth in the fraction, so the error is ~1e-7 of a tap, at a fraction of the cost."""
+    global _table
+    if _table is None:
+        _table = sinc_kernel(np.arange(_TABLE_ROWS + 1) / _TABLE_ROWS)
+    at = frac * _TABLE_ROWS
+    row = np.minimum(at.astype(np.int64), _TABLE_ROWS - 1)
+    w = (at - row)[:, None]
+    return _table[row] * (1.0 - w) + _table[row + 1] * w
+
+
 def resample(x: object, positions: object, block: int = 16384) -> np.ndarray:
     """Band-limited values of ``x`` at fractional sample ``positions`` (zero outside).
 
@@ -113,7 +129,7 @@ def resample(x: object, positions: object, block: int = 16384) -> np.ndarray:
         base = np.floor(p)
         idx = base.astype(np.int64)[:, None] + offsets[None, :] + HALF_TAPS
         np.clip(idx, 0, pad.shape[0] - 1, out=idx)
-        out[start : start + block] = np.einsum("ijc,ij->ic", pad[idx], sinc_kernel(p - base))
+        out[start : start + block] = np.einsum("ijc,ij->ic", pad[idx], _kernels(p - base))
     return out
 
 

@@ -30,6 +30,7 @@ from scipy import signal as sps
 from .._arrays import as_float_array, positive_float, rng_from
 from ..alignment import HALF_TAPS, resample, sinc_kernel
 from ..exceptions import ParameterError, ShapeError
+from ..ident import FirModel
 from ..limits import DriveLimits
 from .base import checked_drive
 
@@ -275,6 +276,7 @@ class AcousticRoom:
             ]
         )
         self.free_field = self._propagation()
+        self._propagate = FirModel(self.free_field, self.fs)
 
         self.n_inputs = len(self.speakers)
         self.n_outputs = len(self.mics)
@@ -333,12 +335,7 @@ class AcousticRoom:
             v = _distort(v, self.harmonics_db)
             v = np.clip(v, -self.generator_range, self.generator_range)
         s = sps.sosfilt(self._speaker_sos, v * self.amp_gain, axis=0) * self.speaker_sensitivity
-        k = s.shape[0]
-        p = np.zeros((k, len(self.mics)))
-        for a in range(len(self.mics)):
-            for b in range(len(self.speakers)):
-                p[:, a] += sps.oaconvolve(s[:, b], self.free_field[a, b])[:k]
-        return p
+        return self._propagate.simulate(s)
 
     def linear_response(self, drive: object) -> np.ndarray:
         """The noise-free, distortion-free, perfectly timed response to ``drive``.
