@@ -121,3 +121,16 @@ def test_fast_eb_stops_early_and_loses_at_most_3_db(bench_models):
     assert fast.nee_db[fast.accepted][-1, 0] <= full.nee_db[full.accepted][-1, 0] + 3.0
     assert fast.history[0]["sims"] == 40  # never in the first sequence
     assert all(len(h["delta_db"]) == h["sims"] for h in fast.history)
+
+
+def test_eb_shows_its_simulation_passes(bench_models, monkeypatch):
+    import io
+    import sys
+
+    rig, model, target = bench_models["linear"]
+    shown = io.StringIO()
+    shown.isatty = lambda: True
+    monkeypatch.setattr(sys, "stderr", shown)
+    dfid.replicate(rig, target, dfid.EBPTFxLMS(model, sims=4, progress=True), 2)
+    text = shown.getvalue()
+    assert "simulation pass 4/4" in text and "NEE_s" in text.splitlines()[-1]

@@ -295,6 +295,8 @@ class Config:
             return cls(ident.lstsq_inverse(model, taps, delay), delay, **spec)
         if name == "freq_ilc":
             raise ParameterError("freq_ilc needs an H1 estimate; use it from Python")
+        if name == "eb":
+            spec.setdefault("progress", True)  # drawn on a terminal only
         try:
             return cls(model, **spec)
         except TypeError as exc:

@@ -40,6 +40,7 @@ class ProgressBar:
         self.enabled = self.stream.isatty() if enabled is None else bool(enabled)
         self.width = int(width)
         self.done = 0
+        self.text = ""
         self.started = time.perf_counter()
 
     def update(self, done: int, text: str = "") -> None:
@@ -51,6 +52,7 @@ class ProgressBar:
         text : str
         """
         self.done = min(int(done), self.total)
+        self.text = text
         if not self.enabled:
             return
         filled = round(self.width * self.done / self.total)
@@ -60,14 +62,14 @@ class ProgressBar:
         self.stream.write(f"\r{line}  {elapsed:6.1f} s\x1b[K")
         self.stream.flush()
 
-    def close(self, text: str = "") -> None:
-        """End the line (and print ``text`` on it).
+    def close(self, text: str | None = None) -> None:
+        """End the line, with ``text`` beside the bar (default: the last update's).
 
         Parameters
         ----------
-        text : str
+        text : str, optional
         """
         if self.enabled:
-            self.update(self.done, text)
+            self.update(self.done, self.text if text is None else text)
             self.stream.write("\n")
             self.stream.flush()

@@ -11,6 +11,7 @@ from ..exceptions import ParameterError, ShapeError
 from ..ident import FirModel
 from ..operator import ModelOperator
 from ..plants import Plant
+from ..progress import ProgressBar
 from .base import gradient_step, input_scale, output_weights
 
 __all__ = ["EBPTFxLMS", "PTFxLMS", "online_pass"]
@@ -204,6 +205,8 @@ class EBPTFxLMS:
     wrap : bool
     output_weights : {"target", None} or array_like, shape (N,)
         Per-output weights of the cost (MIMO).
+    progress : bool
+        A progress bar over each sequence's simulation passes (on a terminal).
     """
 
     name = "EB-PT-Fx-LMS"
@@ -218,11 +221,13 @@ class EBPTFxLMS:
         safety: float = 0.5,
         wrap: bool = False,
         output_weights: str | np.ndarray | None = "target",
+        progress: bool = False,
     ) -> None:
         if not isinstance(model, FirModel):
             raise ParameterError("model must be a dfid.FirModel")
         self.model = model
         self.output_weights = output_weights
+        self.progress = bool(progress)
         self._mu_given = mu_s
         self.sims = positive_int(sims, "sims")
         if stop_ratio is not None and not 0 < float(stop_ratio) < 1:
@@ -279,17 +284,20 @@ class EBPTFxLMS:
         sim_nee: list[float] = []
         energy = float(np.sum(goal**2)) or 1.0
         stop_at = None
+        bar = ProgressBar(self.sims, "simulation pass", enabled=None if self.progress else False)
         for s in range(1, self.sims + 1):
             u = np.where(keep, u + op.adjoint(goal - z, weights=self.mu), drive)
             z = op.apply(u)
             sim_nee.append(float(np.sum((goal - z) ** 2)) / energy)
             deltas.append(float(np.sum((z - response) ** 2)))
+            bar.update(s, f"NEE_s {10 * np.log10(max(sim_nee[-1], 1e-300)):7.2f} dB")
             if self.stop_ratio and not first and s > 2 and deltas[0] > 0 and deltas[-2] > 0:
                 m_i = 10 * np.log10(deltas[1] / deltas[0])
                 m_s = 10 * np.log10(deltas[-1] / deltas[-2])
                 if m_s < self.stop_ratio * m_i:
                     stop_at = s
                     break
+        bar.close()
         self.history.append(
             {
                 "sims": len(deltas),
