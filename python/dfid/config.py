@@ -22,7 +22,7 @@ which limits, how many runs. ``dfid replicate CONFIG.toml`` reads one.
     taps = 1000
 
     [method]
-    name = "newton"             # pt, eb, newton, time_ilc, freq_ilc; other keys are its options
+    name = "newton"             # pt, eb, newton, time_ilc; other keys are its options
     refine = true
 
     [limits]                    # DriveLimits, per channel or for all
@@ -73,18 +73,12 @@ _SECTIONS = {"rig", "target", "model", "method", "limits", "run", "stop"}
 
 
 def _methods():
-    from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
+    from .methods import EBPTFxLMS, NewtonILC, PTFxLMS, TimeILC
 
-    return {
-        "pt": PTFxLMS,
-        "eb": EBPTFxLMS,
-        "newton": NewtonILC,
-        "time_ilc": TimeILC,
-        "freq_ilc": FreqILC,
-    }
+    return {"pt": PTFxLMS, "eb": EBPTFxLMS, "newton": NewtonILC, "time_ilc": TimeILC}
 
 
-METHODS = ("pt", "eb", "newton", "time_ilc", "freq_ilc")
+METHODS = ("pt", "eb", "newton", "time_ilc")
 
 
 def _table(raw: dict, name: str) -> dict:
@@ -123,6 +117,8 @@ class Config:
         if "bench" in rig and rig["bench"] not in BENCHES:
             raise ParameterError(f"unknown bench {rig['bench']!r}; choose from {sorted(BENCHES)}")
         method = _table(self.raw, "method")
+        if method.get("name") == "freq_ilc":
+            raise ParameterError("freq_ilc needs an H1 estimate of the rig; use it from Python")
         if method.get("name") not in METHODS:
             raise ParameterError(f"[method] name must be one of {list(METHODS)}")
 
@@ -293,8 +289,6 @@ class Config:
             taps = int(spec.pop("taps", 3 * model.n_taps))
             delay = int(spec.pop("delay", model.n_taps))
             return cls(ident.lstsq_inverse(model, taps, delay), delay, **spec)
-        if name == "freq_ilc":
-            raise ParameterError("freq_ilc needs an H1 estimate; use it from Python")
         if name == "eb":
             spec.setdefault("progress", True)  # drawn on a terminal only
         try:
