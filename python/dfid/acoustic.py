@@ -28,7 +28,7 @@ from .ident import FirModel, Frf
 from .limits import DriveLimits
 from .metrics import nee_db, spectral_nee_db
 from .replicate import ReplicationResult, replicate
-from .rig import ModelRig, Rig
+from .rig import ModelRig, Rig, channels_of
 from .signals import chirp, taper
 
 __all__ = [
@@ -403,17 +403,7 @@ class AlignedRig:
         self.model = model
         self.max_lag = positive_float(max_lag, "max_lag")
         self.drift = bool(drift)
-        for name in (
-            "fs",
-            "n_inputs",
-            "n_outputs",
-            "input_names",
-            "input_units",
-            "output_names",
-            "output_units",
-        ):
-            setattr(self, name, getattr(rig, name))
-        self.limits = getattr(rig, "limits", None)
+        vars(self).update(channels_of(rig))
         self.lags: list[float] = []
         self.drifts: list[float] = []
 

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from .ident import FirModel
     from .limits import DriveLimits
 
-__all__ = ["ModelRig", "Rig", "SimulatedRig"]
+__all__ = ["CHANNEL_ATTRIBUTES", "ModelRig", "Rig", "SimulatedRig", "channels_of"]
 
 
 @runtime_checkable
@@ -51,6 +51,30 @@ class Rig(Protocol):
         ndarray, shape (samples, n_outputs)
         """
         ...
+
+
+CHANNEL_ATTRIBUTES = (
+    "fs",
+    "n_inputs",
+    "n_outputs",
+    "input_names",
+    "input_units",
+    "output_names",
+    "output_units",
+)
+
+
+def channels_of(rig: Rig) -> dict:
+    """The protocol's attributes of ``rig`` (sample rate, channel counts, names, units) and
+    its ``limits`` (None if it has none), for a wrapper that stands in for it.
+
+    Parameters
+    ----------
+    rig : Rig
+    """
+    out = {name: getattr(rig, name) for name in CHANNEL_ATTRIBUTES}
+    out["limits"] = getattr(rig, "limits", None)
+    return out
 
 
 def _names(given: Sequence[str] | None, prefix: str, n: int, what: str) -> tuple[str, ...]:

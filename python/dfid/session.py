@@ -42,7 +42,7 @@ from .io import TimeHistory, atomic_write, read_npz, write_npz
 from .limits import DriveLimits
 from .metrics import Criterion, summary
 from .replicate import ReplicationResult, replicate
-from .rig import Rig
+from .rig import Rig, channels_of
 
 __all__ = ["ReplayRig", "Session", "run", "start", "stop_on_interrupt"]
 
@@ -380,10 +380,7 @@ class ReplayRig:
         self.rig = rig
         self.session = session
         self.played = 0
-        for name in ("fs", "n_inputs", "n_outputs", "input_names", "input_units"):
-            setattr(self, name, getattr(rig, name))
-        self.output_names, self.output_units = rig.output_names, rig.output_units
-        self.limits = getattr(rig, "limits", None)
+        vars(self).update(channels_of(rig))
 
     def run(self, drive: object) -> np.ndarray:
         """The recorded response while there is one, else the rig's.
