@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from .ident import FirModel
     from .limits import DriveLimits
 
-__all__ = ["CHANNEL_ATTRIBUTES", "ModelRig", "Rig", "SimulatedRig", "channels_of"]
+__all__ = ["CHANNEL_ATTRIBUTES", "ModelRig", "Rig", "SimulatedRig", "channels_of", "checked_drive"]
 
 
 @runtime_checkable
@@ -75,6 +75,37 @@ def channels_of(rig: Rig) -> dict:
     out = {name: getattr(rig, name) for name in CHANNEL_ATTRIBUTES}
     out["limits"] = getattr(rig, "limits", None)
     return out
+
+
+def checked_drive(
+    drive: object, n_inputs: int, limits: DriveLimits | None = None, fs: float | None = None
+) -> np.ndarray:
+    """``drive`` as float64 ``(samples, n_inputs)``, finite and within ``limits``.
+
+    Raises :class:`~dfid.exceptions.ShapeError`, :class:`~dfid.exceptions.NonFiniteError` or
+    :class:`~dfid.exceptions.DriveLimitError`; a rig calls this before anything reaches its
+    hardware, so a drive over the limits is refused even when the caller bypassed
+    :func:`dfid.replicate`.
+
+    Parameters
+    ----------
+    drive : array_like, shape (samples, n_inputs)
+    n_inputs : int
+        The rig's actuator count.
+    limits : DriveLimits, optional
+    fs : float, optional
+        Hz; needed with ``limits`` (for the rate limit).
+
+    Returns
+    -------
+    ndarray, shape (samples, n_inputs)
+    """
+    u = as_signal(drive, "drive", n_inputs)
+    if limits is not None:
+        if fs is None:
+            raise ValueError("fs is needed to check the rate limit")
+        limits.check(u, fs)
+    return u
 
 
 def _names(given: Sequence[str] | None, prefix: str, n: int, what: str) -> tuple[str, ...]:
@@ -234,7 +265,4 @@ class ModelRig:
         DriveLimitError
             The drive exceeds ``limits``.
         """
-        u = as_signal(drive, "drive", self.n_inputs)
-        if self.limits is not None:
-            self.limits.check(u, self.fs)
-        return self.model.simulate(u)
+        return self.model.simulate(checked_drive(drive, self.n_inputs, self.limits, self.fs))

@@ -10,7 +10,8 @@ import numpy as np
 from .._arrays import positive_float
 from ..exceptions import DaqError, DriveLimitError, ParameterError
 from ..limits import DriveLimits
-from .base import checked_drive, driver_available, load_driver
+from ..rig import checked_drive
+from .base import driver_available, load_driver
 
 __all__ = ["AnalogDiscoveryRig", "available"]
 

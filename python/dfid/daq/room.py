@@ -32,7 +32,7 @@ from ..alignment import HALF_TAPS, resample, sinc_kernel
 from ..exceptions import ParameterError, ShapeError
 from ..ident import FirModel
 from ..limits import DriveLimits
-from .base import checked_drive
+from ..rig import checked_drive
 
 __all__ = ["LAYOUTS", "AcousticRoom", "Layout"]
 
