@@ -178,6 +178,28 @@ fn lstsq_fit<'py>(
     PyArray1::from_vec(py, h).reshape([n, m, taps])
 }
 
+/// Least-squares FIR fit from lagged correlations `cxx (Q, M, M)`, `cdx (Q, N, M)` and the
+/// record's last `Q - 1` drive rows `tail (Q - 1, M)`: returns taps `(N, M, Q)`.
+#[pyfunction]
+fn lstsq_fit_correlated<'py>(
+    py: Python<'py>,
+    cxx: PyReadonlyArray3<'py, f64>,
+    cdx: PyReadonlyArray3<'py, f64>,
+    tail: PyReadonlyArray2<'py, f64>,
+    ridge: f64,
+) -> PyResult<Arr3<'py>> {
+    let (q, n, m) = (cdx.shape()[0], cdx.shape()[1], cdx.shape()[2]);
+    let (cs, ds, ts) = (
+        slice("cxx", &cxx)?,
+        slice("cdx", &cdx)?,
+        slice("tail", &tail)?,
+    );
+    let h = detached(py, |poll| {
+        lstsq::fit_correlated(cs, ds, ts, m, n, q, ridge, poll)
+    })?;
+    PyArray1::from_vec(py, h).reshape([n, m, q])
+}
+
 fn bank_of(taps: &PyReadonlyArray3<'_, f64>) -> PyResult<FirBank> {
     let [n, m, q] = [taps.shape()[0], taps.shape()[1], taps.shape()[2]];
     Ok(FirBank::new(slice("taps", taps)?, n, m, q).map_err(CoreError)?)
@@ -454,6 +476,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lms_identify, m)?)?;
     m.add_function(wrap_pyfunction!(lms_step_bound, m)?)?;
     m.add_function(wrap_pyfunction!(lstsq_fit, m)?)?;
+    m.add_function(wrap_pyfunction!(lstsq_fit_correlated, m)?)?;
     m.add_function(wrap_pyfunction!(era_realize, m)?)?;
     m.add_function(wrap_pyfunction!(fxlms_inverse, m)?)?;
     m.add_function(wrap_pyfunction!(pt_batch_pass, m)?)?;

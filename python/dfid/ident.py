@@ -10,6 +10,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import as_float_array, as_signal, positive_float, positive_int, same_length
+from .convolution import BlockFir, correlations
 from .exceptions import ParameterError, ShapeError
 from .metrics import nee
 from .plants import Plant
@@ -26,6 +27,10 @@ __all__ = [
     "lstsq",
     "lstsq_inverse",
 ]
+
+
+# From this many taps on, FIR banks are applied by FFT blocks rather than in direct form.
+FFT_TAPS = 64
 
 
 @dataclass
@@ -72,6 +77,10 @@ class FirModel:
     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Filter ``drive`` ``(samples, n_inputs)`` through the bank, from rest or from ``zi``.
 
+        Banks of ``FFT_TAPS`` taps or more are applied by overlap-save FFT blocks
+        (:class:`dfid.convolution.BlockFir`), shorter ones in direct form in Rust; the two
+        agree to rounding (~1e-13 relative).
+
         Parameters
         ----------
         drive : array_like, shape (samples, n_inputs)
@@ -87,14 +96,21 @@ class FirModel:
             Only with ``return_state``.
         """
         u = as_signal(drive, "drive", self.n_inputs)
+        q = self.n_taps
         if zi is not None:
-            zi = as_float_array(zi, "zi", 2)
-            if zi.shape != (self.n_taps - 1, self.n_inputs):
-                raise ShapeError(
-                    f"zi must have shape {(self.n_taps - 1, self.n_inputs)}, got {zi.shape}"
-                )
-        y, zf = _core.fir_apply(self.taps, u, zi)
-        return (y, zf) if return_state else y
+            zi = as_float_array(zi, "zi", 2) if q > 1 else np.zeros((0, self.n_inputs))
+            if zi.shape != (q - 1, self.n_inputs):
+                raise ShapeError(f"zi must have shape {(q - 1, self.n_inputs)}, got {zi.shape}")
+        if q < FFT_TAPS:
+            y, zf = _core.fir_apply(self.taps, u, zi)
+            return (y, zf) if return_state else y
+        x = u if zi is None else np.concatenate([zi, u])
+        y = BlockFir(self.taps.transpose(2, 0, 1), 0, x.shape[0])(x)[x.shape[0] - u.shape[0] :]
+        if not return_state:
+            return y
+        tail = x[-(q - 1) :]
+        zf = np.concatenate([np.zeros((q - 1 - tail.shape[0], self.n_inputs)), tail])
+        return y, zf
 
     def frf(self, freqs: object) -> np.ndarray:
         """Frequency response ``H(f) = Σ_q taps[..., q] e^{-j 2π f q / fs}`` (eq 2.30).
@@ -235,6 +251,12 @@ def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float
     """Least-squares FIR fit: the taps that minimise the output error over the whole record
     (inputs zero before the first sample), from the exact normal equations.
 
+    The lagged correlations are accumulated by FFT blocks (:func:`dfid.convolution.correlations`,
+    linear in the record length), the ``(M Q)²`` normal matrix is assembled from them in Rust
+    and factored once, in place, for every output. The cost is about ``(M + N) M`` block
+    products over the record plus ``(M Q)³ / 3`` flops for the factorization; the memory is
+    the normal matrix, ``8 (M Q)²`` bytes.
+
     Parameters
     ----------
     drive : array_like, shape (samples, n_inputs)
@@ -258,7 +280,22 @@ def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float
     taps = positive_int(taps, "taps")
     fs = positive_float(fs, "fs")
     ridge = positive_float(ridge, "ridge", allow_zero=True)
-    return FirModel(_core.lstsq_fit(u, y, taps, ridge), fs)
+    return FirModel(lstsq_taps(u, y, taps, ridge), fs)
+
+
+def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndarray:
+    """The taps ``(N, M, Q)`` of :func:`lstsq` for checked ``(K, M)`` and ``(K, N)`` arrays."""
+    if taps > u.shape[0]:
+        raise ShapeError(
+            f"{taps} taps cannot be fitted from {u.shape[0]} samples; "
+            "record more data or use fewer taps"
+        )
+    m = u.shape[1]
+    corr = correlations(np.concatenate([u, y], axis=1), u, taps)
+    cxx = np.ascontiguousarray(corr[:, :m])
+    cdx = np.ascontiguousarray(corr[:, m:])
+    tail = np.ascontiguousarray(u[u.shape[0] - (taps - 1) :])
+    return _core.lstsq_fit_correlated(cxx, cdx, tail, ridge)
 
 
 @dataclass

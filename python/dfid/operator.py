@@ -1,4 +1,4 @@
-"""An FIR model as a linear operator on whole records, applied by FFT.
+"""An FIR model as a linear operator on whole records, applied by overlap-save FFT blocks.
 
 ``G`` maps a drive ``u`` ``(K, M)`` to the model response ``z = Ĝ * u`` truncated to K samples
 (the model run from rest), and ``Gᵀ`` is its exact transpose: ``(Gᵀ e)[t, m] = Σ_n Σ_j
@@ -6,8 +6,9 @@
 exactly one pulse-train Fx-LMS pass (thesis eq 4.10) with unit step. With ``wrap`` the
 record is one period: convolution and correlation are circular over K samples.
 
-The model spectrum is computed once per record length, so a product costs one forward and
-one inverse real FFT per channel: O(K log K), nearly independent of the number of taps.
+A product costs one forward and one inverse real FFT per channel and block
+(:class:`dfid.convolution.BlockFir`): linear in K, nearly independent of the number of taps,
+and with a working memory of a few blocks.
 """
 
 from __future__ import annotations
@@ -16,10 +17,26 @@ import numpy as np
 import scipy.fft
 
 from ._arrays import as_signal, positive_int
+from .convolution import BlockFir
 from .exceptions import ShapeError
 from .ident import FirModel
 
-__all__ = ["ModelOperator"]
+__all__ = ["ModelOperator", "symbol"]
+
+
+def symbol(taps: np.ndarray, size: int) -> np.ndarray:
+    """The model's frequency response on ``size // 2 + 1`` lines of a ``size``-point grid.
+
+    Parameters
+    ----------
+    taps : ndarray, shape (N, M, Q)
+    size : int
+
+    Returns
+    -------
+    ndarray, shape (size // 2 + 1, N, M), complex
+    """
+    return np.ascontiguousarray(scipy.fft.rfft(taps, n=size, axis=2).transpose(2, 0, 1))
 
 
 class ModelOperator:
@@ -33,26 +50,17 @@ class ModelOperator:
         Record length K.
     wrap : bool
         Circular over K samples instead of linear with the record starting from rest.
-    workers : int, optional
-        Threads for scipy.fft.
     """
 
-    def __init__(
-        self, model: FirModel, samples: int, *, wrap: bool = False, workers: int | None = None
-    ) -> None:
+    def __init__(self, model: FirModel, samples: int, *, wrap: bool = False) -> None:
         self.model = model
         self.samples = positive_int(samples, "samples")
         self.wrap = bool(wrap)
-        self.workers = workers
         q = model.n_taps
-        if self.wrap:
-            if q > self.samples:
-                raise ShapeError(f"a {q}-tap model does not fit a {self.samples}-sample period")
-            self.length = self.samples
-        else:
-            self.length = scipy.fft.next_fast_len(self.samples + q - 1, real=True)
-        # (F, N, M)
-        self.spectrum = scipy.fft.rfft(model.taps, n=self.length, axis=2).transpose(2, 0, 1)
+        if self.wrap and q > self.samples:
+            raise ShapeError(f"a {q}-tap model does not fit a {self.samples}-sample period")
+        self._forward = BlockFir(model.taps.transpose(2, 0, 1), 0, self.samples)
+        self._adjoints: dict[bytes, BlockFir] = {}
         self._lambda_max: float | None = None
 
     @property
@@ -71,6 +79,15 @@ class ModelOperator:
             )
         return x
 
+    def _adjoint(self, weights: np.ndarray | None) -> BlockFir:
+        key = b"" if weights is None else np.ascontiguousarray(weights, float).tobytes()
+        if key not in self._adjoints:
+            taps = self.model.taps if weights is None else self.model.taps * weights[:, :, None]
+            # (Gᵀe)[t] = Σ_j ĝ[j]ᵀ e[t + j]: kernel ĝ[Q-1-j]ᵀ with Q - 1 samples of look-ahead.
+            kernel = taps[:, :, ::-1].transpose(2, 1, 0)
+            self._adjoints = {key: BlockFir(kernel, self.model.n_taps - 1, self.samples)}
+        return self._adjoints[key]
+
     def apply(self, drive: object) -> np.ndarray:
         """``Ĝ u``: the model response to ``drive`` from rest.
 
@@ -82,10 +99,7 @@ class ModelOperator:
         -------
         ndarray, shape (samples, n_outputs)
         """
-        u = self._check(drive, "drive", self.n_inputs)
-        U = scipy.fft.rfft(u, n=self.length, axis=0, workers=self.workers)
-        Z = np.einsum("fnm,fm->fn", self.spectrum, U)
-        return scipy.fft.irfft(Z, n=self.length, axis=0, workers=self.workers)[: self.samples]
+        return self._forward(self._check(drive, "drive", self.n_inputs), wrap=self.wrap)
 
     def adjoint(self, error: object, weights: np.ndarray | None = None) -> np.ndarray:
         """``Ĝᵀ e``: the correlation of the error with the model (one PT-Fx-LMS pass per unit step).
@@ -101,10 +115,11 @@ class ModelOperator:
         ndarray, shape (samples, n_inputs)
         """
         e = self._check(error, "error", self.n_outputs)
-        E = scipy.fft.rfft(e, n=self.length, axis=0, workers=self.workers)
-        spec = self.spectrum if weights is None else self.spectrum * weights[None]
-        W = np.einsum("fnm,fn->fm", spec.conj(), E)
-        return scipy.fft.irfft(W, n=self.length, axis=0, workers=self.workers)[: self.samples]
+        if weights is not None:
+            weights = np.broadcast_to(np.asarray(weights, float), (self.n_outputs, self.n_inputs))
+            if np.all(weights == weights.flat[0]):
+                return self._adjoint(None)(e, wrap=self.wrap) * float(weights.flat[0])
+        return self._adjoint(weights)(e, wrap=self.wrap)
 
     def normal(self, drive: object) -> np.ndarray:
         """``ĜᵀĜ u``, shape ``(samples, n_inputs)``.
@@ -115,33 +130,19 @@ class ModelOperator:
         """
         return self.adjoint(self.apply(drive))
 
-    def lambda_max(self, *, iterations: int = 60, seed: int = 0) -> float:
-        """Largest eigenvalue of ``ĜᵀĜ`` (the squared largest singular value of ``Ĝ``), by
-        power iteration from a seeded random start; cached.
+    def lambda_max(self) -> float:
+        """An upper bound of the largest eigenvalue of ``ĜᵀĜ`` (the squared largest singular
+        value of ``Ĝ``); cached.
 
-        A gradient step ``u += μ Ĝᵀ e`` is stable for ``0 < μ < 2 / lambda_max``.
-
-        Parameters
-        ----------
-        iterations : int
-        seed : int
+        The Toeplitz (or circulant) operator's norm is at most the supremum over frequency of
+        its symbol's largest singular value, whatever K, so the bound is the maximum of
+        ``σmax(Ĝ(f))²`` on a grid 32 times finer than the taps' resolution, plus 1 % for
+        what lies between the lines. A gradient step ``u += μ Ĝᵀ e`` is stable for
+        ``0 < μ < 2 / lambda_max``.
         """
         if self._lambda_max is None:
-            rng = np.random.default_rng(seed)
-            v = rng.standard_normal((self.samples, self.n_inputs))
-            v /= np.linalg.norm(v)
-            lam = 0.0
-            for _ in range(positive_int(iterations, "iterations")):
-                w = self.normal(v)
-                lam_next = float(np.vdot(v, w))
-                norm = np.linalg.norm(w)
-                if norm == 0:
-                    break
-                v = w / norm
-                if abs(lam_next - lam) <= 1e-10 * abs(lam_next):
-                    lam = lam_next
-                    break
-                lam = lam_next
-            # Rayleigh quotients approach λmax from below: add a small margin for what is left.
-            self._lambda_max = lam * 1.01
+            size = max(4096, 1 << int(np.ceil(np.log2(32 * self.model.n_taps))))
+            g = symbol(self.model.taps, size)
+            gram = np.einsum("fnm,fnk->fmk", g.conj(), g)
+            self._lambda_max = float(np.linalg.eigvalsh(gram)[:, -1].max()) * 1.01
         return self._lambda_max

@@ -2,17 +2,46 @@
 //!
 //! For output n the taps minimise `Σ_k (d[k, n] - Σ_m Σ_q h[n, m, q] x[k - q, m])²` with the
 //! inputs zero before k = 0 (the "pre-windowed" covariance method). The normal equations
-//! `R h = p` are built exactly: the `(MQ × MQ)` matrix from lagged correlations and an O(1)
-//! update per entry, then solved by Cholesky (faer). `ridge > 0` adds, on each input's
-//! block, `ridge` times that block's mean diagonal (the input's energy), so inputs in
-//! different units are regularised alike, for drives that do not excite every direction.
+//! `R h = p` are exact: `R[(i, a), (j, b)] = Σ_{t ≥ max(a, b)} x_i[t - a] x_j[t - b]` is the
+//! lag-`(b - a)` correlation of the whole record less the products that fall past its end,
+//! and `p[(i, a), n] = Σ_t d_n[t] x_i[t - a]` is a lagged correlation. [`fit`] sums the
+//! correlations directly (the literal path); [`fit_correlated`] takes them from the caller
+//! (block FFTs in the Python layer), and both assemble `R` the same way and factor it once,
+//! in place, for every output. `ridge > 0` adds, on each input's block, `ridge` times that
+//! block's mean diagonal (the input's energy), so inputs in different units are regularised
+//! alike, for drives that do not excite every direction.
 
-use faer::linalg::solvers::Solve;
-use faer::{Mat, Side};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::{self, LltParams, LltRegularization};
+use faer::linalg::cholesky::llt::solve;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::{Mat, MatMut, Par, Spec};
 
-use crate::error::{check_finite, check_len, Error, Result, POLL_EVERY};
+use crate::error::{check_finite, check_len, Error, Result};
 
-/// Fit `(N, M, Q)` taps to drive `x` `(K, M)` and response `d` `(K, N)`.
+fn check_sizes(m: usize, n: usize, q: usize, ridge: f64) -> Result<()> {
+    if m == 0 || n == 0 || q == 0 {
+        return Err(Error::Parameter(format!(
+            "a least-squares fit needs M, N, Q ≥ 1, got M = {m}, N = {n}, Q = {q}"
+        )));
+    }
+    if !(ridge >= 0.0 && ridge.is_finite()) {
+        return Err(Error::Parameter(format!("ridge must be ≥ 0, got {ridge}")));
+    }
+    let size = m
+        .checked_mul(q)
+        .filter(|s| s.checked_mul(*s).is_some_and(|e| e <= 1 << 31));
+    if size.is_none() {
+        return Err(Error::Parameter(format!(
+            "{m} inputs × {q} taps make a normal matrix of ({m}·{q})² entries, more than \
+             2³¹ (16 GiB); fit fewer taps or inputs at a time"
+        )));
+    }
+    Ok(())
+}
+
+/// Fit `(N, M, Q)` taps to drive `x` `(K, M)` and response `d` `(K, N)`, summing every
+/// correlation directly: `O(M (M + N) Q K)`.
 pub fn fit(
     x: &[f64],
     d: &[f64],
@@ -22,11 +51,7 @@ pub fn fit(
     ridge: f64,
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<Vec<f64>> {
-    if m == 0 || n == 0 || q == 0 {
-        return Err(Error::Parameter(format!(
-            "a least-squares fit needs M, N, Q ≥ 1, got M = {m}, N = {n}, Q = {q}"
-        )));
-    }
+    check_sizes(m, n, q, ridge)?;
     if x.is_empty() || x.len() % m != 0 {
         return Err(Error::Shape(format!(
             "drive has {} values, not a non-empty whole number of rows of {m} inputs",
@@ -37,42 +62,79 @@ pub fn fit(
     check_len("response", d.len(), k * n)?;
     check_finite("drive", x)?;
     check_finite("response", d)?;
-    if !(ridge >= 0.0 && ridge.is_finite()) {
-        return Err(Error::Parameter(format!("ridge must be ≥ 0, got {ridge}")));
-    }
     if q > k {
         return Err(Error::Shape(format!(
             "{q} taps cannot be fitted from {k} samples; record more data or use fewer taps"
         )));
     }
-    let col = |i: usize, t: usize| x[t * m + i];
-    let size = m * q;
-    let mut r = Mat::<f64>::zeros(size, size);
-    for i in 0..m {
-        for j in 0..m {
-            // R[(i, a), (j, b)] = Σ_{t ≥ max(a, b)} x_i[t - a] x_j[t - b].
-            // Along a diagonal b - a = s fixed, moving (a, b) → (a + 1, b + 1) drops one term.
-            for s in 0..q {
-                if interrupt() {
-                    return Err(Error::Interrupted);
-                }
-                // Entries with b = a + s (s ≥ 0): start at a = 0, b = s.
-                let mut acc: f64 = (s..k).map(|t| col(i, t) * col(j, t - s)).sum();
-                for a in 0..q - s {
-                    r[(i * q + a, j * q + a + s)] = acc;
-                    let t_last = k - 1 - a - s; // index into x_j of the dropped term
-                    acc -= col(i, t_last + s) * col(j, t_last);
-                }
+    // cxx[(s, i, j)] = Σ_t x_i[t] x_j[t - s], cdx[(s, o, i)] = Σ_t d_o[t] x_i[t - s].
+    let mut cxx = vec![0.0; q * m * m];
+    let mut cdx = vec![0.0; q * n * m];
+    for s in 0..q {
+        if interrupt() {
+            return Err(Error::Interrupted);
+        }
+        for i in 0..m {
+            for j in 0..m {
+                cxx[(s * m + i) * m + j] = (s..k).map(|t| x[t * m + i] * x[(t - s) * m + j]).sum();
+            }
+            for o in 0..n {
+                cdx[(s * n + o) * m + i] = (s..k).map(|t| d[t * n + o] * x[(t - s) * m + i]).sum();
             }
         }
     }
-    // The loops above fill each (i, j) block's upper triangle; its lower one is the
-    // transpose of block (j, i)'s upper triangle.
+    let tail = &x[(k - (q - 1)) * m..];
+    fit_correlated(&cxx, &cdx, tail, m, n, q, ridge, interrupt)
+}
+
+/// Fit `(N, M, Q)` taps from the lagged correlations of a record: `cxx` `(Q, M, M)` with
+/// `cxx[s, i, j] = Σ_t x_i[t] x_j[t - s]`, `cdx` `(Q, N, M)` with `cdx[s, o, i] = Σ_t d_o[t]
+/// x_i[t - s]`, and the record's last `Q - 1` drive rows `tail` `(Q - 1, M)`.
+pub fn fit_correlated(
+    cxx: &[f64],
+    cdx: &[f64],
+    tail: &[f64],
+    m: usize,
+    n: usize,
+    q: usize,
+    ridge: f64,
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<Vec<f64>> {
+    check_sizes(m, n, q, ridge)?;
+    check_len("drive correlations", cxx.len(), q * m * m)?;
+    check_len("response correlations", cdx.len(), q * n * m)?;
+    check_len("drive tail", tail.len(), (q - 1) * m)?;
+    check_finite("drive correlations", cxx)?;
+    check_finite("response correlations", cdx)?;
+    check_finite("drive tail", tail)?;
+    let size = m * q;
+    let mut store: Vec<f64> = Vec::new();
+    store.try_reserve_exact(size * size).map_err(|_| {
+        Error::Parameter(format!(
+            "cannot allocate the {size} × {size} normal matrix ({} MiB)",
+            size * size / (1 << 17)
+        ))
+    })?;
+    store.resize(size * size, 0.0);
+    let mut r = MatMut::from_column_major_slice_mut(&mut store, size, size);
+    // tail row T - r is x[K - r]; `at(i, r)` = x_i[K - r] for r = 1..Q-1.
+    let at = |i: usize, back: usize| tail[(q - 1 - back) * m + i];
     for i in 0..m {
         for j in 0..m {
-            for a in 0..q {
-                for b in 0..a {
-                    r[(i * q + a, j * q + b)] = r[(j * q + b, i * q + a)];
+            if interrupt() {
+                return Err(Error::Interrupted);
+            }
+            // R[(i, a), (j, a + s)] = c_ij[s] - Σ_{r=1}^{a} x_i[K - r] x_j[K - r - s]:
+            // along a diagonal each step down drops one more product past the record's end.
+            for s in 0..q {
+                let mut acc = cxx[(s * m + i) * m + j];
+                for a in 0..q - s {
+                    if a > 0 {
+                        acc -= at(i, a) * at(j, a + s);
+                    }
+                    let v = acc;
+                    r[(i * q + a, j * q + a + s)] = v;
+                    r[(j * q + a + s, i * q + a)] = v;
                 }
             }
         }
@@ -92,26 +154,43 @@ pub fn fit(
     for o in 0..n {
         for i in 0..m {
             for a in 0..q {
-                if a % POLL_EVERY == 0 && interrupt() {
-                    return Err(Error::Interrupted);
-                }
-                p[(i * q + a, o)] = (a..k).map(|t| d[t * n + o] * col(i, t - a)).sum();
+                p[(i * q + a, o)] = cdx[(a * n + o) * m + i];
             }
         }
     }
-    let llt = r.llt(Side::Lower).map_err(|_| {
+    if interrupt() {
+        return Err(Error::Interrupted);
+    }
+    let singular = || {
         Error::Singular(
             "the drive does not excite every tap (the normal equations are singular); \
              give ridge > 0, fewer taps, or a richer drive"
                 .into(),
         )
-    })?;
-    let h = llt.solve(&p);
+    };
+    let params = Spec::<LltParams, f64>::default();
+    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(
+        size,
+        Par::Seq,
+        params,
+    ));
+    factor::cholesky_in_place(
+        r.rb_mut(),
+        LltRegularization::default(),
+        Par::Seq,
+        MemStack::new(&mut buf),
+        params,
+    )
+    .map_err(|_| singular())?;
+    if interrupt() {
+        return Err(Error::Interrupted);
+    }
+    solve::solve_in_place(r.rb(), p.as_mut(), Par::Seq, MemStack::new(&mut []));
     let mut taps = vec![0.0; n * m * q];
     for o in 0..n {
         for i in 0..m {
             for a in 0..q {
-                taps[(o * m + i) * q + a] = h[(i * q + a, o)];
+                taps[(o * m + i) * q + a] = p[(i * q + a, o)];
             }
         }
     }

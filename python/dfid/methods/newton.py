@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.fft
-
 from .._arrays import as_signal, positive_float, positive_int
 from ..exceptions import ParameterError
-from ..ident import FirModel
-from ..operator import ModelOperator
+from ..ident import FirModel, lstsq_taps
+from ..convolution import WindowedCirculant
+from ..operator import ModelOperator, symbol
 from .base import input_scale, output_weights
 
 __all__ = ["NewtonILC"]
@@ -18,9 +17,10 @@ class NewtonILC:
     """Gauss-Newton ILC: ``u ← u + α (ĜᵀĜ + λI)⁻¹ Ĝᵀ e``, accelerated across runs.
 
     The normal equations are solved matrix-free by conjugate gradients on the model's
-    Toeplitz operator (FFT products), preconditioned by its circulant approximation
-    ``(Ĝ(f)ᴴ Ĝ(f) + λ I)⁻¹`` per frequency line, so a handful of iterations reach ``cg_tol``
-    for any conditioning. MIMO plants are handled whole (no per-path steps).
+    Toeplitz operator (block FFT products), preconditioned by its circulant approximation
+    ``(Ĝ(f)ᴴ Ĝ(f) + λ I)⁻¹`` per frequency line, applied on windowed half-overlapping blocks
+    (:class:`dfid.convolution.WindowedCirculant`), so a few tens of iterations reach
+    ``cg_tol`` for any conditioning and the memory does not grow with the record. MIMO plants are handled whole (no per-path steps).
 
     On a nonlinear rig the fixed linear model is only an approximation of the plant's
     tangent, and plain Gauss-Newton converges linearly at the rate of that mismatch. The
@@ -135,21 +135,23 @@ class NewtonILC:
         self.history = []
 
     def _use(self, model: FirModel) -> None:
-        """Build the operator, λ and the circulant preconditioner of ``model``."""
+        """Build the operator, λ and the preconditioner of ``model``."""
         k = self.mask.shape[0]
         self.op = ModelOperator(model, k)
-        self.lam = self.regularization * self.op.lambda_max()
-        # Circulant preconditioner: (GᴴG + λI)⁻¹ per line of the operator's FFT grid.
-        S = self.op.spectrum  # (F, N, M)
-        normal = np.einsum("fnm,fnk->fmk", S.conj(), S)
-        eye = np.eye(self.model.n_inputs)
-        floor = max(self.lam, 1e-12 * self.op.lambda_max())
-        self._precond = np.linalg.inv(normal + floor * eye)
+        lam_max = self.op.lambda_max()
+        self.lam = self.regularization * lam_max
+        # Preconditioner: (GᴴG + λI)⁻¹ per line, as a windowed block circulant of ~16 model
+        # lengths (symmetric positive definite whatever the record).
+        size = min(max(1024, 1 << int(np.ceil(np.log2(16 * model.n_taps)))), 2 * -(-k // 2))
+        g = symbol(model.taps, size)
+        normal = np.einsum("fnm,fnk->fmk", g.conj(), g)
+        floor = max(self.lam, 1e-12 * lam_max)
+        self._precond = WindowedCirculant(
+            np.linalg.inv(normal + floor * np.eye(self.model.n_inputs)), size
+        )
 
     def _refit(self) -> None:
         """Fit the model to the run-to-run differences of the last runs."""
-        from .. import _core
-
         pairs = [
             (b[0] - a[0], b[1] - a[1]) for a, b in zip(self._runs, self._runs[1:], strict=False)
         ][-self.refine_runs :]
@@ -158,14 +160,11 @@ class NewtonILC:
         du = np.concatenate([p[0] for p in pairs])
         miss = np.concatenate([p[1] - self.op_base.apply(p[0]) for p in pairs])
         q = self.model.n_taps
-        correction = _core.lstsq_fit(du, miss, q, self.refine_ridge)
+        correction = lstsq_taps(du, miss, q, self.refine_ridge)
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
-        n = self.op.length
-        R = scipy.fft.rfft(r, n=n, axis=0)
-        X = np.einsum("fmk,fk->fm", self._precond, R)
-        return scipy.fft.irfft(X, n=n, axis=0)[: r.shape[0]] * self.mask[:, None]
+        return self._precond(r) * self.mask[:, None]
 
     def _normal(self, x: np.ndarray) -> np.ndarray:
         x = x * self.mask[:, None]

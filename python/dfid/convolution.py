@@ -1,0 +1,222 @@
+"""Multichannel FIR filtering and correlation of long records by overlap-save FFT blocks.
+
+Every product here walks the record in blocks of a few filter lengths, a group of blocks per
+FFT call, so its cost is linear in the record length and its working memory is a few
+megabytes whatever the length: never one whole-record spectrum per channel or path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.fft
+
+from . import threads
+from .exceptions import ShapeError
+
+__all__ = ["BlockFir", "WindowedCirculant", "block_size", "correlations"]
+
+# Bytes of complex spectra one group of blocks may hold: a few L2 caches' worth.
+_GROUP_BYTES = 8 << 20
+
+
+def block_size(length: int, samples: int) -> int:
+    """The FFT size for a ``length``-tap filter over ``samples``: about 8 filter lengths
+    (88 % of each block is output), never more than one block covering the whole record.
+
+    Parameters
+    ----------
+    length : int
+        Filter length L.
+    samples : int
+        Record length K.
+    """
+    whole = scipy.fft.next_fast_len(samples + length - 1, real=True)
+    return min(max(1024, 1 << int(np.ceil(np.log2(8 * length)))), whole)
+
+
+class BlockFir:
+    """``y[t] = Σ_{j=0}^{L-1} h[j] x[t + shift - j]`` for ``t`` in ``[0, K)``: a bank of FIR
+    filters (non-causal by ``shift`` samples) applied by overlap-save blocks.
+
+    The input is zero outside the record, or with ``wrap`` periodic over it (circular
+    convolution over K samples).
+
+    Parameters
+    ----------
+    kernel : ndarray, shape (L, n_out, n_in)
+        ``kernel[j]`` maps input channels to output channels at delay ``j - shift``.
+    shift : int
+        Samples of look-ahead, in ``[0, L)``.
+    samples : int
+        Record length K the FFT size is chosen for.
+    """
+
+    def __init__(self, kernel: np.ndarray, shift: int, samples: int) -> None:
+        kernel = np.asarray(kernel, dtype=np.float64)
+        if kernel.ndim != 3:
+            raise ShapeError(f"kernel must be (L, n_out, n_in), got shape {kernel.shape}")
+        self.length, self.n_out, self.n_in = kernel.shape
+        if not 0 <= shift < self.length:
+            raise ShapeError(f"shift must be in [0, {self.length}), got {shift}")
+        self.shift = int(shift)
+        self.size = block_size(self.length, int(samples))
+        self.step = self.size - self.length + 1
+        # (F, n_out, n_in), C-contiguous for the batched products.
+        self.spectrum = np.ascontiguousarray(
+            scipy.fft.rfft(kernel, n=self.size, axis=0, workers=threads.fft_workers())
+        )
+
+    def _segments(self, x: np.ndarray, first: int, count: int, wrap: bool) -> np.ndarray:
+        """``count`` overlapping input segments ``(count, size, n_in)`` for the output blocks
+        starting at block ``first``."""
+        k = x.shape[0]
+        start = (first + np.arange(count)) * self.step + self.shift - (self.length - 1)
+        idx = start[:, None] + np.arange(self.size)[None, :]
+        if wrap:
+            return x[idx % k]
+        inside = (idx >= 0) & (idx < k)
+        seg = x[np.clip(idx, 0, k - 1)]
+        if not inside.all():
+            seg[~inside] = 0.0
+        return seg
+
+    def __call__(self, x: np.ndarray, *, wrap: bool = False) -> np.ndarray:
+        """Filter ``x`` ``(K, n_in)`` into ``(K, n_out)``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (samples, n_in)
+        wrap : bool
+            Periodic input (circular over the record).
+        """
+        if x.ndim != 2 or x.shape[1] != self.n_in:
+            raise ShapeError(f"input must be (samples, {self.n_in}), got shape {x.shape}")
+        k = x.shape[0]
+        if wrap and self.length > k:
+            raise ShapeError(f"a {self.length}-tap filter does not fit a {k}-sample period")
+        blocks = -(-k // self.step)
+        freq = self.spectrum.shape[0]
+        group = max(1, _GROUP_BYTES // (16 * freq * max(self.n_in, self.n_out)))
+        y = np.empty((k, self.n_out))
+        workers = threads.fft_workers()
+        with threads.blas_limit():
+            for first in range(0, blocks, group):
+                count = min(group, blocks - first)
+                X = scipy.fft.rfft(
+                    self._segments(x, first, count, wrap), axis=1, workers=workers
+                )
+                # Per line: (n_out, n_in) @ (n_in, count).
+                Y = self.spectrum @ X.transpose(1, 2, 0)
+                out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
+                # (size, n_out, count): the last `step` samples of each block are valid.
+                valid = out[self.length - 1 :].transpose(2, 0, 1).reshape(-1, self.n_out)
+                t0 = first * self.step
+                n = min(count * self.step, k - t0)
+                y[t0 : t0 + n] = valid[:n]
+        return y
+
+
+class WindowedCirculant:
+    """``Σ_b W_bᵀ C W_b``: each half-overlapping block of ``size`` samples, tapered by a sine
+    window ``w`` (``w² `` of neighbouring blocks sums to 1), filtered circularly by the
+    matrix spectrum ``C(f)``, tapered again and overlap-added.
+
+    With ``C(f)`` Hermitian positive definite on every line, the operator is symmetric
+    positive definite on any record (its quadratic form is a sum of the blocks' positive
+    forms, and the windows cover every sample): a preconditioner for conjugate gradients
+    that acts like the circulant of ``C`` locally and costs two short FFTs per block.
+
+    Parameters
+    ----------
+    spectrum : ndarray, shape (size // 2 + 1, M, M), complex
+        ``C(f)`` on the ``size``-point grid.
+    size : int
+        Block length, even.
+    """
+
+    def __init__(self, spectrum: np.ndarray, size: int) -> None:
+        self.size = int(size)
+        if self.size % 2 or spectrum.shape[0] != self.size // 2 + 1:
+            raise ShapeError(f"a spectrum of {spectrum.shape[0]} lines is not for {size} samples")
+        self.spectrum = np.ascontiguousarray(spectrum)
+        self.channels = spectrum.shape[1]
+        self.window = np.sin(np.pi * (np.arange(self.size) + 0.5) / self.size)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Apply to ``x`` ``(K, M)``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (samples, M)
+        """
+        k, m = x.shape
+        if m != self.channels:
+            raise ShapeError(f"input must be (samples, {self.channels}), got shape {x.shape}")
+        hop = self.size // 2
+        starts = np.arange(-hop, k, hop)
+        freq = self.spectrum.shape[0]
+        group = max(1, _GROUP_BYTES // (16 * freq * m))
+        y = np.zeros((k + 2 * self.size, m))  # room for the blocks that overhang the ends
+        workers = threads.fft_workers()
+        win = self.window[None, :, None]
+        with threads.blas_limit():
+            for first in range(0, starts.size, group):
+                s = starts[first : first + group]
+                idx = s[:, None] + np.arange(self.size)[None, :]
+                inside = ((idx >= 0) & (idx < k))[..., None]
+                seg = np.where(inside, x[np.clip(idx, 0, k - 1)], 0.0) * win
+                X = scipy.fft.rfft(seg, axis=1, workers=workers)
+                Y = self.spectrum @ X.transpose(1, 2, 0)  # (F, M, count)
+                out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
+                out = out.transpose(2, 0, 1) * win
+                for start, block in zip(s, out, strict=True):
+                    y[start + self.size : start + 2 * self.size] += block
+        return y[self.size : self.size + k]
+
+
+def correlations(
+    a: np.ndarray, b: np.ndarray, lags: int, *, block: int | None = None
+) -> np.ndarray:
+    """``r[s, i, j] = Σ_t a[t, i] b[t - s, j]`` for ``s`` in ``[0, lags)``, both records zero
+    outside ``[0, K)``: the lagged cross-correlations of every channel pair, accumulated
+    block by block in the frequency domain (one inverse FFT at the end).
+
+    Parameters
+    ----------
+    a : ndarray, shape (samples, n_a)
+    b : ndarray, shape (samples, n_b)
+    lags : int
+    block : int, optional
+        FFT size; default from :func:`block_size`.
+
+    Returns
+    -------
+    ndarray, shape (lags, n_a, n_b)
+    """
+    k = a.shape[0]
+    if b.shape[0] != k:
+        raise ShapeError(f"the records have {k} and {b.shape[0]} samples")
+    size = block_size(lags, k) if block is None else int(block)
+    step = size - lags + 1
+    blocks = -(-k // step)
+    freq = size // 2 + 1
+    na, nb = a.shape[1], b.shape[1]
+    group = max(1, _GROUP_BYTES // (16 * freq * max(na, nb)))
+    acc = np.zeros((freq, na, nb), complex)
+    workers = threads.fft_workers()
+    with threads.blas_limit():
+        for first in range(0, blocks, group):
+            count = min(group, blocks - first)
+            t0 = (first + np.arange(count)) * step
+            # a over [t0, t0 + step), zero-padded; b over [t0 - lags + 1, t0 + step).
+            ia = t0[:, None] + np.arange(step)[None, :]
+            seg_a = np.where((ia < k)[..., None], a[np.minimum(ia, k - 1)], 0.0)
+            ib = t0[:, None] - (lags - 1) + np.arange(size)[None, :]
+            seg_b = np.where(((ib >= 0) & (ib < k))[..., None], b[np.clip(ib, 0, k - 1)], 0.0)
+            A = scipy.fft.rfft(seg_a, n=size, axis=1, workers=workers)
+            B = scipy.fft.rfft(seg_b, axis=1, workers=workers)
+            # Σ over the group's blocks of conj(A[f, i]) B[f, j], per line.
+            acc += np.conj(A.transpose(1, 2, 0)) @ B.transpose(1, 0, 2)
+    # IFFT(conj(A) B)[m] = Σ_τ a[τ] b[τ + m]: lag s sits at m = lags - 1 - s.
+    r = scipy.fft.irfft(acc, n=size, axis=0, workers=workers)
+    return np.ascontiguousarray(r[lags - 1 :: -1][:lags])

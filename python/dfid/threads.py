@@ -1,0 +1,49 @@
+"""How many threads dfid's compiled libraries use, decided in one place.
+
+dfid's products are many small BLAS calls (a few inputs by a few outputs per frequency line)
+between FFTs. An OpenBLAS pool that spins a thread per core on each of them oversubscribes
+the cores and costs up to 14× on two cores, so BLAS runs on one thread inside every dfid
+product (:func:`blas_limit`), and the batched FFTs, which split cleanly, use the cores
+(:func:`fft_workers`). The Rust core is single-threaded. ``DFID_THREADS`` caps both; a
+worker of a parallel sweep sets it to 1.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+
+__all__ = ["blas_limit", "cores", "fft_workers"]
+
+_controller = None
+
+
+def cores() -> int:
+    """Cores this process may run on, capped by ``DFID_THREADS``."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # not on Linux
+        n = os.cpu_count() or 1
+    cap = os.environ.get("DFID_THREADS", "").strip()
+    if cap.isdigit() and int(cap) > 0:
+        n = min(n, int(cap))
+    return max(1, n)
+
+
+def fft_workers() -> int:
+    """Threads for scipy.fft's batched transforms."""
+    return cores()
+
+
+@contextlib.contextmanager
+def blas_limit() -> Iterator[None]:
+    """Run the block with BLAS on one thread (restored afterwards)."""
+    global _controller
+    if _controller is None:
+        import scipy.linalg  # noqa: F401  (scipy's own BLAS, loaded before the snapshot)
+        from threadpoolctl import ThreadpoolController
+
+        _controller = ThreadpoolController()
+    with _controller.limit(limits=1, user_api="blas"):
+        yield
