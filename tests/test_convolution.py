@@ -49,7 +49,8 @@ def test_a_non_causal_kernel_and_a_periodic_record():
     expect = np.zeros(3000)
     for j in range(9):
         d = j - shift  # y[t] = Σ_j h[j] x[t - d]
-        expect[max(d, 0) : 3000 + min(d, 0)] += kernel[j, 0, 0] * x[max(-d, 0) : 3000 - max(d, 0), 0]
+        lo, hi = max(d, 0), 3000 + min(d, 0)
+        expect[lo:hi] += kernel[j, 0, 0] * x[lo - d : hi - d, 0]
     conv = BlockFir(kernel, shift, 3000)
     np.testing.assert_allclose(conv(x)[:, 0], expect, atol=1e-12)
     circular = sum(kernel[j, 0, 0] * np.roll(x[:, 0], j - shift) for j in range(9))

@@ -102,9 +102,7 @@ class BlockFir:
         with threads.blas_limit():
             for first in range(0, blocks, group):
                 count = min(group, blocks - first)
-                X = scipy.fft.rfft(
-                    self._segments(x, first, count, wrap), axis=1, workers=workers
-                )
+                X = scipy.fft.rfft(self._segments(x, first, count, wrap), axis=1, workers=workers)
                 # Per line: (n_out, n_in) @ (n_in, count).
                 Y = self.spectrum @ X.transpose(1, 2, 0)
                 out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)

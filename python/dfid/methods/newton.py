@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+
 from .._arrays import as_signal, positive_float, positive_int
+from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
 from ..ident import FirModel, lstsq_taps
-from ..convolution import WindowedCirculant
 from ..operator import ModelOperator, symbol
 from .base import input_scale, output_weights
 
@@ -20,7 +21,8 @@ class NewtonILC:
     Toeplitz operator (block FFT products), preconditioned by its circulant approximation
     ``(Ĝ(f)ᴴ Ĝ(f) + λ I)⁻¹`` per frequency line, applied on windowed half-overlapping blocks
     (:class:`dfid.convolution.WindowedCirculant`), so a few tens of iterations reach
-    ``cg_tol`` for any conditioning and the memory does not grow with the record. MIMO plants are handled whole (no per-path steps).
+    ``cg_tol`` for any conditioning and the memory does not grow with the record. MIMO
+    plants are handled whole (no per-path steps).
 
     On a nonlinear rig the fixed linear model is only an approximation of the plant's
     tangent, and plain Gauss-Newton converges linearly at the rate of that mismatch. The
