@@ -45,7 +45,7 @@ def test_cg_solves_the_normal_equations(setups):
     m = dfid.NewtonILC(model, regularization=1e-4)
     m.start(target, FS)
     rhs = m.op.adjoint(target)
-    x, iterations, residual = m.solve(rhs)
+    x, iterations, residual, _ = m.solve(rhs)
     lhs = m.op.normal(x) + m.lam * x
     assert np.linalg.norm(lhs - rhs) <= 1e-7 * np.linalg.norm(rhs)
     assert residual <= 1e-8 and iterations < 100

@@ -54,6 +54,11 @@ class NewtonILC:
         Runs kept for Anderson acceleration; 0 is plain Gauss-Newton.
     cg_tol : float
         Relative residual of the CG solve.
+    cg_reduction : float
+        The solve also stops once the model predicts the error energy at this fraction of
+        the run's (1e-8: -80 dB), or stops improving (see :meth:`solve`): an inexact Newton
+        step, which costs a fraction of an exact one and changes the next run little,
+        since the rig's mismatch to the model is far above that. 0 solves to ``cg_tol``.
     cg_maxiter : int
     refine : bool
         Re-identify the model from the runs (see above); turns Anderson acceleration off.
@@ -80,6 +85,7 @@ class NewtonILC:
         regularization: float = 1e-6,
         memory: int = 5,
         cg_tol: float = 1e-8,
+        cg_reduction: float = 1e-8,
         cg_maxiter: int = 100,
         refine: bool = False,
         refine_runs: int = 1,
@@ -99,6 +105,7 @@ class NewtonILC:
             raise ParameterError(f"memory must be ≥ 0, got {memory}")
         self.memory = int(memory)
         self.cg_tol = positive_float(cg_tol, "cg_tol")
+        self.cg_reduction = positive_float(cg_reduction, "cg_reduction", allow_zero=True)
         self.cg_maxiter = positive_int(cg_maxiter, "cg_maxiter")
         self.refine = bool(refine)
         self.refine_runs = positive_int(refine_runs, "refine_runs")
@@ -172,12 +179,22 @@ class NewtonILC:
         x = x * self.mask[:, None]
         return self.op.normal(x) * self.mask[:, None] + self.lam * x
 
-    def solve(self, rhs: np.ndarray) -> tuple[np.ndarray, int, float]:
+    def solve(
+        self, rhs: np.ndarray, energy: float | None = None
+    ) -> tuple[np.ndarray, int, float, float | None]:
         """Preconditioned CG for ``(ĜᵀĜ + λI) x = rhs`` over the adapted samples.
+
+        With ``rhs = Ĝᵀe`` and ``energy = ‖e‖²`` the solve is an inexact Newton step: it
+        also stops once the model predicts the error ``J(x) = ‖e - Ĝx‖² + λ‖x‖²`` (computed
+        from the CG vectors, ``J = ‖e‖² - rhsᵀx - xᵀr``) at ``cg_reduction`` times ``‖e‖²``,
+        or when ``J`` moved by less than 0.1 % over the last five iterations (the rest of
+        the error is beyond the model's reach), whichever comes first.
 
         Parameters
         ----------
         rhs : ndarray, shape (samples, n_inputs)
+        energy : float, optional
+            ``‖e‖²`` of the error behind ``rhs``.
 
         Returns
         -------
@@ -185,11 +202,13 @@ class NewtonILC:
         iterations : int
         residual : float
             Relative residual reached.
+        predicted : float or None
+            ``J(x) / ‖e‖²``, the error the model predicts after the step (with ``energy``).
         """
         b = rhs * self.mask[:, None]
         norm_b = np.linalg.norm(b)
         if norm_b == 0:
-            return np.zeros_like(b), 0, 0.0
+            return np.zeros_like(b), 0, 0.0, None if energy is None else 1.0
         x = self._apply_precond(b)
         r = b - self._normal(x)
         z = self._apply_precond(r)
@@ -197,7 +216,19 @@ class NewtonILC:
         rz = float(np.vdot(r, z))
         it = 0
         res = np.linalg.norm(r) / norm_b
-        while res > self.cg_tol and it < self.cg_maxiter:
+        predicted: list[float] = []
+
+        def done() -> bool:
+            if res <= self.cg_tol or it >= self.cg_maxiter:
+                return True
+            if energy is None or energy <= 0:
+                return False
+            predicted.append((energy - float(np.vdot(b, x)) - float(np.vdot(x, r))) / energy)
+            if predicted[-1] <= self.cg_reduction:
+                return True
+            return len(predicted) > 5 and predicted[-6] - predicted[-1] <= 1e-3 * predicted[-1]
+
+        while not done():
             ap = self._normal(p)
             step = rz / float(np.vdot(p, ap))
             x += step * p
@@ -208,7 +239,7 @@ class NewtonILC:
             rz_next = float(np.vdot(r, z))
             p = z + (rz_next / rz) * p
             rz = rz_next
-        return x, it, float(res)
+        return x, it, float(res), (max(predicted[-1], 0.0) if predicted else None)
 
     def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
         """The next drive: a Gauss-Newton step, Anderson-combined with the last runs.
@@ -229,7 +260,9 @@ class NewtonILC:
                 self._runs.append((drive.copy(), response.copy()))
                 del self._runs[: -(self.refine_runs + 1)]
                 self._refit()
-        step, iterations, residual = self.solve(self.op.adjoint(error))
+        step, iterations, residual, predicted = self.solve(
+            self.op.adjoint(error), float(np.vdot(error, error))
+        )
         f = self.alpha * step  # the fixed-point residual g(u) - u
         used = 0
         if self.memory:
@@ -263,6 +296,9 @@ class NewtonILC:
             {
                 "cg_iterations": iterations,
                 "cg_residual": residual,
+                "predicted_db": None
+                if predicted is None
+                else 10 * np.log10(max(predicted, 1e-300)),
                 "alpha": self.alpha,
                 "secants": used,
             }
