@@ -298,7 +298,7 @@ class NewtonILC:
                 "cg_residual": residual,
                 "predicted_db": None
                 if predicted is None
-                else 10 * np.log10(max(predicted, 1e-300)),
+                else float(10 * np.log10(max(predicted, 1e-300))),
                 "alpha": self.alpha,
                 "secants": used,
             }
