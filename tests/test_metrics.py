@@ -51,6 +51,33 @@ def test_rainflow_agrees_with_the_rainflow_package():
         assert pseudo_damage(x[:, None], m)[0] == pytest.approx(expected, rel=1e-12)
 
 
+def test_rainflow_takes_one_channel_only():
+    from dfid.metrics import rainflow
+
+    with pytest.raises(ShapeError, match="channel"):
+        rainflow(np.zeros((10, 2)))
+
+
+def test_target_metrics_once_equal_the_summary():
+    rng = np.random.default_rng(3)
+    d = rng.standard_normal((8000, 3)).cumsum(axis=0)
+    ref = metrics.TargetMetrics(d, 1000.0, band=(5.0, 200.0))
+    for y in (0.9 * d, d + rng.standard_normal(d.shape)):
+        got = ref.summary(y)
+        want = {
+            "nee_db": metrics.nee_db(d - y, d),
+            "spectral_nee_db": metrics.spectral_nee_db(y, d, 1000.0, band=(5.0, 200.0)),
+            "rms_ratio_db": metrics.rms_ratio_db(y, d),
+            "asd_max_db": metrics.asd_error(y, d, 1000.0, band=(5.0, 200.0)).max_db,
+            "pseudo_damage_ratio": metrics.pseudo_damage_ratio(y, d),
+        }
+        for key, value in want.items():
+            np.testing.assert_allclose(got[key], value, rtol=1e-12, err_msg=key)
+    crit = metrics.Criterion(nee_db=-10)
+    assert crit.values(0.9 * d, d, 1000.0)["nee_db"] == pytest.approx(metrics.nee_db(0.1 * d, d))
+    assert crit.values(d, 2 * d, 1000.0)["nee_db"] == pytest.approx(metrics.nee_db(d, 2 * d))
+
+
 def test_pseudo_damage_ratio_scales_with_the_basquin_exponent():
     from dfid.metrics import pseudo_damage_ratio
 

@@ -63,6 +63,19 @@ def test_clipping_is_opt_in_and_recorded(linear_setup):
         assert not limits.violations(u, FS)
 
 
+def test_the_rate_limit_equals_the_sample_by_sample_clip():
+    rng = np.random.default_rng(4)
+    u = rng.standard_normal((3000, 2)).cumsum(axis=0)
+    limits = dfid.DriveLimits(max_rate=[200.0, 500.0])
+    got = limits.clip(u, 1000.0)
+    want = u.copy()
+    step = np.array([0.2, 0.5])
+    for k in range(1, len(want)):
+        want[k] = np.clip(want[k], want[k - 1] - step, want[k - 1] + step)
+    np.testing.assert_array_equal(got, want)
+    assert np.abs(np.diff(got, axis=0)).max(axis=0) == pytest.approx(step)
+
+
 def test_rig_limits_are_used_when_none_are_given(linear_setup):
     rig, model, target, _ = linear_setup
     spy = SpyRig(rig)

@@ -69,6 +69,8 @@ def test_a_session_holds_every_run_and_verifies_it(tmp_path):
     last = again.load_run(again.best_run())
     assert np.array_equal(last["drive"], result.drive)
     assert np.array_equal(last["error"], again.target().data - last["response"])
+    with np.load(tmp_path / "s" / again.runs[0]["file"]) as z:
+        assert sorted(z.files) == ["drive", "response"]  # the error is derived, not stored
     nee = [r["metrics"]["nee_db"][0] for r in again.runs]
     assert nee == pytest.approx(result.nee_db[:, 0])
     # A damaged run file is caught on opening.

@@ -18,7 +18,7 @@ use dfid_core::plant::{
     Plant as CorePlant,
 };
 use dfid_core::pulse_train::PulseTrainFxLms;
-use dfid_core::{lstsq, Error};
+use dfid_core::{lstsq, rainflow, slew, Error};
 use numpy::{
     PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArray3, PyUntypedArrayMethods,
@@ -198,6 +198,41 @@ fn lstsq_fit_correlated<'py>(
         lstsq::fit_correlated(cs, ds, ts, m, n, q, ridge, poll)
     })?;
     PyArray1::from_vec(py, h).reshape([n, m, q])
+}
+
+/// Rainflow cycles of one channel `x (K,)`: returns `(ranges, counts)`.
+#[pyfunction]
+fn rainflow_count<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
+    let xs = slice("signal", &x)?;
+    let (r, n) = py.detach(|| rainflow::count(xs)).map_err(CoreError)?;
+    Ok((PyArray1::from_vec(py, r), PyArray1::from_vec(py, n)))
+}
+
+/// `Σ n S^m` over the rainflow cycles of one channel `x (K,)`.
+#[pyfunction]
+fn rainflow_damage(py: Python<'_>, x: PyReadonlyArray1<'_, f64>, exponent: f64) -> PyResult<f64> {
+    let xs = slice("signal", &x)?;
+    Ok(py
+        .detach(|| rainflow::pseudo_damage(xs, exponent))
+        .map_err(CoreError)?)
+}
+
+/// The drive `u (K, C)` rate-limited to `steps (C,)` per sample.
+#[pyfunction]
+fn limit_rate<'py>(
+    py: Python<'py>,
+    u: PyReadonlyArray2<'py, f64>,
+    steps: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Arr2<'py>> {
+    let (k, c) = (u.shape()[0], u.shape()[1]);
+    let mut v = slice("drive", &u)?.to_vec();
+    let ss = slice("steps", &steps)?;
+    py.detach(|| slew::limit_rate(&mut v, ss))
+        .map_err(CoreError)?;
+    matrix(py, v, k, c)
 }
 
 fn bank_of(taps: &PyReadonlyArray3<'_, f64>) -> PyResult<FirBank> {
@@ -478,6 +513,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lstsq_fit, m)?)?;
     m.add_function(wrap_pyfunction!(lstsq_fit_correlated, m)?)?;
     m.add_function(wrap_pyfunction!(era_realize, m)?)?;
+    m.add_function(wrap_pyfunction!(rainflow_count, m)?)?;
+    m.add_function(wrap_pyfunction!(rainflow_damage, m)?)?;
+    m.add_function(wrap_pyfunction!(limit_rate, m)?)?;
     m.add_function(wrap_pyfunction!(fxlms_inverse, m)?)?;
     m.add_function(wrap_pyfunction!(pt_batch_pass, m)?)?;
     m.add_function(wrap_pyfunction!(pt_online_pass, m)?)?;

@@ -10,12 +10,15 @@ __all__ = [
     "era_realize",
     "fir_apply",
     "fxlms_inverse",
+    "limit_rate",
     "lms_identify",
     "lms_step_bound",
     "lstsq_fit",
     "lstsq_fit_correlated",
     "pt_batch_pass",
     "pt_online_pass",
+    "rainflow_count",
+    "rainflow_damage",
 ]
 
 _F = NDArray[np.float64]
@@ -42,6 +45,9 @@ def era_realize(
 def fxlms_inverse(
     taps: _F, reference: _F, length: int, delay: int, mu: float, passes: int
 ) -> tuple[_F, _F]: ...
+def rainflow_count(x: _F) -> tuple[_F, _F]: ...
+def rainflow_damage(x: _F, exponent: float) -> float: ...
+def limit_rate(u: _F, steps: _F) -> _F: ...
 def pt_batch_pass(taps: _F, mu: _F, drive: _F, error: _F, wrap: bool) -> _F: ...
 def pt_online_pass(
     plant: Plant, taps: _F, mu: _F, drive: _F, target: _F, wrap: bool

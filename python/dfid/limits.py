@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _core
 from ._arrays import as_signal
 from .exceptions import DriveLimitError, ParameterError, ShapeError
 
@@ -160,9 +161,8 @@ class DriveLimits:
         if lo is not None or hi is not None:
             u = np.clip(u, -np.inf if lo is None else lo, np.inf if hi is None else hi)
         if rate is not None:
-            step = rate / fs
-            for k in range(1, u.shape[0]):
-                u[k] = np.clip(u[k], u[k - 1] - step, u[k - 1] + step)
+            steps = np.ascontiguousarray(np.broadcast_to(np.asarray(rate, float) / fs, (c,)))
+            u = _core.limit_rate(u, steps)
         if rms is not None:
             now = np.sqrt(np.mean(u**2, axis=0))
             scale = np.where(now > rms, rms / np.where(now > 0, now, 1.0), 1.0)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal as sps
 
+from . import _core
 from ._arrays import as_signal, positive_float
 from .exceptions import ParameterError, ShapeError
 
@@ -27,6 +28,7 @@ __all__ = [
     "spectral_nee",
     "spectral_nee_db",
     "summary",
+    "TargetMetrics",
 ]
 
 
@@ -147,9 +149,20 @@ def spectral_nee(
         Linear ratios; 1 for a response that is all zero.
     """
     f, syy, sdd = _welch_pair(response, target, fs, nperseg)
+    return _spectral_nee(f, syy, sdd, band)
+
+
+def _band(f: np.ndarray, band: tuple[float, float] | None) -> np.ndarray:
     keep = np.ones(f.size, bool) if band is None else (f >= band[0]) & (f <= band[1])
     if not keep.any():
         raise ShapeError(f"the band {band} Hz holds no spectral line")
+    return keep
+
+
+def _spectral_nee(
+    f: np.ndarray, syy: np.ndarray, sdd: np.ndarray, band: tuple[float, float] | None
+) -> np.ndarray:
+    keep = _band(f, band)
     num = np.sum((np.sqrt(syy[keep]) - np.sqrt(sdd[keep])) ** 2, axis=0)
     den = np.sum(sdd[keep], axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -265,6 +278,12 @@ def asd_error(
     AsdError
     """
     f, syy, sdd = _welch_pair(response, target, fs, nperseg)
+    return _asd_error(f, syy, sdd, band)
+
+
+def _asd_error(
+    f: np.ndarray, syy: np.ndarray, sdd: np.ndarray, band: tuple[float, float] | None
+) -> AsdError:
     keep = np.ones(f.size, bool) if band is None else (f >= band[0]) & (f <= band[1])
     keep &= np.all(sdd > 1e-6 * sdd.max(axis=0), axis=1)
     if not keep.any():
@@ -280,23 +299,12 @@ def asd_error(
     )
 
 
-def _reversals(x: np.ndarray) -> np.ndarray:
-    """Peaks and valleys of ``x``, the ends included (plateaus count once)."""
-    keep = np.concatenate([[True], np.diff(x) != 0])
-    x = x[keep]
-    if x.size < 3:
-        return x
-    slope = np.sign(np.diff(x))
-    turn = np.concatenate([[True], slope[1:] != slope[:-1], [True]])
-    return x[turn]
-
-
 def rainflow(signal: object) -> tuple[np.ndarray, np.ndarray]:
-    """Rainflow cycle counting of one channel, ASTM E1049-85 section 5.4.4.
+    """Rainflow cycle counting of one channel, ASTM E1049-85 section 5.4.4 (in Rust).
 
     Parameters
     ----------
-    signal : array_like, shape (samples,)
+    signal : array_like, shape (samples,) or (samples, 1)
 
     Returns
     -------
@@ -305,32 +313,8 @@ def rainflow(signal: object) -> tuple[np.ndarray, np.ndarray]:
     counts : ndarray, shape (n,)
         1.0 for a full cycle, 0.5 for a half cycle (the residue is counted as halves).
     """
-    x = np.asarray(signal, dtype=np.float64).ravel()
-    if not np.isfinite(x).all():
-        from .exceptions import NonFiniteError
-
-        raise NonFiniteError("signal holds NaN or infinity")
-    ranges: list[float] = []
-    counts: list[float] = []
-    stack: list[float] = []
-    for point in _reversals(x):
-        stack.append(float(point))
-        while len(stack) >= 3:
-            newest = abs(stack[-1] - stack[-2])
-            previous = abs(stack[-2] - stack[-3])
-            if newest < previous:
-                break
-            ranges.append(previous)
-            if len(stack) == 3:  # the range holds the starting point: a half cycle
-                counts.append(0.5)
-                stack.pop(0)
-            else:
-                counts.append(1.0)
-                del stack[-3:-1]
-    for a, b in zip(stack, stack[1:], strict=False):
-        ranges.append(abs(b - a))
-        counts.append(0.5)
-    return np.array(ranges), np.array(counts)
+    x = as_signal(signal, "signal", 1)
+    return _core.rainflow_count(np.ascontiguousarray(x[:, 0]))
 
 
 def pseudo_damage(signal: object, exponent: float = 5.0) -> np.ndarray:
@@ -351,11 +335,9 @@ def pseudo_damage(signal: object, exponent: float = 5.0) -> np.ndarray:
     """
     x = as_signal(signal, "signal")
     m = positive_float(exponent, "exponent")
-    out = np.empty(x.shape[1])
-    for c in range(x.shape[1]):
-        r, n = rainflow(x[:, c])
-        out[c] = float(np.sum(n * r**m))
-    return out
+    return np.array(
+        [_core.rainflow_damage(np.ascontiguousarray(x[:, c]), m) for c in range(x.shape[1])]
+    )
 
 
 def pseudo_damage_ratio(response: object, target: object, exponent: float = 5.0) -> np.ndarray:
@@ -403,20 +385,71 @@ def summary(
         ``nee_db``, ``spectral_nee_db``, ``rms_error``, ``peak_error``, ``rms_ratio_db``,
         ``asd_max_db``, ``asd_min_db``, ``pseudo_damage_ratio``.
     """
-    y = as_signal(response, "response")
-    d = as_signal(target, "target", y.shape[1])
-    e = d - y
-    asd = asd_error(y, d, fs, band=band)
-    return {
-        "nee_db": nee_db(e, d),
-        "spectral_nee_db": spectral_nee_db(y, d, fs, band=band),
-        "rms_error": rms_error(e),
-        "peak_error": max_abs_error(e),
-        "rms_ratio_db": rms_ratio_db(y, d),
-        "asd_max_db": asd.max_db,
-        "asd_min_db": asd.min_db,
-        "pseudo_damage_ratio": pseudo_damage_ratio(y, d, exponent),
-    }
+    return TargetMetrics(target, fs, band=band, exponent=exponent).summary(response)
+
+
+class TargetMetrics:
+    """The costly target side of :func:`summary`'s metrics, computed once: the target's
+    Welch PSD and rainflow pseudo-damage. A campaign scores each run against it, so a
+    run's metrics cost only the response's side.
+
+    Parameters
+    ----------
+    target : array_like, shape (samples, channels)
+    fs : float
+        Hz.
+    band : (float, float), optional
+        For the spectral metrics (Hz).
+    exponent : float
+        Basquin exponent of the pseudo-damage.
+    """
+
+    def __init__(
+        self,
+        target: object,
+        fs: float,
+        *,
+        band: tuple[float, float] | None = None,
+        exponent: float = 5.0,
+    ) -> None:
+        self.target_given = target
+        self.target = as_signal(target, "target")
+        self.fs = positive_float(fs, "fs")
+        self.band = band
+        self.exponent = positive_float(exponent, "exponent")
+        d = self.target
+        self.nperseg = min(default_nperseg(self.fs), d.shape[0])
+        self.freqs, self.psd = sps.welch(d, self.fs, nperseg=self.nperseg, axis=0)
+        _band(self.freqs, band)
+        self.damage = pseudo_damage(d, self.exponent)
+
+    def summary(self, response: object) -> dict[str, np.ndarray]:
+        """:func:`summary` of ``response`` against this target.
+
+        Parameters
+        ----------
+        response : array_like, shape (samples, channels)
+        """
+        d = self.target
+        y = as_signal(response, "response", d.shape[1])
+        if y.shape[0] != d.shape[0]:
+            raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
+        e = d - y
+        _, syy = sps.welch(y, self.fs, nperseg=self.nperseg, axis=0)
+        asd = _asd_error(self.freqs, syy, self.psd, self.band)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            spectral = 10 * np.log10(_spectral_nee(self.freqs, syy, self.psd, self.band))
+            damage = pseudo_damage(y, self.exponent) / self.damage
+        return {
+            "nee_db": nee_db(e, d),
+            "spectral_nee_db": spectral,
+            "rms_error": rms_error(e),
+            "peak_error": max_abs_error(e),
+            "rms_ratio_db": rms_ratio_db(y, d),
+            "asd_max_db": asd.max_db,
+            "asd_min_db": asd.min_db,
+            "pseudo_damage_ratio": damage,
+        }
 
 
 @dataclass(frozen=True)
@@ -458,7 +491,12 @@ class Criterion:
         response, target : array_like, shape (samples, channels)
         fs : float
         """
-        return summary(response, target, fs, band=self.band, exponent=self.exponent)
+        cached = self.__dict__.get("_reference")
+        if cached is None or cached.target_given is not target or cached.fs != fs:
+            cached = TargetMetrics(target, fs, band=self.band, exponent=self.exponent)
+            cached.target_given = target
+            object.__setattr__(self, "_reference", cached)  # a cache, not state: frozen
+        return cached.summary(response)
 
     def met(self, response: object, target: object, fs: float) -> bool:
         """Whether every bound holds on every channel.

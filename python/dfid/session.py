@@ -7,7 +7,7 @@ A session folder holds::
     config.toml          the configuration it was started from (when there was one)
     target.npz           the target (dfid.io NPZ)
     model.npz            the FIR model (taps, fs)
-    runs/run-0003.npz    per rig run: drive, response, error
+    runs/run-0003.npz    per rig run: drive and response (the error is target - response)
 
 Every file is written atomically (:func:`dfid.io.atomic_write`: temporary file, fsync,
 rename, folder fsync), a run's file before the manifest that lists it, so whatever moment a
@@ -40,7 +40,7 @@ from .exceptions import SessionError
 from .ident import FirModel
 from .io import TimeHistory, atomic_write, read_npz, write_npz
 from .limits import DriveLimits
-from .metrics import Criterion, summary
+from .metrics import Criterion, TargetMetrics
 from .replicate import ReplicationResult, replicate
 from .rig import Rig, channels_of
 
@@ -288,7 +288,7 @@ class Session:
             return z["drive"], z["response"]
 
     def load_run(self, index: int) -> dict[str, np.ndarray]:
-        """``drive``, ``response`` and ``error`` of run ``index``.
+        """``drive``, ``response`` and ``error`` (target minus response) of run ``index``.
 
         Parameters
         ----------
@@ -296,7 +296,9 @@ class Session:
         """
         rec = self.runs[index]
         with np.load(self.path / rec["file"], allow_pickle=False) as z:
-            return {k: z[k] for k in ("drive", "response", "error")}
+            run = {k: z[k] for k in ("drive", "response")}
+        run["error"] = self.target().data - run["response"]
+        return run
 
     def best_run(self) -> int:
         """The index of the last accepted run (the drive a rig should play)."""
@@ -335,16 +337,18 @@ class Session:
         if run != len(self.runs):
             raise SessionError(f"run {run} recorded out of order (expected {len(self.runs)})")
         drive, response = info["drive"], info["response"]
-        error = target - response
         name = f"runs/run-{run:04d}.npz"
-        atomic_write(self.path / name, _npz_bytes(drive=drive, response=response, error=error))
+        atomic_write(self.path / name, _npz_bytes(drive=drive, response=response))
+        scoring = self.__dict__.get("_scoring")
+        if scoring is None or scoring.target_given is not target or scoring.band != band:
+            scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
         self.runs.append(
             {
                 "run": run,
                 "file": name,
                 "sha256": _sha256(self.path / name),
                 "accepted": bool(info["accepted"]),
-                "metrics": _jsonable(summary(response, target, self.fs, band=band)),
+                "metrics": _jsonable(scoring.summary(response)),
             }
         )
         self._save_manifest()

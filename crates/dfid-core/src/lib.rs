@@ -2,7 +2,8 @@
 //!
 //! Pure Rust, no Python: FIR banks with streaming state ([`fir`]), LMS identification
 //! ([`lms`]), least-squares FIR fits ([`lstsq`]), the simulated plants of the thesis test
-//! benches ([`plant`]) and the eigensystem realization algorithm ([`era`]). Arrays are flat
+//! benches ([`plant`]), the eigensystem realization algorithm ([`era`]), rainflow counting
+//! ([`rainflow`]) and drive rate limiting ([`slew`]). Arrays are flat
 //! row-major slices; a time series is `(K samples, channels)`.
 
 pub mod era;
@@ -14,6 +15,8 @@ pub mod lms;
 pub mod lstsq;
 pub mod plant;
 pub mod pulse_train;
+pub mod rainflow;
+pub mod slew;
 #[cfg(test)]
 mod test_signals;
 
