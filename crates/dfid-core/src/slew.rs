@@ -13,7 +13,7 @@ pub fn limit_rate(u: &mut [f64], steps: &[f64]) -> Result<()> {
         )));
     }
     check_len("steps", steps.len(), c)?;
-    if let Some(s) = steps.iter().find(|s| !(**s >= 0.0)) {
+    if let Some(s) = steps.iter().find(|s| s.is_nan() || **s < 0.0) {
         return Err(Error::Parameter(format!("rate steps must be ≥ 0, got {s}")));
     }
     for k in 1..u.len() / c {
