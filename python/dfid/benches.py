@@ -5,6 +5,9 @@ driven by a force F (N), measured by its displacement y (m), sampled at 1 kHz. T
 the linear dynamics ``m ÿ + b ẏ + k_s y = F`` (k_s = 65 kN/m); the nonlinear ones add the
 rest of their spring law as a static feedback channel of a Lur'e plant (thesis 3.5), and all
 are integrated exactly (RK4 inside every sample, the nonlinearity in every stage).
+
+Beyond the thesis: :func:`seven_post`, a full vehicle on a 7-post rig (7 drives × 12
+responses) for durability-size campaigns.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from ._arrays import positive_float, positive_int, rng_from
 from .exceptions import ParameterError
 from .plants import FeedbackChannel, PiecewiseLinear, Plant, Polynomial
 from .rig import SimulatedRig
+from .seven_post import road_load, seven_post
 from .signals import iso8608_road, taper
 
 __all__ = [
@@ -28,6 +32,7 @@ __all__ = [
     "quarter_car",
     "random_mimo",
     "service_target",
+    "seven_post",
 ]
 
 FS = 1000.0
@@ -274,7 +279,12 @@ def service_target(
     peak: float = -0.10,
     return_drive: bool = False,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-    """A realistic SISO target like thesis Fig 3.4: chassis displacement over a race lap.
+    """A realistic target: for a SISO bench, chassis displacement over a race lap like
+    thesis Fig 3.4; for :func:`seven_post`, the twelve responses to a road load
+    (:func:`dfid.seven_post.road_load`: varying speed over ISO 8608 sections, aero and
+    load transfer), whose drive is within the rig's limits.
+
+    The SISO construction follows.
 
     Construction, so that an exact drive exists: a lap speed profile v(t) between about 30
     and 70 m/s (a few straights and corners, content below 0.3 Hz) gives a normalised
@@ -291,11 +301,11 @@ def service_target(
     Parameters
     ----------
     rig : SimulatedRig
-        A SISO bench (force in, displacement out).
+        A SISO bench (force in, displacement out), or :func:`seven_post`.
     seconds : float
     seed : int or Generator
     peak : float
-        The most negative displacement of the target, in m.
+        The most negative displacement of a SISO target, in m.
     return_drive : bool
         Also return the force that produces the target exactly.
 
@@ -305,8 +315,14 @@ def service_target(
     drive : ndarray, shape (samples, 1)
         Only with ``return_drive``.
     """
+    if getattr(rig, "name", "") == "seven post":
+        drive = road_load(seconds, seed, fs=rig.fs)
+        target = rig.run(drive)
+        return (target, drive) if return_drive else target
     if rig.n_inputs != 1 or rig.n_outputs != 1:
-        raise ParameterError(f"service_target needs a SISO rig, got {rig.n_outputs}x{rig.n_inputs}")
+        raise ParameterError(
+            f"service_target needs a SISO bench or seven_post(), got {rig.n_outputs}x{rig.n_inputs}"
+        )
     if peak >= 0:
         raise ParameterError(f"peak must be negative (compression), got {peak}")
     fs = rig.fs

@@ -68,6 +68,7 @@ BENCHES = {
     "mild_cubic": benches.mild_cubic,
     "harsh_cubic": benches.harsh_cubic,
     "quarter_car": benches.quarter_car,
+    "seven_post": benches.seven_post,
 }
 _SECTIONS = {"rig", "target", "model", "method", "limits", "run", "stop"}
 

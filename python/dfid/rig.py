@@ -133,6 +133,9 @@ class SimulatedRig:
         ``default_rng([entropy, n])`` for the acquisition counter ``n``, so a rig made again
         with the same seed and ``acquisitions`` set to n measures acquisition n exactly
         again (what resuming a session relies on); a Generator is drawn from in turn.
+    limits : DriveLimits, optional
+        The rig's actuator limits: :meth:`run` refuses a drive beyond them, and
+        :func:`dfid.replicate` checks every drive against them when given none.
 
     Attributes
     ----------
@@ -153,8 +156,10 @@ class SimulatedRig:
         output_units: Sequence[str] | None = None,
         snr_db: float | None = None,
         seed: int | np.random.Generator | None = None,
+        limits: DriveLimits | None = None,
     ) -> None:
         self.plant = plant
+        self.limits = limits
         self.name = name
         self.fs = plant.fs
         self.n_inputs = plant.n_inputs
@@ -187,7 +192,7 @@ class SimulatedRig:
         ndarray, shape (samples, n_outputs)
             The response, with measurement noise when ``snr_db`` is set.
         """
-        u = as_signal(drive, "drive", self.n_inputs)
+        u = checked_drive(drive, self.n_inputs, self.limits, self.fs)
         self.plant.reset()
         y = self.plant.simulate(u)
         if self.snr_db is not None:
@@ -221,6 +226,7 @@ class SimulatedRig:
             output_units=self.output_units,
             snr_db=float(snr_db),
             seed=seed,
+            limits=self.limits,
         )
 
 

@@ -8,6 +8,7 @@ use super::state_space::{linear_derivative, ContinuousStateSpace};
 use super::{Nonlinearity, Plant};
 use crate::error::{check_finite, check_len, Result};
 use crate::kernels::dot;
+use std::mem::take;
 
 /// One static feedback path: a linear combination in, a nonlinearity, injections out.
 #[derive(Debug, Clone)]
@@ -23,21 +24,152 @@ pub struct FeedbackChannel {
     pub output_injection: Vec<f64>,
 }
 
+/// The non-zero entries of a weight vector: a vehicle's channels touch a few states each.
+#[derive(Debug, Clone)]
+struct Sparse(Vec<(usize, f64)>);
+
+impl Sparse {
+    fn of(v: &[f64]) -> Self {
+        Self(
+            v.iter()
+                .enumerate()
+                .filter(|(_, w)| **w != 0.0)
+                .map(|(i, w)| (i, *w))
+                .collect(),
+        )
+    }
+
+    #[inline]
+    fn dot(&self, z: &[f64]) -> f64 {
+        self.0.iter().map(|(i, w)| w * z[*i]).sum()
+    }
+
+    #[inline]
+    fn add_scaled(&self, out: &mut [f64], s: f64) {
+        for (i, w) in &self.0 {
+            out[*i] += w * s;
+        }
+    }
+}
+
+/// A sparse matrix by rows (compressed sparse row).
+#[derive(Debug, Clone)]
+struct Csr {
+    starts: Vec<usize>,
+    columns: Vec<usize>,
+    values: Vec<f64>,
+}
+
+impl Csr {
+    /// `a` `(n, n)` row-major, when fewer than half its entries are non-zero.
+    fn of(a: &[f64], n: usize) -> Option<Self> {
+        let mut m = Csr {
+            starts: vec![0],
+            columns: Vec::new(),
+            values: Vec::new(),
+        };
+        for row in a.chunks(n) {
+            for (j, w) in row.iter().enumerate().filter(|(_, w)| **w != 0.0) {
+                m.columns.push(j);
+                m.values.push(*w);
+            }
+            m.starts.push(m.columns.len());
+        }
+        (2 * m.values.len() < n * n).then_some(m)
+    }
+}
+
+/// A nonlinearity as the stepping evaluates it: a piecewise-linear law with its values at
+/// the breakpoints tabulated (the same sums as [`Nonlinearity::eval`], so the same bits).
+#[derive(Debug, Clone)]
+enum Law {
+    Table {
+        breakpoints: Vec<f64>,
+        values: Vec<f64>,
+        slopes: Vec<f64>,
+    },
+    Other(Nonlinearity),
+}
+
+impl Law {
+    fn of(nl: &Nonlinearity) -> Self {
+        match nl {
+            Nonlinearity::PiecewiseLinear {
+                breakpoints,
+                slopes,
+                value_at_first,
+            } => {
+                let mut values = vec![*value_at_first];
+                for (i, w) in breakpoints.windows(2).enumerate() {
+                    let last = values[values.len() - 1];
+                    values.push(last + slopes[i + 1] * (w[1] - w[0]));
+                }
+                Law::Table {
+                    breakpoints: breakpoints.clone(),
+                    values,
+                    slopes: slopes.clone(),
+                }
+            }
+            other => Law::Other(other.clone()),
+        }
+    }
+
+    #[inline]
+    fn eval(&self, v: f64) -> f64 {
+        match self {
+            Law::Table {
+                breakpoints,
+                values,
+                slopes,
+            } => {
+                let p = breakpoints.iter().take_while(|b| v > **b).count();
+                if p == 0 {
+                    values[0] + slopes[0] * (v - breakpoints[0])
+                } else {
+                    values[p - 1] + slopes[p] * (v - breakpoints[p - 1])
+                }
+            }
+            Law::Other(nl) => nl.eval(v),
+        }
+    }
+}
+
+/// A channel as the stepping uses it.
+#[derive(Debug, Clone)]
+struct Compiled {
+    law: Law,
+    nonlinearity: Nonlinearity,
+    state_weights: Sparse,
+    state_injection: Sparse,
+    output_injection: Sparse,
+}
+
 /// A [`ContinuousStateSpace`] closed through static nonlinear feedback channels.
 #[derive(Debug, Clone)]
 pub struct LurePlant {
     linear: ContinuousStateSpace,
     channels: Vec<FeedbackChannel>,
+    compiled: Vec<Compiled>,
+    /// A as a sparse matrix when most of it is zero (a mechanical model's is).
+    sparse_a: Option<Csr>,
     /// `b_c · u` for the sample being integrated, one per channel.
     vu: Vec<f64>,
-    /// Scratch: the state at the start of a substep and each channel's piece before and after.
+    /// Scratch: the state at the start of a step, each channel's signal and piece there and
+    /// at its end.
     start: Vec<f64>,
+    v_before: Vec<f64>,
+    v_after: Vec<f64>,
     before: Vec<usize>,
     after: Vec<usize>,
 }
 
-/// A substep that crosses a kink of some φ is redone in this many pieces.
+/// Kinks located within one substep before the rest of it is stepped in uniform pieces.
+const MAX_EVENTS: usize = 8;
+/// The uniform pieces of that fallback.
 const KINK_REFINEMENT: usize = 32;
+/// The shortest step toward a kink, as a fraction of the substep: guarantees progress when
+/// a step starts on a kink.
+const MIN_EVENT_STEP: f64 = 1e-3;
 
 impl LurePlant {
     pub fn new(linear: ContinuousStateSpace, channels: Vec<FeedbackChannel>) -> Result<Self> {
@@ -70,11 +202,25 @@ impl LurePlant {
             ch.nonlinearity.validate()?;
         }
         let c = channels.len();
+        let compiled = channels
+            .iter()
+            .map(|ch| Compiled {
+                law: Law::of(&ch.nonlinearity),
+                nonlinearity: ch.nonlinearity.clone(),
+                state_weights: Sparse::of(&ch.state_weights),
+                state_injection: Sparse::of(&ch.state_injection),
+                output_injection: Sparse::of(&ch.output_injection),
+            })
+            .collect();
         Ok(Self {
+            compiled,
+            sparse_a: Csr::of(&linear.a, linear.n_states),
             start: vec![0.0; linear.n_states],
             linear,
             channels,
             vu: vec![0.0; c],
+            v_before: vec![0.0; c],
+            v_after: vec![0.0; c],
             before: vec![0; c],
             after: vec![0; c],
         })
@@ -85,18 +231,26 @@ impl LurePlant {
 #[inline]
 fn lure_derivative(
     a: &[f64],
+    sparse_a: Option<&Csr>,
     bu: &[f64],
-    channels: &[FeedbackChannel],
+    channels: &[Compiled],
     vu: &[f64],
     z: &[f64],
     dz: &mut [f64],
 ) {
-    linear_derivative(a, bu, z, dz);
-    for (ch, vu_c) in channels.iter().zip(vu) {
-        let phi = ch.nonlinearity.eval(dot(&ch.state_weights, z) + vu_c);
-        for (d, s) in dz.iter_mut().zip(&ch.state_injection) {
-            *d += s * phi;
+    match sparse_a {
+        Some(m) => {
+            for (i, (d, b)) in dz.iter_mut().zip(bu).enumerate() {
+                let (lo, hi) = (m.starts[i], m.starts[i + 1]);
+                let row = m.columns[lo..hi].iter().zip(&m.values[lo..hi]);
+                *d = row.map(|(j, w)| w * z[*j]).sum::<f64>() + b;
+            }
         }
+        None => linear_derivative(a, bu, z, dz),
+    }
+    for (ch, vu_c) in channels.iter().zip(vu) {
+        let phi = ch.law.eval(ch.state_weights.dot(z) + vu_c);
+        ch.state_injection.add_scaled(dz, phi);
     }
 }
 
@@ -124,38 +278,71 @@ impl Plant for LurePlant {
             *vu_c = dot(&ch.input_weights, u);
         }
         self.linear.output(u, y);
-        for (ch, vu_c) in self.channels.iter().zip(&self.vu) {
-            let phi = ch
-                .nonlinearity
-                .eval(dot(&ch.state_weights, &self.linear.x) + vu_c);
-            for (yo, o) in y.iter_mut().zip(&ch.output_injection) {
-                *yo += o * phi;
-            }
+        for (ch, vu_c) in self.compiled.iter().zip(&self.vu) {
+            let phi = ch.law.eval(ch.state_weights.dot(&self.linear.x) + vu_c);
+            ch.output_injection.add_scaled(y, phi);
         }
         self.linear.hold(u);
+        for _ in 0..self.linear.substeps {
+            self.substep(self.linear.h);
+        }
+    }
+}
+
+impl LurePlant {
+    /// Each channel's signal and piece at state `z`.
+    fn signals(&self, z: &[f64], v: &mut [f64], pieces: &mut [usize]) {
+        for (((ch, vu_c), v_c), p) in self.compiled.iter().zip(&self.vu).zip(v).zip(pieces) {
+            *v_c = ch.state_weights.dot(z) + vu_c;
+            *p = ch.nonlinearity.piece(*v_c);
+        }
+    }
+
+    fn rk_step(&mut self, h: f64) {
         let lin = &mut self.linear;
-        let (a, bu, channels, vu) = (&lin.a, &lin.bu, &self.channels, &self.vu);
-        let pieces = |z: &[f64], out: &mut [usize]| {
-            for ((ch, vu_c), p) in channels.iter().zip(vu).zip(out.iter_mut()) {
-                *p = ch.nonlinearity.piece(dot(&ch.state_weights, z) + vu_c);
-            }
-        };
-        for _ in 0..lin.substeps {
-            self.start.copy_from_slice(&lin.x);
-            pieces(&lin.x, &mut self.before);
-            lin.rk.step(&mut lin.x, lin.h, |z, dz| {
-                lure_derivative(a, bu, channels, vu, z, dz);
-            });
-            pieces(&lin.x, &mut self.after);
-            if self.before != self.after {
-                lin.x.copy_from_slice(&self.start);
-                let h = lin.h / KINK_REFINEMENT as f64;
-                for _ in 0..KINK_REFINEMENT {
-                    lin.rk.step(&mut lin.x, h, |z, dz| {
-                        lure_derivative(a, bu, channels, vu, z, dz);
-                    });
+        let (a, bu, channels, vu) = (&lin.a, &lin.bu, &self.compiled, &self.vu);
+        let sparse_a = self.sparse_a.as_ref();
+        lin.rk.step(&mut lin.x, h, |z, dz| {
+            lure_derivative(a, sparse_a, bu, channels, vu, z, dz);
+        });
+    }
+
+    /// Advance by `h`. A step over which some channel's signal crosses a kink (where
+    /// Runge-Kutta loses its order) is redone up to the kink, located by linear
+    /// interpolation of the signal, and continued from there; after `MAX_EVENTS` kinks the
+    /// rest is stepped in `KINK_REFINEMENT` pieces.
+    fn substep(&mut self, h: f64) {
+        let mut left = h;
+        for _ in 0..MAX_EVENTS {
+            self.start.copy_from_slice(&self.linear.x);
+            let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));
+            self.signals(&self.linear.x, &mut vb, &mut pb);
+            self.rk_step(left);
+            let (mut va, mut pa) = (take(&mut self.v_after), take(&mut self.after));
+            self.signals(&self.linear.x, &mut va, &mut pa);
+            let mut tau: f64 = 1.0;
+            for (i, ch) in self.compiled.iter().enumerate() {
+                if pb[i] != pa[i] {
+                    let kink = ch.nonlinearity.kink(pb[i], pa[i]);
+                    tau = tau.min(((kink - vb[i]) / (va[i] - vb[i])).clamp(0.0, 1.0));
                 }
             }
+            let crossed = pb != pa;
+            (self.v_before, self.before, self.v_after, self.after) = (vb, pb, va, pa);
+            if !crossed {
+                return;
+            }
+            let to_kink = (tau * left).max(MIN_EVENT_STEP * h);
+            if to_kink >= left {
+                return; // the kink sits in the last sliver: keep the step
+            }
+            self.linear.x.copy_from_slice(&self.start);
+            self.rk_step(to_kink);
+            left -= to_kink;
+        }
+        let piece = left / KINK_REFINEMENT as f64;
+        for _ in 0..KINK_REFINEMENT {
+            self.rk_step(piece);
         }
     }
 }

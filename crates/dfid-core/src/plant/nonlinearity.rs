@@ -87,6 +87,23 @@ impl Nonlinearity {
         }
     }
 
+    /// The kink first met going from piece `from` toward piece `to` (they differ).
+    #[inline]
+    pub fn kink(&self, from: usize, to: usize) -> f64 {
+        let index = if to > from { from } else { from - 1 };
+        match self {
+            Nonlinearity::Polynomial(_) => f64::NAN,
+            Nonlinearity::PiecewiseLinear { breakpoints, .. } => breakpoints[index],
+            Nonlinearity::Saturation { lower, upper } | Nonlinearity::DeadZone { lower, upper } => {
+                if index == 0 {
+                    *lower
+                } else {
+                    *upper
+                }
+            }
+        }
+    }
+
     /// `φ(v)`.
     #[inline]
     pub fn eval(&self, v: f64) -> f64 {
