@@ -13,9 +13,7 @@ asymmetric digressive damper (rebound stiffer than compression, both softening p
 velocity: piecewise linear in velocity), a progressive bump stop that engages after
 ``BUMP_GAP`` of compression (three stiffening segments), and a tyre that is a linear spring
 while in contact and lifts off (carries no load) once the wheel rises by its static
-deflection.
-Twelve feedback channels in all, each
-evaluated inside every Runge-Kutta stage.
+deflection. Twelve feedback channels in all, each evaluated inside every Runge-Kutta stage.
 
 Parameters are those of a mid-size passenger car (about 1.6 t kerb): masses, inertias and
 geometry as the typical D-segment values of Gillespie, *Fundamentals of Vehicle Dynamics*
