@@ -34,9 +34,9 @@ from ._arrays import positive_float, rng_from
 from .limits import DriveLimits
 from .plants import FeedbackChannel, PiecewiseLinear, Plant
 from .rig import SimulatedRig
-from .signals import ISO8608_CLASSES
+from .signals import ISO8608_CLASSES, taper
 
-__all__ = ["LIMITS", "road_load", "seven_post"]
+__all__ = ["LIMITS", "identification_drive", "road_load", "seven_post"]
 
 G = 9.81
 MASS = 1400.0  # sprung mass, kg
@@ -222,6 +222,35 @@ def seven_post(*, substeps: int = 1) -> SimulatedRig:
         output_units=("m/s^2",) * 4 + ("m",) * 4 + ("m/s^2",) * 4,
         limits=LIMITS,
     )
+
+
+def identification_drive(
+    seconds: float, seed: int | np.random.Generator | None = 0, *, level: float = 0.3
+) -> np.ndarray:
+    """Independent band-limited noise on all seven actuators, ``(samples, 7)``: 0.5-40 Hz,
+    each channel at ``level`` of its stroke or rate limit (whichever binds first), faded in
+    and out over 1 s, so the whole operating range of the road load is excited without
+    approaching the rig's limits.
+
+    Parameters
+    ----------
+    seconds : float
+    seed : int or Generator
+    level : float
+        Fraction of the limits, in (0, 1).
+
+    Returns
+    -------
+    ndarray, shape (samples, 7)
+    """
+    rng = rng_from(seed)
+    n = int(round(positive_float(seconds, "seconds") * FS))
+    sos = scipy.signal.butter(4, [0.5, 40.0], "bandpass", fs=FS, output="sos")
+    x = scipy.signal.sosfiltfilt(sos, rng.standard_normal((n, 7)), axis=0)
+    x = taper(x, FS, min(1.0, seconds / 10))
+    peak = np.abs(x).max(axis=0) / np.asarray(LIMITS.max)
+    rate = np.abs(np.diff(x, axis=0)).max(axis=0) * FS / np.asarray(LIMITS.max_rate)
+    return x * (level / np.maximum(peak, rate))
 
 
 def _smooth(rng: np.random.Generator, n: int, fs: float, cutoff: float) -> np.ndarray:

@@ -1,0 +1,245 @@
+"""Durability-size scaling: wall time, CPU time and peak RSS of every campaign step for
+records of K samples on two 7-input × 12-output rigs, with the growth exponent in K.
+
+Rigs: ``fir``, a random stable 7 × 12 plant (``benches.random_mimo``, 12 states) as a
+1000-tap FIR (``ModelRig``); ``seven_post``, the full vehicle (``benches.seven_post``). Each
+step runs in a fresh process, so its peak RSS (VmHWM, reset after the data are made) is its
+own; the signals themselves are reported beside it. Ratios are against scipy's
+``oaconvolve`` applying the same 84-path bank once, measured in the same process.
+
+    python benches/python/scale.py                 # K = 75 k, 300 k, 1.2 M (about 30 min)
+    python benches/python/scale.py --quick         # K = 20 k, 40 k: keeps the script alive
+    python benches/python/scale.py --sizes 300000 --rigs fir --steps lstsq newton
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+Q = 1000
+FS = 1000.0
+STEPS = (
+    "oaconvolve",
+    "rig run",
+    "lstsq",
+    "lms pass",
+    "simulate",
+    "pt start",
+    "pt update",
+    "newton start",
+    "newton update",
+    "pt iteration",
+    "newton iteration",
+    "metrics",
+    "clip",
+    "rainflow",
+)
+
+
+def _vm(field: str) -> float:
+    """A /proc/self/status field in MiB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _reset_peak() -> None:
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        pass
+
+
+def make(rig_name: str, k: int):
+    """The rig, its model (the true FIR for ``fir``, a least-squares fit for the car), a
+    band-limited drive within the limits, the target of that drive, an identification drive
+    of K samples and the ridge a fit on it needs."""
+    import scipy.signal
+
+    from dfid import FirModel, ModelRig, benches, ident, seven_post
+
+    rng = np.random.default_rng(0)
+    if rig_name == "fir":
+        plant = benches.random_mimo(12, 7, 12, seed=1)
+        impulse = np.zeros((Q, 7))
+        taps = np.zeros((12, 7, Q))
+        for j in range(7):
+            impulse[:] = 0.0
+            impulse[0, j] = 1.0
+            taps[:, j, :] = plant.run(impulse).T
+        model = FirModel(taps, FS)
+        rig = ModelRig(model)
+        sos = scipy.signal.butter(4, 100.0, fs=FS, output="sos")
+        drive = scipy.signal.sosfilt(sos, rng.standard_normal((k, 7)), axis=0)
+        target = rig.run(drive)
+        excite, ridge = rng.standard_normal((k, 7)), 0.0
+    else:
+        rig = benches.seven_post()
+        target, drive = benches.service_target(rig, seconds=k / FS, seed=0, return_drive=True)
+        excite, ridge = seven_post.identification_drive(k / FS, seed=1), 1e-4
+        n = min(k, 120_000)
+        model = ident.lstsq(excite[:n], rig.run(excite[:n]), Q, fs=FS, ridge=ridge)
+    return rig, model, drive, target, excite, ridge
+
+
+def run_step(rig_name: str, k: int, step: str, out: mp.Queue) -> None:
+    try:
+        out.put(_step(rig_name, k, step))
+    except BaseException:
+        import traceback
+
+        out.put({"error": traceback.format_exc()})
+
+
+def _step(rig_name: str, k: int, step: str) -> dict:
+    import scipy.signal
+
+    import dfid
+    import dfid.io
+    from dfid import ident, metrics, session
+    from dfid.rig import channels_of
+
+    rig, model, drive, target, excite, ridge = make(rig_name, k)
+    measured = rig.run(excite) if step in ("lstsq", "lms pass") else None
+    # The run being corrected: the drive 20 % short of the target's (what an early run plays).
+    response = rig.run(0.8 * drive) if step != "rig run" else None
+    error = target - response if response is not None else None
+    rss_signals = (drive.nbytes + target.nbytes) / 2**20
+    work = {}
+
+    def campaign(method) -> float:
+        """Two runs through a session; the rig's own runs are not counted."""
+        with tempfile.TemporaryDirectory() as tmp:
+            s = session.Session.create(
+                Path(tmp) / "s", rig=rig, target=dfid.io.TimeHistory(target, FS), model=model
+            )
+            spent = [0.0]
+
+            class Timed:
+                def __init__(self, inner):
+                    self.__dict__.update(channels_of(inner))
+                    self.inner = inner
+
+                def run(self, u):
+                    t0 = time.perf_counter()
+                    y = self.inner.run(u)
+                    spent[0] += time.perf_counter() - t0
+                    return y
+
+            t0 = time.perf_counter()
+            session.run(s, Timed(rig), method, iterations=2, clip=True)
+            return time.perf_counter() - t0 - spent[0]
+
+    if step in ("pt update", "newton update"):
+        method = dfid.PTFxLMS(model) if step == "pt update" else dfid.NewtonILC(model)
+        method.start(target, FS)
+    _reset_peak()
+    base = _vm("VmRSS")
+    cpu0, t0 = time.process_time(), time.perf_counter()
+    if step == "oaconvolve":
+        for i in range(model.n_outputs):
+            acc = np.zeros(k)
+            for j in range(model.n_inputs):
+                acc += scipy.signal.oaconvolve(drive[:, j], model.taps[i, j])[:k]
+    elif step == "rig run":
+        rig.run(drive)
+    elif step == "lstsq":
+        ident.lstsq(excite, measured, Q, fs=FS, ridge=ridge)
+    elif step == "lms pass":
+        # A small step: the eq 2.28 default is not stable on a band-limited MIMO drive.
+        ident.lms(excite, measured, Q, fs=FS, passes=1, safety=0.05, score_passes=False)
+    elif step == "simulate":
+        model.simulate(drive)
+    elif step == "pt start":
+        dfid.PTFxLMS(model).start(target, FS)
+    elif step == "newton start":
+        dfid.NewtonILC(model).start(target, FS)
+    elif step in ("pt update", "newton update"):
+        method.update(0.8 * drive, response, error)
+        work["history"] = method.history[-1]
+    elif step == "pt iteration":
+        wall = campaign(dfid.PTFxLMS(model))
+    elif step == "newton iteration":
+        wall = campaign(dfid.NewtonILC(model))
+    elif step == "metrics":
+        metrics.TargetMetrics(target, FS).summary(response)
+    elif step == "clip":
+        rig_limits = rig.limits or dfid.DriveLimits(max_rate=1e3)
+        rig_limits.clip(drive, FS)
+    elif step == "rainflow":
+        metrics.pseudo_damage(response)
+    else:
+        raise ValueError(step)
+    elapsed = time.perf_counter() - t0
+    if step.endswith("iteration"):
+        elapsed = wall
+    return {
+        "wall": elapsed,
+        "cpu": time.process_time() - cpu0,
+        "peak": _vm("VmHWM"),
+        "before": base,
+        "signals": rss_signals,
+        **work,
+    }
+
+
+def measure(rig_name: str, k: int, step: str) -> dict:
+    ctx = mp.get_context("spawn")
+    q: mp.Queue = ctx.Queue()
+    p = ctx.Process(target=run_step, args=(rig_name, k, step, q))
+    p.start()
+    result = q.get()
+    p.join()
+    if "error" in result:
+        raise RuntimeError(f"{rig_name}, K = {k}, {step}:\n{result['error']}")
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--sizes", type=int, nargs="+")
+    parser.add_argument("--rigs", nargs="+", default=["fir", "seven_post"])
+    parser.add_argument("--steps", nargs="+", default=list(STEPS))
+    args = parser.parse_args()
+    sizes = args.sizes or ([20_000, 40_000] if args.quick else [75_000, 300_000, 1_200_000])
+    steps = [s.replace("_", " ") for s in args.steps]
+    if "oaconvolve" not in steps:
+        steps.insert(0, "oaconvolve")
+    print(f"cores {os.cpu_count()}, Q = {Q}, 7 inputs x 12 outputs, fs = {FS:g} Hz")
+    for rig_name in args.rigs:
+        table = {s: {} for s in steps}
+        for k in sizes:
+            for s in steps:
+                table[s][k] = measure(rig_name, k, s)
+        print(f"\n{rig_name}: wall s (CPU s) / peak RSS MiB (signals MiB) / ratio to oaconvolve")
+        header = "".join(f"{f'K = {k:,}':>38}" for k in sizes)
+        print(f"{'step':<18}{header}{'exponent':>10}")
+        for s in steps:
+            cells = []
+            for k in sizes:
+                r = table[s][k]
+                ratio = r["wall"] / table["oaconvolve"][k]["wall"]
+                cells.append(
+                    f"{r['wall']:8.2f} ({r['cpu']:7.2f}) {r['peak']:6.0f} ({r['signals']:4.0f})"
+                    f" {ratio:6.2f}x"
+                )
+            walls = [table[s][k]["wall"] for k in sizes]
+            exponent = np.polyfit(np.log(sizes), np.log(walls), 1)[0] if len(sizes) > 1 else 0
+            print(f"{s:<18}" + "".join(f"{c:>38}" for c in cells) + f"{exponent:10.2f}")
+        for s in ("pt update", "newton update"):
+            if s in table:
+                info = {k: table[s][k].get("history") for k in sizes}
+                print(f"{s} diagnostics: {info}")
+
+
+if __name__ == "__main__":
+    main()
