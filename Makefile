@@ -20,4 +20,5 @@ bench: venv
 	$(PY) benches/python/lms_compare.py
 	$(PY) benches/python/methods_compare.py
 	$(PY) benches/python/acoustic_compare.py
+	$(PY) benches/python/scale.py
 	cargo bench -p dfid-benches

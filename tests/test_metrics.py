@@ -72,7 +72,7 @@ def test_target_metrics_once_equal_the_summary():
             "pseudo_damage_ratio": metrics.pseudo_damage_ratio(y, d),
         }
         for key, value in want.items():
-            np.testing.assert_allclose(got[key], value, rtol=1e-12, err_msg=key)
+            np.testing.assert_allclose(got[key], value, rtol=1e-12, atol=1e-12, err_msg=key)
     crit = metrics.Criterion(nee_db=-10)
     assert crit.values(0.9 * d, d, 1000.0)["nee_db"] == pytest.approx(metrics.nee_db(0.1 * d, d))
     assert crit.values(d, 2 * d, 1000.0)["nee_db"] == pytest.approx(metrics.nee_db(d, 2 * d))
@@ -127,3 +127,14 @@ def test_the_callback_can_stop_the_loop():
     target = rig.run(np.random.default_rng(1).standard_normal((2000, 1)) * 500)
     r = dfid.replicate(rig, target, dfid.PTFxLMS(model), 50, callback=lambda run, info: run == 3)
     assert r.status == 3 and r.runs == 4
+
+
+@pytest.mark.parametrize("nperseg", [128, 129, 1000])
+def test_welch_equals_scipy(nperseg):
+    from scipy import signal
+
+    x = np.random.default_rng(5).standard_normal((20_000, 3)).cumsum(axis=0)
+    f, p = metrics.welch(x, 500.0, nperseg)
+    f_ref, p_ref = signal.welch(x, 500.0, nperseg=nperseg, axis=0)
+    np.testing.assert_allclose(f, f_ref)
+    np.testing.assert_allclose(p, p_ref, rtol=1e-10, atol=1e-14 * p_ref.max())

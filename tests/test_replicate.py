@@ -68,8 +68,9 @@ def test_the_rate_limit_equals_the_sample_by_sample_clip():
     u = rng.standard_normal((3000, 2)).cumsum(axis=0)
     limits = dfid.DriveLimits(max_rate=[200.0, 500.0])
     got = limits.clip(u, 1000.0)
+    limits.check(got, 1000.0)  # rounded, the clipped steps still pass
     want = u.copy()
-    step = np.array([0.2, 0.5])
+    step = np.array([0.2, 0.5]) * (1 - 1e-9)
     for k in range(1, len(want)):
         want[k] = np.clip(want[k], want[k - 1] - step, want[k - 1] + step)
     np.testing.assert_array_equal(got, want)

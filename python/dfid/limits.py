@@ -161,7 +161,9 @@ class DriveLimits:
         if lo is not None or hi is not None:
             u = np.clip(u, -np.inf if lo is None else lo, np.inf if hi is None else hi)
         if rate is not None:
-            steps = np.ascontiguousarray(np.broadcast_to(np.asarray(rate, float) / fs, (c,)))
+            # A hair inside the rate, so that the clipped steps, rounded, still pass check().
+            steps = np.broadcast_to(np.asarray(rate, float) / fs * (1 - 1e-9), (c,))
+            steps = np.ascontiguousarray(steps)
             u = _core.limit_rate(u, steps)
         if rms is not None:
             now = np.sqrt(np.mean(u**2, axis=0))

@@ -29,6 +29,7 @@ __all__ = [
     "spectral_nee_db",
     "summary",
     "TargetMetrics",
+    "welch",
 ]
 
 
@@ -106,6 +107,46 @@ def default_nperseg(fs: float) -> int:
     return 1 << max(4, int(round(np.log2(fs / 10))))
 
 
+def welch(x: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD per channel: Hann window, 50 % overlap, each segment's mean removed,
+    one-sided density (what ``scipy.signal.welch(x, fs, nperseg=nperseg, axis=0)`` gives),
+    with the segments transformed in batches rather than one by one.
+
+    Parameters
+    ----------
+    x : ndarray, shape (samples, channels)
+    fs : float
+        Hz.
+    nperseg : int
+        At most the record length.
+
+    Returns
+    -------
+    freqs : ndarray, shape (nperseg // 2 + 1,)
+    psd : ndarray, shape (nperseg // 2 + 1, channels)
+        Unit² per Hz.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    step = nperseg - nperseg // 2
+    count = (x.shape[0] - nperseg) // step + 1
+    window = sps.get_window("hann", nperseg)
+    scale = 1.0 / (fs * np.sum(window**2))
+    segments = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=0)[::step]
+    total = np.zeros((nperseg // 2 + 1, x.shape[1]))
+    group = max(1, (16 << 20) // (8 * nperseg * x.shape[1]))
+    for first in range(0, count, group):
+        seg = segments[first : first + group]  # (group, channels, nperseg)
+        seg = (seg - seg.mean(axis=2, keepdims=True)) * window
+        spec = np.fft.rfft(seg, axis=2)
+        total += np.sum(spec.real**2 + spec.imag**2, axis=0).T
+    psd = total * scale / count
+    if nperseg % 2:
+        psd[1:] *= 2
+    else:
+        psd[1:-1] *= 2
+    return np.fft.rfftfreq(nperseg, 1.0 / fs), psd
+
+
 def _welch_pair(response: object, target: object, fs: float, nperseg: int | None):
     """Frequencies and the Welch PSDs of response and target, checked to match."""
     y = as_signal(response, "response")
@@ -114,8 +155,8 @@ def _welch_pair(response: object, target: object, fs: float, nperseg: int | None
         raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
     fs = positive_float(fs, "fs")
     nperseg = min(int(default_nperseg(fs) if nperseg is None else nperseg), y.shape[0])
-    f, syy = sps.welch(y, fs, nperseg=nperseg, axis=0)
-    _, sdd = sps.welch(d, fs, nperseg=nperseg, axis=0)
+    f, syy = welch(y, fs, nperseg)
+    _, sdd = welch(d, fs, nperseg)
     return f, syy, sdd
 
 
@@ -419,9 +460,10 @@ class TargetMetrics:
         self.exponent = positive_float(exponent, "exponent")
         d = self.target
         self.nperseg = min(default_nperseg(self.fs), d.shape[0])
-        self.freqs, self.psd = sps.welch(d, self.fs, nperseg=self.nperseg, axis=0)
+        self.freqs, self.psd = welch(d, self.fs, self.nperseg)
         _band(self.freqs, band)
         self.damage = pseudo_damage(d, self.exponent)
+        self.energy = np.einsum("kc,kc->c", d, d)
 
     def summary(self, response: object) -> dict[str, np.ndarray]:
         """:func:`summary` of ``response`` against this target.
@@ -435,17 +477,24 @@ class TargetMetrics:
         if y.shape[0] != d.shape[0]:
             raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
         e = d - y
-        _, syy = sps.welch(y, self.fs, nperseg=self.nperseg, axis=0)
+        _, syy = welch(y, self.fs, self.nperseg)
         asd = _asd_error(self.freqs, syy, self.psd, self.band)
+        # One pass each for the error's and the response's energy (same sums as nee_db,
+        # rms_error and rms_ratio_db).
+        err = np.einsum("kc,kc->c", e, e)
+        out = np.einsum("kc,kc->c", y, y)
         with np.errstate(divide="ignore", invalid="ignore"):
             spectral = 10 * np.log10(_spectral_nee(self.freqs, syy, self.psd, self.band))
             damage = pseudo_damage(y, self.exponent) / self.damage
+            nee_ratio = err / self.energy
+            nee_ratio[self.energy == 0] = np.where(err[self.energy == 0] == 0, 0.0, np.inf)
+            level = 10 * np.log10(out / self.energy)
         return {
-            "nee_db": nee_db(e, d),
+            "nee_db": 10 * np.log10(nee_ratio),
             "spectral_nee_db": spectral,
-            "rms_error": rms_error(e),
-            "peak_error": max_abs_error(e),
-            "rms_ratio_db": rms_ratio_db(y, d),
+            "rms_error": np.sqrt(err / d.shape[0]),
+            "peak_error": np.abs(e).max(axis=0),
+            "rms_ratio_db": level,
             "asd_max_db": asd.max_db,
             "asd_min_db": asd.min_db,
             "pseudo_damage_ratio": damage,

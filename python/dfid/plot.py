@@ -352,20 +352,18 @@ def psd(
     nperseg : int, optional
         Welch segment (default ``fs / 10`` rounded to a power of two).
     """
-    import scipy.signal
-
     d = np.atleast_2d(np.asarray(target, float).T).T
     y = np.atleast_2d(np.asarray(response, float).T).T
     c = d.shape[1]
     rows = c + (drive is not None)
     fig, axes = _figure(rows, 1, size=(8.0, 2.6 * rows + 0.6))
-    from .metrics import default_nperseg
+    from .metrics import default_nperseg, welch as psd
 
     nperseg = min(default_nperseg(fs) if nperseg is None else nperseg, d.shape[0])
     units = list(units) if units is not None else [""] * c
 
     def welch(x):
-        return scipy.signal.welch(x, fs, nperseg=nperseg, axis=0)
+        return psd(np.atleast_2d(np.asarray(x, float).T).T, fs, nperseg)
 
     f, sd = welch(d)
     _, sy = welch(y)
