@@ -357,7 +357,8 @@ def psd(
     c = d.shape[1]
     rows = c + (drive is not None)
     fig, axes = _figure(rows, 1, size=(8.0, 2.6 * rows + 0.6))
-    from .metrics import default_nperseg, welch as psd
+    from .metrics import default_nperseg
+    from .metrics import welch as psd
 
     nperseg = min(default_nperseg(fs) if nperseg is None else nperseg, d.shape[0])
     units = list(units) if units is not None else [""] * c
