@@ -489,8 +489,9 @@ class TargetMetrics:
             nee_ratio = err / self.energy
             nee_ratio[self.energy == 0] = np.where(err[self.energy == 0] == 0, 0.0, np.inf)
             level = 10 * np.log10(out / self.energy)
+            nee_level = 10 * np.log10(nee_ratio)
         return {
-            "nee_db": 10 * np.log10(nee_ratio),
+            "nee_db": nee_level,
             "spectral_nee_db": spectral,
             "rms_error": np.sqrt(err / d.shape[0]),
             "peak_error": np.abs(e).max(axis=0),
