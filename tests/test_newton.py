@@ -49,3 +49,16 @@ def test_cg_solves_the_normal_equations(setups):
     lhs = m.op.normal(x) + m.lam * x
     assert np.linalg.norm(lhs - rhs) <= 1e-7 * np.linalg.norm(rhs)
     assert residual <= 1e-8 and iterations < 100
+
+
+def test_anderson_from_the_gram_matrix_equals_the_stacked_least_squares():
+    rng = np.random.default_rng(0)
+    model = dfid.FirModel(rng.standard_normal((1, 1, 8)), FS)
+    m = dfid.NewtonILC(model, memory=3)
+    m._history_u = [rng.standard_normal((500, 1)) for _ in range(4)]
+    m._history_f = [rng.standard_normal((500, 1)) for _ in range(4)]
+    f = m._history_f[-1]
+    dF = np.stack([(b - a).ravel() for a, b in zip(m._history_f, m._history_f[1:])], 1)
+    dU = np.stack([(b - a).ravel() for a, b in zip(m._history_u, m._history_u[1:])], 1)
+    gamma, *_ = np.linalg.lstsq(dF, f.ravel(), rcond=1e-10)
+    np.testing.assert_allclose(m._anderson(f).ravel(), (dU + dF) @ gamma, rtol=1e-9, atol=1e-12)

@@ -128,6 +128,7 @@ class NewtonILC:
         d = as_signal(target, "target", self.model.n_outputs)
         k = d.shape[0]
         self.mask = np.ones(k, bool) if mask is None else np.asarray(mask, bool)
+        self._whole = bool(self.mask.all())
         # Everything runs in weighted output space (W e, W y) and scaled input space
         # (u = s v): the model becomes W Ĝ S, with each input's column of unit energy, so that
         # λ (relative to λmax) regularizes every actuator alike whatever its unit.
@@ -173,11 +174,19 @@ class NewtonILC:
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
-        return self._precond(r) * self.mask[:, None]
+        out = self._precond(r)
+        if not self._whole:
+            out *= self.mask[:, None]
+        return out
 
     def _normal(self, x: np.ndarray) -> np.ndarray:
-        x = x * self.mask[:, None]
-        return self.op.normal(x) * self.mask[:, None] + self.lam * x
+        if not self._whole:
+            x = x * self.mask[:, None]
+        out = self.op.normal(x)
+        if not self._whole:
+            out *= self.mask[:, None]
+        out += self.lam * x
+        return out
 
     def solve(
         self, rhs: np.ndarray, energy: float | None = None
@@ -205,7 +214,7 @@ class NewtonILC:
         predicted : float or None
             ``J(x) / ‖e‖²``, the error the model predicts after the step (with ``energy``).
         """
-        b = rhs * self.mask[:, None]
+        b = rhs if self._whole else rhs * self.mask[:, None]
         norm_b = np.linalg.norm(b)
         if norm_b == 0:
             return np.zeros_like(b), 0, 0.0, None if energy is None else 1.0
@@ -232,12 +241,16 @@ class NewtonILC:
             ap = self._normal(p)
             step = rz / float(np.vdot(p, ap))
             x += step * p
-            r -= step * ap
+            ap *= step
+            r -= ap
+            del ap
             res = np.linalg.norm(r) / norm_b
             it += 1
             z = self._apply_precond(r)
             rz_next = float(np.vdot(r, z))
-            p = z + (rz_next / rz) * p
+            p *= rz_next / rz
+            p += z
+            del z
             rz = rz_next
         return x, it, float(res), (max(predicted[-1], 0.0) if predicted else None)
 
@@ -252,18 +265,20 @@ class NewtonILC:
         """
         if self.full_error:
             error = self.target - response
-        response = response * self.weights
-        error = error * self.weights
         drive = drive / self.scale
         if self.refine:
             if not self._runs or not np.array_equal(self._runs[-1][0], drive):
-                self._runs.append((drive.copy(), response.copy()))
+                self._runs.append((drive.copy(), response * self.weights))
                 del self._runs[: -(self.refine_runs + 1)]
                 self._refit()
-        step, iterations, residual, predicted = self.solve(
-            self.op.adjoint(error), float(np.vdot(error, error))
-        )
-        f = self.alpha * step  # the fixed-point residual g(u) - u
+        weighted = error * self.weights
+        energy = float(np.vdot(weighted, weighted))
+        rhs = self.op.adjoint(weighted)
+        del weighted
+        step, iterations, residual, predicted = self.solve(rhs, energy)
+        del rhs
+        f = step
+        f *= self.alpha  # the fixed-point residual g(u) - u
         used = 0
         if self.memory:
             if self._history_u and np.array_equal(self._history_u[-1], drive):
@@ -275,23 +290,8 @@ class NewtonILC:
             del self._history_f[: -(self.memory + 1)]
         nxt = drive + f
         if self.memory and len(self._history_u) > 1:
-            dF = np.stack(
-                [
-                    (b - a).ravel()
-                    for a, b in zip(self._history_f, self._history_f[1:], strict=False)
-                ],
-                1,
-            )
-            dU = np.stack(
-                [
-                    (b - a).ravel()
-                    for a, b in zip(self._history_u, self._history_u[1:], strict=False)
-                ],
-                1,
-            )
-            gamma, *_ = np.linalg.lstsq(dF, f.ravel(), rcond=1e-10)
-            nxt = nxt - ((dU + dF) @ gamma).reshape(drive.shape)
-            used = dF.shape[1]
+            nxt -= self._anderson(f)
+            used = len(self._history_u) - 1
         self.history.append(
             {
                 "cg_iterations": iterations,
@@ -304,6 +304,27 @@ class NewtonILC:
             }
         )
         return nxt * self.scale
+
+    def _anderson(self, f: np.ndarray) -> np.ndarray:
+        """``(ΔU + ΔF) γ`` with ``γ = argmin ‖f - ΔF γ‖`` over the secant history, from the
+        small Gram matrix of the differences (never a stack of them: at durability size each
+        difference is a whole drive)."""
+        pairs = list(zip(self._history_f, self._history_f[1:], strict=False))
+        diffs = [b - a for a, b in pairs]
+        gram = np.array([[float(np.vdot(a, b)) for b in diffs] for a in diffs])
+        rhs = np.array([float(np.vdot(d, f)) for d in diffs])
+        # The least-squares solution with singular values below 1e-10 of the largest cut
+        # (a cut of 1e-20 on the Gram matrix's eigenvalues).
+        lam, vec = np.linalg.eigh(gram)
+        keep = lam > 1e-20 * max(lam.max(), 1e-300)
+        gamma = vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep])
+        out = np.zeros_like(f)
+        for g, d, (a, b) in zip(
+            gamma, diffs, zip(self._history_u, self._history_u[1:], strict=False), strict=True
+        ):
+            out += g * d
+            out += g * (b - a)
+        return out
 
     def relax(self, factor: float) -> None:
         """Scale α by ``factor`` and forget the secant history.
