@@ -58,7 +58,7 @@ def test_anderson_from_the_gram_matrix_equals_the_stacked_least_squares():
     m._history_u = [rng.standard_normal((500, 1)) for _ in range(4)]
     m._history_f = [rng.standard_normal((500, 1)) for _ in range(4)]
     f = m._history_f[-1]
-    dF = np.stack([(b - a).ravel() for a, b in zip(m._history_f, m._history_f[1:])], 1)
-    dU = np.stack([(b - a).ravel() for a, b in zip(m._history_u, m._history_u[1:])], 1)
+    dF = np.diff(np.hstack(m._history_f), axis=1)
+    dU = np.diff(np.hstack(m._history_u), axis=1)
     gamma, *_ = np.linalg.lstsq(dF, f.ravel(), rcond=1e-10)
     np.testing.assert_allclose(m._anderson(f).ravel(), (dU + dF) @ gamma, rtol=1e-9, atol=1e-12)
