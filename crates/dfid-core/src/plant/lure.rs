@@ -278,10 +278,13 @@ impl Plant for LurePlant {
             *vu_c = dot(&ch.input_weights, u);
         }
         self.linear.output(u, y);
-        for (ch, vu_c) in self.compiled.iter().zip(&self.vu) {
-            let phi = ch.law.eval(ch.state_weights.dot(&self.linear.x) + vu_c);
-            ch.output_injection.add_scaled(y, phi);
+        // The channels' signals at the sample's start serve the output and the first substep.
+        let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));
+        self.signals(&self.linear.x, &mut vb, &mut pb);
+        for (ch, v_c) in self.compiled.iter().zip(&vb) {
+            ch.output_injection.add_scaled(y, ch.law.eval(*v_c));
         }
+        (self.v_before, self.before) = (vb, pb);
         self.linear.hold(u);
         for _ in 0..self.linear.substeps {
             self.substep(self.linear.h);
@@ -307,7 +310,8 @@ impl LurePlant {
         });
     }
 
-    /// Advance by `h`. A step over which some channel's signal crosses a kink (where
+    /// Advance by `h` from a state whose signals are in `v_before` / `before` (and leave the
+    /// new state's there). A step over which some channel's signal crosses a kink (where
     /// Runge-Kutta loses its order) is redone up to the kink, located by linear
     /// interpolation of the signal, and continued from there; after `MAX_EVENTS` kinks the
     /// rest is stepped in `KINK_REFINEMENT` pieces.
@@ -315,8 +319,7 @@ impl LurePlant {
         let mut left = h;
         for _ in 0..MAX_EVENTS {
             self.start.copy_from_slice(&self.linear.x);
-            let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));
-            self.signals(&self.linear.x, &mut vb, &mut pb);
+            let (vb, pb) = (take(&mut self.v_before), take(&mut self.before));
             self.rk_step(left);
             let (mut va, mut pa) = (take(&mut self.v_after), take(&mut self.after));
             self.signals(&self.linear.x, &mut va, &mut pa);
@@ -328,22 +331,28 @@ impl LurePlant {
                 }
             }
             let crossed = pb != pa;
-            (self.v_before, self.before, self.v_after, self.after) = (vb, pb, va, pa);
-            if !crossed {
+            let to_kink = (tau * left).max(MIN_EVENT_STEP * h);
+            if !crossed || to_kink >= left {
+                // Kept (a kink in the last sliver stays in the step): the end's signals
+                // are the next start's.
+                (self.v_before, self.before, self.v_after, self.after) = (va, pa, vb, pb);
                 return;
             }
-            let to_kink = (tau * left).max(MIN_EVENT_STEP * h);
-            if to_kink >= left {
-                return; // the kink sits in the last sliver: keep the step
-            }
+            (self.v_after, self.after) = (va, pa);
             self.linear.x.copy_from_slice(&self.start);
             self.rk_step(to_kink);
             left -= to_kink;
+            let (mut vb, mut pb) = (vb, pb);
+            self.signals(&self.linear.x, &mut vb, &mut pb);
+            (self.v_before, self.before) = (vb, pb);
         }
         let piece = left / KINK_REFINEMENT as f64;
         for _ in 0..KINK_REFINEMENT {
             self.rk_step(piece);
         }
+        let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));
+        self.signals(&self.linear.x, &mut vb, &mut pb);
+        (self.v_before, self.before) = (vb, pb);
     }
 }
 
