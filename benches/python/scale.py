@@ -145,10 +145,20 @@ def _step(rig_name: str, k: int, step: str) -> dict:
     base = _vm("VmRSS")
     cpu0, t0 = time.process_time(), time.perf_counter()
     if step == "oaconvolve":
-        for i in range(model.n_outputs):
-            acc = np.zeros(k)
-            for j in range(model.n_inputs):
-                acc += scipy.signal.oaconvolve(drive[:, j], model.taps[i, j])[:k]
+
+        def bank() -> None:
+            for i in range(model.n_outputs):
+                acc = np.zeros(k)
+                for j in range(model.n_inputs):
+                    acc += scipy.signal.oaconvolve(drive[:, j], model.taps[i, j])[:k]
+
+        # The reference every ratio divides by: the median of three.
+        times = []
+        for _ in range(3):
+            t1 = time.perf_counter()
+            bank()
+            times.append(time.perf_counter() - t1)
+        wall = float(np.median(times))
     elif step == "rig run":
         rig.run(drive)
     elif step == "lstsq":
@@ -179,11 +189,11 @@ def _step(rig_name: str, k: int, step: str) -> dict:
     else:
         raise ValueError(step)
     elapsed = time.perf_counter() - t0
-    if step.endswith("iteration"):
+    if step.endswith("iteration") or step == "oaconvolve":
         elapsed = wall
     return {
         "wall": elapsed,
-        "cpu": time.process_time() - cpu0,
+        "cpu": (time.process_time() - cpu0) / (3 if step == "oaconvolve" else 1),
         "peak": _vm("VmHWM"),
         "before": base,
         "signals": rss_signals,

@@ -6,9 +6,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 from scipy import signal as sps
 
-from . import _core
+from . import _core, threads
 from ._arrays import as_signal, positive_float
 from .exceptions import ParameterError, ShapeError
 
@@ -137,7 +138,7 @@ def welch(x: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarra
     for first in range(0, count, group):
         seg = segments[first : first + group]  # (group, channels, nperseg)
         seg = (seg - seg.mean(axis=2, keepdims=True)) * window
-        spec = np.fft.rfft(seg, axis=2)
+        spec = scipy.fft.rfft(seg, axis=2, workers=threads.fft_workers())
         total += np.sum(spec.real**2 + spec.imag**2, axis=0).T
     psd = total * scale / count
     if nperseg % 2:

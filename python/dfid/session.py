@@ -338,7 +338,10 @@ class Session:
             raise SessionError(f"run {run} recorded out of order (expected {len(self.runs)})")
         drive, response = info["drive"], info["response"]
         name = f"runs/run-{run:04d}.npz"
-        atomic_write(self.path / name, _npz_bytes(drive=drive, response=response))
+        payload = _npz_bytes(drive=drive, response=response)
+        atomic_write(self.path / name, payload)
+        digest = hashlib.sha256(payload).hexdigest()
+        del payload
         scoring = self.__dict__.get("_scoring")
         if scoring is None or scoring.target_given is not target or scoring.band != band:
             scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
@@ -346,7 +349,7 @@ class Session:
             {
                 "run": run,
                 "file": name,
-                "sha256": _sha256(self.path / name),
+                "sha256": digest,
                 "accepted": bool(info["accepted"]),
                 "metrics": _jsonable(scoring.summary(response)),
             }
