@@ -94,7 +94,8 @@ def max_abs_error(error: object) -> np.ndarray:
     -------
     ndarray, shape (channels,)
     """
-    return np.abs(as_signal(error, "error")).max(axis=0)
+    e = as_signal(error, "error")
+    return np.maximum(e.max(axis=0), -e.min(axis=0))  # no |e| temporary of the record's size
 
 
 def default_nperseg(fs: float) -> int:
@@ -495,7 +496,7 @@ class TargetMetrics:
             "nee_db": nee_level,
             "spectral_nee_db": spectral,
             "rms_error": np.sqrt(err / d.shape[0]),
-            "peak_error": np.abs(e).max(axis=0),
+            "peak_error": np.maximum(e.max(axis=0), -e.min(axis=0)),
             "rms_ratio_db": level,
             "asd_max_db": asd.max_db,
             "asd_min_db": asd.min_db,

@@ -181,6 +181,7 @@ def replicate(
     limits = getattr(rig, "limits", None) if limits is None else limits
     mask = slice_mask(slices, k, fs)
     keep = mask[:, None]
+    whole = bool(mask.all())  # no slices: skip the masking products on every run
     clipped: list[int] = []
 
     def play(u: np.ndarray, run: int) -> tuple[np.ndarray, np.ndarray]:
@@ -202,11 +203,15 @@ def replicate(
     maxes = [max_abs_error(e)]
     accepted = [True]
     relaxations: list[dict] = []
-    target_energy = np.sum((d * keep) ** 2, axis=0)
+    def channel_energy(x: np.ndarray) -> np.ndarray:
+        x = x if whole else x * keep
+        return np.einsum("kc,kc->c", x, x)
+
+    target_energy = channel_energy(d)
     scale = 1.0 / np.where(target_energy > 0, target_energy, 1.0)
 
     def error_energy(err: np.ndarray) -> float:
-        return float(np.sum((err * keep) ** 2 * scale))
+        return float(channel_energy(err) @ scale)
 
     energy = error_energy(e)
     status, message = 1, f"used the budget of {iterations} rig runs"
@@ -243,8 +248,10 @@ def replicate(
             break
         if run == iterations:
             break
-        proposal = method.update(u, y, e * keep)
-        proposal = np.where(keep, as_signal(proposal, "drive", rig.n_inputs), u)
+        proposal = method.update(u, y, e if whole else e * keep)
+        proposal = as_signal(proposal, "drive", rig.n_inputs)
+        if not whole:
+            proposal = np.where(keep, proposal, u)
         proposal, y_new = play(proposal, run)
         e_new = d - y_new
         if not np.isfinite(e_new).all():

@@ -69,7 +69,13 @@ pub fn count(x: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
 pub fn pseudo_damage(x: &[f64], exponent: f64) -> Result<f64> {
     check_finite("signal", x)?;
     let mut total = 0.0;
-    walk(x, |r, n| total += n * r.powf(exponent));
+    // A whole exponent (3, 5, 8: the usual Basquin slopes) by repeated products: 10x a powf.
+    if exponent.fract() == 0.0 && exponent.abs() <= 64.0 {
+        let m = exponent as i32;
+        walk(x, |r, n| total += n * r.powi(m));
+    } else {
+        walk(x, |r, n| total += n * r.powf(exponent));
+    }
     Ok(total)
 }
 

@@ -137,7 +137,7 @@ def output_weights(target: np.ndarray, rule: str | np.ndarray | None) -> np.ndar
     if isinstance(rule, str):
         if rule != "target":
             raise ParameterError(f"output_weights must be 'target', None or an array, got {rule!r}")
-        rms = np.sqrt(np.mean(target**2, axis=0))
+        rms = np.sqrt(np.einsum("kc,kc->c", target, target) / target.shape[0])
         w = np.where(rms > 0, 1.0 / np.where(rms > 0, rms, 1.0), 0.0)
         if not w.any():
             return np.ones(n)
