@@ -18,9 +18,10 @@ import csv
 import io as _io
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -90,19 +91,24 @@ class TimeHistory:
         return self.data.shape[0] / self.fs
 
 
-def atomic_write(path: str | os.PathLike, payload: bytes) -> None:
+def atomic_write(path: str | os.PathLike, payload: bytes | Callable[[BinaryIO], None]) -> None:
     """Write ``payload`` to ``path`` so that a crash leaves either the old file or the new.
 
     Parameters
     ----------
     path : path
-    payload : bytes
+    payload : bytes or callable
+        The bytes, or a function that writes them to the (seekable) file it is given, so
+        that a large file never has to sit in memory whole first.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(payload)
+            if callable(payload):
+                payload(fh)
+            else:
+                fh.write(payload)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -441,15 +447,16 @@ def write_npz(path: str | os.PathLike, history: TimeHistory) -> None:
     path : path
     history : TimeHistory
     """
-    buf = _io.BytesIO()
-    np.savez(
-        buf,
-        data=history.data,
-        fs=np.float64(history.fs),
-        names=np.array(history.names, dtype=str),
-        units=np.array(history.units, dtype=str),
+    atomic_write(
+        path,
+        lambda fh: np.savez(
+            fh,
+            data=history.data,
+            fs=np.float64(history.fs),
+            names=np.array(history.names, dtype=str),
+            units=np.array(history.units, dtype=str),
+        ),
     )
-    atomic_write(path, buf.getvalue())
 
 
 def read_npz(path: str | os.PathLike) -> TimeHistory:

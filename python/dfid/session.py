@@ -338,10 +338,8 @@ class Session:
             raise SessionError(f"run {run} recorded out of order (expected {len(self.runs)})")
         drive, response = info["drive"], info["response"]
         name = f"runs/run-{run:04d}.npz"
-        payload = _npz_bytes(drive=drive, response=response)
-        atomic_write(self.path / name, payload)
-        digest = hashlib.sha256(payload).hexdigest()
-        del payload
+        atomic_write(self.path / name, lambda fh: np.savez(fh, drive=drive, response=response))
+        digest = _sha256(self.path / name)
         scoring = self.__dict__.get("_scoring")
         if scoring is None or scoring.target_given is not target or scoring.band != band:
             scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
