@@ -79,65 +79,9 @@ impl Csr {
     }
 }
 
-/// A nonlinearity as the stepping evaluates it: a piecewise-linear law with its values at
-/// the breakpoints tabulated (the same sums as [`Nonlinearity::eval`], so the same bits).
-#[derive(Debug, Clone)]
-enum Law {
-    Table {
-        breakpoints: Vec<f64>,
-        values: Vec<f64>,
-        slopes: Vec<f64>,
-    },
-    Other(Nonlinearity),
-}
-
-impl Law {
-    fn of(nl: &Nonlinearity) -> Self {
-        match nl {
-            Nonlinearity::PiecewiseLinear {
-                breakpoints,
-                slopes,
-                value_at_first,
-            } => {
-                let mut values = vec![*value_at_first];
-                for (i, w) in breakpoints.windows(2).enumerate() {
-                    let last = values[values.len() - 1];
-                    values.push(last + slopes[i + 1] * (w[1] - w[0]));
-                }
-                Law::Table {
-                    breakpoints: breakpoints.clone(),
-                    values,
-                    slopes: slopes.clone(),
-                }
-            }
-            other => Law::Other(other.clone()),
-        }
-    }
-
-    #[inline]
-    fn eval(&self, v: f64) -> f64 {
-        match self {
-            Law::Table {
-                breakpoints,
-                values,
-                slopes,
-            } => {
-                let p = breakpoints.iter().take_while(|b| v > **b).count();
-                if p == 0 {
-                    values[0] + slopes[0] * (v - breakpoints[0])
-                } else {
-                    values[p - 1] + slopes[p] * (v - breakpoints[p - 1])
-                }
-            }
-            Law::Other(nl) => nl.eval(v),
-        }
-    }
-}
-
 /// A channel as the stepping uses it.
 #[derive(Debug, Clone)]
 struct Compiled {
-    law: Law,
     nonlinearity: Nonlinearity,
     state_weights: Sparse,
     state_injection: Sparse,
@@ -205,7 +149,6 @@ impl LurePlant {
         let compiled = channels
             .iter()
             .map(|ch| Compiled {
-                law: Law::of(&ch.nonlinearity),
                 nonlinearity: ch.nonlinearity.clone(),
                 state_weights: Sparse::of(&ch.state_weights),
                 state_injection: Sparse::of(&ch.state_injection),
@@ -249,7 +192,7 @@ fn lure_derivative(
         None => linear_derivative(a, bu, z, dz),
     }
     for (ch, vu_c) in channels.iter().zip(vu) {
-        let phi = ch.law.eval(ch.state_weights.dot(z) + vu_c);
+        let phi = ch.nonlinearity.eval(ch.state_weights.dot(z) + vu_c);
         ch.state_injection.add_scaled(dz, phi);
     }
 }
@@ -282,7 +225,8 @@ impl Plant for LurePlant {
         let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));
         self.signals(&self.linear.x, &mut vb, &mut pb);
         for (ch, v_c) in self.compiled.iter().zip(&vb) {
-            ch.output_injection.add_scaled(y, ch.law.eval(*v_c));
+            ch.output_injection
+                .add_scaled(y, ch.nonlinearity.eval(*v_c));
         }
         (self.v_before, self.before) = (vb, pb);
         self.linear.hold(u);
