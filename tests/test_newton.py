@@ -55,10 +55,25 @@ def test_anderson_from_the_gram_matrix_equals_the_stacked_least_squares():
     rng = np.random.default_rng(0)
     model = dfid.FirModel(rng.standard_normal((1, 1, 8)), FS)
     m = dfid.NewtonILC(model, memory=3)
-    m._history_u = [rng.standard_normal((500, 1)) for _ in range(4)]
-    m._history_f = [rng.standard_normal((500, 1)) for _ in range(4)]
-    f = m._history_f[-1]
-    dF = np.diff(np.hstack(m._history_f), axis=1)
-    dU = np.diff(np.hstack(m._history_u), axis=1)
+    m._dU = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
+    m._dF = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
+    f = rng.standard_normal((500, 1))
+    dF = np.hstack(m._dF).astype(float)
+    dU = np.hstack(m._dU).astype(float)
     gamma, *_ = np.linalg.lstsq(dF, f.ravel(), rcond=1e-10)
-    np.testing.assert_allclose(m._anderson(f).ravel(), (dU + dF) @ gamma, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(m._anderson(f).ravel(), (dU + dF) @ gamma, rtol=1e-6, atol=1e-6)
+
+
+def test_the_secant_history_keeps_memory_differences():
+    rng = np.random.default_rng(1)
+    model = dfid.FirModel(rng.standard_normal((1, 1, 8)) * 0.1, FS)
+    m = dfid.NewtonILC(model, memory=2)
+    target = rng.standard_normal((400, 1))
+    m.start(target, FS)
+    u = np.zeros((400, 1))
+    for _ in range(4):
+        y = model.simulate(u) + 0.01 * model.simulate(u) ** 3
+        u = m.update(u, y, target - y)
+    assert len(m._dU) == len(m._dF) == 2 and m._dU[0].dtype == np.float32
+    m.relax(0.5)
+    assert m._last is None and not m._dF

@@ -203,6 +203,7 @@ def replicate(
     maxes = [max_abs_error(e)]
     accepted = [True]
     relaxations: list[dict] = []
+
     def channel_energy(x: np.ndarray) -> np.ndarray:
         x = x if whole else x * keep
         return np.einsum("kc,kc->c", x, x)

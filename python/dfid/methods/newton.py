@@ -139,8 +139,9 @@ class NewtonILC:
         self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
         self._use(self.weighted)
         self.op_base = self.op
-        self._history_u: list[np.ndarray] = []
-        self._history_f: list[np.ndarray] = []
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
+        self._dU: list[np.ndarray] = []
+        self._dF: list[np.ndarray] = []
         self._runs: list[tuple[np.ndarray, np.ndarray]] = []
         self.history = []
 
@@ -281,17 +282,23 @@ class NewtonILC:
         f *= self.alpha  # the fixed-point residual g(u) - u
         used = 0
         if self.memory:
-            if self._history_u and np.array_equal(self._history_u[-1], drive):
-                self._history_u.pop()
-                self._history_f.pop()
-            self._history_u.append(drive.copy())
-            self._history_f.append(f)
-            del self._history_u[: -(self.memory + 1)]
-            del self._history_f[: -(self.memory + 1)]
+            # The secant history as run-to-run differences in float32 (the last run in full):
+            # at durability size each is a whole drive, and the differences need no more.
+            if self._last is not None and np.array_equal(self._last[0], drive):
+                if self._dF:  # the same drive again: its residual replaces the last one
+                    self._dF[-1] += (f - self._last[1]).astype(np.float32)
+                self._last = (self._last[0], f)
+            else:
+                if self._last is not None:
+                    self._dU.append((drive - self._last[0]).astype(np.float32))
+                    self._dF.append((f - self._last[1]).astype(np.float32))
+                    del self._dU[: -self.memory]
+                    del self._dF[: -self.memory]
+                self._last = (drive.copy(), f)
         nxt = drive + f
-        if self.memory and len(self._history_u) > 1:
+        if self.memory and self._dF:
             nxt -= self._anderson(f)
-            used = len(self._history_u) - 1
+            used = len(self._dF)
         self.history.append(
             {
                 "cg_iterations": iterations,
@@ -308,22 +315,22 @@ class NewtonILC:
     def _anderson(self, f: np.ndarray) -> np.ndarray:
         """``(ΔU + ΔF) γ`` with ``γ = argmin ‖f - ΔF γ‖`` over the secant history, from the
         small Gram matrix of the differences (never a stack of them: at durability size each
-        difference is a whole drive)."""
-        pairs = list(zip(self._history_f, self._history_f[1:], strict=False))
-        diffs = [b - a for a, b in pairs]
-        gram = np.array([[float(np.vdot(a, b)) for b in diffs] for a in diffs])
-        rhs = np.array([float(np.vdot(d, f)) for d in diffs])
+        difference is a whole drive); products accumulate in float64."""
+
+        def dot(a: np.ndarray, b: np.ndarray) -> float:
+            return float(np.einsum("km,km->", a, b, dtype=np.float64))
+
+        gram = np.array([[dot(a, b) for b in self._dF] for a in self._dF])
+        rhs = np.array([dot(d, f) for d in self._dF])
         # The least-squares solution with singular values below 1e-10 of the largest cut
         # (a cut of 1e-20 on the Gram matrix's eigenvalues).
         lam, vec = np.linalg.eigh(gram)
         keep = lam > 1e-20 * max(lam.max(), 1e-300)
         gamma = vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep])
         out = np.zeros_like(f)
-        for g, d, (a, b) in zip(
-            gamma, diffs, zip(self._history_u, self._history_u[1:], strict=False), strict=True
-        ):
-            out += g * d
-            out += g * (b - a)
+        for g, du, df in zip(gamma, self._dU, self._dF, strict=True):
+            out += g * du
+            out += g * df
         return out
 
     def relax(self, factor: float) -> None:
@@ -334,5 +341,6 @@ class NewtonILC:
         factor : float
         """
         self.alpha *= positive_float(factor, "factor")
-        self._history_u.clear()
-        self._history_f.clear()
+        self._last = None
+        self._dU.clear()
+        self._dF.clear()
