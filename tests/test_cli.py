@@ -235,3 +235,24 @@ def test_an_acoustic_campaign(tmp_path):
     first, last = (session.runs[i]["metrics"]["spectral_nee_db"][0] for i in (0, -1))
     assert last < first - 20  # the room's latency and noise: spectral, not time-domain NEE
     assert cli.main(["export", str(tmp_path / "room-session"), "--format", "wav"]) == 0
+
+
+def test_a_seven_post_campaign_from_a_file(tmp_path):
+    from dfid import seven_post
+    from dfid.session import Session
+
+    cfg = tmp_path / "car.toml"
+    cfg.write_text(
+        '[rig]\nbench = "seven_post"\n\n[target]\nservice = true\n\n'
+        "[model]\ntaps = 200\nseconds = 30.0\n\n"
+        '[method]\nname = "pt"\n\n[run]\niterations = 3\n'
+    )
+    assert cli.main(["replicate", str(cfg), "-q"]) == 0
+    session = Session.open(tmp_path / "car-session")
+    assert len(session.runs) == 3
+    drive = session.drive().data
+    assert drive.shape[1] == 7
+    seven_post.LIMITS.check(drive, 1000.0)  # the identification and every run within limits
+    ident_drive, _ = session.identification()
+    seven_post.LIMITS.check(ident_drive, 1000.0)
+    assert session.runs[-1]["metrics"]["nee_db"][0] < session.runs[0]["metrics"]["nee_db"][0]

@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import acoustic, benches, ident
+from . import acoustic, benches, ident, seven_post
 from .exceptions import ParameterError
 from .ident import FirModel
 from .io import TimeHistory
@@ -272,7 +272,9 @@ class Config:
         response = rig.run(drive)
         self.identification = (drive, response)
         if how == "lstsq":
-            return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=1e-9)
+            # The 7-post's drive is band-limited: the taps above 40 Hz need a real ridge.
+            ridge = 1e-4 if kind.get("bench") == "seven_post" else 1e-9
+            return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=ridge)
         passes = int(spec.get("passes", 20))
         return ident.lms(drive, response, taps, fs=rig.fs, passes=passes, progress=progress)
 
@@ -319,10 +321,13 @@ class Config:
 
 def _bench_drive(bench: str, fs: float, seconds: float | None, seed: int) -> np.ndarray:
     """The identification drive a bench is meant for: the SISO benches' white-pink force
-    about their preload (25 s), or the quarter car's actuator force and road displacement,
-    white-pink from 2 to 50 Hz (60 s)."""
+    about their preload (25 s), the quarter car's actuator force and road displacement,
+    white-pink from 2 to 50 Hz (60 s), or the 7-post's band-limited noise at 30 % of its
+    limits (120 s)."""
     from .signals import white_pink_noise
 
+    if bench == "seven_post":
+        return seven_post.identification_drive(120.0 if seconds is None else float(seconds), seed)
     if bench == "quarter_car":
         t = 60.0 if seconds is None else float(seconds)
         return np.column_stack(
