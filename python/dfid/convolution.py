@@ -116,7 +116,7 @@ class BlockFir:
 
 class WindowedCirculant:
     """``Σ_b W_bᵀ C W_b``: each half-overlapping block of ``size`` samples, tapered by a sine
-    window ``w`` (``w² `` of neighbouring blocks sums to 1), filtered circularly by the
+    window ``w`` (the ``w²`` of neighbouring blocks sum to 1), filtered circularly by the
     matrix spectrum ``C(f)``, tapered again and overlap-added.
 
     With ``C(f)`` Hermitian positive definite on every line, the operator is symmetric
