@@ -287,17 +287,20 @@ class Session:
         with np.load(self.path / "identification.npz", allow_pickle=False) as z:
             return z["drive"], z["response"]
 
-    def load_run(self, index: int) -> dict[str, np.ndarray]:
+    def load_run(self, index: int, *, error: bool = True) -> dict[str, np.ndarray]:
         """``drive``, ``response`` and ``error`` (target minus response) of run ``index``.
 
         Parameters
         ----------
         index : int
+        error : bool
+            Also derive the error (reads the target); a replay needs only the record.
         """
         rec = self.runs[index]
         with np.load(self.path / rec["file"], allow_pickle=False) as z:
             run = {k: z[k] for k in ("drive", "response")}
-        run["error"] = self.target().data - run["response"]
+        if error:
+            run["error"] = self.target().data - run["response"]
         return run
 
     def best_run(self) -> int:
@@ -318,7 +321,8 @@ class Session:
         if not 0 <= i < len(self.runs):
             raise SessionError(f"run {i} is not in the session (0..{len(self.runs) - 1})")
         ins = self.manifest["inputs"]
-        return TimeHistory(self.load_run(i)["drive"], self.fs, ins["names"], ins["units"])
+        drive = self.load_run(i, error=False)["drive"]
+        return TimeHistory(drive, self.fs, ins["names"], ins["units"])
 
     def record(self, run: int, info: dict, target: np.ndarray, band=None) -> None:
         """Write run ``run`` and list it in the manifest (in that order).
@@ -397,7 +401,7 @@ class ReplayRig:
         i = self.played
         self.played += 1
         if i < len(self.session.runs):
-            rec = self.session.load_run(i)
+            rec = self.session.load_run(i, error=False)
             if not np.array_equal(as_signal(drive, "drive", self.n_inputs), rec["drive"]):
                 raise SessionError(
                     f"replaying run {i}, the method asked for another drive than the one "
