@@ -14,6 +14,7 @@ from dfid import (
     ShapeError,
     benches,
     ident,
+    methods,
     metrics,
     signals,
 )
@@ -25,6 +26,7 @@ NAN = U.copy()
 NAN[7, 0] = np.nan
 INF = U.copy()
 INF[3, 0] = np.inf
+MODEL = FirModel(np.ones((1, 1, 3)), 1.0)
 A, B, C = [[0.0, 1.0], [-4.0, -0.4]], [[0.0], [1.0]], [[1.0, 0.0]]
 
 CASES = [
@@ -81,6 +83,15 @@ CASES = [
     (lambda: signals.taper(NAN, 100.0, 0.1), NonFiniteError, "signal"),
     (lambda: metrics.nee(NAN, U), NonFiniteError, "error"),
     (lambda: metrics.nee(U, Y[:10]), ShapeError, "samples"),
+    (lambda: methods.PTFxLMS(MODEL, safety=1.5), ParameterError, "safety"),
+    (lambda: methods.PTFxLMS(MODEL, safety=0.0), ParameterError, "safety"),
+    (lambda: methods.PTFxLMS(MODEL, step="eq61"), ParameterError, "step"),
+    (lambda: methods.EBPTFxLMS(MODEL, safety=2.0), ParameterError, "safety"),
+    (lambda: methods.TimeILC(MODEL, 3, gain=1.5), ParameterError, "gain"),
+    (lambda: methods.FreqILC(MODEL, first_gain=2.0), ParameterError, "first_gain"),
+    (lambda: methods.NewtonILC(MODEL, alpha=1.5), ParameterError, "alpha"),
+    (lambda: methods.build("newtn", MODEL), ParameterError, "unknown method"),
+    (lambda: methods.build("pt", MODEL, saftey=0.5), ParameterError, "saftey"),
 ]
 
 

@@ -162,10 +162,10 @@ def test_bad_configurations_are_explained(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text('[rig]\nbench = "linear"\n[method]\nname = "magic"\n')
     assert cli.main(["replicate", str(bad)]) == 2
-    assert "[method] name must be one of" in capsys.readouterr().err
+    assert "[method] name: 'magic' is not one of newton" in capsys.readouterr().err
     bad.write_text('[rig]\nbench = "lnear"\n[method]\nname = "pt"\n')
     assert cli.main(["replicate", str(bad)]) == 2
-    assert "unknown bench" in capsys.readouterr().err
+    assert "[rig] bench: 'lnear' is not one of" in capsys.readouterr().err
     bad.write_text("[rig\n")
     assert cli.main(["replicate", str(bad)]) == 2
     assert "not valid TOML" in capsys.readouterr().err
@@ -173,7 +173,7 @@ def test_bad_configurations_are_explained(tmp_path, capsys):
     assert "no session" in capsys.readouterr().err
 
 
-def test_a_users_rig_factory_with_file_target_and_identification_drive(tmp_path, monkeypatch):
+def test_a_users_rig_factory_with_file_target_and_identification_drive(tmp_path):
     import numpy as np
 
     from dfid import benches, io
@@ -184,7 +184,6 @@ def test_a_users_rig_factory_with_file_target_and_identification_drive(tmp_path,
         "def make(snr_db):\n"
         "    return benches.linear().with_noise(snr_db, seed=1)\n"
     )
-    monkeypatch.syspath_prepend(str(tmp_path))
     clean = benches.linear()
     target = benches.service_target(clean, seconds=10.0)
     io.write(

@@ -33,6 +33,7 @@ MODULES = [
         "replicate",
         "report",
         "rig",
+        "schema",
         "session",
         "seven_post",
         "signals",

@@ -119,7 +119,13 @@ def test_error_outside_the_slices_is_not_used(linear_setup):
 
 def test_relaxation_halves_the_step_and_never_lets_the_error_grow(linear_setup):
     rig, model, target, _ = linear_setup
-    too_big = dfid.PTFxLMS(model, safety=3.0)  # 1.5x the stability limit
+
+    class TooBig(dfid.PTFxLMS):
+        def start(self, *args, **kwargs):
+            super().start(*args, **kwargs)
+            self.mu = 3.0 * self.mu  # 1.5x the stability limit
+
+    too_big = TooBig(model, safety=1.0)
     r = dfid.replicate(rig, target, too_big, iterations=15)
     assert r.relaxations and all(rel["factor"] == 0.5 for rel in r.relaxations)
     accepted = r.nee_db[r.accepted, 0]

@@ -70,6 +70,14 @@ def positive_float(value: object, name: str, *, allow_zero: bool = False) -> flo
     return v
 
 
+def unit_interval(value: object, name: str) -> float:
+    """``value`` as a float in (0, 1]."""
+    v = positive_float(value, name)
+    if v > 1:
+        raise ParameterError(f"{name} must be in (0, 1], got {v}")
+    return v
+
+
 def rng_from(seed: int | np.random.Generator | None) -> np.random.Generator:
     """A generator from a seed, or the generator itself."""
     if isinstance(seed, np.random.Generator):

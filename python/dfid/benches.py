@@ -12,6 +12,9 @@ responses) for durability-size campaigns.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.linalg
 import scipy.signal
@@ -20,11 +23,14 @@ from ._arrays import positive_float, positive_int, rng_from
 from .exceptions import ParameterError
 from .plants import FeedbackChannel, PiecewiseLinear, Plant, Polynomial
 from .rig import SimulatedRig
+from .seven_post import identification_drive as seven_post_identification_drive
 from .seven_post import road_load, seven_post
-from .signals import iso8608_road, taper
+from .signals import iso8608_road, taper, white_pink_noise
 
 __all__ = [
+    "BENCHES",
     "FS",
+    "Bench",
     "harsh_cubic",
     "linear",
     "mild_cubic",
@@ -33,6 +39,7 @@ __all__ = [
     "random_mimo",
     "service_target",
     "seven_post",
+    "spring_identification_drive",
 ]
 
 FS = 1000.0
@@ -357,3 +364,102 @@ def service_target(
     drive = gain * shape
     target = rig.run(drive)
     return (target, drive) if return_drive else target
+
+
+def spring_identification_drive(
+    seconds: float = 25.0, seed: int | np.random.Generator | None = 7, *, fs: float = FS
+) -> np.ndarray:
+    """The SISO benches' identification drive (thesis Fig 3.5): white-pink force, flat to
+    5 Hz and -20 dB/decade to 150 Hz, 3 kN RMS about a -5 kN preload so the spring works in
+    compression as in service, tapered over 0.5 s.
+
+    Parameters
+    ----------
+    seconds : float
+    seed : int or Generator
+    fs : float
+        Hz.
+
+    Returns
+    -------
+    ndarray, shape (samples, 1), N
+    """
+    x = white_pink_noise(seconds, fs, rms=3000.0, seed=seed) - 5000.0
+    return taper(x, fs, 0.5)
+
+
+def _quarter_car_drive(seconds: float, seed: int) -> np.ndarray:
+    """Actuator force (1.5 kN RMS) and road displacement (10 mm RMS), white-pink 2-50 Hz."""
+    force = 1500.0 * white_pink_noise(seconds, FS, f1=2.0, f2=50.0, seed=seed)
+    road = 0.01 * white_pink_noise(seconds, FS, f1=2.0, f2=50.0, seed=seed + 1)
+    return np.column_stack([force[:, 0], road[:, 0]])
+
+
+def _white_drive(rig: SimulatedRig, seconds: float, seed: int) -> np.ndarray:
+    """Unit-RMS white noise on every input, tapered over 0.5 s."""
+    n = int(round(positive_float(seconds, "seconds") * rig.fs))
+    return taper(rng_from(seed).standard_normal((n, rig.n_inputs)), rig.fs, 0.5)
+
+
+@dataclass(frozen=True)
+class Bench:
+    """A bench of the registry: how to make it and how to identify it.
+
+    Attributes
+    ----------
+    make : callable
+        ``make(**options)`` returns the rig.
+    identification : str
+        What the identification drive is, in words.
+    drive : callable
+        ``drive(rig, seconds, seed)``: the identification drive, ``(samples, n_inputs)``.
+    seconds : float
+        The identification drive's default length (s).
+    ridge : float
+        The least-squares fit's relative ridge for this bench's drive.
+    service : bool
+        Whether :func:`service_target` has a target for it.
+    """
+
+    make: Callable[..., SimulatedRig]
+    identification: str
+    drive: Callable[[SimulatedRig, float, int], np.ndarray]
+    seconds: float
+    ridge: float = 1e-9
+    service: bool = True
+
+
+def _spring_drive(rig: SimulatedRig, seconds: float, seed: int) -> np.ndarray:
+    return spring_identification_drive(seconds, seed, fs=rig.fs)
+
+
+_SPRING = "white-pink force, 3 kN RMS about -5 kN, flat to 5 Hz, -20 dB/decade to 150 Hz"
+
+#: Every bench by name: the registry the configuration, the CLI and the demo use.
+BENCHES: dict[str, Bench] = {
+    "linear": Bench(linear, _SPRING, _spring_drive, 25.0),
+    "piecewise_linear": Bench(piecewise_linear, _SPRING, _spring_drive, 25.0),
+    "mild_cubic": Bench(mild_cubic, _SPRING, _spring_drive, 25.0),
+    "harsh_cubic": Bench(harsh_cubic, _SPRING, _spring_drive, 25.0),
+    "quarter_car": Bench(
+        quarter_car,
+        "actuator force 1.5 kN RMS and road 10 mm RMS, white-pink 2-50 Hz",
+        lambda rig, seconds, seed: _quarter_car_drive(seconds, seed),
+        60.0,
+    ),
+    "seven_post": Bench(
+        seven_post,
+        "independent 0.5-40 Hz noise on the seven actuators at 30 % of their limits",
+        lambda rig, seconds, seed: seven_post_identification_drive(seconds, seed),
+        120.0,
+        # Band-limited to 40 Hz: the taps above it need a real ridge.
+        ridge=1e-4,
+    ),
+    "random_mimo": Bench(
+        random_mimo,
+        "unit-RMS white noise on every input",
+        _white_drive,
+        20.0,
+        service=False,
+    ),
+}

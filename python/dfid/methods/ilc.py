@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
-from .._arrays import as_signal, positive_float
+from .._arrays import as_signal, positive_float, unit_interval
 from ..exceptions import ParameterError
 from ..ident import FirModel, Frf
 
@@ -36,7 +36,7 @@ class TimeILC:
         self.delay = int(delay)
         if self.delay < 0:
             raise ParameterError(f"delay must be ≥ 0, got {delay}")
-        self.gain = positive_float(gain, "gain")
+        self.gain = unit_interval(gain, "gain")
         self.history: list[dict] = []
 
     def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
@@ -90,7 +90,9 @@ class FreqILC:
     gain : float
         Iteration constant μ in (0, 1]; the thesis uses 0.03 after a full first step.
     coherence_min : float
+        Lines where an output's coherence is below this get no correction.
     rcond : float
+        Singular values below this fraction of the largest are dropped.
     first_gain : float, optional
         Gain of the first update (a full inverse step, as the thesis's initial estimate).
     """
@@ -109,10 +111,10 @@ class FreqILC:
         if not isinstance(frf, (Frf, FirModel)):
             raise ParameterError("frf must be a dfid.Frf or a dfid.FirModel")
         self.frf = frf
-        self.gain = positive_float(gain, "gain")
+        self.gain = unit_interval(gain, "gain")
         self.coherence_min = float(coherence_min)
         self.rcond = positive_float(rcond, "rcond")
-        self.first_gain = None if first_gain is None else positive_float(first_gain, "first_gain")
+        self.first_gain = None if first_gain is None else unit_interval(first_gain, "first_gain")
         self.history: list[dict] = []
 
     def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:

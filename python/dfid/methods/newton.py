@@ -60,6 +60,7 @@ class NewtonILC:
         step, which costs a fraction of an exact one and changes the next run little,
         since the rig's mismatch to the model is far above that. 0 solves to ``cg_tol``.
     cg_maxiter : int
+        CG iterations per Newton step at most.
     refine : bool
         Re-identify the model from the runs (see above); turns Anderson acceleration off.
     refine_runs : int

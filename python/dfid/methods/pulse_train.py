@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import _core
-from .._arrays import as_signal, positive_float, positive_int
+from .._arrays import as_signal, positive_float, positive_int, unit_interval
 from ..exceptions import ParameterError, ShapeError
 from ..ident import FirModel
 from ..operator import ModelOperator
@@ -32,7 +32,8 @@ class PTFxLMS:
     mu : float or array_like, shape (N, M), optional
         Step. Default from ``step``.
     safety : float
-        With ``step="svd"``, the fraction of the stability limit ``2 / λmax(ĜᵀĜ)``.
+        With ``step="svd"``, the fraction of the stability limit ``2 / λmax(ĜᵀĜ)``, in
+        (0, 1].
     step : {"svd", "eq6.1"}
         The default step rule; see :func:`dfid.methods.base.gradient_step`. The thesis's
         eq 6.1 is available but fragile, hence not the default.
@@ -73,7 +74,9 @@ class PTFxLMS:
         self.model = model
         self._mu_given = mu
         self.scale_inputs = bool(scale_inputs)
-        self.safety = safety
+        self.safety = unit_interval(safety, "safety")
+        if step not in ("svd", "eq6.1"):
+            raise ParameterError(f"step must be 'svd' or 'eq6.1', got {step!r}")
         self.rule = step
         self.fos = fos
         self.wrap = bool(wrap)
@@ -202,7 +205,10 @@ class EBPTFxLMS:
     stop_ratio : float, optional
         c in (0, 1): enables the Fast EB termination.
     safety : float
+        The fraction of the stability limit ``2 / λmax(ĜᵀĜ)`` the default step takes, in
+        (0, 1].
     wrap : bool
+        Treat the record as one period (see :class:`PTFxLMS`).
     output_weights : {"target", None} or array_like, shape (N,)
         Per-output weights of the cost (MIMO).
     progress : bool
@@ -233,7 +239,7 @@ class EBPTFxLMS:
         if stop_ratio is not None and not 0 < float(stop_ratio) < 1:
             raise ParameterError(f"stop_ratio must be in (0, 1), got {stop_ratio}")
         self.stop_ratio = None if stop_ratio is None else float(stop_ratio)
-        self.safety = safety
+        self.safety = unit_interval(safety, "safety")
         self.wrap = bool(wrap)
         self.mu: np.ndarray | None = None
         self.op: ModelOperator | None = None

@@ -1,0 +1,491 @@
+"""The campaign configuration's schema: every table, every key, its type, range and default,
+and the rules between keys. :func:`validate` checks a parsed TOML document against it before
+anything is built, so a typo or a value out of range is one line naming the file, the table
+and the key; ``docs/config.md`` is :func:`markdown` of it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import acoustic, methods
+from .benches import BENCHES
+from .exceptions import ParameterError
+
+__all__ = ["SCHEMA", "ConfigError", "Key", "markdown", "validate"]
+
+_LAYOUTS = ("unshifted", "shifted")
+_TARGET_RECORDINGS = ("sine", "speech")
+
+
+class ConfigError(ParameterError):
+    """A campaign configuration breaks its schema.
+
+    Parameters
+    ----------
+    source : str
+        The file (or ``<config>``).
+    table, key : str
+        Where: ``key`` is empty for a whole table, both for the whole file.
+    message : str
+        What is wrong.
+    """
+
+    def __init__(self, source: str, table: str, key: str, message: str) -> None:
+        self.source, self.table, self.key = source, table, key
+        where = (f"[{table}]" if table else "") + (f" {key}" if key else "")
+        super().__init__(
+            f"{source}: {where.strip()}: {message}" if where else f"{source}: {message}"
+        )
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a table.
+
+    Attributes
+    ----------
+    kind : str
+        ``int``, ``float``, ``bool``, ``str``, ``floats`` (a number, or a list of one per
+        channel), ``interval`` (two increasing numbers), ``intervals`` (a list of them) or
+        ``table`` (free-form keys).
+    doc : str
+    default : object
+        What an absent key means, in words or as a value.
+    choices : tuple
+        The allowed values of a ``str`` key (``()``: any).
+    check : callable, optional
+        ``check(value)`` returns what is wrong, or None.
+    """
+
+    kind: str
+    doc: str
+    default: object = None
+    choices: tuple = field(default=(), kw_only=True)
+    check: Callable[[object], str | None] | None = field(default=None, kw_only=True, compare=False)
+
+
+def _at_least(low: float) -> Callable[[object], str | None]:
+    def check(v):
+        return None if _all(v, lambda x: x >= low) else f"must be at least {low:g}, got {v}"
+
+    return check
+
+
+def _positive(v) -> str | None:
+    return None if _all(v, lambda x: x > 0) else f"must be positive, got {v}"
+
+
+def _negative(v) -> str | None:
+    return None if v < 0 else f"must be negative (dB below the target), got {v}"
+
+
+def _all(v, test) -> bool:
+    return all(test(x) for x in (v if isinstance(v, list) else [v]))
+
+
+def _factory(v) -> str | None:
+    module, _, name = str(v).partition(":")
+    return None if module and name else f"must read 'module:function', got {v!r}"
+
+
+def _band(v) -> str | None:
+    return None if v[0] >= 0 else f"must start at 0 Hz or above, got {v}"
+
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "rig": {
+        "bench": Key("str", "A bench of `dfid.benches.BENCHES`.", choices=tuple(BENCHES)),
+        "acoustic": Key(
+            "str",
+            "An acoustic-room configuration (speakers × microphones).",
+            choices=tuple(acoustic.CONFIGURATIONS),
+        ),
+        "factory": Key(
+            "str",
+            "Your own rig: `module:function`, called with `[rig.options]`; a module beside "
+            "the TOML file is found there.",
+            check=_factory,
+        ),
+        "options": Key(
+            "table", "Keyword arguments of the factory, or of the bench (e.g. `random_mimo`)."
+        ),
+        "layout": Key("str", "The acoustic room's layout.", "unshifted", choices=_LAYOUTS),
+        "snr_db": Key("float", "Measurement noise of a simulated bench (dB SNR).", "none"),
+        "seed": Key("int", "Seed of the simulated noise.", 0, check=_at_least(0)),
+    },
+    "target": {
+        "service": Key("bool", "The bench's service target (`dfid.benches.service_target`)."),
+        "acoustic": Key(
+            "str", "A recording made in the unshifted room.", choices=_TARGET_RECORDINGS
+        ),
+        "file": Key("str", "A target file in any `dfid.io` format (RPC III, WAV, CSV, NPZ)."),
+        "seed": Key("int", "Seed of the service target.", 0, check=_at_least(0)),
+    },
+    "model": {
+        "identify": Key(
+            "str", "How to identify the model on the rig.", "lstsq", choices=("lstsq", "lms")
+        ),
+        "file": Key("str", "A model file: NPZ with `taps` (outputs, inputs, taps) and `fs`."),
+        "drive": Key(
+            "str", "The identification drive, a `dfid.io` file (needed for a factory rig)."
+        ),
+        "taps": Key("int", "FIR length.", 1000, check=_at_least(1)),
+        "seconds": Key(
+            "float", "Length of a bench's identification drive (s).", "the bench's", check=_positive
+        ),
+        "seed": Key("int", "Seed of a bench's identification drive.", 7, check=_at_least(0)),
+        "passes": Key("int", "LMS passes over the identification record.", 20, check=_at_least(1)),
+        "ridge": Key(
+            "float",
+            "Least-squares ridge relative to the drive's energy.",
+            "the bench's (1e-9)",
+            check=_at_least(0),
+        ),
+    },
+    "method": {
+        "name": Key(
+            "str",
+            "The method; its options are the table's other keys.",
+            "newton",
+            choices=tuple(methods.METHODS),
+        ),
+    },
+    "limits": {
+        "min": Key("floats", "Lowest drive, in the drive's unit (per channel or for all).", "none"),
+        "max": Key("floats", "Highest drive.", "none"),
+        "max_rate": Key("floats", "Largest slew rate (unit/s).", "none", check=_positive),
+        "max_rms": Key("floats", "Largest RMS over the record.", "none", check=_positive),
+        "clip": Key(
+            "bool",
+            "Clip a drive over the limits (recorded per run) instead of stopping the campaign.",
+            False,
+        ),
+    },
+    "run": {
+        "iterations": Key(
+            "int", "Rig runs in total, the first (zero drive) included.", 20, check=_at_least(1)
+        ),
+        "tol_db": Key(
+            "float",
+            "Stop once every output's NEE is at or below this (dB).",
+            "none",
+            check=_negative,
+        ),
+        "slices": Key(
+            "intervals", "Adapt only within these time intervals (s).", "the whole record"
+        ),
+        "relax": Key("bool", "Halve the step and redo a run that made the error grow.", True),
+        "relax_tol": Key(
+            "float", "Growth of the error energy tolerated (a fraction).", 0.0, check=_at_least(0)
+        ),
+        "align": Key(
+            "bool",
+            "Align each measurement to the model's prediction (for a DAQ with unknown latency).",
+            "true for the acoustic room",
+        ),
+    },
+    "stop": {
+        "nee_db": Key("float", "NEE at or below this on every channel (dB).", check=_negative),
+        "spectral_nee_db": Key("float", "Spectral NEE at or below this (dB).", check=_negative),
+        "rms_ratio_db": Key("float", "Global RMS error within ± this (dB).", check=_positive),
+        "asd_db": Key(
+            "float", "Every ASD line within ± this of the target's (dB).", check=_positive
+        ),
+        "pseudo_damage": Key("float", "Pseudo-damage ratio within 1 ± this.", check=_positive),
+        "exponent": Key("float", "Basquin exponent of the pseudo-damage.", 5.0, check=_positive),
+        "band": Key(
+            "interval", "Band of the spectral metrics (Hz).", "the whole band", check=_band
+        ),
+    },
+}
+
+
+def _number(v) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
+def _type_error(kind: str, v) -> str | None:
+    """What is wrong with ``v`` as a ``kind``, or None."""
+    if kind == "int":
+        ok = isinstance(v, int) and not isinstance(v, bool)
+        return None if ok else f"must be a whole number, got {v!r}"
+    if kind == "float":
+        if not _number(v):
+            return f"must be a number, got {v!r}"
+        return None if math.isfinite(v) else f"must be finite, got {v}"
+    if kind == "bool":
+        return None if isinstance(v, bool) else f"must be true or false, got {v!r}"
+    if kind == "str":
+        return None if isinstance(v, str) else f"must be a string, got {v!r}"
+    if kind == "table":
+        return None if isinstance(v, dict) else "must be a table"
+    if kind == "floats":
+        values = v if isinstance(v, list) else [v]
+        if not values or not all(_number(x) and math.isfinite(x) for x in values):
+            return f"must be a finite number or a list of them, one per channel, got {v!r}"
+        return None
+    if kind == "interval":
+        ok = isinstance(v, list) and len(v) == 2 and all(_number(x) for x in v) and v[0] < v[1]
+        return None if ok else f"must be two increasing numbers [low, high], got {v!r}"
+    if kind == "intervals":
+        if not isinstance(v, list) or not v:
+            return f"must be a list of [start, end] pairs (s), got {v!r}"
+        for s in v:
+            if _type_error("interval", s) or s[0] < 0:
+                return f"each slice must be [start, end] with 0 ≤ start < end (s), got {s!r}"
+        return None
+    raise AssertionError(kind)
+
+
+def _unknown(source: str, table: str, key: str, known) -> ConfigError:
+    close = difflib.get_close_matches(key, list(known), n=1, cutoff=0.6)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; known: {', '.join(sorted(known))}"
+    what = "table" if not table else "key"
+    return ConfigError(source, table or key, "" if not table else key, f"unknown {what}{hint}")
+
+
+def _check_keys(source: str, table: str, values: dict, keys: dict[str, Key]) -> None:
+    for key, v in values.items():
+        if key not in keys:
+            raise _unknown(source, table, key, keys)
+        spec = keys[key]
+        problem = _type_error(spec.kind, v)
+        if problem is None and spec.choices and v not in spec.choices:
+            close = difflib.get_close_matches(str(v), [str(c) for c in spec.choices], n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            problem = f"{v!r} is not one of {', '.join(map(str, spec.choices))}{hint}"
+        if problem is None and spec.check is not None:
+            problem = spec.check(v)
+        if problem is not None:
+            raise ConfigError(source, table, key, problem)
+
+
+def _check_method(source: str, spec: dict) -> None:
+    name = spec.get("name", "newton")
+    _check_keys(source, "method", {"name": name}, SCHEMA["method"])
+    known = methods.options(name)
+    for key, v in spec.items():
+        if key == "name":
+            continue
+        if key not in known:
+            raise _unknown(source, "method", key, ["name", *known])
+        kinds = known[key].types
+        given = _kind_of(v)
+        if given not in kinds:
+            raise ConfigError(
+                source, "method", key, f"{name} takes {' or '.join(kinds)} here, got {v!r}"
+            )
+    # Ranges: the method's own constructor checks them, on a stand-in model (list-valued
+    # options are per channel and are checked against the real model later).
+    from .ident import FirModel
+
+    scalars = {k: v for k, v in spec.items() if k != "name" and not isinstance(v, list)}
+    scalars.pop("taps", None), scalars.pop("delay", None)
+    try:
+        methods.build(name, FirModel([[[1.0, 0.5]]], 1.0), **scalars)
+    except ParameterError as exc:
+        text = str(exc)
+        key = next((k for k in scalars if text.startswith(k)), "")
+        raise ConfigError(source, "method", key, text) from None
+
+
+def _kind_of(v) -> str:
+    if isinstance(v, bool):
+        return "bool"
+    if isinstance(v, int):
+        return "int"
+    if isinstance(v, float):
+        return "float"
+    if isinstance(v, str):
+        return "str"
+    if isinstance(v, list):
+        return "list"
+    return type(v).__name__
+
+
+def _exactly_one(source: str, table: str, spec: dict, keys: tuple[str, ...]) -> str:
+    given = [k for k in keys if k in spec]
+    if len(given) != 1:
+        said = f"got {', '.join(given)}" if given else "got none"
+        raise ConfigError(source, table, "", f"needs exactly one of {', '.join(keys)} ({said})")
+    return given[0]
+
+
+def _only_with(source: str, table: str, spec: dict, key: str, needs: str, what: str) -> None:
+    if key in spec and needs not in spec:
+        raise ConfigError(source, table, key, f"applies only {what}")
+
+
+def validate(raw: dict, source: str | Path = "<config>") -> None:
+    """Check a parsed campaign configuration against :data:`SCHEMA` and its cross-key rules.
+
+    Parameters
+    ----------
+    raw : dict
+        The TOML document.
+    source : str or Path
+        The file it came from, for the messages.
+
+    Raises
+    ------
+    ConfigError
+        The first problem found, naming the table and the key.
+    """
+    source = str(source)
+    for table, value in raw.items():
+        if table not in SCHEMA:
+            raise _unknown(source, "", table, SCHEMA)
+        if not isinstance(value, dict):
+            raise ConfigError(source, table, "", "must be a table")
+    t = {name: raw.get(name, {}) for name in SCHEMA}
+    for table in ("rig", "target", "model", "limits", "run", "stop"):
+        _check_keys(source, table, t[table], SCHEMA[table])
+    _check_method(source, t["method"])
+
+    rig = t["rig"]
+    kind = _exactly_one(source, "rig", rig, ("bench", "acoustic", "factory"))
+    _only_with(source, "rig", rig, "snr_db", "bench", "to a bench")
+    _only_with(source, "rig", rig, "layout", "acoustic", "to the acoustic room")
+    if "options" in rig and kind == "acoustic":
+        raise ConfigError(source, "rig", "options", "applies to a factory or a bench")
+    if kind == "bench" and rig["bench"] == "random_mimo" and "options" not in rig:
+        raise ConfigError(
+            source, "rig", "options", "random_mimo needs n_outputs, n_inputs and order"
+        )
+
+    target = t["target"]
+    which = _exactly_one(source, "target", target, ("service", "acoustic", "file"))
+    if which == "service":
+        if target["service"] is not True:
+            raise ConfigError(source, "target", "service", "must be true when given")
+        if kind != "bench":
+            raise ConfigError(source, "target", "service", "needs a bench rig")
+        if not BENCHES[rig["bench"]].service:
+            raise ConfigError(
+                source, "target", "service", f"the {rig['bench']} bench has no service target"
+            )
+    _only_with(source, "target", target, "seed", "service", "to a service target")
+    if which == "acoustic" and kind != "acoustic":
+        raise ConfigError(source, "target", "acoustic", "needs an acoustic rig")
+
+    model = t["model"]
+    if "file" in model:
+        extra = sorted(set(model) - {"file"})
+        if extra:
+            raise ConfigError(source, "model", extra[0], "does not apply to a model read from file")
+    else:
+        if kind == "factory" and "drive" not in model:
+            raise ConfigError(source, "model", "", "a factory rig needs file or drive")
+        if kind == "acoustic" and "drive" in model:
+            raise ConfigError(source, "model", "drive", "the acoustic room is identified by chirps")
+        lms = model.get("identify", "lstsq") == "lms"
+        if "passes" in model and not lms:
+            raise ConfigError(source, "model", "passes", "applies with identify = 'lms'")
+        if "ridge" in model and lms:
+            raise ConfigError(source, "model", "ridge", "applies with identify = 'lstsq'")
+        for key in ("seconds", "seed"):
+            if key in model and "drive" in model:
+                raise ConfigError(
+                    source, "model", key, "applies to the rig's own drive, not to [model] drive"
+                )
+
+    _check_limits(source, t["limits"])
+
+
+def _check_limits(source: str, spec: dict) -> None:
+    lo, hi = spec.get("min"), spec.get("max")
+
+    def values(v):
+        return v if isinstance(v, list) else [v]
+
+    if lo is not None and hi is not None:
+        a, b = values(lo), values(hi)
+        if len(a) != len(b) and 1 not in (len(a), len(b)):
+            raise ConfigError(source, "limits", "max", f"has {len(b)} values, min has {len(a)}")
+        n = max(len(a), len(b))
+        for i, (x, y) in enumerate(zip(a * (n // len(a)), b * (n // len(b)), strict=True)):
+            if x >= y:
+                raise ConfigError(
+                    source, "limits", "min", f"{x} is not below max {y} (channel {i})"
+                )
+    # The first run plays the zero drive: limits that exclude it cannot be met.
+    if lo is not None and any(x > 0 for x in values(lo)):
+        raise ConfigError(source, "limits", "min", "must be ≤ 0: the first run plays zeros")
+    if hi is not None and any(x < 0 for x in values(hi)):
+        raise ConfigError(source, "limits", "max", "must be ≥ 0: the first run plays zeros")
+
+
+def markdown() -> str:
+    """``docs/config.md``: every table and key, and every method's options."""
+    lines = [
+        "# Campaign configuration",
+        "",
+        "<!-- Generated by `python tools/config_doc.py` from `dfid.schema`; a test keeps it "
+        "current. -->",
+        "",
+        "A campaign is a TOML file that `dfid replicate CONFIG.toml` runs. Every table and key",
+        "is listed here; anything else is an error (with a suggestion), and so is a value of",
+        "the wrong type or out of range. All of it is checked before the rig moves. Paths are",
+        "relative to the TOML file.",
+        "",
+        "Rules between keys: `[rig]` takes exactly one of `bench`, `acoustic`, `factory`;",
+        "`[target]` exactly one of `service`, `acoustic`, `file` (`service` needs a bench",
+        "that has one); `[model] file` excludes the identification keys, and a factory rig",
+        "needs `[model] file` or `drive`; `[limits] min` < `max` on every channel, and both",
+        "admit zero (the first run plays zeros).",
+        "",
+    ]
+    for table, keys in SCHEMA.items():
+        lines += [f"## [{table}]", "", "| key | type | default | meaning |", "|---|---|---|---|"]
+        for key, spec in keys.items():
+            kind = _KIND_WORDS.get(spec.kind, spec.kind)
+            if spec.choices:
+                kind += ": " + ", ".join(f"`{c}`" for c in spec.choices)
+            default = "" if spec.default is None else _show(spec.default, spec.kind == "str")
+            lines.append(f"| `{key}` | {kind} | {default} | {spec.doc} |")
+        lines.append("")
+    lines += [
+        "## Method options",
+        "",
+        "The other keys of `[method]` are the chosen method's options.",
+        "",
+    ]
+    for name, cls in methods.METHODS.items():
+        lines += [
+            f"### `{name}`: {cls.__name__}",
+            "",
+            "| key | type | default | meaning |",
+            "|---|---|---|---|",
+        ]
+        for key, option in methods.options(name).items():
+            kinds = " or ".join(
+                k for k in option.types if k != "int" or "float" not in option.types
+            )
+            literal = "str" in option.types
+            default = "" if option.default is None else _show(option.default, literal)
+            lines.append(f"| `{key}` | {kinds} | {default} | {option.doc} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _show(v: object, literal_strings: bool) -> str:
+    if isinstance(v, bool):
+        return "`true`" if v else "`false`"
+    if isinstance(v, (int, float)):
+        return f"`{v:g}`" if isinstance(v, float) else f"`{v}`"
+    if isinstance(v, str) and literal_strings:
+        return f'`"{v}"`'
+    return str(v)
+
+
+_KIND_WORDS = {
+    "floats": "number, or list (per channel)",
+    "interval": "[low, high]",
+    "intervals": "list of [start, end]",
+}

@@ -1,0 +1,139 @@
+"""The campaign schema: every mistake of a first day is one line naming the key, exit 2,
+before the rig moves; the docs are generated from the schema."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from dfid import cli, config, methods, schema
+
+GOOD = """
+[rig]
+bench = "linear"
+
+[target]
+service = true
+
+[model]
+taps = 200
+seconds = 6.0
+
+[method]
+name = "pt"
+safety = 0.5
+
+[limits]
+min = -30000.0
+max = 10000.0
+
+[run]
+iterations = 3
+
+[stop]
+nee_db = -80.0
+"""
+
+# (what to change in GOOD, the table and key the message names, a fragment of it)
+MISTAKES = [
+    ("iterations = 3", "iterations = -2", "[run] iterations", "at least 1"),
+    ("iterations = 3", 'iterations = "ten"', "[run] iterations", "whole number"),
+    ("iterations = 3", "iteration = 3", "[run] iteration", "did you mean 'iterations'"),
+    ("max = 10000.0", "mx = 10000.0", "[limits] mx", "did you mean 'max'"),
+    ("nee_db = -80.0", "nee = -80.0", "[stop] nee", "did you mean 'nee_db'"),
+    ("safety = 0.5", "saftey = 0.5", "[method] saftey", "did you mean 'safety'"),
+    ("safety = 0.5", "safety = 2.0", "[method] safety", "(0, 1]"),
+    ("safety = 0.5", 'safety = "high"', "[method] safety", "float"),
+    ("min = -30000.0", "min = 20000.0", "[limits] min", "not below max"),
+    ("min = -30000.0", "min = 5000.0", "[limits] min", "the first run plays zeros"),
+    ("taps = 200", "tap = 200", "[model] tap", "did you mean 'taps'"),
+    ("taps = 200", "taps = 0", "[model] taps", "at least 1"),
+    ('bench = "linear"', 'bench = "linear"\nsnr = 10.0', "[rig] snr", "did you mean 'snr_db'"),
+    ("service = true", "service = true\nsed = 1", "[target] sed", "did you mean 'seed'"),
+    ("[run]", "[run]\ntol_db = 50.0", "[run] tol_db", "negative"),
+    ("[run]", "[runs]", "[runs]", "did you mean 'run'"),
+    ('name = "pt"', 'name = "newtn"', "[method] name", "did you mean 'newton'"),
+    ('bench = "linear"', 'bench = "linear"\nacoustic = "SISO"', "[rig]", "exactly one"),
+    ("service = true", 'service = true\nfile = "t.rsp"', "[target]", "exactly one"),
+    ('bench = "linear"', 'bench = "random_mimo"', "[rig] options", "random_mimo needs"),
+    ("seconds = 6.0", "seconds = 6.0\npasses = 3", "[model] passes", "identify = 'lms'"),
+    ("[stop]", "[stop]\nband = [50.0, 5.0]", "[stop] band", "increasing"),
+    ("[run]", "[run]\nslices = [[2.0]]", "[run] slices", "[start, end]"),
+]
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("old,new,where,fragment", MISTAKES, ids=[m[1] for m in MISTAKES])
+def test_a_mistake_is_one_line_naming_the_key_before_the_rig_moves(
+    tmp_path, capsys, old, new, where, fragment
+):
+    assert old in GOOD
+    bad = _write(tmp_path / "camp.toml", GOOD.replace(old, new, 1))
+    assert cli.main(["replicate", str(bad), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert f"{bad}: {where}" in err and fragment in err
+    # Nothing was made, so the corrected campaign runs in the same folder.
+    assert not (tmp_path / "camp-session").exists()
+    _write(bad, GOOD)
+    assert cli.main(["replicate", str(bad), "-q"]) == 0
+    capsys.readouterr()
+
+
+def test_a_folder_or_a_missing_file_as_the_config(tmp_path, capsys):
+    assert cli.main(["replicate", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert cli.main(["replicate", str(tmp_path / "none.toml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    (tmp_path / "bin.toml").write_bytes(b"\xff\xfe\x00")
+    assert cli.main(["replicate", str(tmp_path / "bin.toml")]) == 2
+    assert "bin.toml" in capsys.readouterr().err
+
+
+def test_the_schema_accepts_every_shipped_example():
+    root = Path(__file__).resolve().parents[1]
+    shipped = [*root.glob("examples/*.toml"), *root.glob("python/dfid/data/*.toml")]
+    assert shipped
+    for path in shipped:
+        config.load(path)
+
+
+def test_the_toml_in_the_docs_follows_the_schema():
+    import re
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    blocks = [
+        block
+        for doc in [root / "README.md", *root.glob("docs/*.md")]
+        for block in re.findall(r"```toml\n(.*?)```", doc.read_text(), re.S)
+    ]
+    assert blocks
+    for block in blocks:
+        schema.validate(tomllib.loads(block), "docs")
+
+
+def test_docs_config_md_is_generated_from_the_schema():
+    doc = Path(__file__).resolve().parents[1] / "docs" / "config.md"
+    assert doc.read_text() == schema.markdown() + "\n", "run: python tools/config_doc.py"
+
+
+def test_every_method_option_is_documented_and_typed():
+    for name in methods.METHODS:
+        for key, option in methods.options(name).items():
+            assert option.doc, f"{name}.{key} has no description"
+            assert option.types, f"{name}.{key} has no type"
+    assert set(methods.options("time_ilc")) == {"taps", "delay", "gain"}
+
+
+def test_every_schema_key_is_documented_and_checked_for_type():
+    for table, keys in schema.SCHEMA.items():
+        for key, spec in keys.items():
+            assert spec.doc, f"[{table}] {key}"
+            wrong = "text" if spec.kind != "str" else 3
+            assert schema._type_error(spec.kind, wrong) is not None, f"[{table}] {key}"

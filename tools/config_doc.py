@@ -1,0 +1,12 @@
+"""Write docs/config.md from dfid.schema (a test checks it is current)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from dfid.schema import markdown
+
+if __name__ == "__main__":
+    out = Path(__file__).resolve().parents[1] / "docs" / "config.md"
+    out.write_text(markdown() + "\n")
+    print(f"wrote {out}")
