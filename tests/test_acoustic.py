@@ -36,6 +36,7 @@ def replicate(rig, model, target, runs=RUNS):
     )
 
 
+@pytest.mark.slow
 def test_identification_recovers_the_room():
     # Without clock drift the fit is limited by noise and distortion only; with drift, the
     # delay grows along the sweep, so the high (late) frequencies come out with a phase error.
@@ -96,6 +97,7 @@ def test_unshifted_siso_sine_recovers_the_ground_truth(identified):
     assert dfid.metrics.nee_db(truth - u, truth)[0] < -30
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", ["SISO", "MIMO"])
 def test_speech_gains_30_db_of_spectral_nee_unshifted(identified, config):
     rig, pid = identified(config)
@@ -107,6 +109,7 @@ def test_speech_gains_30_db_of_spectral_nee_unshifted(identified, config):
     assert np.all(res.model_spectral_nee_db[-1] <= res.spectral_nee_db[-1] + 1.0)
 
 
+@pytest.mark.slow
 def test_miso_shares_the_energy_yet_matches_the_target(identified):
     rig, pid = identified("MISO")
     target, truth = acoustic.record_target(room("MISO"), "sine")
@@ -123,6 +126,7 @@ def test_miso_shares_the_energy_yet_matches_the_target(identified):
     assert np.all(lines > 0.05 * lines.max())
 
 
+@pytest.mark.slow
 def test_a_shifted_layout_needs_re_identification(identified):
     rig, fresh = identified("SISO", "shifted")
     _, stale = identified("SISO")
@@ -133,6 +137,7 @@ def test_a_shifted_layout_needs_re_identification(identified):
     assert old.spectral_nee_db[-1, 0] > -15
 
 
+@pytest.mark.slow
 def test_measured_in_the_loop_aligns_every_acquisition(identified):
     rig, pid = identified("SISO")
     target, _ = acoustic.record_target(room("SISO"), "sine")

@@ -3,31 +3,50 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from dfid import cli
 
 
-def test_demo_writes_a_report(tmp_path):
-    out = tmp_path / "report"
+@pytest.mark.slow
+def test_demo_leaves_a_session_that_report_export_and_resume_accept(tmp_path, capsys):
+    from dfid.session import Session
+
+    out = tmp_path / "demo"
     args = ["demo", "--bench", "linear", "--out", str(out), "--passes", "5"]
     assert cli.main([*args, "--newton-runs", "2", "--pt-runs", "3"]) == 0
-    summary = (out / "summary.md").read_text()
-    assert "linear bench" in summary and "| LMS |" in summary
-    figures = (
-        "lms_passes.png",
-        "frf.png",
-        "impulse_response.png",
-        "validation.png",
-        "replication_nee.png",
-        "replication.png",
-    )
-    for name in figures:
-        assert (out / name).stat().st_size > 10_000
+    printed = capsys.readouterr().out
+    assert "| Newton ILC |" in printed and "| PT-Fx-LMS |" in printed
+    summary = (out / "report" / "summary.md").read_text()
+    assert "| LMS |" in summary and "## Identification" in summary
+    for name in ("lms_passes", "frf", "impulse_response", "validation", "replication", "psd"):
+        assert (out / "report" / f"{name}.png").stat().st_size > 10_000
     # Newton ILC inverts the linear bench's exact model in one run.
     newton = next(line for line in summary.splitlines() if line.startswith("| Newton ILC |"))
     assert float(newton.split("|")[2]) < -60
     # The linear bench is identified to the FIR truncation floor.
-    row = next(line for line in summary.splitlines() if line.startswith("| least squares |"))
+    row = next(line for line in summary.splitlines() if line.startswith("| least squares"))
     assert float(row.split("|")[2]) < -60
+    session = Session.open(out)
+    assert session.comparisons()["PT-Fx-LMS"].runs
+    assert cli.main(["report", str(out), "--out", str(tmp_path / "again")]) == 0
+    assert (tmp_path / "again" / "summary.md").read_text() == summary
+    assert cli.main(["export", str(out), "--format", "csv"]) == 0
+    assert cli.main(["resume", str(out), "--iterations", "4", "-q"]) == 0
+    # A second demo into the same folder replaces its own session, never another one.
+    assert cli.main([*args, "--newton-runs", "1", "--method", "newton"]) == 0
+    assert len(Session.open(out).runs) == 2 and not (out / "compare-pt").exists()
+    capsys.readouterr()
+    other = tmp_path / "campaign"
+    assert cli.main(["replicate", str(_campaign_file(tmp_path)), "--session", str(other)]) == 0
+    assert cli.main(["demo", "--bench", "linear", "--out", str(other)]) == 2
+    assert "not a demo's" in capsys.readouterr().err
+
+
+def _campaign_file(folder):
+    path = folder / "camp.toml"
+    path.write_text(CAMPAIGN)
+    return path
 
 
 def test_bad_arguments_exit_with_a_message(tmp_path, capsys):
@@ -35,6 +54,7 @@ def test_bad_arguments_exit_with_a_message(tmp_path, capsys):
     assert "taps" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_module_entry_point():
     r = subprocess.run([sys.executable, "-m", "dfid", "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.startswith("dfid ")
@@ -69,6 +89,7 @@ rms_ratio_db = 0.01
 """
 
 
+@pytest.mark.slow
 def test_replicate_report_export_resume(tmp_path, capsys):
     import numpy as np
 
@@ -89,7 +110,7 @@ def test_replicate_report_export_resume(tmp_path, capsys):
     assert cli.main(["report", str(folder)]) == 0
     summary = (folder / "report" / "summary.md").read_text()
     assert "pseudo-damage ratio" in summary and "| NEE (dB) |" in summary
-    for name in ("nee_per_run", "max_error", "time_histories", "psd", "model", "frf"):
+    for name in ("nee_per_run", "max_error", "time_histories", "psd", "impulse_response", "frf"):
         assert (folder / "report" / f"{name}.png").stat().st_size > 10_000
 
     best = session.drive().data
@@ -107,6 +128,7 @@ def test_replicate_report_export_resume(tmp_path, capsys):
     assert len(Session.open(folder).runs) >= runs
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_after_the_current_run_and_resume_finishes(tmp_path):
     import os
     import signal
@@ -211,14 +233,16 @@ def test_a_users_rig_factory_with_file_target_and_identification_drive(tmp_path)
     assert cli.main(["replicate", str(tmp_path / "bad.toml"), "-q"]) == 2
 
 
+@pytest.mark.slow
 def test_demo_picks_the_method(tmp_path):
     out = tmp_path / "r"
     args = ["demo", "--bench", "linear", "--out", str(out), "--passes", "2", "--method", "pt"]
     assert cli.main([*args, "--pt-runs", "2"]) == 0
-    summary = (out / "summary.md").read_text()
+    summary = (out / "report" / "summary.md").read_text()
     assert "| PT-Fx-LMS |" in summary and "| Newton ILC |" not in summary
 
 
+@pytest.mark.slow
 def test_an_acoustic_campaign(tmp_path):
     from dfid.session import Session
 

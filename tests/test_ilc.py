@@ -47,6 +47,7 @@ def test_fxlms_inverse_of_the_linear_bench_matches_table_3_5(benches_and_models)
     assert ident.cascade(model, ls)[0, 0, 1000] > 0.5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["linear", "piecewise_linear", "mild_cubic"])
 def test_case_study_1_time_ilc_reaches_minus_50_db(benches_and_models, name):
     rig, model, _, target = benches_and_models[name]

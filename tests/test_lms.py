@@ -78,6 +78,7 @@ def bench_fits(identification_drive):
     return fits
 
 
+@pytest.mark.slow
 def test_bench_identification_is_near_perfect_only_for_the_linear_bench(bench_fits):
     """Thesis Fig 3.8: the linear bench is fitted to the FIR truncation floor, the
     nonlinear ones are limited by the linear model but improve over the passes."""

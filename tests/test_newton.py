@@ -19,6 +19,7 @@ def setups(identification_drive):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["linear", "piecewise_linear", "mild_cubic"])
 def test_newton_ilc_reaches_minus_60_db_within_10_runs(setups, name):
     rig, model, target = setups[name]
@@ -32,6 +33,7 @@ def test_one_newton_step_inverts_an_exact_linear_model(setups):
     assert r.nee_db[1, 0] < -70
 
 
+@pytest.mark.slow
 def test_the_safeguard_never_ends_a_run_above_where_it_started(setups):
     rig, model, target = setups["harsh_cubic"]
     r = dfid.replicate(rig, target, dfid.NewtonILC(model, refine=True), iterations=12)

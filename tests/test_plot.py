@@ -74,11 +74,34 @@ def test_psd_overlays_and_the_drive():
     )
     assert len(fig.axes) == 3
     assert legend_texts(fig.axes[0]) == ["target", "response", "error"]
-    assert legend_texts(fig.axes[2]) == ["drive F"]
-    assert fig.axes[2].get_ylabel() == "drive PSD (N²/Hz)"
+    assert legend_texts(fig.axes[2]) == ["F"]
+    assert (
+        fig.axes[2].get_ylabel() == "PSD (N²/Hz)"
+        and fig.axes[2].get_title(loc="right") == "drive (N)"
+    )
+    assert fig.axes[1].get_title(loc="right") == "b"
     assert fig.axes[0].get_xlim() == (1.0, 300.0)
     target, response, _ = (line.get_ydata() for line in fig.axes[0].get_lines())
     assert np.allclose(response, 0.25 * target)
+
+
+def test_psd_gives_each_drive_unit_its_panel_and_low_content_a_log_axis():
+    import scipy.signal
+
+    sos = scipy.signal.butter(4, 10.0, fs=FS, output="sos")
+    d = scipy.signal.sosfilt(sos, RNG.standard_normal((20000, 1)), axis=0)
+    u = RNG.standard_normal((20000, 3))
+    fig = plot.psd(
+        FS, d, d, u, units=["m"], drive_names=["F", "x", "G"], drive_units=["N", "m", "N"]
+    )
+    assert len(fig.axes) == 3
+    assert fig.axes[1].get_ylabel() == "PSD (N²/Hz)" and legend_texts(fig.axes[1]) == ["F", "G"]
+    assert fig.axes[2].get_ylabel() == "PSD (m²/Hz)" and legend_texts(fig.axes[2]) == ["x"]
+    assert all(ax.get_xscale() == "log" for ax in fig.axes)
+    f = fig.axes[0].get_lines()[0].get_xdata()
+    assert f[1] <= 0.5  # lines fine enough for content below 10 Hz
+    wide = plot.psd(FS, u[:, :1], u[:, :1])
+    assert wide.axes[0].get_xscale() == "linear"
 
 
 def test_frf_with_coherence(model):
@@ -93,15 +116,47 @@ def test_frf_with_coherence(model):
         input_units=["N", "N"],
     )
     assert len(fig.axes) == 3 * 2 * 2
-    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    titles = [ax.get_title(loc="right") for ax in fig.axes]
     assert "y1 / u0" in titles
     assert any(ax.get_ylabel() == "coherence" for ax in fig.axes)
     assert any(ax.get_ylabel() == "|H| (m/N)" for ax in fig.axes)
+    # The phase is unwrapped: no jump of a half turn between neighbouring points.
+    phase = fig.axes[1].get_lines()[0].get_ydata()
+    assert np.nanmax(np.abs(np.diff(phase))) < 180
+
+
+def test_frf_fades_h1_and_hides_the_phase_where_coherence_is_low():
+    taps = np.zeros((1, 1, 32))
+    taps[0, 0, 3] = 1.0
+    model = ident.FirModel(taps, FS)
+    # The drive has no content above 100 Hz: there the coherence falls to about 0.
+    drive = scipy_lowpass(RNG.standard_normal((16000, 1)))
+    noise = 0.01 * RNG.standard_normal((16000, 1))
+    frf = ident.h1(drive, model.simulate(drive) + noise, FS, nperseg=512)
+    fig = plot.frf({"model": model}, frf, coherence_min=0.75)
+    mag, ph, coh = fig.axes
+    faded, solid = (line for line in mag.get_lines() if line.get_label() != "model")
+    assert faded.get_alpha() < 0.5 and solid.get_label() == "H1 (coherent)"
+    f = solid.get_xdata()
+    assert (
+        np.isnan(solid.get_ydata()[f > 200]).all() and np.isfinite(solid.get_ydata()[f < 50]).all()
+    )
+    model_phase = ph.get_lines()[0]
+    hidden = model_phase.get_xdata() > 200
+    assert np.isnan(model_phase.get_ydata()[hidden]).all()
+
+
+def scipy_lowpass(u):
+    import scipy.signal
+
+    return scipy.signal.sosfilt(scipy.signal.butter(8, 100.0, fs=FS, output="sos"), u, axis=0)
 
 
 def test_impulse_response_and_cascade(model):
-    fig = plot.impulse_response({"model": model})
-    assert len(fig.axes) == 4 and labels(fig.axes[0]) == ("time (s)", "tap")
+    fig = plot.impulse_response({"model": model}, output_names=["a", "b"], input_names=["F", "G"])
+    assert len(fig.axes) == 4 and labels(fig.axes[0]) == ("time (s)", "impulse response")
+    assert [ax.get_title(loc="right") for ax in fig.axes] == ["a / F", "a / G", "b / F", "b / G"]
+    assert legend_texts(fig.axes[0]) == ["model", "end of window"]
     inverse = ident.lstsq_inverse(model, 256, 64)
     values = ident.cascade(model, inverse)
     fig = plot.cascade(values, FS, delay=64)
@@ -113,7 +168,23 @@ def test_impulse_response_and_cascade(model):
 
 def test_nee_history_and_time_histories():
     fig = plot.nee_history({"LMS": [-10, -20, -30]}, title="passes")
-    assert legend_texts(fig.axes[0]) == ["LMS"] and fig.axes[0].get_title() == "passes"
+    assert legend_texts(fig.axes[0]) == ["LMS"] and fig.get_suptitle() == "passes"
+    ticks = fig.axes[0].get_xticks()
+    assert np.allclose(ticks, np.round(ticks))  # whole runs only
     d = RNG.standard_normal(300)
     fig = plot.time_histories(FS, d, {"run 3": 0.5 * d}, unit="m")
     assert len(fig.axes) == 2 and fig.axes[0].get_ylabel() == "response (m)"
+
+
+def test_comparison_gives_each_method_its_own_error_panel():
+    d = np.sin(np.linspace(0, 20, 500))
+    runs = {
+        "Newton ILC": ([0.0, -30.0, -60.0], 0.999 * d),
+        "PT-Fx-LMS": ([0.0, -5, -9, -12], 0.9 * d),
+    }
+    fig = plot.comparison(FS, d, runs, unit="m", title="both")
+    top, newton, pt = fig.axes
+    assert legend_texts(top) == ["Newton ILC", "PT-Fx-LMS"] and fig.get_suptitle() == "both"
+    assert newton.get_title(loc="right") == "Newton ILC, run 2: NEE -60.0 dB"
+    assert np.allclose(pt.get_lines()[0].get_ydata(), 0.1 * d)
+    assert newton.get_ylim() == pt.get_ylim()  # one scale: the smaller error looks smaller

@@ -95,6 +95,7 @@ def bench_models(identification_drive):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["linear", "piecewise_linear", "mild_cubic"])
 def test_case_study_1_pt_fx_lms_reaches_minus_50_db_in_100_runs(bench_models, name):
     rig, model, target = bench_models[name]
@@ -103,6 +104,7 @@ def test_case_study_1_pt_fx_lms_reaches_minus_50_db_in_100_runs(bench_models, na
     assert result.nee_db[1, 0] < result.nee_db[0, 0]
 
 
+@pytest.mark.slow
 def test_eb_reaches_minus_60_db_within_50_runs_on_the_linear_bench(bench_models):
     rig, model, target = bench_models["linear"]
     eb = dfid.replicate(rig, target, dfid.EBPTFxLMS(model, sims=20), iterations=51)
@@ -110,6 +112,7 @@ def test_eb_reaches_minus_60_db_within_50_runs_on_the_linear_bench(bench_models)
     assert all(h["sims"] == 20 for h in eb.history)
 
 
+@pytest.mark.slow
 def test_fast_eb_stops_early_and_loses_at_most_3_db(bench_models):
     rig, model, target = bench_models["mild_cubic"]
     full = dfid.replicate(rig, target, dfid.EBPTFxLMS(model, sims=40), iterations=21)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import dfid
+from dfid import campaign
 from dfid import config as configs
 from dfid import session as sessions
 from dfid.session import Session
@@ -47,7 +48,7 @@ def write_config(folder: Path, iterations: int) -> Path:
 
 def start(path: Path, folder: Path):
     config = configs.load(path)
-    session, rig = sessions.start(config, folder, path.read_text())
+    session, rig = campaign.start(config, folder, path.read_text())
     return session, config, rig
 
 
@@ -86,6 +87,7 @@ def test_a_session_holds_every_run_and_verifies_it(tmp_path):
         start(cfg, tmp_path / "s")
 
 
+@pytest.mark.slow
 def test_resuming_reaches_the_same_drive_as_an_uninterrupted_run(tmp_path):
     cfg = write_config(tmp_path, 12)
     whole, config, rig = start(cfg, tmp_path / "whole")
@@ -149,6 +151,7 @@ def _check_intact(folder: Path) -> int:
     return len(session.runs)
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_loses_nothing(tmp_path):
     iterations = 90
     cfg = write_config(tmp_path, iterations)

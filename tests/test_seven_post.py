@@ -101,6 +101,7 @@ def test_ride_and_wheel_hop_frequencies(rig):
     assert np.all((wheels > 11) & (wheels < 15)), wheels
 
 
+@pytest.mark.slow
 def test_equals_an_independent_integration_through_every_nonlinearity(rig):
     fs, n = sp.FS, 1500
     t = np.arange(n) / fs

@@ -4,16 +4,20 @@ from __future__ import annotations
 
 import argparse
 import sys
-import warnings
 from pathlib import Path
 
 __all__ = ["main"]
 
 
+def _say(args: argparse.Namespace, text: str) -> None:
+    if not getattr(args, "quiet", False):
+        print(f"dfid: {text}", file=sys.stderr, flush=True)
+
+
 def _demo(args: argparse.Namespace) -> int:
     from . import demo
 
-    result = demo.run(
+    files = demo.run(
         args.bench,
         args.out,
         taps=args.taps,
@@ -22,69 +26,44 @@ def _demo(args: argparse.Namespace) -> int:
         newton_runs=args.newton_runs,
         pt_runs=args.pt_runs,
         methods=("newton", "pt") if args.method == "both" else (args.method,),
-        progress=sys.stderr.isatty() or args.verbose,
+        progress=True if args.verbose else None,
+        say=lambda text: _say(args, text),
     )
-    print(result.summary)
-    print(f"report written to {args.out}/ ({len(result.files)} files)")
+    print(files[0].read_text().split("\n## ", 2)[1].split("\n", 1)[1].strip())
+    print(f"session in {args.out}/; report in {files[0].parent}/ ({len(files)} files)")
+    _figures_hint(files)
     return 0
 
 
-def _say(args: argparse.Namespace, text: str) -> None:
-    if not args.quiet:
-        print(f"dfid: {text}", file=sys.stderr, flush=True)
+def _figures_hint(files: list) -> None:
+    from . import plot
+
+    if not plot.available():
+        print("dfid: the report has no figures: pip install 'dfid[plot]' to get them")
 
 
-def _campaign(session, config, args: argparse.Namespace, iterations: int | None, rig=None) -> int:
-    """Run (or go on with) the replication of ``session`` as ``config`` describes, on
-    ``rig`` (default: a new one from ``config``)."""
+def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
+    """Run (or go on with) ``session`` as ``config`` describes; print how it ended."""
+    from . import campaign
     from . import session as sessions
-    from .progress import ProgressBar
-    from .replicate import ConvergenceWarning
 
-    rig = config.rig() if rig is None else rig
-    model = session.model()
-    method = config.method(model)
-    if config.align:
-        from .acoustic import AlignedRig
-
-        rig = AlignedRig(rig, model)
-    limits, clip = config.limits()
-    options = config.run_options
-    configured = options.pop("iterations")
-    budget = configured if iterations is None else iterations
-    done = len(session.runs)
-    bar = ProgressBar(budget, "run", enabled=False if args.quiet else None)
-    relaxed = [0]
-
-    def on_run(run: int, info: dict) -> None:
-        relaxed[0] += not info["accepted"]
-        worst = max(float(v) for v in info["nee_db"])
-        note = f", {relaxed[0]} relaxed" if relaxed[0] else ""
-        bar.update(run + 1, f"NEE {worst:7.2f} dB{note}")
-        if not bar.enabled and args.verbose:
-            flag = "" if info["accepted"] else " (rejected, step halved)"
-            print(f"dfid: run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
-
-    if done:
-        _say(args, f"resuming {session.path} after {done} recorded runs (replaying them)")
-    with sessions.stop_on_interrupt() as requested, warnings.catch_warnings():
-        warnings.simplefilter("ignore", ConvergenceWarning)  # the summary line says it
-        result = sessions.run(
+    if session.runs:
+        _say(args, f"resuming {session.path} after {len(session.runs)} recorded runs (replaying)")
+    with sessions.stop_on_interrupt() as requested:
+        result = campaign.go(
             session,
-            rig,
-            method,
-            iterations=budget,
-            limits=limits,
-            clip=clip,
-            stop=config.criterion(),
-            on_run=on_run,
+            config,
+            rig=rig,
+            iterations=args.iterations,
+            progress=False if args.quiet else None,
+            verbose=args.verbose,
             stop_requested=requested,
-            **options,
         )
-    bar.close()
     best = session.best_run()
     nee = ", ".join(f"{float(v):.2f}" for v in session.runs[best]["metrics"]["nee_db"])
-    print(f"{result.message}; best run {best}: NEE [{nee}] dB; session in {session.path}")
+    clipped = sum(r.get("clipped", False) for r in session.runs)
+    note = f"; {clipped} runs clipped to the limits" if clipped else ""
+    print(f"{result.message}; best run {best}: NEE [{nee}] dB{note}; session in {session.path}")
     if result.status == 3:
         print(f"stopped on request; go on with: dfid resume {session.path}")
         return 130
@@ -92,8 +71,8 @@ def _campaign(session, config, args: argparse.Namespace, iterations: int | None,
 
 
 def _replicate(args: argparse.Namespace) -> int:
+    from . import campaign
     from . import config as configs
-    from . import session as sessions
 
     path = Path(args.config)
     config = configs.load(path)
@@ -102,26 +81,28 @@ def _replicate(args: argparse.Namespace) -> int:
         if args.session
         else path.with_suffix("").with_name(path.stem + "-session")
     )
-    if (folder / "manifest.json").exists():
-        print(f"dfid: {folder} already holds a session; run: dfid resume {folder}", file=sys.stderr)
-        return 2
     _say(args, "building the rig and target, then identifying the model")
-    session, rig = sessions.start(config, folder, path.read_text(), progress=not args.quiet)
+    session, rig = campaign.start(
+        config, folder, path.read_text(), progress=not args.quiet, say=lambda t: _say(args, t)
+    )
     _say(args, f"rig: {rig!r}")
-    return _campaign(session, config, args, args.iterations, rig)
+    return _campaign(session, config, args, rig)
 
 
 def _resume(args: argparse.Namespace) -> int:
-    from .config import Config
+    from . import campaign
+    from . import config as configs
     from .session import Session
 
     session = Session.open(args.session)
-    raw = session.manifest["config"]
-    if not raw:
-        print("dfid: this session was not started from a configuration", file=sys.stderr)
-        return 2
-    config = Config(raw, Path(session.manifest["config_dir"] or args.session))
-    return _campaign(session, config, args, args.iterations)
+    if args.config:
+        config = configs.load(args.config)
+        changed = campaign.amend(session, config, Path(args.config).read_text())
+        what = ", ".join(f"[{t}]" for t in changed) if changed else "nothing"
+        _say(args, f"{args.config} changes {what} from run {len(session.runs)} on")
+    else:
+        config = campaign.resume_config(session)
+    return _campaign(session, config, args)
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -132,6 +113,7 @@ def _report(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else session.path / "report"
     files = report.write(session, out)
     print(f"report written to {out}/ ({len(files)} files)")
+    _figures_hint(files)
     return 0
 
 
@@ -140,11 +122,11 @@ def _export(args: argparse.Namespace) -> int:
     from .session import Session
 
     session = Session.open(args.session)
-    drive = session.drive(args.run)
+    run = session.exportable_run() if args.run is None else args.run
+    drive = session.drive(run)
     ext = {"rpc3": ".drv", "wav": ".wav", "csv": ".csv", "npz": ".npz"}[args.format]
     out = Path(args.out) if args.out else session.path / f"drive{ext}"
     io.write(out, drive, format=args.format)
-    run = session.best_run() if args.run is None else args.run
     print(f"run {run}'s drive ({drive.data.shape[0]} samples x {drive.n_channels}) -> {out}")
     return 0
 
@@ -158,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         Default ``sys.argv[1:]``.
     """
     from . import __version__
-    from .demo import BENCHES
+    from .benches import BENCHES
     from .exceptions import DfidError
 
     parser = argparse.ArgumentParser(
@@ -170,11 +152,14 @@ def main(argv: list[str] | None = None) -> int:
     demo = sub.add_parser(
         "demo", help="identify a thesis bench, replicate its service target, write a report"
     )
-    demo.add_argument("--bench", default="mild_cubic", choices=sorted(BENCHES))
-    demo.add_argument("--out", default="dfid-report", help="report folder (default: dfid-report)")
-    demo.add_argument("--taps", type=int, default=1000)
-    demo.add_argument("--passes", type=int, default=100)
-    demo.add_argument("--seed", type=int, default=7)
+    serviced = sorted(name for name, bench in BENCHES.items() if bench.service)
+    demo.add_argument("--bench", default="mild_cubic", choices=serviced)
+    demo.add_argument(
+        "--out", default="dfid-report", help="session folder, report in OUT/report (dfid-report)"
+    )
+    demo.add_argument("--taps", type=int, help="FIR length (default: demo.toml's, 1000)")
+    demo.add_argument("--passes", type=int, help="LMS passes (default: demo.toml's, 100)")
+    demo.add_argument("--seed", type=int, help="seed of the drive and target (default 7)")
     demo.add_argument("--newton-runs", type=int, default=10, help="Newton ILC rig runs")
     demo.add_argument("--pt-runs", type=int, default=30, help="PT-Fx-LMS rig runs")
     demo.add_argument(
@@ -183,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         default="both",
         help="replicate with Newton ILC, the thesis's PT-Fx-LMS, or both (default)",
     )
-    demo.add_argument("-v", "--verbose", action="store_true", help="print each stage")
+    demo.add_argument("-q", "--quiet", action="store_true", help="no stage messages")
+    demo.add_argument("-v", "--verbose", action="store_true", help="progress bars even off a tty")
     demo.set_defaults(func=_demo)
 
     rep = sub.add_parser("replicate", help="start a replication campaign from a TOML config")
@@ -196,6 +182,10 @@ def main(argv: list[str] | None = None) -> int:
 
     res = sub.add_parser("resume", help="go on with a stopped or interrupted session")
     res.add_argument("session")
+    res.add_argument(
+        "--config",
+        help="a changed TOML: its [run], [stop] and [limits] apply from the next run (recorded)",
+    )
     res.add_argument("--iterations", type=int, help="total run budget (default: the config's)")
     res.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")
     res.add_argument("-v", "--verbose", action="store_true", help="a line per run off a terminal")
@@ -210,16 +200,13 @@ def main(argv: list[str] | None = None) -> int:
     exp.add_argument("session")
     exp.add_argument("--format", choices=("rpc3", "wav", "csv", "npz"), default="rpc3")
     exp.add_argument("--out", help="file (default: SESSION/drive.<ext>)")
-    exp.add_argument("--run", type=int, help="which run (default: the last accepted)")
+    exp.add_argument("--run", type=int, help="which run (default: the last accepted after run 0)")
     exp.set_defaults(func=_export)
 
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except DfidError as exc:
-        print(f"dfid: error: {exc}", file=sys.stderr)
-        return 2
-    except FileNotFoundError as exc:
+    except (DfidError, OSError) as exc:
         print(f"dfid: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -65,7 +65,10 @@ from .metrics import Criterion
 from .rig import Rig
 from .schema import ConfigError, validate
 
-__all__ = ["Config", "load"]
+__all__ = ["IDENTIFY", "Config", "load"]
+
+#: The identification methods of ``[model] identify`` and ``compare``, by label.
+IDENTIFY = {"lstsq": "least squares", "lms": "LMS"}
 
 
 @dataclass
@@ -82,6 +85,10 @@ class Config:
         Where the document came from, for error messages.
     identification : (ndarray, ndarray), optional
         Set by :meth:`model` when it identifies: the drive played and the response measured.
+    compared : dict of str to FirModel
+        Set by :meth:`model`: the models of ``[model] compare``, by label.
+    target_drive : ndarray, optional
+        Set by :meth:`target` when the drive that makes the target is known.
 
     Raises
     ------
@@ -93,6 +100,8 @@ class Config:
     base: Path
     source: str = "<config>"
     identification: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    compared: dict[str, FirModel] = field(default_factory=dict, repr=False)
+    target_drive: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         validate(self.raw, self.source)
@@ -179,7 +188,9 @@ class Config:
         if "service" in spec:
             bench = BENCHES[kind["bench"]]
             clean = bench.make(**kind.get("options", {}))  # noise-free: the rig's noise stays
-            data = service_target(clean, seed=spec.get("seed", 0))
+            data, self.target_drive = service_target(
+                clean, seed=spec.get("seed", 0), return_drive=True
+            )
             return TimeHistory(data, rig.fs, rig.output_names, rig.output_units)
         if "acoustic" in spec:
             from .daq import AcousticRoom
@@ -243,10 +254,23 @@ class Config:
             ridge = bench.ridge
         response = rig.run(drive)
         self.identification = (drive, response)
-        if how == "lstsq":
-            return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=spec.get("ridge", ridge))
-        passes = spec.get("passes", 20)
-        return ident.lms(drive, response, taps, fs=rig.fs, passes=passes, progress=progress)
+
+        def identify(how: str) -> FirModel:
+            if how == "lstsq":
+                r = spec.get("ridge", ridge)
+                return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=r)
+            return ident.lms(
+                drive,
+                response,
+                taps,
+                fs=rig.fs,
+                passes=spec.get("passes", 20),
+                safety=spec.get("safety", 0.5),
+                progress=progress,
+            )
+
+        self.compared = {IDENTIFY[how]: identify(how) for how in spec.get("compare", [])}
+        return identify(how)
 
     def method(self, model: FirModel) -> methods.Method:
         """The method of ``[method]`` over ``model``, with its options.

@@ -1,274 +1,148 @@
-"""The README's main job: replicate a service target on a thesis bench end to end and write
-a report folder.
-
-Identification: play a white-pink identification drive (thesis Fig 3.5) on the bench, fit
-1000-tap FIR models by LMS and by least squares, check them against an H1 estimate, and
-validate them on the drive that produces the service target (thesis Fig 3.4). Replication:
-iterate drives for the service target with Newton ILC (refined from the runs) and, for
-comparison, the thesis's PT-Fx-LMS, within the bench's drive limits.
+"""The README's main job: the shipped campaign ``dfid/data/demo.toml`` (identify a thesis
+bench, replicate its service target with Newton ILC) and, for comparison, the same campaign
+with the thesis's PT-Fx-LMS, through the same configuration → session → report path as
+``dfid replicate``. The output folder is a session that ``dfid report``, ``dfid resume`` and
+``dfid export`` accept; the comparison is a session inside it.
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+import copy
+import tomllib
+from collections.abc import Callable, Sequence
+from importlib import resources
 from pathlib import Path
 
-import numpy as np
+from . import campaign, report
+from .config import Config
+from .exceptions import ParameterError
+from .session import Session
 
-from . import benches, ident, metrics, plot, signals
-from .limits import DriveLimits
-from .methods import NewtonILC, PTFxLMS
-from .replicate import replicate
+__all__ = ["COMPARISON", "DEMO_MARK", "config_text", "run"]
 
-__all__ = ["BENCHES", "DemoResult", "identification_drive", "run"]
-
-#: Fraction of the eq 2.28 step bound: small, since many passes trade speed for misadjustment.
-LMS_SAFETY = 0.1
-
-BENCHES = {
-    "linear": benches.linear,
-    "piecewise_linear": benches.piecewise_linear,
-    "mild_cubic": benches.mild_cubic,
-    "harsh_cubic": benches.harsh_cubic,
-}
+#: The first line of the demo's configuration: the sign that a folder holds a demo session
+#: the next demo may replace.
+DEMO_MARK = "# dfid demo"
+#: Where, inside the demo session, the comparison campaign's session goes.
+COMPARISON = "compare-pt"
+_LABELS = {"newton": "Newton ILC", "pt": "PT-Fx-LMS"}
 
 
-def identification_drive(fs: float, seconds: float = 25.0, seed: int = 7) -> np.ndarray:
-    """White-pink force (flat to 5 Hz, -20 dB/decade to 150 Hz), 3 kN RMS about a -5 kN
-    preload so the spring works in compression as in service, tapered over 0.5 s."""
-    x = signals.white_pink_noise(seconds, fs, rms=3000.0, seed=seed) - 5000.0
-    return signals.taper(x, fs, 0.5)
+def config_text() -> str:
+    """The shipped demo campaign (TOML)."""
+    return resources.files("dfid").joinpath("data/demo.toml").read_text()
 
 
-@dataclass
-class DemoResult:
-    """What the demo measured; ``summary`` is the markdown it wrote."""
+def _dump(raw: dict) -> str:
+    """A configuration of flat tables as TOML."""
+    lines = []
+    for table, values in raw.items():
+        lines += ["", f"[{table}]", *(f"{k} = {_toml(v)}" for k, v in values.items())]
+    return "\n".join(lines).lstrip() + "\n"
 
-    bench: str
-    lms_pass_nee_db: np.ndarray
-    lms_prior_nee_db: np.ndarray
-    replication_nee_db: dict[str, np.ndarray]
-    nee_db: dict[str, dict[str, float]]
-    seconds: dict[str, float]
-    files: list[Path] = field(default_factory=list)
-    summary: str = ""
+
+def _toml(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return repr(value)
 
 
 def run(
     bench: str = "mild_cubic",
     out: str | Path = "dfid-report",
     *,
-    taps: int = 1000,
-    passes: int = 100,
-    seed: int = 7,
+    taps: int | None = None,
+    passes: int | None = None,
+    seed: int | None = None,
     newton_runs: int = 10,
     pt_runs: int = 30,
     methods: Sequence[str] = ("newton", "pt"),
-    progress: bool = False,
-) -> DemoResult:
-    """Identify ``bench`` and write ``summary.md`` (and PNG figures with matplotlib) to ``out``.
+    progress: bool | None = None,
+    say: Callable[[str], None] | None = None,
+) -> list[Path]:
+    """Run the demo campaign into ``out`` and write its report in ``out/report``.
+
+    A previous demo session in ``out`` is replaced; any other session there is refused.
 
     Parameters
     ----------
-    bench : {"linear", "piecewise_linear", "mild_cubic", "harsh_cubic"}
+    bench : str
+        A bench with a service target (``dfid.benches.BENCHES``).
     out : path
-        Report folder, created if missing.
-    taps : int
-        FIR length.
-    passes : int
-        LMS passes over the identification record.
-    seed : int
-        Seeds the identification drive and the service target.
+        The session folder.
+    taps, passes, seed : int, optional
+        FIR length, LMS passes, and the seed of the identification drive and the target
+        (default: the shipped campaign's).
     newton_runs, pt_runs : int
-        Rig runs after the first (zero-drive) one for each replication method.
+        Rig runs after the first (zero-drive) one for each method.
     methods : sequence of {"newton", "pt"}
-        The replication methods to run: Newton ILC (with model refinement) and the thesis's
-        PT-Fx-LMS.
-    progress : bool
-        Print each stage as it starts.
+        The first is the session's method, the second (if any) its comparison.
+    progress : bool, optional
+        Progress bars (default: on a terminal).
+    say : callable, optional
+        ``say(text)`` as each stage starts.
+
+    Returns
+    -------
+    list of Path
+        The report's files, ``summary.md`` first.
     """
-    from .exceptions import ParameterError
-
-    if bench not in BENCHES:
-        raise ParameterError(f"unknown bench {bench!r}; choose one of {', '.join(BENCHES)}")
     methods = tuple(methods)
-    if not methods or set(methods) - {"newton", "pt"}:
-        raise ParameterError(f"methods must be among 'newton' and 'pt', got {methods}")
+    if not methods or set(methods) - set(_LABELS) or len(set(methods)) != len(methods):
+        raise ParameterError(f"methods must be 'newton', 'pt' or both, got {methods}")
+    for name, value in (("newton_runs", newton_runs), ("pt_runs", pt_runs)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ParameterError(f"{name} must be at least 1, got {value!r}")
+    say = say or (lambda _text: None)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    say = print if progress else (lambda *_a, **_k: None)
-    rig = BENCHES[bench]()
-    fs = rig.fs
-    seconds: dict[str, float] = {}
+    runs = {"newton": newton_runs, "pt": pt_runs}
+    raw = tomllib.loads(config_text())
+    raw["rig"]["bench"] = bench
+    for key, value in (("taps", taps), ("passes", passes), ("seed", seed)):
+        if value is not None:
+            raw["model"][key] = value
+    if seed is not None:
+        raw["target"]["seed"] = seed
+    raw["run"]["iterations"] = runs[methods[0]] + 1
+    if methods[0] == "pt":
+        raw["method"] = {"name": "pt"}
+        raw["run"].pop("tol_db")
+    config = Config(raw, out.resolve().parent, "demo.toml")
+    text = f"{DEMO_MARK}: dfid/data/demo.toml with the demo's flags\n\n{_dump(raw)}"
+    _replace_previous_demo(out)
+    say(f"identifying the {bench} bench and recording its service target")
+    session, rig = campaign.start(config, out, text, progress=progress)
+    say(f"replicating with {_LABELS[methods[0]]}")
+    result = campaign.go(session, config, rig=rig, progress=progress)
+    say(result.message)
+    for other in methods[1:]:
+        say(f"replicating with {_LABELS[other]}, for comparison, on the same model")
+        raw2 = copy.deepcopy(raw)
+        raw2["model"] = {"file": str((out / "model.npz").resolve())}
+        raw2["method"] = {"name": other}
+        raw2["run"] = {"iterations": runs[other] + 1}
+        compare = Config(raw2, out.resolve(), "demo.toml")
+        folder = out / f"compare-{other}"
+        sub, sub_rig = campaign.start(compare, folder, None)
+        campaign.go(sub, compare, rig=sub_rig, progress=progress)
+        session.add_comparison(_LABELS[other], folder.name)
+    say("writing the report")
+    return report.write(Session.open(out), out / "report")
 
-    def timed(name, f, *a, **k):
-        say(f"[dfid demo] {name} ...", flush=True)
-        t0 = time.perf_counter()
-        r = f(*a, **k)
-        seconds[name] = time.perf_counter() - t0
-        return r
 
-    drive = identification_drive(fs, seed=seed)
-    response = timed("identification run", rig.run, drive)
-    lms_model = timed(
-        f"LMS, {passes} passes",
-        ident.lms,
-        drive,
-        response,
-        taps,
-        fs=fs,
-        passes=passes,
-        safety=LMS_SAFETY,
-    )
-    ls_model = timed("least squares", ident.lstsq, drive, response, taps, fs=fs)
-    frf = timed("H1 estimate", ident.h1, drive, response, fs, nperseg=4096)
-    target, target_drive = timed(
-        "service target", benches.service_target, rig, seed=seed, return_drive=True
-    )
-    models = {"LMS": lms_model, "least squares": ls_model}
-    nee_db = {
-        label: {
-            "identification record": float(
-                metrics.nee_db(response - m.simulate(drive), response)[0]
-            ),
-            "service target": float(metrics.nee_db(target - m.simulate(target_drive), target)[0]),
-        }
-        for label, m in models.items()
-    }
-    lms_curve = 10 * np.log10(lms_model.nee_history[:, 0])
-    prior_curve = 10 * np.log10(lms_model.prior_nee_history[:, 0])
-    # A force actuator of the bench's size: ±40 kN, 4 MN/s.
-    limits = DriveLimits(min=-40e3, max=40e3, max_rate=4e6)
-    runs = {}
-    if "newton" in methods:
-        runs["Newton ILC"] = timed(
-            "replication, Newton ILC",
-            replicate,
-            rig,
-            target,
-            NewtonILC(ls_model, refine=True),
-            iterations=newton_runs + 1,
-            tol_db=-80.0,
-            limits=limits,
+def _replace_previous_demo(out: Path) -> None:
+    marker = out / "config.toml"
+    if not (out / "manifest.json").exists():
+        return
+    if not (marker.is_file() and marker.read_text().startswith(DEMO_MARK)):
+        raise ParameterError(
+            f"{out} holds a session that is not a demo's; choose another --out folder"
         )
-    if "pt" in methods:
-        runs["PT-Fx-LMS"] = timed(
-            "replication, PT-Fx-LMS",
-            replicate,
-            rig,
-            target,
-            PTFxLMS(ls_model),
-            iterations=pt_runs + 1,
-            limits=limits,
-        )
-    curves = {label: r.nee_db[:, 0] for label, r in runs.items()}
-    result = DemoResult(bench, lms_curve, prior_curve, curves, nee_db, seconds)
-
-    if plot.available():
-        figures = {
-            "lms_passes.png": plot.nee_history(
-                {
-                    "frozen model after the pass": lms_curve,
-                    "a-priori output during the pass": prior_curve,
-                },
-                title=f"LMS identification of the {bench} bench",
-            ),
-            "frf.png": plot.frf(
-                models,
-                frf,
-                fmax=50.0,
-                output_names=rig.output_names,
-                input_names=rig.input_names,
-                output_units=rig.output_units,
-                input_units=rig.input_units,
-            ),
-            "impulse_response.png": plot.impulse_response(models),
-            "replication_nee.png": plot.nee_history(
-                curves,
-                title=f"Replication of the service target on the {bench} bench",
-                xlabel="rig run",
-                start=0,
-            ),
-            "replication.png": plot.time_histories(
-                fs,
-                target[:, 0],
-                {f"{label}, run {r.runs - 1}": r.response[:, 0] for label, r in runs.items()},
-                unit="m",
-                title="Target and the final responses",
-            ),
-            "validation.png": plot.time_histories(
-                fs,
-                target[:, 0],
-                {label: m.simulate(target_drive)[:, 0] for label, m in models.items()},
-                unit="m",
-                title="Models driven by the service target's exact drive",
-            ),
-        }
-        for name, fig in figures.items():
-            fig.savefig(out / name, dpi=110)
-            result.files.append(out / name)
-
-    result.summary = _summary(result, rig, taps, passes, frf)
-    path = out / "summary.md"
-    path.write_text(result.summary)
-    result.files.insert(0, path)
-    return result
-
-
-def _summary(r: DemoResult, rig, taps: int, passes: int, frf: ident.Frf) -> str:
-    coherent = frf.freqs[frf.coherent(0.75)]
-    band = f"{coherent.min():.1f}-{coherent.max():.1f} Hz" if coherent.size else "none"
-    picks = sorted({0, 9, 49, passes - 1} & set(range(passes)))
-    lines = [
-        f"# dfid report: {r.bench} bench",
-        "",
-        "## Replication of the service target (NEE in dB per rig run; run 0 plays zeros)",
-        "",
-        "| method | " + " | ".join(f"run {i}" for i in (1, 2, 3, 5, 10)) + " | last | runs |",
-        "|---|" + "---|" * 7,
-    ]
-    for label, curve in r.replication_nee_db.items():
-        cells = " | ".join(f"{curve[i]:.1f}" if i < curve.size else "" for i in (1, 2, 3, 5, 10))
-        lines.append(f"| {label} | {cells} | {curve[-1]:.1f} | {curve.size - 1} |")
-    lines += [
-        "",
-        "## Identification",
-        "",
-        f"Rig: {rig!r}. Drive: 25 s white-pink force, 3 kN RMS about -5 kN. "
-        f"Models: {taps}-tap FIR by LMS ({passes} passes, step {LMS_SAFETY} × the eq 2.28 bound) "
-        "and by least squares.",
-        "",
-        "### Model output NEE (dB, thesis eq 2.51)",
-        "",
-        "| model | identification record | service target (exact drive) |",
-        "|---|---|---|",
-    ]
-    for label, v in r.nee_db.items():
-        lines.append(f"| {label} | {v['identification record']:.1f} | {v['service target']:.1f} |")
-    lines += [
-        "",
-        "### LMS NEE by pass (dB)",
-        "",
-        "| pass | " + " | ".join(str(p + 1) for p in picks) + " |",
-        "|---|" + "---|" * len(picks),
-        "| frozen model | " + " | ".join(f"{r.lms_pass_nee_db[p]:.1f}" for p in picks) + " |",
-        "| a-priori output | " + " | ".join(f"{r.lms_prior_nee_db[p]:.1f}" for p in picks) + " |",
-        "",
-        "The a-priori output is what the adapting weights predict one sample ahead; on a "
-        "nonlinear bench it is far better than any frozen linear model, because the weights "
-        "track the local stiffness.",
-        "",
-        f"H1 coherence above 0.75: {band}.",
-        "",
-        "## Time (s)",
-        "",
-        "| stage | seconds |",
-        "|---|---|",
-        *(f"| {k} | {v:.3f} |" for k, v in r.seconds.items()),
-        "",
-    ]
-    if len(r.files):
-        lines += ["## Figures", "", *(f"![{p.stem}]({p.name})" for p in r.files), ""]
-    return "\n".join(lines)
+    for folder in sorted(out.glob("compare-*")):
+        if (folder / "manifest.json").exists():
+            Session.discard(folder, recorded_runs=True)
+    Session.discard(out, recorded_runs=True)

@@ -91,8 +91,23 @@ class TimeHistory:
         return self.data.shape[0] / self.fs
 
 
+def _umask() -> int:
+    """The process's umask, read without changing it where the OS tells it."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except OSError:
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike, payload: bytes | Callable[[BinaryIO], None]) -> None:
-    """Write ``payload`` to ``path`` so that a crash leaves either the old file or the new.
+    """Write ``payload`` to ``path`` so that a crash leaves either the old file or the new;
+    the file's mode is what the umask gives a new file (0644 under umask 022).
 
     Parameters
     ----------
@@ -104,6 +119,8 @@ def atomic_write(path: str | os.PathLike, payload: bytes | Callable[[BinaryIO], 
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        if hasattr(os, "fchmod"):  # mkstemp makes 0600; a file is as others' umask allows
+            os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             if callable(payload):
                 payload(fh)

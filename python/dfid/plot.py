@@ -16,6 +16,7 @@ __all__ = [
     "available",
     "cascade",
     "channels",
+    "comparison",
     "frf",
     "impulse_response",
     "max_error",
@@ -45,6 +46,35 @@ def _figure(rows: int = 1, cols: int = 1, *, size: tuple[float, float] = (8.0, 4
     return fig, axes
 
 
+def _legend(ax) -> None:
+    """The legend in a row above the axes, where it covers no data."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(
+            fontsize="small",
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.0),
+            ncol=min(len(handles), 3),
+            frameon=False,
+        )
+
+
+def _whole_runs(ax) -> None:
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _low_content(fs: float, x: np.ndarray) -> bool:
+    """Whether 99 % of ``x``'s energy lies below fs / 20: then a log frequency axis."""
+    spectrum = np.abs(np.fft.rfft(x - x.mean(axis=0), axis=0)) ** 2
+    energy = np.cumsum(spectrum.sum(axis=1))
+    if energy[-1] <= 0:
+        return False
+    f99 = np.searchsorted(energy, 0.99 * energy[-1]) * fs / x.shape[0]
+    return bool(f99 < fs / 20)
+
+
 def nee_history(
     curves: Mapping[str, np.ndarray],
     *,
@@ -69,9 +99,10 @@ def nee_history(
         ax.plot(np.arange(start, start + curve.size), curve, marker="o", markersize=2, label=label)
     ax.set_xlabel(xlabel)
     ax.set_ylabel("NEE (dB)")
-    ax.set_title(title)
+    fig.suptitle(title)
     ax.grid(True, alpha=0.3)
-    ax.legend()
+    _whole_runs(ax)
+    _legend(ax)
     return fig
 
 
@@ -84,9 +115,16 @@ def frf(
     input_names: Sequence[str] | None = None,
     output_units: Sequence[str] | None = None,
     input_units: Sequence[str] | None = None,
+    coherence_min: float = 0.75,
+    excited: tuple[float, float] | None = None,
 ):
-    """Magnitude and phase of each model's FRF per path, with an H1 estimate and its
-    coherence when given.
+    """Magnitude and unwrapped phase of each model's FRF per path, with an H1 estimate and
+    its coherence when given.
+
+    The H1 estimate is drawn faded where the coherence is below ``coherence_min`` (there it
+    measures noise, not the rig), and the phases are drawn only where it is above (a phase
+    unwrapped through noise means nothing) and within ``excited``; the phase axis spans the
+    H1 estimate's phase, so a model that departs from it leaves the axis visibly.
 
     Parameters
     ----------
@@ -97,75 +135,113 @@ def frf(
     output_names, input_names : sequence of str, optional
     output_units, input_units : sequence of str, optional
         For the magnitude axis label (output unit per input unit).
+    coherence_min : float
+    excited : (float, float), optional
+        The band the identification drive excited (Hz); the phases are drawn within it.
     """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
     fmax = first.fs / 2 if fmax is None else fmax
-    # Log-spaced from a tenth of the first H1 line (or fs / 10^4) up to fmax.
+    # Log-spaced from half the first H1 line (or fs / 10^4) up to fmax.
     fmin = fmax / 1e3 if measured is None else max(measured.freqs[1] / 2, fmax / 1e4)
     freqs = np.geomspace(fmin, fmax, 800)
+    # Phase is unwrapped on a linear grid fine enough for the longest model's delay.
+    step = first.fs / (4 * max(mod.n_taps for mod in models.values()))
+    dense = np.arange(0.0, fmax + step, step)
     rows = 3 if measured is not None else 2
     fig, axes = _figure(rows * n, m, size=(5.0 * m + 3.0, 2.6 * rows * n))
-    out = output_names or [f"y{i}" for i in range(n)]
-    inp = input_names or [f"u{j}" for j in range(m)]
+    out = _names(output_names, n, "y")
+    inp = _names(input_names, m, "u")
+    trusted = np.ones((freqs.size, n), bool)
+    if excited is not None:
+        trusted &= ((freqs >= excited[0]) & (freqs <= excited[1]))[:, None]
     if measured is not None:
         keep = (measured.freqs > 0) & (measured.freqs <= fmax)
+        if excited is not None:
+            keep &= (measured.freqs >= excited[0]) & (measured.freqs <= excited[1])
+        f = measured.freqs[keep]
+        coherence = measured.coherence[keep]
+        good = coherence >= coherence_min
+        for i in range(n):
+            trusted[:, i] &= np.interp(freqs, f, coherence[:, i]) >= coherence_min
     for label, model in models.items():
         H = model.frf(freqs)
+        phase = np.unwrap(np.angle(model.frf(dense)), axis=0)
         for i in range(n):
             for j in range(m):
                 axes[rows * i, j].loglog(freqs, np.abs(H[:, i, j]), label=label)
-                axes[rows * i + 1, j].semilogx(freqs, np.degrees(np.angle(H[:, i, j])), label=label)
+                ph = np.degrees(np.interp(freqs, dense, phase[:, i, j]))
+                axes[rows * i + 1, j].semilogx(freqs, np.where(trusted[:, i], ph, np.nan))
     for i in range(n):
         for j in range(m):
             mag, ph = axes[rows * i, j], axes[rows * i + 1, j]
             if measured is not None:
-                f = measured.freqs[keep]
-                mag.loglog(f, np.abs(measured.H[keep, i, j]), "k:", label="H1")
-                ph.semilogx(f, np.degrees(np.angle(measured.H[keep, i, j])), "k:", label="H1")
+                h = measured.H[keep, i, j]
+                mag.loglog(f, np.abs(h), color="k", alpha=0.2, linewidth=0.6)
+                mag.loglog(f, np.where(good[:, i], np.abs(h), np.nan), "k:", label="H1 (coherent)")
+                phase = np.degrees(np.unwrap(np.angle(h)))
+                ph.semilogx(f, np.where(good[:, i], phase, np.nan), "k:")
+                if good[:, i].any():
+                    low, high = phase[good[:, i]].min(), phase[good[:, i]].max()
+                    ph.set_ylim(low - 90.0, high + 90.0)
                 coh = axes[rows * i + 2, j]
-                coh.semilogx(f, measured.coherence[keep, i], "k")
-                coh.axhline(0.75, color="r", linewidth=0.8, linestyle="--")
+                coh.semilogx(f, coherence[:, i], "k", linewidth=0.8)
+                coh.axhline(coherence_min, color="r", linewidth=0.8, linestyle="--")
                 coh.set_ylim(0, 1.05)
                 coh.set_ylabel("coherence")
                 coh.set_xlabel("frequency (Hz)")
-            mag.set_title(f"{out[i]} / {inp[j]}")
+            mag.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
             unit = ""
             if output_units and input_units:
                 unit = f" ({output_units[i]}/{input_units[j]})"
             mag.set_ylabel("|H|" + unit)
             for ax in axes[rows * i : rows * (i + 1), j]:
                 ax.set_xlim(fmin, fmax)
-            ph.set_ylabel("phase (deg)")
-            ph.set_yticks([-180, -90, 0, 90, 180])
+                ax.grid(True, which="both", alpha=0.3)
+            ph.set_ylabel("phase, unwrapped (deg)")
             if measured is None:
                 ph.set_xlabel("frequency (Hz)")
-            for ax in (mag, ph):
-                ax.grid(True, alpha=0.3)
-            mag.legend(fontsize="small")
+            _legend(mag)
     return fig
 
 
-def impulse_response(models: Mapping[str, FirModel]):
-    """The taps of each model, one panel per path, time in seconds.
+def impulse_response(
+    models: Mapping[str, FirModel],
+    *,
+    output_names: Sequence[str] | None = None,
+    input_names: Sequence[str] | None = None,
+):
+    """The taps of each model, one titled panel per path, against time in seconds.
+
+    A least-squares FIR's last taps often carry a spike: the window ends before the rig's
+    response has died out, and the last taps absorb what lies beyond; the window's end is
+    marked.
 
     Parameters
     ----------
     models : mapping of str to FirModel
+    output_names, input_names : sequence of str, optional
     """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
+    out = _names(output_names, n, "y")
+    inp = _names(input_names, m, "u")
     fig, axes = _figure(n, m, size=(5.0 * m + 3.0, 2.8 * n + 1.0))
     for label, model in models.items():
         t = np.arange(model.n_taps) / model.fs
         for i in range(n):
             for j in range(m):
-                axes[i, j].plot(t, model.taps[i, j], label=label)
-    for ax in axes.flat:
-        ax.set_xlabel("time (s)")
-        ax.set_ylabel("tap")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+                axes[i, j].plot(t, model.taps[i, j], linewidth=0.8, label=label)
+    end = max(mod.n_taps for mod in models.values()) / first.fs
+    for i in range(n):
+        for j in range(m):
+            ax = axes[i, j]
+            ax.axvline(end, color="0.5", linestyle="--", linewidth=0.8, label="end of window")
+            ax.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
+            ax.set_xlabel("time (s)")
+            ax.set_ylabel("impulse response")
+            ax.grid(True, alpha=0.3)
+    _legend(axes[0, 0])
     return fig
 
 
@@ -199,10 +275,58 @@ def time_histories(
     top.set_ylabel(f"response ({unit})" if unit else "response")
     bottom.set_ylabel(f"error ({unit})" if unit else "error")
     bottom.set_xlabel("time (s)")
-    top.set_title(title)
+    fig.suptitle(title)
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+    _legend(top)
+    return fig
+
+
+def comparison(
+    fs: float,
+    target: np.ndarray,
+    runs: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    *,
+    unit: str = "",
+    title: str = "",
+):
+    """Methods side by side: NEE per rig run (top), then each method's final error in its
+    own panel, so that no trace hides under another.
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    target : ndarray, shape (samples,)
+        One channel.
+    runs : mapping of str to (ndarray, ndarray)
+        Per method: its NEE per run (dB, from run 0) and its final response ``(samples,)``.
+    unit : str
+    title : str
+    """
+    fig, axes = _figure(1 + len(runs), 1, size=(9.0, 2.4 * (1 + len(runs)) + 0.8))
+    top = axes[0, 0]
+    t = np.arange(len(target)) / fs
+    peak = max(float(np.max(np.abs(target - y))) for _, y in runs.values())
+    for k, (label, (curve, y)) in enumerate(runs.items()):
+        color = f"C{k}"
+        curve = np.asarray(curve, float)
+        top.plot(np.arange(curve.size), curve, marker="o", markersize=3, color=color, label=label)
+        ax = axes[k + 1, 0]
+        ax.plot(t, target - y, color=color, linewidth=0.7)
+        ax.set_ylim(-1.05 * peak, 1.05 * peak)
+        ax.set_ylabel(f"error ({unit})" if unit else "error")
+        ax.set_title(
+            f"{label}, run {curve.size - 1}: NEE {curve[-1]:.1f} dB", loc="right", fontsize="medium"
+        )
+        ax.grid(True, alpha=0.3)
+    top.set_xlabel("rig run")
+    top.set_ylabel("NEE (dB)")
+    top.grid(True, alpha=0.3)
+    _whole_runs(top)
+    _legend(top)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle(title)
     return fig
 
 
@@ -245,9 +369,10 @@ def run_history(
             )
     ax.set_xlabel("rig run")
     ax.set_ylabel("NEE (dB)")
-    ax.set_title(title)
+    fig.suptitle(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    _whole_runs(ax)
+    _legend(ax)
     return fig
 
 
@@ -274,10 +399,11 @@ def max_error(
             np.arange(max_abs.shape[0]), max_abs[:, i], marker="o", markersize=3, label=name
         )
         ax.set_ylabel(f"max |error| ({units[i]})" if units[i] else "max |error|")
+        ax.set_title(name, loc="right", fontsize="medium")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
+        _whole_runs(ax)
     axes[-1, 0].set_xlabel("rig run")
-    axes[0, 0].set_title("Largest error per run")
+    fig.suptitle("Largest error per run")
     return fig
 
 
@@ -316,7 +442,9 @@ def channels(
         right.set_ylabel("error" + unit)
         for ax in (left, right):
             ax.grid(True, alpha=0.3)
-            ax.legend(fontsize="small", loc="upper right")
+        if i == 0:
+            _legend(left)
+            _legend(right)
     axes[-1, 0].set_xlabel("time (s)")
     axes[-1, 1].set_xlabel("time (s)")
     fig.suptitle(title)
@@ -355,12 +483,19 @@ def psd(
     d = np.atleast_2d(np.asarray(target, float).T).T
     y = np.atleast_2d(np.asarray(response, float).T).T
     c = d.shape[1]
-    rows = c + (drive is not None)
+    drive_rows = 0
+    if drive is not None:
+        drive_rows = len(set(drive_units)) if drive_units is not None else 1
+    rows = c + drive_rows
     fig, axes = _figure(rows, 1, size=(8.0, 2.6 * rows + 0.6))
     from .metrics import default_nperseg
     from .metrics import welch as psd
 
-    nperseg = min(default_nperseg(fs) if nperseg is None else nperseg, d.shape[0])
+    log = _low_content(fs, d)
+    if nperseg is None:
+        # Low content on a log axis needs fine lines: 16x the default segment.
+        nperseg = default_nperseg(fs) * (16 if log else 1)
+    nperseg = min(nperseg, d.shape[0] if not log else max(d.shape[0] // 4, 1))
     units = list(units) if units is not None else [""] * c
 
     def welch(x):
@@ -374,21 +509,28 @@ def psd(
         ax.semilogy(f, sd[:, i], "k", linewidth=1.0, label="target")
         ax.semilogy(f, sy[:, i], linewidth=0.8, label="response")
         ax.semilogy(f, se[:, i], color="tab:red", linewidth=0.8, label="error")
-        ax.set_ylabel(f"{name} PSD ({units[i]}²/Hz)" if units[i] else f"{name} PSD (/Hz)")
+        ax.set_ylabel(f"PSD ({units[i]}²/Hz)" if units[i] else "PSD (1/Hz)")
+        ax.set_title(name, loc="right", fontsize="medium")
     if drive is not None:
         u = np.atleast_2d(np.asarray(drive, float).T).T
         _, su = welch(u)
-        ax = axes[-1, 0]
         dunits = list(drive_units) if drive_units is not None else [""] * u.shape[1]
-        for j, name in enumerate(_names(drive_names, u.shape[1], "u")):
-            ax.semilogy(f, su[:, j], linewidth=0.8, label=f"drive {name}")
-        unit = dunits[0] if len(set(dunits)) == 1 and dunits[0] else ""
-        ax.set_ylabel(f"drive PSD ({unit}²/Hz)" if unit else "drive PSD (/Hz)")
+        dnames = _names(drive_names, u.shape[1], "u")
+        for row, unit in enumerate(dict.fromkeys(dunits)):
+            ax = axes[c + row, 0]
+            for j in (j for j in range(u.shape[1]) if dunits[j] == unit):
+                ax.semilogy(f, su[:, j], linewidth=0.8, label=dnames[j])
+            ax.set_ylabel(f"PSD ({unit}²/Hz)" if unit else "PSD (1/Hz)")
+            ax.set_title(f"drive ({unit})" if unit else "drive", loc="right", fontsize="medium")
+            _legend(ax)
     for ax in axes[:, 0]:
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
+        if log:
+            ax.set_xscale("log")
+            ax.set_xlim(f[1], f[-1] if band is None else band[1])
         if band is not None:
-            ax.set_xlim(*band)
+            ax.set_xlim(max(band[0], f[1]) if log else band[0], band[1])
+    _legend(axes[0, 0])
     axes[-1, 0].set_xlabel("frequency (Hz)")
     return fig
 

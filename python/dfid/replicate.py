@@ -150,7 +150,8 @@ def replicate(
         Consecutive rejected runs before giving up (status 2).
     callback : callable, optional
         ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
-        ``accepted``, ``drive``, ``response``. Returning True stops the loop after this run
+        ``accepted``, ``clipped`` (the drive played is the clipped proposal), ``drive``,
+        ``response``. Returning True stops the loop after this run
         (status 3), e.g. on an operator's request.
     progress : bool
         One line per run on stderr.
@@ -224,7 +225,13 @@ def replicate(
             flag = "" if ok else "  (rejected: step halved)"
             print(f"[dfid] run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
         if callback is not None:
-            info = {"nee_db": nees[-1], "accepted": ok, "drive": u, "response": y}
+            info = {
+                "nee_db": nees[-1],
+                "accepted": ok,
+                "clipped": bool(clipped) and clipped[-1] == run,
+                "drive": u,
+                "response": y,
+            }
             return bool(callback(run, info))
         return False
 

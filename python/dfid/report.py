@@ -9,9 +9,14 @@ from pathlib import Path
 import numpy as np
 
 from . import plot
+from .config import IDENTIFY
+from .io import atomic_write
 from .session import Session
 
 __all__ = ["write"]
+
+#: Coherence above which an H1 line is trusted (the report's band and faded lines).
+COHERENCE = 0.75
 
 _METRICS = (
     ("nee_db", "NEE (dB)", "{:.2f}"),
@@ -29,8 +34,32 @@ def _float(v) -> float:
     return float(v)  # the manifest spells non-finite values as strings ("inf")
 
 
+def _method_label(session: Session) -> str:
+    from .methods import METHODS
+
+    name = session.manifest["config"].get("method", {}).get("name")
+    return getattr(METHODS.get(name), "name", name or "this session")
+
+
+def _models(session: Session) -> dict:
+    """The session's model, labelled by how it was identified, and those compared with it."""
+    how = session.manifest["config"].get("model", {}).get("identify")
+    label = f"{IDENTIFY[how]} (the model)" if how in IDENTIFY else "the model"
+    return {label: session.model(), **session.compared()}
+
+
+def _nee_curve(session: Session) -> np.ndarray:
+    """The worst output's NEE per run (dB)."""
+    return np.array([max(_float(v) for v in r["metrics"]["nee_db"]) for r in session.runs])
+
+
 def write(session: Session, out: str | Path) -> list[Path]:
     """Write ``summary.md`` and (with matplotlib) the figures of ``session`` into ``out``.
+
+    Sections: how the campaign ended; the replication, NEE per run beside the sessions
+    listed for comparison; the best run's metrics; the identification (the models' NEE on
+    the identification record and, where the target's exact drive is known, on the target,
+    the LMS passes, the H1 coherent band); every run.
 
     Parameters
     ----------
@@ -41,7 +70,7 @@ def write(session: Session, out: str | Path) -> list[Path]:
     Returns
     -------
     list of Path
-        The files written.
+        The files written, ``summary.md`` first.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -55,15 +84,26 @@ def write(session: Session, out: str | Path) -> list[Path]:
         f"Status: **{m['status']}**. {m['message']}",
         "",
     ]
+    for a in m.get("amendments", []):
+        tables = ", ".join(f"[{t}]" for t in a["after"])
+        lines += [f"From run {a['at_run']} on ({a['time']}), a new configuration changed {tables}."]
     if not runs:
         lines.append("No run completed yet.")
     else:
         best = session.best_run()
         final = runs[best]["metrics"]
+        clipped = [r["run"] for r in runs if r.get("clipped")]
+        clip_note = (
+            f" Runs clipped to the drive limits: {', '.join(map(str, clipped))}." if clipped else ""
+        )
         lines += [
             f"{len(runs)} rig runs, {sum(not r['accepted'] for r in runs)} rejected by a step "
-            f"relaxation. The drive to play is run {best}'s (`dfid export {session.path}`).",
+            f"relaxation. The drive to play is run {best}'s (`dfid export {session.path}`)."
+            + clip_note,
             "",
+        ]
+        lines += _replication(session)
+        lines += [
             "## Run " + str(best) + " against the target",
             "",
             "| metric | "
@@ -74,72 +114,216 @@ def write(session: Session, out: str | Path) -> list[Path]:
         for key, label, fmt in _METRICS:
             values = [fmt.format(_float(v)) for v in final[key]]
             lines.append(f"| {label} | " + " | ".join(values) + " |")
+        lines.append("")
+    lines += _identification(session)
+    if runs:
         lines += [
-            "",
             "## Runs",
             "",
-            "| run | accepted | "
+            "| run | accepted | clipped | "
             + " | ".join(f"NEE {n} (dB)" for n in names)
             + " | pseudo-damage |",
-            "|---|---|" + "---|" * len(names) + "---|",
+            "|---|---|---|" + "---|" * len(names) + "---|",
         ]
         for r in runs:
             nee = " | ".join(f"{_float(v):.2f}" for v in r["metrics"]["nee_db"])
             pd = ", ".join(f"{_float(v):.3f}" for v in r["metrics"]["pseudo_damage_ratio"])
-            lines.append(f"| {r['run']} | {'yes' if r['accepted'] else 'no'} | {nee} | {pd} |")
-        if plot.available():
-            files += _figures(session, out, best)
-            lines += ["", "## Figures", ""] + [f"![{f.stem}]({f.name})" for f in files]
+            ok, cut = ("yes" if r["accepted"] else "no"), ("yes" if r.get("clipped") else "")
+            lines.append(f"| {r['run']} | {ok} | {cut} | {nee} | {pd} |")
+        lines.append("")
+    if plot.available():
+        files += _figures(session, out)
+        lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in files]
+    else:
+        lines += ["No figures: `pip install 'dfid[plot]'` and run `dfid report` again."]
     summary = out / "summary.md"
-    summary.write_text("\n".join(lines) + "\n")
+    atomic_write(summary, ("\n".join(lines) + "\n").encode())
     return [summary, *files]
 
 
-def _figures(session: Session, out: Path, best: int) -> list[Path]:
+def _replication(session: Session) -> list[str]:
+    picks = (1, 2, 3, 5, 10)
+    curves = {_method_label(session): _nee_curve(session)}
+    for label, other in session.comparisons().items():
+        if other.runs:
+            curves[label] = _nee_curve(other)
+    lines = [
+        "## Replication (worst output's NEE in dB per rig run; run 0 plays zeros)",
+        "",
+        "| method | " + " | ".join(f"run {i}" for i in picks) + " | last | runs |",
+        "|---|" + "---|" * (len(picks) + 2),
+    ]
+    for label, curve in curves.items():
+        cells = " | ".join(f"{curve[i]:.1f}" if i < curve.size else "" for i in picks)
+        lines.append(f"| {label} | {cells} | {curve[-1]:.1f} | {curve.size - 1} |")
+    return [*lines, ""]
+
+
+def _identification(session: Session) -> list[str]:
+    recorded = session.identification()
+    if recorded is None:
+        return []
+    from .benches import BENCHES
+    from .ident import h1
+    from .metrics import nee_db
+
+    drive, response = recorded
+    fs = session.fs
+    models = _models(session)
+    config = session.manifest["config"]
+    spec = config.get("model", {})
+    how = IDENTIFY[spec.get("identify", "lstsq")]
+    bench = BENCHES.get(config.get("rig", {}).get("bench", ""))
+    what = bench.identification if bench is not None and "drive" not in spec else "the drive given"
+    target = session.target().data
+    exact = session.target_drive()
+    lines = [
+        "## Identification",
+        "",
+        f"Drive: {drive.shape[0] / fs:g} s of {what}. The model: "
+        f"{session.model().n_taps}-tap FIR by {how}"
+        + (f"; beside it, by {', '.join(session.compared())}." if len(models) > 1 else "."),
+        "",
+        "Model output NEE (dB, thesis eq 2.51, worst output):",
+        "",
+        "| model | identification record |"
+        + (" target (exact drive) |" if exact is not None else ""),
+        "|---|---|" + ("---|" if exact is not None else ""),
+    ]
+    for label, model in models.items():
+        row = f"| {label} | {np.max(nee_db(response - model.simulate(drive), response)):.1f} |"
+        if exact is not None:
+            row += f" {np.max(nee_db(target - model.simulate(exact), target)):.1f} |"
+        lines.append(row)
+    lms = next((mod for mod in models.values() if mod.nee_history is not None), None)
+    if lms is not None:
+        passes = lms.nee_history.shape[0]
+        picks = sorted({0, 9, 49, passes - 1} & set(range(passes)))
+        frozen = 10 * np.log10(np.max(lms.nee_history, axis=1))
+        prior = 10 * np.log10(np.max(lms.prior_nee_history, axis=1))
+        lines += [
+            "",
+            "LMS NEE by pass (dB):",
+            "",
+            "| pass | " + " | ".join(str(p + 1) for p in picks) + " |",
+            "|---|" + "---|" * len(picks),
+            "| frozen model | " + " | ".join(f"{frozen[p]:.1f}" for p in picks) + " |",
+            "| a-priori output | " + " | ".join(f"{prior[p]:.1f}" for p in picks) + " |",
+            "",
+            "The a-priori output is what the adapting weights predict one sample ahead; on a "
+            "nonlinear rig it is far better than any frozen linear model, because the weights "
+            "track the local stiffness.",
+        ]
+    frf = h1(drive, response, fs, nperseg=_nperseg(drive))
+    coherent = frf.freqs[frf.coherent(COHERENCE)]
+    band = f"{coherent.min():.1f}-{coherent.max():.1f} Hz" if coherent.size else "none"
+    lines += ["", f"H1 coherence above {COHERENCE}: {band}.", ""]
+    return lines
+
+
+def _nperseg(drive: np.ndarray) -> int:
+    """The identification record's Welch segment: 4096 samples, or an eighth of it."""
+    return min(4096, drive.shape[0] // 8)
+
+
+def _excited_band(drive: np.ndarray, fs: float) -> tuple[float, float]:
+    """Where the identification drive's PSD (the largest input's) is within 40 dB of its
+    peak, in Hz."""
+    from .metrics import welch
+
+    f, p = welch(drive, fs, _nperseg(drive))
+    level = p.max(axis=1)
+    live = np.flatnonzero(level >= 1e-4 * level.max())
+    return float(max(f[live[0]], f[1])), float(f[live[-1]])
+
+
+def _figures(session: Session, out: Path) -> list[Path]:
     m = session.manifest
     names, units = m["outputs"]["names"], m["outputs"]["units"]
+    in_names, in_units = m["inputs"]["names"], m["inputs"]["units"]
     fs = session.fs
     runs = session.runs
-    nee = np.array([[_float(v) for v in r["metrics"]["nee_db"]] for r in runs])
-    peak = np.array([[_float(v) for v in r["metrics"]["peak_error"]] for r in runs])
-    accepted = np.array([r["accepted"] for r in runs])
     target = session.target().data
-    last = session.load_run(best)
-    figures = {
-        "nee_per_run": plot.run_history(nee, accepted, names=names),
-        "max_error": plot.max_error(peak, names=names, units=units),
-        "time_histories": plot.channels(
+    figures = {}
+    if runs:
+        best = session.best_run()
+        nee = np.array([[_float(v) for v in r["metrics"]["nee_db"]] for r in runs])
+        peak = np.array([[_float(v) for v in r["metrics"]["peak_error"]] for r in runs])
+        accepted = np.array([r["accepted"] for r in runs])
+        last = session.load_run(best)
+        figures["nee_per_run"] = plot.run_history(nee, accepted, names=names)
+        others = {k: v for k, v in session.comparisons().items() if v.runs}
+        if others:
+            worst = int(np.argmax(np.sum(target**2, axis=0)))  # the channel with most energy
+            compared = {_method_label(session): (_nee_curve(session), last["response"][:, worst])}
+            for label, o in others.items():
+                response = o.load_run(o.best_run(), error=False)["response"]
+                compared[label] = (_nee_curve(o), response[:, worst])
+            figures["replication"] = plot.comparison(
+                fs,
+                target[:, worst],
+                compared,
+                unit=units[worst],
+                title=f"Replication of the target's {names[worst]}: NEE per run and final errors",
+            )
+        figures["max_error"] = plot.max_error(peak, names=names, units=units)
+        figures["time_histories"] = plot.channels(
             fs, target, last["response"], names=names, units=units, title=f"run {best}"
-        ),
-        "psd": plot.psd(
+        )
+        figures["psd"] = plot.psd(
             fs,
             target,
             last["response"],
             last["drive"],
             names=names,
             units=units,
-            drive_names=m["inputs"]["names"],
-            drive_units=m["inputs"]["units"],
-        ),
-        "model": plot.impulse_response({"model": session.model()}),
-    }
+            drive_names=in_names,
+            drive_units=in_units,
+        )
+    models = _models(session)
+    figures["impulse_response"] = plot.impulse_response(
+        models, output_names=names, input_names=in_names
+    )
     recorded = session.identification()
     if recorded is not None:
         from .ident import h1
 
         drive, response = recorded
-        frf = h1(drive, response, fs, nperseg=min(4096, drive.shape[0] // 8))
+        frf = h1(drive, response, fs, nperseg=_nperseg(drive))
+        band = _excited_band(drive, fs)
         figures["frf"] = plot.frf(
-            {"model": session.model()},
+            models,
             frf,
+            fmax=min(fs / 2, 2 * band[1]),
+            excited=band,
             output_names=names,
-            input_names=m["inputs"]["names"],
+            input_names=in_names,
             output_units=units,
-            input_units=m["inputs"]["units"],
+            input_units=in_units,
+            coherence_min=COHERENCE,
         )
+        lms = {k: v for k, v in models.items() if v.nee_history is not None}
+        for label, model in lms.items():
+            figures["lms_passes"] = plot.nee_history(
+                {
+                    "frozen model after the pass": 10 * np.log10(model.nee_history.max(axis=1)),
+                    "a-priori output during the pass": 10
+                    * np.log10(model.prior_nee_history.max(axis=1)),
+                },
+                title=f"{label} identification: worst output's NEE per pass",
+            )
+        exact = session.target_drive()
+        if exact is not None:
+            figures["validation"] = plot.time_histories(
+                fs,
+                target[:, 0],
+                {label: mod.simulate(exact)[:, 0] for label, mod in models.items()},
+                unit=units[0],
+                title=f"Models driven by the target's exact drive ({names[0]})",
+            )
     files = []
     for name, fig in figures.items():
         path = out / f"{name}.png"
-        fig.savefig(path, dpi=110)
+        atomic_write(path, lambda fh, fig=fig: fig.savefig(fh, dpi=110, format="png"))
         files.append(path)
     return files

@@ -89,6 +89,10 @@ def _all(v, test) -> bool:
     return all(test(x) for x in (v if isinstance(v, list) else [v]))
 
 
+def _unit(v) -> str | None:
+    return None if 0 < v <= 1 else f"must be in (0, 1], got {v}"
+
+
 def _factory(v) -> str | None:
     module, _, name = str(v).partition(":")
     return None if module and name else f"must read 'module:function', got {v!r}"
@@ -141,6 +145,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
         "seed": Key("int", "Seed of a bench's identification drive.", 7, check=_at_least(0)),
         "passes": Key("int", "LMS passes over the identification record.", 20, check=_at_least(1)),
+        "safety": Key(
+            "float",
+            "LMS step as a fraction of its stability bound (eq 2.28), in (0, 1].",
+            0.5,
+            check=_unit,
+        ),
+        "compare": Key(
+            "strs",
+            "Also identify by these methods, for the report's comparison (not used to drive).",
+            "none",
+            choices=("lstsq", "lms"),
+        ),
         "ridge": Key(
             "float",
             "Least-squares ridge relative to the drive's energy.",
@@ -223,6 +239,9 @@ def _type_error(kind: str, v) -> str | None:
         return None if isinstance(v, bool) else f"must be true or false, got {v!r}"
     if kind == "str":
         return None if isinstance(v, str) else f"must be a string, got {v!r}"
+    if kind == "strs":
+        ok = isinstance(v, list) and all(isinstance(x, str) for x in v)
+        return None if ok else f"must be a list of strings, got {v!r}"
     if kind == "table":
         return None if isinstance(v, dict) else "must be a table"
     if kind == "floats":
@@ -256,10 +275,12 @@ def _check_keys(source: str, table: str, values: dict, keys: dict[str, Key]) -> 
             raise _unknown(source, table, key, keys)
         spec = keys[key]
         problem = _type_error(spec.kind, v)
-        if problem is None and spec.choices and v not in spec.choices:
-            close = difflib.get_close_matches(str(v), [str(c) for c in spec.choices], n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            problem = f"{v!r} is not one of {', '.join(map(str, spec.choices))}{hint}"
+        for item in (v if spec.kind == "strs" else [v]) if problem is None else []:
+            if spec.choices and item not in spec.choices:
+                close = difflib.get_close_matches(str(item), [str(c) for c in spec.choices], n=1)
+                hint = f"; did you mean {close[0]!r}?" if close else ""
+                problem = f"{item!r} is not one of {', '.join(map(str, spec.choices))}{hint}"
+                break
         if problem is None and spec.check is not None:
             problem = spec.check(v)
         if problem is not None:
@@ -382,13 +403,16 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
     else:
         if kind == "factory" and "drive" not in model:
             raise ConfigError(source, "model", "", "a factory rig needs file or drive")
+        if kind == "acoustic" and "compare" in model:
+            raise ConfigError(source, "model", "compare", "applies to a bench or a [model] drive")
         if kind == "acoustic" and "drive" in model:
             raise ConfigError(source, "model", "drive", "the acoustic room is identified by chirps")
-        lms = model.get("identify", "lstsq") == "lms"
-        if "passes" in model and not lms:
-            raise ConfigError(source, "model", "passes", "applies with identify = 'lms'")
-        if "ridge" in model and lms:
-            raise ConfigError(source, "model", "ridge", "applies with identify = 'lstsq'")
+        used = {model.get("identify", "lstsq"), *model.get("compare", [])}
+        if model.get("identify", "lstsq") in model.get("compare", []):
+            raise ConfigError(source, "model", "compare", "names the identify method itself")
+        for key, how in (("passes", "lms"), ("safety", "lms"), ("ridge", "lstsq")):
+            if key in model and how not in used:
+                raise ConfigError(source, "model", key, f"applies when {how!r} identifies")
         for key in ("seconds", "seed"):
             if key in model and "drive" in model:
                 raise ConfigError(
@@ -486,6 +510,7 @@ def _show(v: object, literal_strings: bool) -> str:
 
 _KIND_WORDS = {
     "floats": "number, or list (per channel)",
+    "strs": "list of str",
     "interval": "[low, high]",
     "intervals": "list of [start, end]",
 }

@@ -7,6 +7,9 @@ A session folder holds::
     config.toml          the configuration it was started from (when there was one)
     target.npz           the target (dfid.io NPZ)
     model.npz            the FIR model (taps, fs)
+    identification.npz   the identification drive and response (when identified)
+    target_drive.npz     the drive that makes the target exactly (a bench's service target)
+    compare-lms.npz      models identified beside the model, for the report
     runs/run-0003.npz    per rig run: drive and response (the error is target - response)
 
 Every file is written atomically (:func:`dfid.io.atomic_write`: temporary file, fsync,
@@ -44,7 +47,7 @@ from .metrics import Criterion, TargetMetrics
 from .replicate import ReplicationResult, replicate
 from .rig import Rig, channels_of
 
-__all__ = ["ReplayRig", "Session", "run", "start", "stop_on_interrupt"]
+__all__ = ["ReplayRig", "Session", "run", "stop_on_interrupt"]
 
 FORMAT = "dfid-session"
 VERSION = 1
@@ -127,6 +130,8 @@ class Session:
         config_dir: str | os.PathLike | None = None,
         acquisitions: int = 0,
         identification: tuple[np.ndarray, np.ndarray] | None = None,
+        target_drive: np.ndarray | None = None,
+        compared: dict[str, FirModel] | None = None,
     ) -> Session:
         """Start a session in ``path`` (created; it must not hold a session already).
 
@@ -148,6 +153,10 @@ class Session:
             simulated rig draws the same noise.
         identification : (ndarray, ndarray), optional
             The identification drive and response, kept for the report's FRF and coherence.
+        target_drive : ndarray, shape (samples, n_inputs), optional
+            The drive that makes the target exactly, where it is known (to validate models).
+        compared : dict of str to FirModel, optional
+            Models identified beside ``model`` by other methods, for the report.
 
         Returns
         -------
@@ -166,6 +175,22 @@ class Session:
             drive, response = identification
             atomic_write(path / "identification.npz", _npz_bytes(drive=drive, response=response))
             files.append("identification.npz")
+        if target_drive is not None:
+            atomic_write(path / "target_drive.npz", _npz_bytes(drive=target_drive))
+            files.append("target_drive.npz")
+        labels = {}
+        for label, other in (compared or {}).items():
+            name = f"compare-{len(labels)}.npz"
+            histories = {
+                k: v
+                for k in ("nee_history", "prior_nee_history")
+                if (v := getattr(other, k)) is not None
+            }
+            atomic_write(
+                path / name, _npz_bytes(taps=other.taps, fs=np.float64(other.fs), **histories)
+            )
+            files.append(name)
+            labels[label] = name
         manifest = {
             "format": FORMAT,
             "version": VERSION,
@@ -177,6 +202,7 @@ class Session:
             "inputs": {"names": list(rig.input_names), "units": list(rig.input_units)},
             "outputs": {"names": list(rig.output_names), "units": list(rig.output_units)},
             "files": {name: _sha256(path / name) for name in files},
+            "compared": labels,
             "acquisitions_before_runs": int(acquisitions),
             "status": "running",
             "message": "",
@@ -220,6 +246,58 @@ class Session:
         for rec in manifest["runs"]:
             session._verify(rec["file"], rec["sha256"])
         return session
+
+    @classmethod
+    def discard(cls, path: str | os.PathLike, *, recorded_runs: bool = False) -> bool:
+        """Delete the session in ``path`` (its files only), if it has no recorded run: then
+        nothing is lost, since it holds only what its next start rebuilds.
+
+        Parameters
+        ----------
+        path : path
+        recorded_runs : bool
+            Delete it even with recorded runs (the demo replacing its own session).
+
+        Returns
+        -------
+        bool
+            Whether there was one to delete.
+
+        Raises
+        ------
+        SessionError
+            The session has recorded runs (resume it), another process holds it, or the
+            folder holds something that is not a session.
+        """
+        path = Path(path)
+        if not (path / "manifest.json").exists():
+            return False
+        try:
+            manifest = json.loads((path / "manifest.json").read_text())
+        except json.JSONDecodeError as exc:
+            raise SessionError(f"{path}/manifest.json is damaged: {exc}") from None
+        if manifest.get("format") != FORMAT:
+            raise SessionError(f"{path} holds a manifest.json that is not a dfid session's")
+        if manifest.get("runs") and not recorded_runs:
+            raise SessionError(
+                f"{path} already holds a session with {len(manifest['runs'])} recorded runs; "
+                f"go on with: dfid resume {path} (or choose another folder)"
+            )
+        session = cls(path, manifest)
+        with session.writing():
+            (path / "manifest.json").unlink()  # first: from here on it is no session
+            names = [*manifest.get("files", {}), "config.toml"]
+            names += [rec.get("file", "") for rec in manifest.get("runs", [])]
+            root = path.resolve()
+            for name in names:
+                f = (path / name).resolve()
+                if f.parent in (root, root / "runs"):  # never outside, whatever it lists
+                    f.unlink(missing_ok=True)
+        (path / ".lock").unlink(missing_ok=True)
+        for folder in (path / "runs", path):  # left only if something else is in them
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()
+        return True
 
     @contextmanager
     def writing(self):
@@ -280,6 +358,22 @@ class Session:
         with np.load(self.path / "model.npz", allow_pickle=False) as z:
             return FirModel(z["taps"], float(z["fs"]))
 
+    def target_drive(self) -> np.ndarray | None:
+        """The drive that makes the target exactly, when the session knows it."""
+        if "target_drive.npz" not in self.manifest["files"]:
+            return None
+        with np.load(self.path / "target_drive.npz", allow_pickle=False) as z:
+            return z["drive"]
+
+    def compared(self) -> dict[str, FirModel]:
+        """The models identified beside the session's model, by label."""
+        out = {}
+        for label, name in self.manifest.get("compared", {}).items():
+            with np.load(self.path / name, allow_pickle=False) as z:
+                histories = {k: z[k] for k in ("nee_history", "prior_nee_history") if k in z}
+                out[label] = FirModel(z["taps"], float(z["fs"]), **histories)
+        return out
+
     def identification(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The identification drive and response, when the session keeps them."""
         if "identification.npz" not in self.manifest["files"]:
@@ -309,6 +403,23 @@ class Session:
         if not accepted:
             raise SessionError(f"{self.path} has no completed run yet")
         return accepted[-1]
+
+    def exportable_run(self) -> int:
+        """:meth:`best_run`, refusing run 0: it plays the initial (zero) drive, which no
+        one means to export.
+
+        Raises
+        ------
+        SessionError
+            No run after the first was accepted.
+        """
+        best = self.best_run()
+        if best == 0:
+            raise SessionError(
+                f"{self.path} has no accepted run after run 0 (the zero drive): nothing to "
+                f"export; status {self.manifest['status']}: {self.manifest['message']}"
+            )
+        return best
 
     def drive(self, index: int | None = None) -> TimeHistory:
         """A run's drive (default :meth:`best_run`) with the rig's input names and units.
@@ -353,10 +464,64 @@ class Session:
                 "file": name,
                 "sha256": digest,
                 "accepted": bool(info["accepted"]),
+                "clipped": bool(info.get("clipped", False)),
                 "metrics": _jsonable(scoring.summary(response)),
             }
         )
         self._save_manifest()
+
+    def fail(self, reason: str, *, status: str = "failed") -> None:
+        """Record that the campaign stopped on an error (resumable from its last run).
+
+        Parameters
+        ----------
+        reason : str
+        status : str
+            ``"failed"``, or ``"stopped"`` for an operator's interrupt.
+        """
+        self.manifest["status"] = status
+        self.manifest["message"] = reason
+        self._save_manifest()
+
+    def add_comparison(self, label: str, folder: str) -> None:
+        """List a session made for comparison (a folder inside this one) for the report.
+
+        Parameters
+        ----------
+        label : str
+            Its method's name.
+        folder : str
+            Relative to this session's folder.
+        """
+        with self.writing():
+            self.manifest.setdefault("comparisons", {})[label] = folder
+            self._save_manifest()
+
+    def comparisons(self) -> dict[str, Session]:
+        """The sessions listed by :meth:`add_comparison`, opened, by label."""
+        listed = self.manifest.get("comparisons", {})
+        return {label: Session.open(self.path / folder) for label, folder in listed.items()}
+
+    def amend(self, record: dict, config: dict, text: str, config_dir: os.PathLike) -> None:
+        """Replace the configuration for the runs to come, recording the change.
+
+        Parameters
+        ----------
+        record : dict
+            What changed (kept in ``amendments``).
+        config : dict
+            The new configuration.
+        text : str
+            Its file's text, kept as ``config.toml``.
+        config_dir : path
+            Where its relative paths start.
+        """
+        with self.writing():
+            atomic_write(self.path / "config.toml", text.encode())
+            self.manifest.setdefault("amendments", []).append(_jsonable(record))
+            self.manifest["config"] = _jsonable(config)
+            self.manifest["config_dir"] = str(Path(config_dir).resolve())
+            self._save_manifest()
 
     def finish(self, result: ReplicationResult, stopped: bool) -> None:
         """Record how the replication ended.
@@ -412,46 +577,6 @@ class ReplayRig:
         if hasattr(self.rig, "acquisitions"):
             self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i
         return self.rig.run(drive)
-
-
-def start(
-    config, folder: str | os.PathLike, config_text: str | None = None, *, progress: bool = False
-):
-    """Build what ``config`` describes and create its session in ``folder``.
-
-    Makes the rig, reads or records the target, reads or identifies the model on the rig,
-    then creates the session (the rig's acquisition count is recorded for resuming).
-
-    Parameters
-    ----------
-    config : dfid.config.Config
-    folder : path
-    config_text : str, optional
-        The configuration file's text, kept as ``config.toml``.
-    progress : bool
-        Progress bars during identification (on a terminal).
-
-    Returns
-    -------
-    session : Session
-    rig : Rig
-        The rig, ready for :func:`run`.
-    """
-    rig = config.rig()
-    target = config.target(rig)
-    model = config.model(rig, progress=progress)
-    session = Session.create(
-        folder,
-        rig=rig,
-        target=target,
-        model=model,
-        config=config.raw,
-        config_text=config_text,
-        config_dir=config.base,
-        acquisitions=getattr(rig, "acquisitions", 0),
-        identification=config.identification,
-    )
-    return session, rig
 
 
 @contextmanager
@@ -529,16 +654,23 @@ def run(
         return bool(stop_requested)
 
     with session.writing():
-        result = replicate(
-            replay,
-            target.data,
-            method,
-            iterations,
-            limits=limits,
-            clip=clip,
-            stop=stop,
-            callback=callback,
-            **options,
-        )
+        try:
+            result = replicate(
+                replay,
+                target.data,
+                method,
+                iterations,
+                limits=limits,
+                clip=clip,
+                stop=stop,
+                callback=callback,
+                **options,
+            )
+        except KeyboardInterrupt:
+            session.fail("interrupted", status="stopped")
+            raise
+        except Exception as exc:
+            session.fail(f"{type(exc).__name__}: {exc}")
+            raise
         session.finish(result, stopped=result.status == 3)
     return result

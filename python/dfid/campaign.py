@@ -1,0 +1,245 @@
+"""Campaigns: a configuration played into a session folder. The one path that
+``dfid replicate``, ``dfid resume`` and ``dfid demo`` share; the CLI only parses arguments
+and prints.
+
+A campaign never leaves a folder stuck: everything that can be checked is checked before the
+session exists (:mod:`dfid.schema`, then the method against the identified model); a session
+with no recorded run is replaced by the next :func:`start` in its folder; a campaign that
+fails is marked *failed* with its reason, and :func:`resume` goes on from its last run.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import sys
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+from . import session as sessions
+from .config import Config
+from .progress import ProgressBar
+from .replicate import ConvergenceWarning, ReplicationResult
+from .rig import Rig
+from .schema import ConfigError
+from .session import Session
+
+__all__ = ["AMENDABLE", "amend", "go", "resume_config", "start"]
+
+#: The tables ``dfid resume --config`` may change: the budget, the stop criteria, the limits.
+AMENDABLE = ("run", "stop", "limits")
+
+
+def start(
+    config: Config,
+    folder: str | os.PathLike,
+    config_text: str | None = None,
+    *,
+    progress: bool = False,
+    say: Callable[[str], None] | None = None,
+) -> tuple[Session, Rig]:
+    """Build what ``config`` describes and create its session in ``folder``.
+
+    The rig is made, the target read or recorded, the model read or identified, and the
+    method built over it, all before the session is created, so a mistake found on the way
+    leaves nothing behind. A session in ``folder`` that has no recorded run (a campaign
+    that failed before its first run, or was killed during identification) is replaced.
+
+    Parameters
+    ----------
+    config : Config
+    folder : path
+    config_text : str, optional
+        The configuration file as written, kept as ``config.toml``.
+    progress : bool
+        Progress bars during identification (on a terminal).
+    say : callable, optional
+        ``say(text)`` for what is happening.
+
+    Returns
+    -------
+    session : Session
+    rig : Rig
+        Ready for :func:`go`.
+
+    Raises
+    ------
+    SessionError
+        ``folder`` holds a session with recorded runs (resume it), or one in use.
+    """
+    folder = Path(folder)
+    if Session.discard(folder) and say is not None:
+        say(f"replacing the session in {folder}, which has no recorded run")
+    rig = config.rig()
+    target = config.target(rig)
+    model = config.model(rig, progress=progress)
+    config.method(model)
+    config.limits()
+    session = Session.create(
+        folder,
+        rig=rig,
+        target=target,
+        model=model,
+        config=config.raw,
+        config_text=config_text,
+        config_dir=config.base,
+        acquisitions=getattr(rig, "acquisitions", 0),
+        identification=config.identification,
+        target_drive=config.target_drive,
+        compared=config.compared,
+    )
+    return session, rig
+
+
+def go(
+    session: Session,
+    config: Config,
+    *,
+    rig: Rig | None = None,
+    iterations: int | None = None,
+    progress: bool | None = None,
+    verbose: bool = False,
+    stop_requested: list | None = None,
+) -> ReplicationResult:
+    """Replicate the session's target as ``config`` says, from where the session stands.
+
+    Parameters
+    ----------
+    session : Session
+    config : Config
+    rig : Rig, optional
+        Default: a new one from ``config``.
+    iterations : int, optional
+        Rig runs in total (default ``[run] iterations``).
+    progress : bool, optional
+        A progress bar over the runs with the worst NEE (default: on a terminal).
+    verbose : bool
+        Without a bar, a line per run on stderr.
+    stop_requested : list, optional
+        Stop after the current run once non-empty (:func:`dfid.session.stop_on_interrupt`).
+
+    Returns
+    -------
+    ReplicationResult
+
+    Raises
+    ------
+    Exception
+        Whatever stopped the campaign; a failure during the runs marks the session
+        *failed* with the reason (:func:`dfid.session.run`).
+    """
+    rig = config.rig() if rig is None else rig
+    method = config.method(session.model())
+    if config.align:
+        from .acoustic import AlignedRig
+
+        rig = AlignedRig(rig, session.model())
+    limits, clip = config.limits()
+    options = config.run_options
+    configured = options.pop("iterations")
+    budget = configured if iterations is None else iterations
+    bar = ProgressBar(budget, "run", enabled=progress)
+    relaxed = [0]
+
+    def on_run(run: int, info: dict) -> None:
+        relaxed[0] += not info["accepted"]
+        worst = max(float(v) for v in info["nee_db"])
+        note = f", {relaxed[0]} relaxed" if relaxed[0] else ""
+        clipped = ", clipped" if info.get("clipped") else ""
+        bar.update(run + 1, f"NEE {worst:7.2f} dB{note}{clipped}")
+        if verbose and not bar.enabled:
+            flag = "" if info["accepted"] else " (rejected, step halved)"
+            print(f"dfid: run {run:4d}  NEE {worst:8.2f} dB{flag}{clipped}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)  # the result's message says it
+        try:
+            return sessions.run(
+                session,
+                rig,
+                method,
+                iterations=budget,
+                limits=limits,
+                clip=clip,
+                stop=config.criterion(),
+                on_run=on_run,
+                stop_requested=stop_requested,
+                **options,
+            )
+        finally:
+            bar.close()
+
+
+def resume_config(session: Session) -> Config:
+    """The configuration ``session`` was started (or last amended) with.
+
+    Parameters
+    ----------
+    session : Session
+
+    Raises
+    ------
+    SessionError
+        The session was not started from a configuration.
+    """
+    from .exceptions import SessionError
+
+    raw = session.manifest["config"]
+    if not raw:
+        raise SessionError(f"{session.path} was not started from a configuration")
+    base = Path(session.manifest["config_dir"] or session.path)
+    return Config(raw, base, str(session.path / "config.toml"))
+
+
+def amend(session: Session, config: Config, text: str) -> list[str]:
+    """Let ``config`` replace the session's configuration for the runs still to come.
+
+    Only :data:`AMENDABLE` tables may differ: the rig, the target, the model and the method
+    are what the recorded runs were made with. The change is recorded in the manifest
+    (``amendments``: when, at which run, the tables before and after) and the new file is
+    kept as ``config.toml``.
+
+    Parameters
+    ----------
+    session : Session
+    config : Config
+        The new configuration (already checked against the schema).
+    text : str
+        Its file's text.
+
+    Returns
+    -------
+    list of str
+        The tables that changed.
+
+    Raises
+    ------
+    ConfigError
+        A table outside :data:`AMENDABLE` differs.
+    """
+    old = resume_config(session).raw
+    new = config.raw
+    for table in sorted(set(old) | set(new)):
+        if table not in AMENDABLE and old.get(table, {}) != new.get(table, {}):
+            raise ConfigError(
+                config.source,
+                table,
+                "",
+                f"differs from the session's; resuming may change only "
+                f"{', '.join(f'[{t}]' for t in AMENDABLE)} (start a new session for the rest)",
+            )
+    changed = [t for t in AMENDABLE if old.get(t, {}) != new.get(t, {})]
+    if changed:
+        session.amend(
+            {
+                "time": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+                "at_run": len(session.runs),
+                "before": {t: old.get(t, {}) for t in changed},
+                "after": {t: new.get(t, {}) for t in changed},
+            },
+            new,
+            text,
+            config.base,
+        )
+    return changed

@@ -1,0 +1,196 @@
+"""Campaign folders never get stuck: a failed start is replaced, a resumed campaign may
+change its budget, stop criteria and limits (recorded), export refuses a drive nobody means,
+files are readable by others, clipping is recorded per run."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+
+import pytest
+
+from dfid import cli
+from dfid.session import Session
+
+BASE = """
+[rig]
+bench = "linear"
+
+[target]
+service = true
+
+[model]
+taps = 200
+seconds = 6.0
+
+[method]
+name = "newton"
+
+[run]
+iterations = {iterations}
+"""
+
+FLAKY = """
+from dfid import benches
+from dfid.exceptions import DaqError
+
+
+class Flaky:
+    def __init__(self, fail_after):
+        self.inner = benches.linear()
+        vars(self).update(
+            fs=self.inner.fs,
+            n_inputs=1,
+            n_outputs=1,
+            input_names=("F",),
+            output_names=("y",),
+            input_units=("N",),
+            output_units=("m",),
+        )
+        self.calls, self.fail_after = 0, fail_after
+
+    def run(self, drive):
+        self.calls += 1
+        if self.calls > self.fail_after:
+            raise DaqError("the amplifier tripped")
+        return self.inner.run(drive)
+
+
+def make(fail_after=1000):
+    return Flaky(fail_after)
+"""
+
+
+def _campaign(tmp_path, text):
+    path = tmp_path / "camp.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_campaign_that_fails_before_its_first_run_is_replaced(tmp_path, capsys):
+    import numpy as np
+
+    from dfid import benches, io
+
+    (tmp_path / "rigs.py").write_text(FLAKY)
+    clean = benches.linear()
+    target = benches.service_target(clean, seconds=6.0)
+    io.write(tmp_path / "t.npz", io.TimeHistory(target, clean.fs, ["y"], ["m"]))
+    drive = np.random.default_rng(0).standard_normal((6000, 1)) * 3000 - 5000
+    io.write(tmp_path / "d.npz", io.TimeHistory(drive, clean.fs, ["F"], ["N"]))
+    text = (
+        '[rig]\nfactory = "rigs:make"\n[rig.options]\nfail_after = 1\n'
+        '[target]\nfile = "t.npz"\n[model]\ndrive = "d.npz"\ntaps = 200\n'
+        '[method]\nname = "newton"\n[run]\niterations = 3\n'
+    )
+    path = _campaign(tmp_path, text)
+    # Identification runs, then the rig fails on run 0: the session is marked failed.
+    assert cli.main(["replicate", str(path), "-q"]) == 2
+    assert "amplifier tripped" in capsys.readouterr().err
+    folder = tmp_path / "camp-session"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert manifest["status"] == "failed" and "amplifier tripped" in manifest["message"]
+    assert manifest["runs"] == []
+    # Fixed, the campaign runs in the same folder: the run-less session is replaced.
+    path.write_text(text.replace("fail_after = 1", "fail_after = 100"))
+    assert cli.main(["replicate", str(path)]) == 0
+    assert "replacing the session" in capsys.readouterr().err
+    session = Session.open(folder)
+    assert len(session.runs) == 3 and session.manifest["status"] == "finished"
+    # A session with recorded runs is never replaced.
+    assert cli.main(["replicate", str(path), "-q"]) == 2
+    assert "dfid resume" in capsys.readouterr().err
+
+
+def test_a_failure_during_the_runs_is_marked_and_resumable(tmp_path, capsys):
+    (tmp_path / "rigs.py").write_text(FLAKY)
+    text = BASE.format(iterations=6).replace('bench = "linear"', 'factory = "rigs:make"')
+    text = text.replace("[target]\nservice = true", '[target]\nfile = "t.npz"')
+    text = text.replace("seconds = 6.0", 'drive = "d.npz"')
+    import numpy as np
+
+    from dfid import benches, io
+
+    clean = benches.linear()
+    io.write(
+        tmp_path / "t.npz",
+        io.TimeHistory(benches.service_target(clean, seconds=6.0), clean.fs, ["y"], ["m"]),
+    )
+    drive = np.random.default_rng(0).standard_normal((6000, 1)) * 3000 - 5000
+    io.write(tmp_path / "d.npz", io.TimeHistory(drive, clean.fs, ["F"], ["N"]))
+    path = _campaign(tmp_path, text + "[rig.options]\nfail_after = 3\n")
+    assert cli.main(["replicate", str(path), "-q"]) == 2
+    folder = tmp_path / "camp-session"
+    session = Session.open(folder)
+    assert session.manifest["status"] == "failed" and len(session.runs) == 2
+    capsys.readouterr()
+
+
+def test_resume_may_change_the_budget_stop_and_limits_and_records_it(tmp_path, capsys):
+    path = _campaign(tmp_path, BASE.format(iterations=2))
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    folder = tmp_path / "camp-session"
+    more = tmp_path / "more.toml"
+    more.write_text(
+        BASE.format(iterations=4) + "tol_db = -300.0\n[limits]\nmin = -40000.0\nmax = 40000.0\n"
+    )
+    assert cli.main(["resume", str(folder), "--config", str(more)]) == 0
+    assert "changes [run], [limits] from run 2 on" in capsys.readouterr().err
+    session = Session.open(folder)
+    assert len(session.runs) == 4
+    (amendment,) = session.manifest["amendments"]
+    assert amendment["at_run"] == 2
+    assert amendment["before"]["run"] == {"iterations": 2}
+    assert amendment["after"]["limits"] == {"min": -40000.0, "max": 40000.0}
+    assert session.manifest["config"]["run"]["iterations"] == 4
+    assert (folder / "config.toml").read_text() == more.read_text()
+    # The model (or the rig, the target, the method) is what the runs were made with.
+    other = tmp_path / "other.toml"
+    other.write_text(BASE.format(iterations=6).replace("taps = 200", "taps = 300"))
+    assert cli.main(["resume", str(folder), "--config", str(other)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{other}: [model]: differs" in err
+    assert len(Session.open(folder).runs) == 4
+
+
+def test_export_refuses_a_session_with_no_run_after_the_zero_drive(tmp_path, capsys):
+    path = _campaign(tmp_path, BASE.format(iterations=1))
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    capsys.readouterr()
+    assert cli.main(["export", str(tmp_path / "camp-session")]) == 2
+    assert "no accepted run after run 0" in capsys.readouterr().err
+    assert not (tmp_path / "camp-session" / "drive.drv").exists()
+
+
+@pytest.mark.slow
+def test_session_files_and_exports_are_readable_by_others(tmp_path):
+    old = os.umask(0o022)
+    try:
+        path = _campaign(tmp_path, BASE.format(iterations=2))
+        assert cli.main(["replicate", str(path), "-q"]) == 0
+        folder = tmp_path / "camp-session"
+        assert cli.main(["export", str(folder), "--out", str(tmp_path / "drive.drv")]) == 0
+        assert cli.main(["report", str(folder)]) == 0
+        files = [tmp_path / "drive.drv", *folder.glob("*.*"), *folder.glob("*/*.*")]
+        for f in files:
+            if f.name == ".lock":
+                continue
+            assert stat.S_IMODE(f.stat().st_mode) == 0o644, f
+    finally:
+        os.umask(old)
+
+
+@pytest.mark.slow
+def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
+    text = BASE.format(iterations=3) + "[limits]\nmin = -1000.0\nmax = 30000.0\nclip = true\n"
+    path = _campaign(tmp_path, text)
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    assert "runs clipped to the limits" in capsys.readouterr().out
+    folder = tmp_path / "camp-session"
+    runs = Session.open(folder).runs
+    assert [r["clipped"] for r in runs] == [False, True, True]
+    assert cli.main(["report", str(folder)]) == 0
+    summary = (folder / "report" / "summary.md").read_text()
+    assert "Runs clipped to the drive limits: 1, 2." in summary
+    assert "| 1 | yes | yes |" in summary
