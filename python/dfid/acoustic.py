@@ -28,7 +28,7 @@ from .ident import FirModel, Frf
 from .limits import DriveLimits
 from .metrics import nee_db, spectral_nee_db
 from .replicate import ReplicationResult, replicate
-from .rig import ModelRig, Rig, channels_of
+from .rig import ModelRig, Rig, StandIn
 from .signals import chirp, taper
 
 __all__ = [
@@ -381,7 +381,7 @@ def model_in_the_loop(
     return _scored(rep, chosen, measured, model, d, float(rig.fs), band)
 
 
-class AlignedRig:
+class AlignedRig(StandIn):
     """A rig whose every measurement is aligned to the model's prediction of its drive.
 
     Used by :func:`measured_in_the_loop`; the delay of each acquisition is in ``lags``.
@@ -403,7 +403,7 @@ class AlignedRig:
         self.model = model
         self.max_lag = positive_float(max_lag, "max_lag")
         self.drift = bool(drift)
-        vars(self).update(channels_of(rig))
+        super().__init__(rig)
         self.lags: list[float] = []
         self.drifts: list[float] = []
 
@@ -414,8 +414,9 @@ class AlignedRig:
         ----------
         drive : array_like, shape (samples, n_inputs)
         """
-        y = as_signal(self.rig.run(drive), "response", self.n_outputs)
-        predicted = self.model.simulate(drive)
+        u = as_signal(drive, "drive", self.n_inputs)
+        y = as_signal(self.rig.run(u), "response", self.n_outputs)
+        predicted = self.model.simulate(u)
         if not np.any(predicted) or not np.any(y):
             self.lags.append(0.0)
             self.drifts.append(0.0)

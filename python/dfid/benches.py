@@ -22,7 +22,7 @@ import scipy.signal
 from ._arrays import positive_float, positive_int, rng_from
 from .exceptions import ParameterError
 from .plants import FeedbackChannel, PiecewiseLinear, Plant, Polynomial
-from .rig import SimulatedRig
+from .rig import Rig, SimulatedRig
 from .seven_post import identification_drive as seven_post_identification_drive
 from .seven_post import road_load, seven_post
 from .signals import iso8608_road, taper, white_pink_noise
@@ -395,7 +395,7 @@ def _quarter_car_drive(seconds: float, seed: int) -> np.ndarray:
     return np.column_stack([force[:, 0], road[:, 0]])
 
 
-def _white_drive(rig: SimulatedRig, seconds: float, seed: int) -> np.ndarray:
+def _white_drive(rig: Rig, seconds: float, seed: int) -> np.ndarray:
     """Unit-RMS white noise on every input, tapered over 0.5 s."""
     n = int(round(positive_float(seconds, "seconds") * rig.fs))
     return taper(rng_from(seed).standard_normal((n, rig.n_inputs)), rig.fs, 0.5)
@@ -423,13 +423,13 @@ class Bench:
 
     make: Callable[..., SimulatedRig]
     identification: str
-    drive: Callable[[SimulatedRig, float, int], np.ndarray]
+    drive: Callable[[Rig, float, int], np.ndarray]
     seconds: float
     ridge: float = 1e-9
     service: bool = True
 
 
-def _spring_drive(rig: SimulatedRig, seconds: float, seed: int) -> np.ndarray:
+def _spring_drive(rig: Rig, seconds: float, seed: int) -> np.ndarray:
     return spring_identification_drive(seconds, seed, fs=rig.fs)
 
 

@@ -36,7 +36,7 @@ def start(
     folder: str | os.PathLike,
     config_text: str | None = None,
     *,
-    progress: bool = False,
+    progress: bool | None = False,
     say: Callable[[str], None] | None = None,
 ) -> tuple[Session, Rig]:
     """Build what ``config`` describes and create its session in ``folder``.
@@ -52,8 +52,8 @@ def start(
     folder : path
     config_text : str, optional
         The configuration file as written, kept as ``config.toml``.
-    progress : bool
-        Progress bars during identification (on a terminal).
+    progress : bool, optional
+        Progress bars during identification (None: on a terminal).
     say : callable, optional
         ``say(text)`` for what is happening.
 
@@ -73,7 +73,7 @@ def start(
         say(f"replacing the session in {folder}, which has no recorded run")
     rig = config.rig()
     target = config.target(rig)
-    model = config.model(rig, progress=progress)
+    model = config.model(rig, progress=progress is not False)
     config.method(model)
     config.limits()
     session = Session.create(

@@ -302,7 +302,8 @@ class Config:
         spec = self._table("stop")
         if not spec:
             return None
-        return Criterion(**{k: (tuple(v) if k == "band" else v) for k, v in spec.items()})
+        options: dict = {k: (tuple(v) if k == "band" else v) for k, v in spec.items()}
+        return Criterion(**options)
 
 
 def load(path: str | Path) -> Config:

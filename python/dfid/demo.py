@@ -102,9 +102,9 @@ def run(
     runs = {"newton": newton_runs, "pt": pt_runs}
     raw = tomllib.loads(config_text())
     raw["rig"]["bench"] = bench
-    for key, value in (("taps", taps), ("passes", passes), ("seed", seed)):
-        if value is not None:
-            raw["model"][key] = value
+    for key, given in (("taps", taps), ("passes", passes), ("seed", seed)):
+        if given is not None:
+            raw["model"][key] = given
     if seed is not None:
         raw["target"]["seed"] = seed
     raw["run"]["iterations"] = runs[methods[0]] + 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Literal, overload
 
 import numpy as np
 
@@ -71,6 +72,16 @@ class FirModel:
     @property
     def n_taps(self) -> int:
         return self.taps.shape[2]
+
+    @overload
+    def simulate(
+        self, drive: object, zi: object | None = None, *, return_state: Literal[False] = False
+    ) -> np.ndarray: ...
+
+    @overload
+    def simulate(
+        self, drive: object, zi: object | None = None, *, return_state: Literal[True]
+    ) -> tuple[np.ndarray, np.ndarray]: ...
 
     def simulate(
         self, drive: object, zi: object | None = None, *, return_state: bool = False
@@ -224,7 +235,7 @@ def lms(
             raise ParameterError(f"safety must be in (0, 1], got {safety}")
         mu = safety if normalized else safety * _core.lms_step_bound(u, taps)
     mu = positive_float(mu, "mu")
-    w = None
+    w: np.ndarray | None = None
     if initial is not None:
         w = np.ascontiguousarray(initial.taps)
         if w.shape != (y.shape[1], u.shape[1], taps):
@@ -236,15 +247,17 @@ def lms(
     from .progress import ProgressBar
 
     bar = ProgressBar(passes, "LMS pass")
-    priors, frozens = [], []
+    priors: list[np.ndarray] = []
+    frozens: list[np.ndarray] = []
     for p in range(passes):
-        w, prior, frozen = _core.lms_identify(*args, 1, bool(score_passes), w)
+        weights, prior, frozen = _core.lms_identify(*args, 1, bool(score_passes), w)
+        w = weights
         priors.append(prior)
-        frozens.append(frozen)
+        if frozen is not None:
+            frozens.append(frozen)
         bar.update(p + 1, f"a-priori NEE {10 * np.log10(prior.max()):7.2f} dB")
     bar.close()
-    frozen_all = np.vstack(frozens) if score_passes else None
-    return FirModel(w, fs, frozen_all, np.vstack(priors))
+    return FirModel(weights, fs, np.vstack(frozens) if frozens else None, np.vstack(priors))
 
 
 def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float = 0.0) -> FirModel:
@@ -326,7 +339,7 @@ class Frf:
         threshold : float
             Coherence level; the thesis inverts only where it exceeds 0.75.
         """
-        return (self.coherence > threshold).all(axis=1)
+        return np.asarray((self.coherence > threshold).all(axis=1))
 
 
 def _spectra(
@@ -391,9 +404,11 @@ def h1(
     import scipy.signal
 
     fs = positive_float(fs, "fs")
-    many = isinstance(drive, (list, tuple)) and all(isinstance(d, np.ndarray) for d in drive)
-    drives = list(drive) if many else [drive]
-    responses = list(response) if many else [response]
+    drives: list[object] = [drive]
+    responses: list[object] = [response]
+    if isinstance(drive, (list, tuple)) and all(isinstance(d, np.ndarray) for d in drive):
+        drives = list(drive)
+        responses = list(response) if isinstance(response, (list, tuple)) else [response]
     if len(drives) != len(responses):
         raise ShapeError(f"{len(drives)} drive records but {len(responses)} response records")
     pairs = [_pair(d, r) for d, r in zip(drives, responses, strict=True)]

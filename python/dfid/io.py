@@ -58,25 +58,24 @@ class TimeHistory:
     fs : float
         Sample rate (Hz).
     names, units : sequence of str, optional
-        One per channel (default ``ch1``, ``ch2``... and empty units).
+        One per channel (default, also when empty: ``ch1``, ``ch2``... and empty units).
     header : dict, optional
         What the file's header said beyond these (RPC III keys and values, as text).
     """
 
     data: np.ndarray
     fs: float
-    names: Sequence[str] | None = None
-    units: Sequence[str] | None = None
+    names: Sequence[str] = ()
+    units: Sequence[str] = ()
     header: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.data = as_signal(self.data, "data")
         self.fs = positive_float(self.fs, "fs")
         c = self.data.shape[1]
-        self.names = (
-            tuple(self.names) if self.names is not None else tuple(f"ch{i + 1}" for i in range(c))
-        )
-        self.units = tuple(self.units) if self.units is not None else ("",) * c
+        # None or empty: the defaults.
+        self.names = tuple(self.names) if self.names else tuple(f"ch{i + 1}" for i in range(c))
+        self.units = tuple(self.units) if self.units else ("",) * c
         for what, vals in (("names", self.names), ("units", self.units)):
             if len(vals) != c:
                 raise ShapeError(f"{what} has {len(vals)} entries for {c} channels")
@@ -492,8 +491,8 @@ def read_npz(path: str | os.PathLike) -> TimeHistory:
             missing = {"data", "fs"} - set(z.files)
             if missing:
                 raise FileFormatError(f"{path}: the NPZ lacks {sorted(missing)}")
-            names = z["names"].tolist() if "names" in z.files else None
-            units = z["units"].tolist() if "units" in z.files else None
+            names = z["names"].tolist() if "names" in z.files else ()
+            units = z["units"].tolist() if "units" in z.files else ()
             return TimeHistory(z["data"], float(z["fs"]), names, units)
     except (ValueError, OSError) as exc:
         if isinstance(exc, FileFormatError):
@@ -501,7 +500,7 @@ def read_npz(path: str | os.PathLike) -> TimeHistory:
         raise FileFormatError(f"{path}: not a readable NPZ time history ({exc})") from None
 
 
-FORMATS = {
+FORMATS: dict[str, tuple[Callable[..., TimeHistory], Callable[..., None], tuple[str, ...]]] = {
     "rpc3": (read_rpc3, write_rpc3, (".rsp", ".drv", ".tim", ".rpc")),
     "wav": (read_wav, write_wav, (".wav",)),
     "csv": (read_csv, write_csv, (".csv",)),

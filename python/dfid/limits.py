@@ -81,7 +81,8 @@ class DriveLimits:
         if lo is not None and hi is not None and np.any(np.broadcast_arrays(lo, hi)[0] > hi):
             raise ParameterError("min exceeds max on some channel")
         for k in ("max_rate", "max_rms"):
-            if arrays[k] is not None and np.any(arrays[k] <= 0):
+            arr = arrays[k]
+            if arr is not None and np.any(arr <= 0):
                 raise ParameterError(f"{k} must be positive")
         object.__setattr__(self, "_arrays", arrays)
 

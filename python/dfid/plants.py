@@ -313,7 +313,7 @@ class Plant:
         -------
         ndarray, shape (n_outputs,)
         """
-        u = as_float_array(np.atleast_1d(u), "u", 1)
+        u = as_float_array(np.atleast_1d(np.asarray(u)), "u", 1)
         if u.shape != (self.n_inputs,):
             raise ShapeError(f"u must have {self.n_inputs} entries, got {u.shape[0]}")
         return self._handle.step(u)

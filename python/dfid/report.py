@@ -4,6 +4,7 @@ estimate with coherence when the session kept its identification record)."""
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -324,6 +325,6 @@ def _figures(session: Session, out: Path) -> list[Path]:
     files = []
     for name, fig in figures.items():
         path = out / f"{name}.png"
-        atomic_write(path, lambda fh, fig=fig: fig.savefig(fh, dpi=110, format="png"))
+        atomic_write(path, functools.partial(fig.savefig, dpi=110, format="png"))
         files.append(path)
     return files

@@ -15,7 +15,15 @@ if TYPE_CHECKING:
     from .ident import FirModel
     from .limits import DriveLimits
 
-__all__ = ["CHANNEL_ATTRIBUTES", "ModelRig", "Rig", "SimulatedRig", "channels_of", "checked_drive"]
+__all__ = [
+    "CHANNEL_ATTRIBUTES",
+    "ModelRig",
+    "Rig",
+    "SimulatedRig",
+    "StandIn",
+    "channels_of",
+    "checked_drive",
+]
 
 
 @runtime_checkable
@@ -31,13 +39,21 @@ class Rig(Protocol):
     input_names, input_units, output_names, output_units : sequence of str
     """
 
-    fs: float
-    n_inputs: int
-    n_outputs: int
-    input_names: Sequence[str]
-    input_units: Sequence[str]
-    output_names: Sequence[str]
-    output_units: Sequence[str]
+    # Read-only properties: a rig may hold them as plain (or tuple) attributes.
+    @property
+    def fs(self) -> float: ...
+    @property
+    def n_inputs(self) -> int: ...
+    @property
+    def n_outputs(self) -> int: ...
+    @property
+    def input_names(self) -> Sequence[str]: ...
+    @property
+    def input_units(self) -> Sequence[str]: ...
+    @property
+    def output_names(self) -> Sequence[str]: ...
+    @property
+    def output_units(self) -> Sequence[str]: ...
 
     def run(self, drive: np.ndarray) -> np.ndarray:
         """Play ``drive`` from rest and measure.
@@ -75,6 +91,28 @@ def channels_of(rig: Rig) -> dict:
     out = {name: getattr(rig, name) for name in CHANNEL_ATTRIBUTES}
     out["limits"] = getattr(rig, "limits", None)
     return out
+
+
+class StandIn:
+    """A rig that stands in for another (replaying, aligning, simulating it): the other's
+    sample rate, channel counts, names, units and limits.
+
+    Parameters
+    ----------
+    rig : Rig
+    """
+
+    fs: float
+    n_inputs: int
+    n_outputs: int
+    input_names: Sequence[str]
+    input_units: Sequence[str]
+    output_names: Sequence[str]
+    output_units: Sequence[str]
+    limits: DriveLimits | None
+
+    def __init__(self, rig: Rig) -> None:
+        vars(self).update(channels_of(rig))
 
 
 def checked_drive(
@@ -171,7 +209,9 @@ class SimulatedRig:
         self.snr_db = None if snr_db is None else float(snr_db)
         self._seed = seed
         self._generator = seed if isinstance(seed, np.random.Generator) else None
-        self._entropy = None if self._generator else np.random.SeedSequence(seed).entropy
+        self._entropy = (
+            None if isinstance(seed, np.random.Generator) else np.random.SeedSequence(seed).entropy
+        )
         self.acquisitions = 0
 
     def __repr__(self) -> str:
@@ -196,7 +236,9 @@ class SimulatedRig:
         self.plant.reset()
         y = self.plant.simulate(u)
         if self.snr_db is not None:
-            rng = self._generator or np.random.default_rng([self._entropy, self.acquisitions])
+            rng = self._generator or np.random.default_rng(
+                [self._entropy, self.acquisitions]  # type: ignore[arg-type]
+            )
             rms = np.sqrt(np.mean(y**2, axis=0))
             y = y + rng.standard_normal(y.shape) * (rms / 10 ** (self.snr_db / 20))
         self.acquisitions += 1

@@ -13,6 +13,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from . import acoustic, methods
 from .benches import BENCHES
 from .exceptions import ParameterError
@@ -309,7 +311,7 @@ def _check_method(source: str, spec: dict) -> None:
     scalars = {k: v for k, v in spec.items() if k != "name" and not isinstance(v, list)}
     scalars.pop("taps", None), scalars.pop("delay", None)
     try:
-        methods.build(name, FirModel([[[1.0, 0.5]]], 1.0), **scalars)
+        methods.build(name, FirModel(np.array([[[1.0, 0.5]]]), 1.0), **scalars)
     except ParameterError as exc:
         text = str(exc)
         key = next((k for k in scalars if text.startswith(k)), "")

@@ -45,7 +45,7 @@ from .io import TimeHistory, atomic_write, read_npz, write_npz
 from .limits import DriveLimits
 from .metrics import Criterion, TargetMetrics
 from .replicate import ReplicationResult, replicate
-from .rig import Rig, channels_of
+from .rig import Rig, StandIn
 
 __all__ = ["ReplayRig", "Session", "run", "stop_on_interrupt"]
 
@@ -61,9 +61,9 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _npz_bytes(**arrays: np.ndarray) -> bytes:
+def _npz_bytes(**arrays: object) -> bytes:
     buf = _io.BytesIO()
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays)  # type: ignore[arg-type]
     return buf.getvalue()
 
 
@@ -90,7 +90,7 @@ def _try_lock(fd: int) -> bool:
         import msvcrt
 
         try:
-            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)  # type: ignore[attr-defined]
         except OSError:
             return False
         return True
@@ -178,7 +178,7 @@ class Session:
         if target_drive is not None:
             atomic_write(path / "target_drive.npz", _npz_bytes(drive=target_drive))
             files.append("target_drive.npz")
-        labels = {}
+        labels: dict[str, str] = {}
         for label, other in (compared or {}).items():
             name = f"compare-{len(labels)}.npz"
             histories = {
@@ -538,7 +538,7 @@ class Session:
         self._save_manifest()
 
 
-class ReplayRig:
+class ReplayRig(StandIn):
     """Stands in for ``rig`` while a session's recorded runs are replayed.
 
     Returns the recorded responses for the first runs, checking that each drive asked for is
@@ -554,7 +554,7 @@ class ReplayRig:
         self.rig = rig
         self.session = session
         self.played = 0
-        vars(self).update(channels_of(rig))
+        super().__init__(rig)
 
     def run(self, drive: object) -> np.ndarray:
         """The recorded response while there is one, else the rig's.
@@ -565,9 +565,10 @@ class ReplayRig:
         """
         i = self.played
         self.played += 1
+        u = as_signal(drive, "drive", self.n_inputs)
         if i < len(self.session.runs):
             rec = self.session.load_run(i, error=False)
-            if not np.array_equal(as_signal(drive, "drive", self.n_inputs), rec["drive"]):
+            if not np.array_equal(u, rec["drive"]):
                 raise SessionError(
                     f"replaying run {i}, the method asked for another drive than the one "
                     "recorded: the method or its configuration changed, so the session cannot "
@@ -576,7 +577,7 @@ class ReplayRig:
             return rec["response"]
         if hasattr(self.rig, "acquisitions"):
             self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i
-        return self.rig.run(drive)
+        return self.rig.run(u)
 
 
 @contextmanager

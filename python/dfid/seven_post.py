@@ -76,6 +76,8 @@ LIMITS = DriveLimits(
     max=[0.1] * 4 + [8e3] * 3,
     max_rate=[2.0] * 4 + [200e3] * 3,
 )
+_LIMIT_MAX = np.asarray(LIMITS.max)
+_LIMIT_RATE = np.asarray(LIMITS.max_rate)
 
 
 def _static_tyre_deflection(i: int) -> float:
@@ -86,7 +88,9 @@ def _static_tyre_deflection(i: int) -> float:
     return (MASS * share / 2 + UNSPRUNG[i]) * G / TYRE
 
 
-def _linear_part() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list]:
+def _linear_part() -> tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]
+]:
     """A, B, C, D of the springs and tyres (no dampers), and the channels' geometry."""
     n_q = 7  # z, θ, φ, z_u × 4
     n_x = 2 * n_q
@@ -364,8 +368,8 @@ def road_load(
     # Within 90 % of the rig's stroke, velocity and force wherever the route asks for more.
     for cols in (slice(0, 4), slice(4, 7)):
         use = max(
-            np.abs(drive[:, cols]).max() / np.max(LIMITS.max[cols]),
-            np.abs(np.diff(drive[:, cols], axis=0)).max() * fs / np.max(LIMITS.max_rate[cols]),
+            np.abs(drive[:, cols]).max() / np.max(_LIMIT_MAX[cols]),
+            np.abs(np.diff(drive[:, cols], axis=0)).max() * fs / np.max(_LIMIT_RATE[cols]),
         )
         if use > 0.9:
             drive[:, cols] *= 0.9 / use

@@ -107,16 +107,16 @@ def options(name: str) -> dict[str, Option]:
     name : str
     """
     cls = METHODS[name]
-    docs = _descriptions(inspect.getdoc(cls.__init__) or inspect.getdoc(cls) or "")
-    docs = docs or _descriptions("    " + (cls.__doc__ or "").strip())
+    init = vars(cls)["__init__"]
+    docs = _descriptions("    " + (cls.__doc__ or "").strip())
     out: dict[str, Option] = {}
     if cls is TimeILC:
-        for key, (kind, default, doc) in _INVERSE_OPTIONS.items():
-            out[key] = Option(key, (kind,), default, doc)
-    for p in inspect.signature(cls.__init__).parameters.values():
+        for key, (kind, words, doc) in _INVERSE_OPTIONS.items():
+            out[key] = Option(key, (kind,), words, doc)
+    for p in inspect.signature(init).parameters.values():
         if p.name in _MODEL_ARGUMENTS:
             continue
-        default = None if p.default is inspect.Parameter.empty else p.default
+        default: object = None if p.default is inspect.Parameter.empty else p.default
         out[p.name] = Option(p.name, _types(str(p.annotation)), default, docs.get(p.name, ""))
     return out
 

@@ -17,6 +17,13 @@ from .base import gradient_step, input_scale, output_weights
 __all__ = ["EBPTFxLMS", "PTFxLMS", "online_pass"]
 
 
+def _started(method: PTFxLMS | EBPTFxLMS) -> tuple[ModelOperator, np.ndarray]:
+    """The method's operator and step, once :meth:`start` has made them."""
+    if method.op is None or method.mu is None:
+        raise ParameterError("call start(target, fs) first")
+    return method.op, method.mu
+
+
 class PTFxLMS:
     """Pulse-train Fx-LMS (eq 4.10; MIMO with a step per path, 6.2).
 
@@ -113,14 +120,13 @@ class PTFxLMS:
         drive : ndarray, shape (samples, n_inputs)
         error : ndarray, shape (samples, n_outputs)
         """
-        if self.op is None or self.mu is None:
-            raise ParameterError("call start(target, fs) first")
+        op, mu = _started(self)
         error = error * self.weights
         v = drive / self.scale
         if self.fast:
-            v = v + self.op.adjoint(error, weights=self.mu)
+            v = v + op.adjoint(error, weights=mu)
         else:
-            v = _core.pt_batch_pass(self.weighted.taps, self.mu, v, error, self.wrap)
+            v = _core.pt_batch_pass(self.weighted.taps, mu, v, error, self.wrap)
         return v * self.scale
 
     def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
@@ -132,7 +138,7 @@ class PTFxLMS:
         response : ndarray, shape (samples, n_outputs)
         error : ndarray, shape (samples, n_outputs)
         """
-        self.history.append({"mu": float(self.mu.max())})
+        self.history.append({"mu": float(_started(self)[1].max())})
         return self.pass_(drive, error)
 
     def relax(self, factor: float) -> None:
@@ -142,7 +148,7 @@ class PTFxLMS:
         ----------
         factor : float
         """
-        self.mu = self.mu * positive_float(factor, "factor")
+        self.mu = _started(self)[1] * positive_float(factor, "factor")
 
 
 def online_pass(
@@ -278,7 +284,7 @@ class EBPTFxLMS:
         error : ndarray, shape (samples, n_outputs)
             Target minus response, zero outside the adapted slices.
         """
-        op = self.op
+        op, mu = _started(self)
         keep = self.mask[:, None]
         response = response * self.weights
         z = op.apply(drive)
@@ -292,7 +298,7 @@ class EBPTFxLMS:
         stop_at = None
         bar = ProgressBar(self.sims, "simulation pass", enabled=None if self.progress else False)
         for s in range(1, self.sims + 1):
-            u = np.where(keep, u + op.adjoint(goal - z, weights=self.mu), drive)
+            u = np.where(keep, u + op.adjoint(goal - z, weights=mu), drive)
             z = op.apply(u)
             sim_nee.append(float(np.sum((goal - z) ** 2)) / energy)
             deltas.append(float(np.sum((z - response) ** 2)))
@@ -321,4 +327,4 @@ class EBPTFxLMS:
         ----------
         factor : float
         """
-        self.mu = self.mu * positive_float(factor, "factor")
+        self.mu = _started(self)[1] * positive_float(factor, "factor")
