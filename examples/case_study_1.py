@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 import dfid
-from dfid import benches, ident
+from dfid import benches, ident, inverse
 from dfid.demo import BENCHES, identification_drive
 
 
@@ -28,10 +28,10 @@ def methods(model, frf, target, name):
         "EB-PT-Fx-LMS (S=20)": lambda: dfid.EBPTFxLMS(model, sims=20),
         "Fast EB (S=50, c=0.3)": lambda: dfid.EBPTFxLMS(model, sims=50, stop_ratio=0.3),
         "time ILC, Fx-LMS inverse": lambda: dfid.TimeILC(
-            ident.fxlms_inverse(model, taps, delay, target, passes=10), delay, gain=0.2
+            inverse.fxlms_inverse(model, taps, delay, target, passes=10), delay, gain=0.2
         ),
         "time ILC, LS inverse": lambda: dfid.TimeILC(
-            ident.lstsq_inverse(model, taps, delay), delay, gain=0.2
+            inverse.lstsq_inverse(model, taps, delay), delay, gain=0.2
         ),
         "frequency ILC (H1, 0.5)": lambda: dfid.FreqILC(frf, gain=0.5),
         "Newton ILC": lambda: dfid.NewtonILC(model, refine=name != "linear"),

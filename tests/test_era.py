@@ -4,6 +4,7 @@ import control
 import numpy as np
 import pytest
 
+import dfid
 from dfid import ParameterError, ShapeError, benches, ident
 
 from conftest import FS
@@ -12,7 +13,7 @@ from conftest import FS
 @pytest.fixture(scope="module")
 def plant():
     p = benches.random_mimo(2, 2, 4, seed=5, pole_radius=(0.5, 0.8)).plant
-    return ident.StateSpace(p.A, p.B, p.C, p.D, FS)
+    return dfid.StateSpace(p.A, p.B, p.C, p.D, FS)
 
 
 def _sorted(z):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import dfid
-from dfid import FirModel, ParameterError, ShapeError, benches, ident
+from dfid import FirModel, ParameterError, ShapeError, benches, ident, inverse
 
 from conftest import FS, random_fir
 
@@ -26,9 +26,9 @@ def benches_and_models(identification_drive):
 
 def test_lstsq_inverse_is_a_delayed_identity_for_a_mimo_model():
     p = benches.random_mimo(2, 2, 4, seed=2).plant
-    model = FirModel(ident.StateSpace(p.A, p.B, p.C, p.D, FS).markov(30), FS)
-    inv = ident.lstsq_inverse(model, 90, 30, ridge=0.0)
-    c = ident.cascade(model, inv)
+    model = FirModel(dfid.StateSpace(p.A, p.B, p.C, p.D, FS).markov(30), FS)
+    inv = inverse.lstsq_inverse(model, 90, 30, ridge=0.0)
+    c = inverse.cascade(model, inv)
     assert c.shape == (2, 2, 119)
     np.testing.assert_allclose(c[:, :, 30], np.eye(2), atol=1e-6)
     c[:, :, 30] -= np.eye(2)
@@ -37,14 +37,14 @@ def test_lstsq_inverse_is_a_delayed_identity_for_a_mimo_model():
 
 def test_fxlms_inverse_of_the_linear_bench_matches_table_3_5(benches_and_models):
     rig, model, _, target = benches_and_models["linear"]
-    inv = ident.fxlms_inverse(model, 3000, 1000, target, passes=10)
+    inv = inverse.fxlms_inverse(model, 3000, 1000, target, passes=10)
     assert inv.taps.shape == (1, 1, 3000)
-    value = ident.cascade(model, inv)[0, 0, 1000]
+    value = inverse.cascade(model, inv)[0, 0, 1000]
     # Table 3.5: 0.0144 — the dithered-target inverse only inverts the band up to ~7 Hz.
     assert 0.005 < value < 0.05
     assert inv.nee_history[-1, 0] < inv.nee_history[0, 0]
-    ls = ident.lstsq_inverse(model, 3000, 1000)
-    assert ident.cascade(model, ls)[0, 0, 1000] > 0.5
+    ls = inverse.lstsq_inverse(model, 3000, 1000)
+    assert inverse.cascade(model, ls)[0, 0, 1000] > 0.5
 
 
 @pytest.mark.slow
@@ -52,7 +52,7 @@ def test_fxlms_inverse_of_the_linear_bench_matches_table_3_5(benches_and_models)
 def test_case_study_1_time_ilc_reaches_minus_50_db(benches_and_models, name):
     rig, model, _, target = benches_and_models[name]
     taps, delay = (3000, 1000) if name != "mild_cubic" else (5000, 2000)
-    inv = ident.lstsq_inverse(model, taps, delay)
+    inv = inverse.lstsq_inverse(model, taps, delay)
     r = dfid.replicate(rig, target, dfid.TimeILC(inv, delay, gain=0.2), iterations=101)
     assert r.nee_db[r.accepted].min() <= -50
 
@@ -88,6 +88,6 @@ def test_ilc_arguments_are_checked(benches_and_models):
     with pytest.raises(ParameterError):
         dfid.FreqILC("not an frf")
     with pytest.raises(ShapeError):
-        ident.cascade(model, FirModel(np.ones((2, 1, 3)), FS))
+        inverse.cascade(model, FirModel(np.ones((2, 1, 3)), FS))
     with pytest.raises(ParameterError, match="delay"):
-        ident.lstsq_inverse(model, 10, 5000)
+        inverse.lstsq_inverse(model, 10, 5000)

@@ -4,7 +4,8 @@ units, legends)."""
 import numpy as np
 import pytest
 
-from dfid import ident, plot
+import dfid
+from dfid import ident, inverse, plot
 
 pytest.importorskip("matplotlib")
 
@@ -24,7 +25,7 @@ def legend_texts(ax):
 @pytest.fixture(scope="module")
 def model():
     taps = RNG.standard_normal((2, 2, 64)) * np.exp(-np.arange(64) / 10)
-    return ident.FirModel(taps, FS)
+    return dfid.FirModel(taps, FS)
 
 
 def test_run_history_marks_rejected_runs():
@@ -128,7 +129,7 @@ def test_frf_with_coherence(model):
 def test_frf_fades_h1_and_hides_the_phase_where_coherence_is_low():
     taps = np.zeros((1, 1, 32))
     taps[0, 0, 3] = 1.0
-    model = ident.FirModel(taps, FS)
+    model = dfid.FirModel(taps, FS)
     # The drive has no content above 100 Hz: there the coherence falls to about 0.
     drive = scipy_lowpass(RNG.standard_normal((16000, 1)))
     noise = 0.01 * RNG.standard_normal((16000, 1))
@@ -157,8 +158,8 @@ def test_impulse_response_and_cascade(model):
     assert len(fig.axes) == 4 and labels(fig.axes[0]) == ("time (s)", "impulse response")
     assert [ax.get_title(loc="right") for ax in fig.axes] == ["a / F", "a / G", "b / F", "b / G"]
     assert legend_texts(fig.axes[0]) == ["model", "end of window"]
-    inverse = ident.lstsq_inverse(model, 256, 64)
-    values = ident.cascade(model, inverse)
+    inv = inverse.lstsq_inverse(model, 256, 64)
+    values = inverse.cascade(model, inv)
     fig = plot.cascade(values, FS, delay=64)
     assert len(fig.axes) == 4
     diag = fig.axes[0].get_lines()[0].get_ydata()

@@ -5,7 +5,9 @@ import pytest
 
 import dfid
 from dfid import FirModel, ParameterError, benches, ident
-from dfid.transfer import TransferFunction, fit_tf, zmetc_inverse
+from dfid.ident import fit_tf
+from dfid.inverse import zmetc_inverse
+from dfid.models import TransferFunction
 
 from conftest import FS
 

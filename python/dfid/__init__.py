@@ -12,12 +12,13 @@ from . import (
     daq,
     exceptions,
     ident,
+    inverse,
     io,
     methods,
     metrics,
+    models,
     plants,
     signals,
-    transfer,
 )
 from .alignment import align
 from .exceptions import (
@@ -32,9 +33,9 @@ from .exceptions import (
     ShapeError,
     SingularError,
 )
-from .ident import FirModel, Frf, StateSpace
 from .limits import DriveLimits
 from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
+from .models import FirModel, Frf, StateSpace, TransferFunction
 from .plants import Plant
 from .replicate import ConvergenceWarning, ReplicationResult, replicate
 from .rig import ModelRig, Rig, SimulatedRig
@@ -67,17 +68,19 @@ __all__ = [
     "SingularError",
     "StateSpace",
     "TimeILC",
+    "TransferFunction",
     "acoustic",
     "align",
     "benches",
     "daq",
     "exceptions",
     "ident",
+    "inverse",
     "io",
     "methods",
     "metrics",
+    "models",
     "plants",
     "replicate",
     "signals",
-    "transfer",
 ]

@@ -24,9 +24,9 @@ from . import ident
 from ._arrays import as_signal, positive_float, positive_int
 from .alignment import align
 from .exceptions import ParameterError
-from .ident import FirModel, Frf
 from .limits import DriveLimits
 from .metrics import nee_db, spectral_nee_db
+from .models import FirModel, Frf
 from .replicate import ReplicationResult, replicate
 from .rig import ModelRig, Rig, StandIn
 from .signals import chirp, taper

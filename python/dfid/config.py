@@ -57,11 +57,11 @@ import numpy as np
 from . import acoustic, methods
 from .benches import BENCHES, service_target
 from .exceptions import ParameterError
-from .ident import FirModel
 from .io import TimeHistory
 from .io import read as read_history
 from .limits import DriveLimits
 from .metrics import Criterion
+from .models import FirModel
 from .rig import Rig
 from .schema import ConfigError, validate
 

@@ -1,158 +1,27 @@
 """System identification: FIR models by LMS (thesis 2.2.3) or least squares, H1 frequency
-response estimates with coherence (2.2.2), and state-space realizations by ERA (App. C.2)."""
+response estimates with coherence (2.2.2), state-space realizations by ERA (App. C.2), and
+transfer functions fitted to a frequency response (scipy has no ``invfreqz``)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Literal, overload
 
 import numpy as np
+import scipy.signal
 
 from . import _core
 from ._arrays import as_float_array, as_signal, positive_float, positive_int, same_length
-from .convolution import BlockFir, correlations
+from .convolution import correlations
 from .exceptions import ParameterError, ShapeError
-from .metrics import nee
-from .plants import Plant
+from .models import FirModel, Frf, StateSpace, TransferFunction
 
 __all__ = [
-    "Frf",
-    "FirModel",
-    "StateSpace",
-    "cascade",
     "era",
-    "fxlms_inverse",
+    "fit_tf",
     "h1",
     "lms",
     "lstsq",
-    "lstsq_inverse",
 ]
-
-
-# From this many taps on, FIR banks are applied by FFT blocks rather than in direct form.
-FFT_TAPS = 64
-
-
-@dataclass
-class FirModel:
-    """A bank of FIR filters: output n responds to input m through ``taps[n, m, :]``.
-
-    Parameters
-    ----------
-    taps : ndarray, shape (n_outputs, n_inputs, n_taps)
-        Impulse responses in output units per input unit, tap q at delay q / fs.
-    fs : float
-        Sample rate in Hz.
-    nee_history : ndarray, shape (passes, n_outputs), optional
-        For LMS fits: the NEE (eq 2.51, linear ratio) of the model frozen at the end of each
-        pass, run over the identification record from rest.
-    prior_nee_history : ndarray, shape (passes, n_outputs), optional
-        For LMS fits: the NEE of the a-priori output while the weights adapt. Lower than
-        ``nee_history`` on a nonlinear plant, because moving weights track it locally.
-    """
-
-    taps: np.ndarray
-    fs: float
-    nee_history: np.ndarray | None = field(default=None, repr=False)
-    prior_nee_history: np.ndarray | None = field(default=None, repr=False)
-
-    def __post_init__(self) -> None:
-        self.taps = as_float_array(self.taps, "taps", 3)
-        self.fs = positive_float(self.fs, "fs")
-
-    @property
-    def n_outputs(self) -> int:
-        return self.taps.shape[0]
-
-    @property
-    def n_inputs(self) -> int:
-        return self.taps.shape[1]
-
-    @property
-    def n_taps(self) -> int:
-        return self.taps.shape[2]
-
-    @overload
-    def simulate(
-        self, drive: object, zi: object | None = None, *, return_state: Literal[False] = False
-    ) -> np.ndarray: ...
-
-    @overload
-    def simulate(
-        self, drive: object, zi: object | None = None, *, return_state: Literal[True]
-    ) -> tuple[np.ndarray, np.ndarray]: ...
-
-    def simulate(
-        self, drive: object, zi: object | None = None, *, return_state: bool = False
-    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
-        """Filter ``drive`` ``(samples, n_inputs)`` through the bank, from rest or from ``zi``.
-
-        Banks of ``FFT_TAPS`` taps or more are applied by overlap-save FFT blocks
-        (:class:`dfid.convolution.BlockFir`), shorter ones in direct form in Rust; the two
-        agree to rounding (~1e-13 relative).
-
-        Parameters
-        ----------
-        drive : array_like, shape (samples, n_inputs)
-        zi : array_like, shape (n_taps - 1, n_inputs), optional
-            The input samples that preceded ``drive``, oldest first (zeros: from rest).
-        return_state : bool
-            Also return ``zf``, the ``zi`` for the record that follows.
-
-        Returns
-        -------
-        y : ndarray, shape (samples, n_outputs)
-        zf : ndarray, shape (n_taps - 1, n_inputs)
-            Only with ``return_state``.
-        """
-        u = as_signal(drive, "drive", self.n_inputs)
-        q = self.n_taps
-        if zi is not None:
-            zi = as_float_array(zi, "zi", 2) if q > 1 else np.zeros((0, self.n_inputs))
-            if zi.shape != (q - 1, self.n_inputs):
-                raise ShapeError(f"zi must have shape {(q - 1, self.n_inputs)}, got {zi.shape}")
-        if q < FFT_TAPS:
-            y, zf = _core.fir_apply(self.taps, u, zi)
-            return (y, zf) if return_state else y
-        x = u if zi is None else np.concatenate([zi, u])
-        y = BlockFir(self.taps.transpose(2, 0, 1), 0, x.shape[0])(x)[x.shape[0] - u.shape[0] :]
-        if not return_state:
-            return y
-        tail = x[-(q - 1) :]
-        zf = np.concatenate([np.zeros((q - 1 - tail.shape[0], self.n_inputs)), tail])
-        return y, zf
-
-    def frf(self, freqs: object) -> np.ndarray:
-        """Frequency response ``H(f) = Σ_q taps[..., q] e^{-j 2π f q / fs}`` (eq 2.30).
-
-        Parameters
-        ----------
-        freqs : array_like, shape (F,)
-            Frequencies in Hz.
-
-        Returns
-        -------
-        ndarray, shape (F, n_outputs, n_inputs), complex
-        """
-        f = as_float_array(freqs, "freqs", 1)
-        z = np.exp(-2j * np.pi * np.outer(f, np.arange(self.n_taps)) / self.fs)
-        return np.einsum("fq,nmq->fnm", z, self.taps)
-
-    def nee(self, drive: object, response: object) -> np.ndarray:
-        """NEE (eq 2.51, linear ratio) of the model output against ``response``, per output.
-
-        Parameters
-        ----------
-        drive : array_like, shape (samples, n_inputs)
-        response : array_like, shape (samples, n_outputs)
-
-        Returns
-        -------
-        ndarray, shape (n_outputs,)
-        """
-        y = as_signal(response, "response", self.n_outputs)
-        return nee(y - self.simulate(drive), y)
 
 
 def _pair(drive: object, response: object) -> tuple[np.ndarray, np.ndarray]:
@@ -311,37 +180,6 @@ def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndar
     return _core.lstsq_fit_correlated(cxx, cdx, tail, ridge)
 
 
-@dataclass
-class Frf:
-    """A frequency response estimate.
-
-    Attributes
-    ----------
-    freqs : ndarray, shape (F,)
-        Hz.
-    H : ndarray, shape (F, n_outputs, n_inputs), complex
-    coherence : ndarray, shape (F, n_outputs)
-        Multiple coherence of each output with all inputs (eq 2.7; eq 2.6 for one input).
-    ordinary : ndarray, shape (F, n_outputs, n_inputs)
-        Ordinary coherence of each output with each input.
-    """
-
-    freqs: np.ndarray
-    H: np.ndarray
-    coherence: np.ndarray
-    ordinary: np.ndarray
-
-    def coherent(self, threshold: float = 0.75) -> np.ndarray:
-        """Mask ``(F,)`` of the frequencies where every output's coherence exceeds ``threshold``.
-
-        Parameters
-        ----------
-        threshold : float
-            Coherence level; the thesis inverts only where it exceeds 0.75.
-        """
-        return np.asarray((self.coherence > threshold).all(axis=1))
-
-
 def _spectra(
     u: np.ndarray, y: np.ndarray, nperseg: int, noverlap: int, window: np.ndarray, detrend: bool
 ):
@@ -401,7 +239,6 @@ def h1(
     -------
     Frf
     """
-    import scipy.signal
 
     fs = positive_float(fs, "fs")
     drives: list[object] = [drive]
@@ -458,77 +295,6 @@ def h1(
     return Frf(freqs, H, coh_sum / len(pairs), ord_sum / len(pairs))
 
 
-@dataclass
-class StateSpace:
-    """A discrete-time state-space model ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``.
-
-    Attributes
-    ----------
-    A, B, C, D : ndarray
-    fs : float
-        Hz.
-    singular_values : ndarray, optional
-        From ERA: the Hankel singular values, largest first.
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    fs: float
-    singular_values: np.ndarray | None = field(default=None, repr=False)
-
-    @property
-    def order(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def poles(self) -> np.ndarray:
-        return np.linalg.eigvals(self.A)
-
-    def frf(self, freqs: object) -> np.ndarray:
-        """``H(f) = C (zI - A)⁻¹ B + D`` at ``z = e^{j 2π f / fs}``.
-
-        Parameters
-        ----------
-        freqs : array_like, shape (F,)
-            Hz.
-
-        Returns
-        -------
-        ndarray, shape (F, n_outputs, n_inputs), complex
-        """
-        f = as_float_array(freqs, "freqs", 1)
-        z = np.exp(2j * np.pi * f / self.fs)
-        eye = np.eye(self.order)
-        return np.stack([self.C @ np.linalg.solve(zi * eye - self.A, self.B) + self.D for zi in z])
-
-    def markov(self, length: int) -> np.ndarray:
-        """Impulse response (Markov parameters) ``D, CB, CAB, ...``.
-
-        Parameters
-        ----------
-        length : int
-            Number of samples.
-
-        Returns
-        -------
-        ndarray, shape (n_outputs, n_inputs, length)
-        """
-        length = positive_int(length, "length")
-        out = np.empty((self.C.shape[0], self.B.shape[1], length))
-        out[:, :, 0] = self.D
-        x = self.B
-        for k in range(1, length):
-            out[:, :, k] = self.C @ x
-            x = self.A @ x
-        return out
-
-    def to_plant(self) -> Plant:
-        """The model as a simulated :class:`~dfid.plants.Plant`."""
-        return Plant.discrete(self.A, self.B, self.C, self.D, fs=self.fs)
-
-
 def era(
     markov: FirModel | object,
     *,
@@ -579,134 +345,79 @@ def era(
     return StateSpace(A, B, C, D, fs, sv)
 
 
-def cascade(model: FirModel, inverse: FirModel) -> np.ndarray:
-    """The model followed by its inverse: ``C[o, n] = Σ_m ĝ_om * w_mn`` (thesis Figs 3.10, 6.5).
-
-    Parameters
-    ----------
-    model : FirModel
-        Taps ``(N, M, Q)``.
-    inverse : FirModel
-        Taps ``(M, N, L)``.
-
-    Returns
-    -------
-    ndarray, shape (N, N, Q + L - 1)
-        Ideally a unit impulse at the inverse's delay on the diagonal and zero elsewhere.
-    """
-    import scipy.signal
-
-    g, w = model.taps, inverse.taps
-    if w.shape[0] != g.shape[1] or w.shape[1] != g.shape[0]:
-        raise ShapeError(
-            f"an inverse of a {g.shape[:2]} model must be {g.shape[1::-1]}, got {w.shape[:2]}"
-        )
-    n, m = g.shape[:2]
-    out = np.zeros((n, n, g.shape[2] + w.shape[2] - 1))
-    for o in range(n):
-        for j in range(n):
-            for i in range(m):
-                out[o, j] += scipy.signal.fftconvolve(g[o, i], w[i, j])
-    return out
-
-
-def fxlms_inverse(
-    model: FirModel,
-    taps: int,
-    delay: int,
-    reference: object,
+def fit_tf(
+    response: Frf | FirModel,
+    zeros: int,
+    poles: int,
     *,
-    dither_snr_db: float | None = 1.0,
-    mu: float | None = None,
-    safety: float = 0.5,
-    passes: int = 20,
-    seed: int | np.random.Generator | None = 0,
-) -> FirModel:
-    """A delayed inverse of ``model`` adapted by Filtered-x LMS (thesis 2.3.2.2, 3.4.2).
+    fmax: float | None = None,
+    coherence_min: float = 0.0,
+    iterations: int = 20,
+) -> TransferFunction:
+    """Fit ``B(z⁻¹)/A(z⁻¹)`` to a SISO frequency response by Sanathanan-Koerner iterations.
 
-    The reference (the thesis uses the target itself, plus white dither at an SNR of 1 dB)
-    is filtered through the model, and an ``(M, N, taps)`` FIR bank is adapted so that the
-    model followed by it reproduces the reference ``delay`` samples late (eqs 2.34-2.36).
-    Run in Rust, MIMO included (all outputs share the inverse's weights).
+    Each iteration solves the linearised (Levy) least-squares problem ``min Σ |B - H A|² /
+    |A_prev|²`` over the fitted lines, so the weighting converges to the true output error.
+    Unstable poles are reflected inside the unit circle (same magnitude response).
 
     Parameters
     ----------
-    model : FirModel
-        Taps ``(N, M, Q)``.
-    taps : int
-        Inverse length L.
-    delay : int
-        Δ in samples (a rule of thumb is L / 2 or more for a lightly damped plant).
-    reference : array_like, shape (samples, N)
-    dither_snr_db : float, optional
-        White Gaussian dither added to the reference at this SNR (None: none).
-    mu : float, optional
-        Step; default ``safety / (L Σ power of the filtered references)``.
-    safety : float
-    passes : int
-    seed : int or Generator, optional
-        Seeds the dither.
+    response : Frf or FirModel
+        One input, one output.
+    zeros, poles : int
+        Orders of B and A (``len(b) = zeros + 1``, ``len(a) = poles + 1``).
+    fmax : float, optional
+        Fit lines up to this frequency (Hz); default Nyquist.
+    coherence_min : float
+        With an Frf, fit only lines whose coherence exceeds this.
+    iterations : int
+        SK iterations (1 is Levy's method).
 
     Returns
     -------
-    FirModel
-        Taps ``(M, N, L)``; ``nee_history`` holds the cascade's NEE per pass.
+    TransferFunction
     """
-    from ._arrays import rng_from
-
-    r = as_signal(reference, "reference", model.n_outputs)
-    taps = positive_int(taps, "taps")
-    delay = int(delay)
-    if delay < 0:
-        raise ParameterError(f"delay must be ≥ 0, got {delay}")
-    passes = positive_int(passes, "passes")
-    if dither_snr_db is not None:
-        rms = np.sqrt(np.mean(r**2, axis=0))
-        r = r + rng_from(seed).standard_normal(r.shape) * rms / 10 ** (dither_snr_db / 20)
-    if mu is None:
-        filtered = model.simulate(np.repeat(r, model.n_inputs, axis=1)[:, : model.n_inputs])
-        power = float(np.mean(filtered**2)) * model.n_outputs * model.n_inputs
-        mu = positive_float(safety, "safety") / (taps * power)
-    mu = positive_float(mu, "mu")
-    w, nee = _core.fxlms_inverse(model.taps, r, taps, delay, mu, passes)
-    return FirModel(w, model.fs, nee)
-
-
-def lstsq_inverse(model: FirModel, taps: int, delay: int, *, ridge: float = 1e-8) -> FirModel:
-    """The regularized least-squares delayed inverse: the ``(M, N, taps)`` bank W minimising
-    ``‖Ĝ * W - δ(t - delay) I‖² + ridge ‖W‖²`` over the whole cascade.
-
-    Solved as a least-squares FIR fit whose "drive" is the model's own impulse response (one
-    record per output, separated by silence), so the exact normal equations of
-    :func:`lstsq` apply. It inverts the whole band the model transmits; the Fx-LMS inverse
-    only the band its reference excites.
-
-    Parameters
-    ----------
-    model : FirModel
-    taps : int
-        Inverse length L.
-    delay : int
-        Δ in samples.
-    ridge : float
-        Relative Tikhonov weight.
-
-    Returns
-    -------
-    FirModel
-        Taps ``(M, N, L)``.
-    """
-    taps = positive_int(taps, "taps")
-    delay = int(delay)
-    if not 0 <= delay < taps + model.n_taps - 1:
-        raise ParameterError(f"delay must be in [0, {taps + model.n_taps - 1}), got {delay}")
-    n, m, q = model.taps.shape
-    span = q + taps - 1
-    x = np.zeros((n * (span + taps), m))
-    d = np.zeros((n * (span + taps), n))
-    for o in range(n):
-        start = o * (span + taps)
-        x[start : start + q] = model.taps[o].T
-        d[start + delay, o] = 1.0
-    h = _core.lstsq_fit(x, d, taps, positive_float(ridge, "ridge", allow_zero=True))
-    return FirModel(np.ascontiguousarray(h.transpose(1, 0, 2)), model.fs)
+    if isinstance(response, FirModel):
+        if response.taps.shape[:2] != (1, 1):
+            raise ShapeError("fit_tf fits one path: give a SISO model")
+        fs = response.fs
+        freqs = np.linspace(0.0, fs / 2, 4097)
+        H = response.frf(freqs)[:, 0, 0]
+        ok = np.ones(freqs.size, bool)
+    elif isinstance(response, Frf):
+        if response.H.shape[1:] != (1, 1):
+            raise ShapeError("fit_tf fits one path: give a SISO FRF")
+        freqs, H = response.freqs, response.H[:, 0, 0]
+        fs = 2 * freqs[-1]
+        # The DC line of a detrended estimate is meaningless: leave it out.
+        ok = (response.coherence[:, 0] > coherence_min) & (freqs > 0)
+    else:
+        raise ParameterError("response must be a dfid.Frf or a dfid.FirModel")
+    nb, na = int(zeros), positive_int(poles, "poles")
+    if nb < 0:
+        raise ParameterError(f"zeros must be ≥ 0, got {zeros}")
+    if fmax is not None:
+        ok &= freqs <= positive_float(fmax, "fmax")
+    if ok.sum() < nb + na + 1:
+        raise ParameterError(f"{ok.sum()} lines cannot fit {nb + na + 1} coefficients")
+    w, h = 2 * np.pi * freqs[ok] / fs, H[ok]
+    zb = np.exp(-1j * np.outer(w, np.arange(nb + 1)))  # e^{-jωk}, k = 0..nb
+    za = np.exp(-1j * np.outer(w, np.arange(1, na + 1)))  # k = 1..na
+    a = np.r_[1.0, np.zeros(na)]
+    for _ in range(positive_int(iterations, "iterations")):
+        weight = 1.0 / np.abs(np.exp(-1j * np.outer(w, np.arange(na + 1))) @ a)
+        # B - H (1 + Σ a_k z^-k) = H  →  [zb, -H za] [b; a_1..] = H
+        M = np.hstack([zb, -h[:, None] * za]) * weight[:, None]
+        rhs = h * weight
+        sol, *_ = np.linalg.lstsq(
+            np.vstack([M.real, M.imag]), np.r_[rhs.real, rhs.imag], rcond=None
+        )
+        b, a = sol[: nb + 1], np.r_[1.0, sol[nb + 1 :]]
+    p = np.roots(a)
+    if np.any(np.abs(p) >= 1):
+        # Reflect unstable poles; scale so the magnitude response is unchanged.
+        gain = np.prod(np.abs(p[np.abs(p) >= 1]))
+        p = np.where(np.abs(p) >= 1, 1 / p.conj(), p)
+        a = np.real(np.poly(p))
+        b = b / gain
+    return TransferFunction(np.asarray(b, float), np.asarray(a, float), fs)

@@ -19,7 +19,7 @@ import scipy.fft
 from ._arrays import as_signal, positive_int
 from .convolution import BlockFir
 from .exceptions import ShapeError
-from .ident import FirModel
+from .models import FirModel
 
 __all__ = ["ModelOperator", "symbol"]
 

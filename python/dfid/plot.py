@@ -10,7 +10,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from .exceptions import DfidError
-from .ident import FirModel, Frf
+from .models import FirModel, Frf
 
 __all__ = [
     "available",
@@ -544,7 +544,7 @@ def cascade(values: np.ndarray, fs: float, *, delay: int | None = None):
     Parameters
     ----------
     values : array_like, shape (n_outputs, n_outputs, taps)
-        :func:`dfid.ident.cascade`'s result.
+        :func:`dfid.inverse.cascade`'s result.
     fs : float
         Hz.
     delay : int, optional

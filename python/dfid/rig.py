@@ -12,8 +12,8 @@ from .exceptions import ShapeError
 from .plants import Plant
 
 if TYPE_CHECKING:
-    from .ident import FirModel
     from .limits import DriveLimits
+    from .models import FirModel
 
 __all__ = [
     "CHANNEL_ATTRIBUTES",

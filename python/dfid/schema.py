@@ -306,7 +306,7 @@ def _check_method(source: str, spec: dict) -> None:
             )
     # Ranges: the method's own constructor checks them, on a stand-in model (list-valued
     # options are per channel and are checked against the real model later).
-    from .ident import FirModel
+    from .models import FirModel
 
     scalars = {k: v for k, v in spec.items() if k != "name" and not isinstance(v, list)}
     scalars.pop("taps", None), scalars.pop("delay", None)

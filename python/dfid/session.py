@@ -40,10 +40,10 @@ import numpy as np
 from . import __version__
 from ._arrays import as_signal
 from .exceptions import SessionError
-from .ident import FirModel
 from .io import TimeHistory, atomic_write, read_npz, write_npz
 from .limits import DriveLimits
 from .metrics import Criterion, TargetMetrics
+from .models import FirModel
 from .replicate import ReplicationResult, replicate
 from .rig import Rig, StandIn
 

@@ -30,8 +30,8 @@ from scipy import signal as sps
 from .._arrays import as_float_array, positive_float, rng_from
 from ..alignment import HALF_TAPS, resample, sinc_kernel
 from ..exceptions import ParameterError, ShapeError
-from ..ident import FirModel
 from ..limits import DriveLimits
+from ..models import FirModel
 from ..rig import checked_drive
 
 __all__ = ["LAYOUTS", "AcousticRoom", "Layout"]

@@ -12,7 +12,8 @@ import re
 from dataclasses import dataclass
 
 from ..exceptions import ParameterError
-from ..ident import FirModel, lstsq_inverse
+from ..inverse import lstsq_inverse
+from ..models import FirModel
 from .base import Method
 from .ilc import FreqILC, TimeILC
 from .newton import NewtonILC

@@ -8,7 +8,7 @@ import scipy.fft
 
 from .._arrays import as_signal, positive_float, unit_interval
 from ..exceptions import ParameterError
-from ..ident import FirModel, Frf
+from ..models import FirModel, Frf
 
 __all__ = ["FreqILC", "TimeILC"]
 
@@ -19,8 +19,8 @@ class TimeILC:
     Parameters
     ----------
     inverse : FirModel
-        A delayed inverse ``(M, N, L)`` from :func:`dfid.ident.fxlms_inverse` or
-        :func:`dfid.ident.lstsq_inverse`.
+        A delayed inverse ``(M, N, L)`` from :func:`dfid.inverse.fxlms_inverse` or
+        :func:`dfid.inverse.lstsq_inverse`.
     delay : int
         Its delay Δ in samples.
     gain : float

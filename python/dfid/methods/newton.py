@@ -7,7 +7,8 @@ import numpy as np
 from .._arrays import as_signal, positive_float, positive_int
 from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
-from ..ident import FirModel, lstsq_taps
+from ..ident import lstsq_taps
+from ..models import FirModel
 from ..operator import ModelOperator, symbol
 from .base import input_scale, output_weights
 

@@ -8,7 +8,7 @@ import numpy as np
 from .. import _core
 from .._arrays import as_signal, positive_float, positive_int, unit_interval
 from ..exceptions import ParameterError, ShapeError
-from ..ident import FirModel
+from ..models import FirModel
 from ..operator import ModelOperator
 from ..plants import Plant
 from ..progress import ProgressBar
