@@ -137,3 +137,23 @@ def test_every_schema_key_is_documented_and_checked_for_type():
             assert spec.doc, f"[{table}] {key}"
             wrong = "text" if spec.kind != "str" else 3
             assert schema._type_error(spec.kind, wrong) is not None, f"[{table}] {key}"
+
+
+def test_a_random_mimo_bench_with_a_target_file_runs_from_the_cli(tmp_path):
+    import numpy as np
+
+    from dfid import benches, io
+    from dfid.session import Session
+
+    rig = benches.random_mimo(3, 2, 6, seed=4)
+    drive = np.random.default_rng(1).standard_normal((3000, 2)) * 0.5
+    io.write(tmp_path / "t.npz", io.TimeHistory(rig.run(drive), rig.fs))
+    path = _write(
+        tmp_path / "mimo.toml",
+        '[rig]\nbench = "random_mimo"\n[rig.options]\nn_outputs = 3\nn_inputs = 2\norder = 6\n'
+        'seed = 4\n[target]\nfile = "t.npz"\n[model]\ntaps = 64\nseconds = 5.0\n'
+        "[run]\niterations = 3\n",
+    )
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    runs = Session.open(tmp_path / "mimo-session").runs
+    assert max(runs[-1]["metrics"]["nee_db"]) < -40

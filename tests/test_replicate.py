@@ -184,3 +184,15 @@ def test_newton_ilc_in_slices_with_the_full_error(linear_setup):
     np.testing.assert_array_equal(r.drive[~mask], start[~mask])
     assert r.nee_db[r.accepted, 0].min() < -60
     assert np.abs(r.error[~mask]).max() < 1e-5  # m: no error bought just after the slices
+
+
+def test_the_convergence_warning_points_at_the_users_call(linear_setup):
+    from dfid import acoustic
+
+    rig, model, target, _ = linear_setup
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        dfid.replicate(rig, target, dfid.PTFxLMS(model), iterations=2, tol_db=-100)
+        acoustic.model_in_the_loop(rig, model, target, dfid.PTFxLMS(model), 2, tol_db=-100)
+    files = {w.filename for w in caught if issubclass(w.category, ConvergenceWarning)}
+    assert files == {__file__}

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import sys
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._arrays import as_signal, positive_float, positive_int
+from ._arrays import as_signal, positive_float, positive_int, warn_user
 from .exceptions import DivergenceError, ParameterError, ShapeError
 from .limits import DriveLimits
 from .metrics import Criterion, max_abs_error, nee_db
@@ -287,9 +286,7 @@ def replicate(
                 break
     runs = len(nees)
     if status == 1 and tol_db is not None:
-        warnings.warn(
-            f"replicate: {message} before reaching {tol_db} dB", ConvergenceWarning, stacklevel=2
-        )
+        warn_user(f"replicate: {message} before reaching {tol_db} dB", ConvergenceWarning)
     return ReplicationResult(
         drive=u,
         response=y,
