@@ -18,7 +18,10 @@ import numpy as np
 
 import dfid
 from dfid import benches, ident, inverse
-from dfid.demo import BENCHES, identification_drive
+from dfid.benches import BENCHES as _ALL
+from dfid.benches import SPRING, spring_identification_drive
+
+BENCHES = {name: _ALL[name].make for name in SPRING}
 
 
 def methods(model, frf, target, name):
@@ -49,7 +52,7 @@ def main() -> None:
     print("|---" * (len(picks) + 5) + "|")
     for name in args.bench or list(BENCHES):
         rig = BENCHES[name]()
-        drive = identification_drive(rig.fs)
+        drive = spring_identification_drive(fs=rig.fs)
         y = rig.run(drive)
         model = ident.lstsq(drive, y, 1000, fs=rig.fs)
         frf = ident.h1(drive, y, rig.fs, nperseg=4096)

@@ -14,7 +14,7 @@ import numpy as np
 
 import dfid
 from dfid import benches, ident
-from dfid.demo import identification_drive
+from dfid.benches import spring_identification_drive
 
 
 def main() -> None:
@@ -22,7 +22,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     for name in ("mild_cubic", "harsh_cubic"):
         rig = getattr(benches, name)()
-        d = identification_drive(rig.fs)
+        d = spring_identification_drive(fs=rig.fs)
         model = ident.lstsq(d, rig.run(d), 1000, fs=rig.fs)
         target = benches.service_target(rig)
         for label, c, relax in (

@@ -15,7 +15,10 @@ import time
 import numpy as np
 
 from dfid import benches, ident, metrics
-from dfid.demo import BENCHES, identification_drive
+from dfid.benches import BENCHES as _ALL
+from dfid.benches import SPRING, spring_identification_drive
+
+BENCHES = {name: _ALL[name].make for name in SPRING}
 
 
 def main() -> None:
@@ -33,7 +36,7 @@ def main() -> None:
     print("|---" * (len(picks) + 6) + "|")
     for name, make in BENCHES.items():
         rig = make()
-        drive = identification_drive(rig.fs)
+        drive = spring_identification_drive(fs=rig.fs)
         y = rig.run(drive)
         t0 = time.perf_counter()
         lms = ident.lms(drive, y, args.taps, fs=rig.fs, passes=args.passes, safety=args.safety)

@@ -17,7 +17,7 @@ import numpy as np
 
 import dfid
 from dfid import benches, ident
-from dfid.demo import identification_drive
+from dfid.benches import spring_identification_drive
 from dfid.replicate import slice_mask
 
 SLICES = [(5.0, 7.0), (15.0, 20.0)]
@@ -48,7 +48,7 @@ def main() -> None:
     for name in ("linear", "piecewise_linear", "mild_cubic", "harsh_cubic"):
         rig = getattr(benches, name)()
         fs = rig.fs
-        d = identification_drive(fs)
+        d = spring_identification_drive(fs=fs)
         model = ident.lstsq(d, rig.run(d), 1000, fs=fs)
         target, truth = benches.service_target(rig, return_drive=True)
         mask = slice_mask(SLICES, target.shape[0], fs)

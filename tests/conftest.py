@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from dfid import benches, signals
+from dfid import benches
 
 FS = 1000.0
 
@@ -44,13 +44,7 @@ def random_fir(rng: np.random.Generator, n: int, m: int, q: int) -> np.ndarray:
 @pytest.fixture(scope="session")
 def identification_drive() -> np.ndarray:
     """25 s white-pink force around a -5 kN preload, as thesis Fig 3.5."""
-    x = signals.white_pink_noise(25.0, FS, rms=3000.0, seed=7) - 5000.0
-    return signals.taper(x, FS, 0.5)
+    return benches.spring_identification_drive(fs=FS)
 
 
-BENCHES = {
-    "linear": benches.linear,
-    "piecewise_linear": benches.piecewise_linear,
-    "mild_cubic": benches.mild_cubic,
-    "harsh_cubic": benches.harsh_cubic,
-}
+BENCHES = {name: benches.BENCHES[name].make for name in benches.SPRING}

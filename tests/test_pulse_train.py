@@ -126,6 +126,31 @@ def test_fast_eb_stops_early_and_loses_at_most_3_db(bench_models):
     assert all(len(h["delta_db"]) == h["sims"] for h in fast.history)
 
 
+def test_fast_eb_stops_when_the_slope_has_decayed_whichever_its_sign():
+    from dfid.methods.pulse_train import fast_eb_stops
+
+    growing = [1.0, 2.0, 3.0, 3.5]  # slopes 3.0, 1.8, 0.7 dB per pass: below 0.3 x 3.0 at 4
+    assert not fast_eb_stops(growing[:3], 0.3) and fast_eb_stops(growing, 0.3)
+    shrinking = [1.0, 0.5, 1 / 3, 0.3]  # Δ falling (m_i < 0): slopes -3.0, -1.8, -0.5
+    assert not fast_eb_stops(shrinking[:3], 0.3) and fast_eb_stops(shrinking, 0.3)
+    steepening = [1.0, 0.9, 0.5]  # eq 5.9 read literally stops here, where nothing decayed
+    assert not fast_eb_stops(steepening, 0.3)
+    assert not fast_eb_stops([1.0, 1.0, 0.5], 0.3)  # no initial slope: no decay to measure
+
+
+@pytest.mark.slow
+def test_a_larger_fast_eb_ratio_stops_sooner(bench_models):
+    # The case: with eq 5.9 read literally, c = 0.3 never stopped (1500 passes) and
+    # c = 0.1 stopped at pass 4.
+    rig, model, target = bench_models["mild_cubic"]
+    used = {}
+    for c in (0.5, 0.3, 0.1):
+        method = dfid.EBPTFxLMS(model, sims=100, stop_ratio=c, safety=0.9)
+        r = dfid.replicate(rig, target, method, iterations=16, relax=False)
+        used[c] = sum(h["sims"] for h in r.history)
+    assert used[0.5] <= used[0.3] <= used[0.1] < 400
+
+
 def test_eb_shows_its_simulation_passes(bench_models, monkeypatch):
     import io
     import sys

@@ -30,6 +30,7 @@ from .signals import iso8608_road, taper, white_pink_noise
 __all__ = [
     "BENCHES",
     "FS",
+    "SPRING",
     "Bench",
     "harsh_cubic",
     "linear",
@@ -434,6 +435,9 @@ def _spring_drive(rig: Rig, seconds: float, seed: int) -> np.ndarray:
 
 
 _SPRING = "white-pink force, 3 kN RMS about -5 kN, flat to 5 Hz, -20 dB/decade to 150 Hz"
+
+#: The thesis's four SISO spring benches (chapter 3), mildest first.
+SPRING = ("linear", "piecewise_linear", "mild_cubic", "harsh_cubic")
 
 #: Every bench by name: the registry the configuration, the CLI and the demo use.
 BENCHES: dict[str, Bench] = {

@@ -14,7 +14,7 @@ from ..plants import Plant
 from ..progress import ProgressBar
 from .base import gradient_step, input_scale, output_weights
 
-__all__ = ["EBPTFxLMS", "PTFxLMS", "online_pass"]
+__all__ = ["EBPTFxLMS", "PTFxLMS", "fast_eb_stops", "online_pass"]
 
 
 def _started(method: PTFxLMS | EBPTFxLMS) -> tuple[ModelOperator, np.ndarray]:
@@ -22,6 +22,29 @@ def _started(method: PTFxLMS | EBPTFxLMS) -> tuple[ModelOperator, np.ndarray]:
     if method.op is None or method.mu is None:
         raise ParameterError("call start(target, fs) first")
     return method.op, method.mu
+
+
+def fast_eb_stops(deltas: list[float], c: float) -> bool:
+    """Eq 5.9: whether the slope of ``Δ`` (dB per pass) has decayed below ``c`` times its
+    initial slope.
+
+    The thesis states it as ``m_s < c m_i`` for a Δ that grows from the measured response,
+    ``m_i > 0``. When Δ shrinks at first (``m_i < 0``) that form inverts: it never holds
+    while the slope decays toward zero, and holds at once when it steepens. The decay of
+    the slope's magnitude, ``|m_s| < c |m_i|``, is what the criterion means either way.
+
+    Parameters
+    ----------
+    deltas : list of float
+        ``Δ_1 .. Δ_s`` of the sequence so far (at least three).
+    c : float
+        The ratio, in (0, 1).
+    """
+    if len(deltas) < 3 or min(deltas[0], deltas[1], deltas[-2], deltas[-1]) <= 0:
+        return False
+    m_i = 10 * np.log10(deltas[1] / deltas[0])
+    m_s = 10 * np.log10(deltas[-1] / deltas[-2])
+    return bool(abs(m_s) < c * abs(m_i))
 
 
 class PTFxLMS:
@@ -198,8 +221,9 @@ class EBPTFxLMS:
     Before run p's simulations, ``δ_p = ε_{p-1} - γ_{p-1} = Ĝ u_{p-1} - y_{p-1}`` (eq 5.1) and
     the simulations chase ``D_p = d + δ_p`` (eq 5.2): ``u ← u + μ_s Ĝᵀ (D_p - Ĝ u)`` (5.5). With
     ``stop_ratio = c`` (Fast EB, eqs 5.7-5.9) a sequence stops at the first s > 2 where the slope
-    ``m_s = 10 log10(Δ_s / Δ_{s-1})`` of ``Δ_s = ‖z_s - y_{p-1}‖²`` falls below ``c`` times the
-    initial slope ``m_i = 10 log10(Δ_2 / Δ_1)``; never in the first sequence.
+    ``m_s = 10 log10(Δ_s / Δ_{s-1})`` of ``Δ_s = ‖z_s - y_{p-1}‖²`` has decayed below ``c`` times
+    the initial slope ``m_i = 10 log10(Δ_2 / Δ_1)`` (:func:`fast_eb_stops`); never in the first
+    sequence.
 
     Parameters
     ----------
@@ -303,12 +327,9 @@ class EBPTFxLMS:
             sim_nee.append(float(np.sum((goal - z) ** 2)) / energy)
             deltas.append(float(np.sum((z - response) ** 2)))
             bar.update(s, f"NEE_s {10 * np.log10(max(sim_nee[-1], 1e-300)):7.2f} dB")
-            if self.stop_ratio and not first and s > 2 and deltas[0] > 0 and deltas[-2] > 0:
-                m_i = 10 * np.log10(deltas[1] / deltas[0])
-                m_s = 10 * np.log10(deltas[-1] / deltas[-2])
-                if m_s < self.stop_ratio * m_i:
-                    stop_at = s
-                    break
+            if self.stop_ratio and not first and s > 2 and fast_eb_stops(deltas, self.stop_ratio):
+                stop_at = s
+                break
         bar.close()
         self.history.append(
             {
