@@ -4,7 +4,7 @@ import numpy as np
 import padasip
 import pytest
 
-from dfid import DivergenceError, FirModel, ident
+from dfid import DivergenceError, FirModel, benches, ident, signals
 
 from conftest import BENCHES, FS, random_fir
 
@@ -34,7 +34,7 @@ def test_same_weights_as_padasip_filterlms():
     x = rng.standard_normal(k)
     d = np.convolve(x, rng.standard_normal(q))[:k] + 0.1 * rng.standard_normal(k)
     mu = 0.002
-    model = ident.lms(x, d, q, fs=FS, mu=mu)
+    model = ident.lms(x, d, q, fs=FS, mu=mu, normalized=False)
     # padasip: w += mu' e x with the regressor [x_k, x_{k-1}, ...]; eq 2.25 is 2 mu e x.
     windows = np.lib.stride_tricks.sliding_window_view(np.r_[np.zeros(q - 1), x], q)[:, ::-1]
     f = padasip.filters.FilterLMS(q, mu=2 * mu, w="zeros")
@@ -54,13 +54,28 @@ def test_normalized_and_leaky_variants_converge():
     assert np.linalg.norm(leaky.taps) < np.linalg.norm(truth.taps)
 
 
+def test_the_default_step_is_stable_on_a_band_limited_mimo_drive():
+    # The issue's case: plain LMS at half the eq 2.28 bound diverged here.
+    rig = benches.random_mimo(2, 2, 4, seed=3)
+    x = signals.white_pink_noise(20, 1000, f1=20, f2=200, channels=2, seed=1)
+    y = rig.run(x)
+    with pytest.raises(DivergenceError):
+        ident.lms(x, y, 30, fs=1000, passes=3, normalized=False)
+    model = ident.lms(x, y, 30, fs=1000, passes=3)
+    assert np.all(model.nee(x, y) < 1e-2)
+    for seed, band in ((10, (1.0, 20.0)), (11, (5.0, 150.0))):
+        rig = benches.random_mimo(3, 2, 6, seed=seed)
+        x = signals.white_pink_noise(10, 1000, f1=band[0], f2=band[1], channels=2, seed=seed)
+        ident.lms(x, rig.run(x), 30, fs=1000, passes=3)  # no DivergenceError
+
+
 def test_a_step_too_large_raises_instead_of_returning_nan():
     rng = np.random.default_rng(5)
     x = rng.standard_normal(5_000)
     d = np.convolve(x, rng.standard_normal(10))[:5_000]
     bound = 1 / (10 * np.mean(x**2))
     with pytest.raises(DivergenceError, match="reduce mu"):
-        ident.lms(x, d, 10, fs=FS, mu=10 * bound)
+        ident.lms(x, d, 10, fs=FS, mu=10 * bound, normalized=False)
     with pytest.raises(DivergenceError):
         ident.lms(x, d, 10, fs=FS, normalized=True, mu=3.0)
 

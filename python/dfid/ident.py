@@ -39,7 +39,7 @@ def lms(
     fs: float,
     mu: float | None = None,
     safety: float = 0.5,
-    normalized: bool = False,
+    normalized: bool = True,
     eps: float = 1e-12,
     leakage: float = 0.0,
     passes: int = 1,
@@ -62,11 +62,16 @@ def lms(
     fs : float
         Sample rate in Hz, kept on the model.
     mu : float, optional
-        The step. Default: ``safety`` times the eq 2.28 bound ``1 / (Q Σ_m power_m)`` for
-        plain LMS, ``safety`` itself for normalized LMS (stable for ``0 < μ < 1``).
+        The step. Default: ``safety`` itself for normalized LMS (stable for ``0 < μ < 1``
+        whatever the drive), ``safety`` times the eq 2.28 bound ``1 / (Q Σ_m power_m)`` for
+        plain LMS.
     safety : float
         Fraction of the bound used when ``mu`` is not given, in (0, 1].
     normalized : bool
+        The normalized step (the default). The thesis's plain LMS (``False``) is bounded by
+        eq 2.28 in the mean only: on a band-limited drive, whose delayed samples are strongly
+        correlated, it can diverge at any fixed fraction of that bound (a 1-20 Hz drive does
+        at 0.25).
     eps : float
         Regularizer of the normalized step.
     leakage : float
@@ -102,7 +107,8 @@ def lms(
         safety = positive_float(safety, "safety")
         if safety > 1:
             raise ParameterError(f"safety must be in (0, 1], got {safety}")
-        mu = safety if normalized else safety * _core.lms_step_bound(u, taps)
+        bound = _core.lms_step_bound(u, taps)  # also refuses an all-zero drive
+        mu = safety if normalized else safety * bound
     mu = positive_float(mu, "mu")
     w: np.ndarray | None = None
     if initial is not None:
