@@ -419,6 +419,7 @@ def fit_tf(
             np.vstack([M.real, M.imag]), np.r_[rhs.real, rhs.imag], rcond=None
         )
         b, a = sol[: nb + 1], np.r_[1.0, sol[nb + 1 :]]
+    b, a = _cancel_unresolved_pairs(b, a, resolution=float(w.min()))
     p = np.roots(a)
     if np.any(np.abs(p) >= 1):
         # Reflect unstable poles; scale so the magnitude response is unchanged.
@@ -427,3 +428,36 @@ def fit_tf(
         a = np.real(np.poly(p))
         b = b / gain
     return TransferFunction(np.asarray(b, float), np.asarray(a, float), fs)
+
+
+def _cancel_unresolved_pairs(
+    b: np.ndarray, a: np.ndarray, resolution: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Drop pole-zero pairs closer together than the fit's lowest line can tell apart.
+
+    An order higher than the data need leaves such a pair (the thesis's 3/3 fit of the
+    linear bench puts a pole at 0.99999 beside a zero at 0.99997). Its factor is 1 on every
+    fitted line but not below them: at DC it scaled the gain by 3, which the ZMETC inverse
+    then carried into the first drive. Distance and ``resolution`` (the lowest fitted line's
+    angle) are in the z-plane; a pair is unresolved when it is under half that apart.
+    """
+    delay = int(np.flatnonzero(b)[0]) if np.any(b) else 0
+    zeros, poles = list(np.roots(b[delay:])), list(np.roots(a))
+    kept_poles = []
+    for p in poles:
+        j = int(np.argmin([abs(p - z) for z in zeros])) if zeros else -1
+        # A real pole cancels a real zero, a complex one a complex zero (its conjugate
+        # cancels the conjugate), so that both polynomials stay real.
+        if (
+            j >= 0
+            and abs(p - zeros[j]) < 0.5 * resolution
+            and (p.imag == 0) == (zeros[j].imag == 0)
+        ):
+            zeros.pop(j)
+        else:
+            kept_poles.append(p)
+    if len(kept_poles) == len(poles):
+        return b, a
+    lead = b[delay]
+    b_new = np.r_[np.zeros(delay), lead * np.real(np.poly(zeros))]
+    return b_new, np.real(np.poly(kept_poles))

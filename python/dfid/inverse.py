@@ -174,7 +174,8 @@ def zmetc_inverse(tf: TransferFunction, taps: int) -> tuple[FirModel, int]:
     inverse : FirModel
         Taps ``(1, 1, taps)``.
     delay : int
-        ``n_n``, the number of non-minimum-phase zeros.
+        Where the cascade with ``tf`` peaks: ``n_n``, the number of non-minimum-phase
+        zeros, plus the pure delay of ``tf`` (its leading zero coefficients of b).
     """
     taps = positive_int(taps, "taps")
     z = tf.zeros
@@ -191,4 +192,5 @@ def zmetc_inverse(tf: TransferFunction, taps: int) -> tuple[FirModel, int]:
     x = np.zeros(taps)
     x[0] = 1.0
     h = scipy.signal.lfilter(tf.a, denominator, x)
-    return FirModel(h[None, None, :], tf.fs), int(outside.sum())
+    # Leading zero coefficients of b are a pure delay the inverse leaves in place.
+    return FirModel(h[None, None, :], tf.fs), int(outside.sum()) + int(np.flatnonzero(tf.b)[0])
