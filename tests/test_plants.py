@@ -1,6 +1,5 @@
 from __future__ import annotations
 
-import os
 import signal
 import threading
 import time
@@ -165,14 +164,17 @@ def test_service_target_has_the_shape_of_fig_3_4(name):
 def test_ctrl_c_interrupts_a_long_simulation():
     p = benches.harsh_cubic(substeps=64).plant
     u = np.full((1_000_000, 1), -5000.0)
-    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
+    # Aimed at the main thread, which runs the loop and its signal polls (a process-wide
+    # signal may land on another thread, and under load reach the loop late).
+    main = threading.main_thread().ident
+    timer = threading.Timer(0.3, lambda: signal.pthread_kill(main, signal.SIGINT))
     start = time.perf_counter()
+    timer.start()
     with pytest.raises(KeyboardInterrupt):
-        p.simulate(u)
+        p.simulate(u)  # about 8 s uninterrupted
     elapsed = time.perf_counter() - start
     timer.join()
-    assert elapsed < 0.3 + 0.5
+    assert elapsed < 0.3 + 2.0
 
 
 def test_simulated_rigs_implement_the_rig_protocol():

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numbers
 import os
 import sys
+import types
 import warnings
 
 import numpy as np
@@ -84,7 +85,8 @@ def unit_interval(value: object, name: str) -> float:
 def warn_user(message: str, category: type[Warning]) -> None:
     """Warn with the warning pointing at the first frame outside dfid: the user's call."""
     package = os.path.dirname(os.path.abspath(__file__)) + os.sep
-    frame, level = sys._getframe(1), 2  # 1 is this function, 2 its caller
+    frame: types.FrameType | None = sys._getframe(1)
+    level = 2  # 1 is this function, 2 its caller
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
         frame, level = frame.f_back, level + 1
     warnings.warn(message, category, stacklevel=level)
