@@ -44,7 +44,8 @@ def _method_label(session: Session) -> str:
 
 def _models(session: Session) -> dict:
     """The session's model, labelled by how it was identified, and those compared with it."""
-    how = session.manifest["config"].get("model", {}).get("identify")
+    spec = session.manifest["config"].get("model", {})
+    how = None if "file" in spec else spec.get("identify", "lstsq")
     label = f"{IDENTIFY[how]} (the model)" if how in IDENTIFY else "the model"
     return {label: session.model(), **session.compared()}
 
