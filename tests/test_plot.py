@@ -154,8 +154,14 @@ def scipy_lowpass(u):
 
 
 def test_impulse_response_and_cascade(model):
-    fig = plot.impulse_response({"model": model}, output_names=["a", "b"], input_names=["F", "G"])
-    assert len(fig.axes) == 4 and labels(fig.axes[0]) == ("time (s)", "impulse response")
+    fig = plot.impulse_response(
+        {"model": model},
+        output_names=["a", "b"],
+        input_names=["F", "G"],
+        output_units=["m", "m"],
+        input_units=["N", "V"],
+    )
+    assert len(fig.axes) == 4 and labels(fig.axes[1]) == ("time (s)", "impulse response (m/V)")
     assert [ax.get_title(loc="right") for ax in fig.axes] == ["a / F", "a / G", "b / F", "b / G"]
     assert legend_texts(fig.axes[0]) == ["model", "end of window"]
     inv = inverse.lstsq_inverse(model, 256, 64)

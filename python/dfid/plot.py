@@ -210,6 +210,8 @@ def impulse_response(
     *,
     output_names: Sequence[str] | None = None,
     input_names: Sequence[str] | None = None,
+    output_units: Sequence[str] | None = None,
+    input_units: Sequence[str] | None = None,
 ):
     """The taps of each model, one titled panel per path, against time in seconds.
 
@@ -221,6 +223,8 @@ def impulse_response(
     ----------
     models : mapping of str to FirModel
     output_names, input_names : sequence of str, optional
+    output_units, input_units : sequence of str, optional
+        A tap is in output unit per input unit.
     """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
@@ -239,7 +243,8 @@ def impulse_response(
             ax.axvline(end, color="0.5", linestyle="--", linewidth=0.8, label="end of window")
             ax.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
             ax.set_xlabel("time (s)")
-            ax.set_ylabel("impulse response")
+            unit = f" ({output_units[i]}/{input_units[j]})" if output_units and input_units else ""
+            ax.set_ylabel("impulse response" + unit)
             ax.grid(True, alpha=0.3)
     _legend(axes[0, 0])
     return fig

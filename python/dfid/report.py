@@ -284,7 +284,11 @@ def _figures(session: Session, out: Path) -> list[Path]:
         )
     models = _models(session)
     figures["impulse_response"] = plot.impulse_response(
-        models, output_names=names, input_names=in_names
+        models,
+        output_names=names,
+        input_names=in_names,
+        output_units=units,
+        input_units=in_units,
     )
     recorded = session.identification()
     if recorded is not None:
