@@ -154,3 +154,10 @@ def test_lms_identification_of_a_chirp_needs_a_small_step():
     fast = acoustic.identify_paths(rig, seconds=10.0, method="lms", safety=0.5, passes=2)
     assert lms.nee_db[0, 0] < -20
     assert fast.nee_db[0, 0] > -5  # the weights track the sweep and forget its start
+
+
+def test_replicating_on_the_room_without_alignment_is_flagged(identified):
+    rig, pid = identified("SISO")
+    target, _ = acoustic.record_target(room("SISO"), "sine")
+    with pytest.warns(dfid.LagWarning, match="AlignedRig"):
+        dfid.replicate(rig, target, dfid.PTFxLMS(pid.model), 2)

@@ -18,6 +18,7 @@ from dfid import (
     metrics,
     signals,
 )
+from dfid.daq import AcousticRoom
 
 RNG = np.random.default_rng(0)
 U = RNG.standard_normal((300, 1))
@@ -83,6 +84,7 @@ CASES = [
     (lambda: signals.taper(NAN, 100.0, 0.1), NonFiniteError, "signal"),
     (lambda: metrics.nee(NAN, U), NonFiniteError, "error"),
     (lambda: metrics.nee(U, Y[:10]), ShapeError, "samples"),
+    (lambda: AcousticRoom(speakers=1), ParameterError, "speakers must be a sequence"),
     (lambda: methods.PTFxLMS(MODEL, safety=1.5), ParameterError, "safety"),
     (lambda: methods.PTFxLMS(MODEL, safety=0.0), ParameterError, "safety"),
     (lambda: methods.PTFxLMS(MODEL, step="eq61"), ParameterError, "step"),

@@ -196,3 +196,45 @@ def test_the_convergence_warning_points_at_the_users_call(linear_setup):
         acoustic.model_in_the_loop(rig, model, target, dfid.PTFxLMS(model), 2, tol_db=-100)
     files = {w.filename for w in caught if issubclass(w.category, ConvergenceWarning)}
     assert files == {__file__}
+
+
+def test_a_model_made_for_another_rig_is_refused(linear_setup):
+    from dfid import FirModel, ParameterError, ShapeError
+
+    rig, model, target, _ = linear_setup
+    faster = FirModel(model.taps, 2 * rig.fs)
+    with pytest.raises(ParameterError, match="sampled at 2000 Hz but the rig at 1000 Hz"):
+        dfid.replicate(rig, target, dfid.PTFxLMS(faster), iterations=2)
+    wide = FirModel(np.concatenate([model.taps, model.taps], axis=1), rig.fs)
+    with pytest.raises(ShapeError, match="1x2 but the rig needs 1x1"):
+        dfid.replicate(rig, target, dfid.NewtonILC(wide), iterations=2)
+    inverse = dfid.inverse.lstsq_inverse(model, 300, 100)
+    slow = dfid.TimeILC(FirModel(inverse.taps, 500.0), 100)
+    with pytest.raises(ParameterError, match="inverse is sampled at 500 Hz"):
+        dfid.replicate(rig, target, slow, iterations=2)
+
+
+class Delayed:
+    """The linear bench behind a DAQ that starts acquiring ``delay`` samples late."""
+
+    def __init__(self, rig, delay):
+        self.rig, self.delay = rig, delay
+        vars(self).update(dfid.rig.channels_of(rig))
+
+    def run(self, drive):
+        y = self.rig.run(drive)
+        return np.vstack([np.zeros((self.delay, y.shape[1])), y[: y.shape[0] - self.delay]])
+
+
+def test_a_measurement_that_lags_the_model_is_reported(linear_setup):
+    from dfid import LagWarning
+
+    rig, model, target, _ = linear_setup
+    with pytest.warns(LagWarning, match=r"lags the model's prediction by \+12 samples"):
+        dfid.replicate(Delayed(rig, 12), target, dfid.PTFxLMS(model), iterations=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LagWarning)
+        dfid.replicate(Delayed(rig, 0), target, dfid.PTFxLMS(model), iterations=3)
+        late = Delayed(rig, 12)
+        late.aligned = True  # a rig that says it aligns its measurements is taken at its word
+        dfid.replicate(late, target, dfid.PTFxLMS(model), iterations=3)

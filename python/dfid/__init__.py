@@ -37,7 +37,7 @@ from .limits import DriveLimits
 from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
 from .models import FirModel, Frf, StateSpace, TransferFunction
 from .plants import Plant
-from .replicate import ConvergenceWarning, ReplicationResult, replicate
+from .replicate import ConvergenceWarning, LagWarning, ReplicationResult, replicate
 from .rig import ModelRig, Rig, SimulatedRig
 
 __version__ = "0.1.0"
@@ -53,6 +53,7 @@ __all__ = [
     "EBPTFxLMS",
     "FirModel",
     "FreqILC",
+    "LagWarning",
     "Frf",
     "ModelRig",
     "NewtonILC",

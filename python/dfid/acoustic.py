@@ -404,6 +404,7 @@ class AlignedRig(StandIn):
         self.max_lag = positive_float(max_lag, "max_lag")
         self.drift = bool(drift)
         super().__init__(rig)
+        self.aligned = True  # what it returns is aligned to the model
         self.lags: list[float] = []
         self.drifts: list[float] = []
 

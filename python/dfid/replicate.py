@@ -12,13 +12,83 @@ from ._arrays import as_signal, positive_float, positive_int, warn_user
 from .exceptions import DivergenceError, ParameterError, ShapeError
 from .limits import DriveLimits
 from .metrics import Criterion, max_abs_error, nee_db
+from .models import FirModel
 from .rig import Rig
 
-__all__ = ["ConvergenceWarning", "ReplicationResult", "replicate", "slice_mask"]
+__all__ = ["ConvergenceWarning", "LagWarning", "ReplicationResult", "replicate", "slice_mask"]
 
 
 class ConvergenceWarning(UserWarning):
     """The run budget ended before the target NEE was reached."""
+
+
+class LagWarning(UserWarning):
+    """The rig's measurement lags (or leads) the model's prediction of it: the updates then
+    chase a shifted error and stall."""
+
+
+def _forward_model(method) -> FirModel | None:
+    """The method's model of the rig, if it has one (``model``, or an FIR ``frf``)."""
+    for name in ("model", "frf"):
+        candidate = getattr(method, name, None)
+        if isinstance(candidate, FirModel):
+            return candidate
+    return None
+
+
+def _check_fits(method, rig: Rig) -> FirModel | None:
+    """Refuse a method whose model (or inverse) was made for another rig: another sample
+    rate or other channels. Returns its forward model, if it has one."""
+    forward = _forward_model(method)
+    inverse = getattr(method, "inverse", None)
+    for what, model, shape in (
+        ("model", forward, (rig.n_outputs, rig.n_inputs)),
+        (
+            "inverse",
+            inverse if isinstance(inverse, FirModel) else None,
+            (rig.n_inputs, rig.n_outputs),
+        ),
+    ):
+        if model is None:
+            continue
+        if not np.isclose(model.fs, rig.fs, rtol=1e-9):
+            raise ParameterError(
+                f"the method's {what} is sampled at {model.fs:g} Hz but the rig at {rig.fs:g} Hz"
+            )
+        if (model.taps.shape[0], model.taps.shape[1]) != shape:
+            raise ShapeError(
+                f"the method's {what} is {model.taps.shape[0]}x{model.taps.shape[1]} but the "
+                f"rig needs {shape[0]}x{shape[1]} (outputs x inputs)"
+            )
+    return forward
+
+
+def _lag_of(response: np.ndarray, predicted: np.ndarray, fs: float) -> float | None:
+    """How many samples ``response`` lags ``predicted``, when a shift explains the miss.
+
+    Compared on first differences (a low-frequency record's correlation peak is too broad to
+    place to a sample) over the stretch of at most 2^16 samples where the prediction is
+    largest. A lag counts only when the shifted records correlate (above 0.5) and the shift
+    cuts their mismatch ``1 - correlation`` tenfold: a DAQ latency does (the acoustic room's
+    from 1.03 to 0.0006), a linear model of a nonlinear rig, whose phase error can look like
+    a shift of a few samples, does not (the piecewise-linear bench's from 0.04 to 0.013).
+    """
+    from .alignment import align
+
+    k = response.shape[0]
+    span = min(k, 1 << 16)
+    centre = int(np.argmax(np.sum(predicted**2, axis=1)))
+    start = min(max(centre - span // 2, 0), k - span)
+    y = np.diff(response[start : start + span], axis=0)
+    p = np.diff(predicted[start : start + span], axis=0)
+    energy = float(np.sqrt(np.sum(y * y) * np.sum(p * p)))
+    if energy == 0:
+        return None
+    limit = min(0.25 * span, 0.1 * fs) / fs
+    found = align(y, p, fs=fs, max_lag=limit, fractional=False)
+    at_zero = float(np.sum(y * p)) / energy
+    decisive = found.correlation > 0.5 and (1 - at_zero) > 10 * (1 - found.correlation)
+    return found.lag if decisive else None
 
 
 @dataclass
@@ -179,6 +249,8 @@ def replicate(
     if u.shape[0] != k:
         raise ShapeError(f"drive has {u.shape[0]} samples but target has {k}")
     limits = getattr(rig, "limits", None) if limits is None else limits
+    forward = _check_fits(method, rig)
+    check_lag = forward is not None and not getattr(rig, "aligned", False)
     mask = slice_mask(slices, k, fs)
     keep = mask[:, None]
     whole = bool(mask.all())  # no slices: skip the masking products on every run
@@ -263,6 +335,17 @@ def replicate(
         e_new = d - y_new
         if not np.isfinite(e_new).all():
             raise DivergenceError(f"run {run}: the rig's response is not finite")
+        if check_lag and forward is not None:
+            check_lag = False  # the first run with a drive tells
+            lag = _lag_of(y_new, forward.simulate(proposal), fs)
+            if lag is not None and abs(lag) > 1:
+                warn_user(
+                    f"replicate: the rig's response lags the model's prediction by {lag:+.0f} "
+                    "samples; the updates will chase a shifted error. Align each measurement "
+                    "(dfid.acoustic.AlignedRig, or acoustic.measured_in_the_loop), or "
+                    "re-identify the model on this rig",
+                    LagWarning,
+                )
         nees.append(nee_db(e_new, d))
         maxes.append(max_abs_error(e_new))
         energy_new = error_energy(e_new)

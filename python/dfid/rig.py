@@ -82,7 +82,8 @@ CHANNEL_ATTRIBUTES = (
 
 def channels_of(rig: Rig) -> dict:
     """The protocol's attributes of ``rig`` (sample rate, channel counts, names, units) and
-    its ``limits`` (None if it has none), for a wrapper that stands in for it.
+    its ``limits`` (None if it has none) and whether it says its measurements are
+    ``aligned`` to the model, for a wrapper that stands in for it.
 
     Parameters
     ----------
@@ -90,6 +91,7 @@ def channels_of(rig: Rig) -> dict:
     """
     out = {name: getattr(rig, name) for name in CHANNEL_ATTRIBUTES}
     out["limits"] = getattr(rig, "limits", None)
+    out["aligned"] = bool(getattr(rig, "aligned", False))
     return out
 
 
@@ -110,6 +112,7 @@ class StandIn:
     output_names: Sequence[str]
     output_units: Sequence[str]
     limits: DriveLimits | None
+    aligned: bool
 
     def __init__(self, rig: Rig) -> None:
         vars(self).update(channels_of(rig))

@@ -421,6 +421,8 @@ class AcousticRoom:
 def _selection(given: Sequence[int] | None, n: int, name: str) -> tuple[int, ...]:
     if given is None:
         return tuple(range(n))
+    if isinstance(given, (str, bytes)) or not isinstance(given, Sequence):
+        raise ParameterError(f"{name} must be a sequence of indices in 0..{n - 1}, got {given!r}")
     chosen = tuple(int(i) for i in given)
     if not chosen:
         raise ParameterError(f"{name} selects nothing")
