@@ -33,6 +33,7 @@ __all__ = [
     "SPRING",
     "Bench",
     "harsh_cubic",
+    "lap_target",
     "linear",
     "mild_cubic",
     "piecewise_linear",
@@ -333,17 +334,36 @@ def service_target(
         )
     if peak >= 0:
         raise ParameterError(f"peak must be negative (compression), got {peak}")
+    drive = _lap_force(rig, rng_from(seed), positive_float(seconds, "seconds"), peak)
+    target = rig.run(drive)
+    return (target, drive) if return_drive else target
+
+
+def _lap_force(
+    rig: SimulatedRig,
+    rng: np.random.Generator,
+    seconds: float,
+    peak: float,
+    *,
+    speeds: int = 5,
+    road_class: str = "C",
+    road_share: float = 0.25,
+    road_band: float = 50.0,
+) -> np.ndarray:
+    """:func:`service_target`'s force, with its choices as arguments: ``speeds`` sinusoids
+    in the lap speed, the road's ISO 8608 class, its share of the load and its upper band
+    edge (Hz)."""
     fs = rig.fs
-    rng = rng_from(seed)
-    n = int(round(positive_float(seconds, "seconds") * fs))
+    n = int(round(seconds * fs))
     t = np.arange(n) / fs
     v = np.zeros(n)
-    for f in rng.uniform(0.04, 0.3, 5):
+    for f in rng.uniform(0.04, 0.3, speeds):
         v += rng.uniform(0.5, 1.0) * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
     v = 30 + 40 * (v - v.min()) / (v.max() - v.min())
     aero = (v / 70.0) ** 2
-    road = iso8608_road(seconds, fs, speed=float(v.mean()), road_class="C", seed=rng)[:, 0]
-    band = scipy.signal.butter(4, [0.5, min(50.0, 0.45 * fs)], "bandpass", fs=fs, output="sos")
+    road = iso8608_road(seconds, fs, speed=float(v.mean()), road_class=road_class, seed=rng)[:, 0]
+    edge = min(road_band, 0.45 * fs)
+    band = scipy.signal.butter(4, [0.5, edge], "bandpass", fs=fs, output="sos")
     road = scipy.signal.sosfiltfilt(band, road)
     road /= np.sqrt(np.mean(road**2))
     # The load ends 1 s before the record so the response has come to rest at the end;
@@ -354,7 +374,7 @@ def service_target(
     a[:live] = taper(aero[:live], fs, ramp_aero)[:, 0]
     r = np.zeros(n)
     r[:live] = taper(road[:live], fs, ramp_road)[:, 0]
-    shape = (-a * (1 + 0.25 * r))[:, None]
+    shape = (-a * (1 + road_share * r))[:, None]
     gain = abs(peak) * STIFFNESS
     for _ in range(30):
         y = rig.run(gain * shape)
@@ -362,7 +382,62 @@ def service_target(
         if abs(ratio - 1) < 1e-6:
             break
         gain *= ratio
-    drive = gain * shape
+    return gain * shape
+
+
+def lap_target(
+    rig: SimulatedRig, seed: int | np.random.Generator | None = 0, *, return_drive: bool = False
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """A random lap target nobody tuned for, for the robustness suite: like
+    :func:`service_target`, with every choice drawn from ``seed``.
+
+    SISO benches: 15-40 s, a peak compression of 5-12 cm, 3-8 speed components, an ISO 8608
+    class B, C or D road carrying 10-40 % of the load, band-limited at 20-60 Hz. The quarter
+    car: its actuator force and road, white-pink over a random band within 1-60 Hz at random
+    levels. The seven-post: :func:`dfid.seven_post.road_load` over 20-60 s at 10-25 m/s mean
+    speed. Any other rig (e.g. :func:`random_mimo`): band-limited noise on every input over a
+    random band, tapered. Every target has a drive that makes it exactly.
+
+    Parameters
+    ----------
+    rig : SimulatedRig
+    seed : int or Generator
+    return_drive : bool
+        Also return that drive.
+
+    Returns
+    -------
+    target : ndarray, shape (samples, n_outputs)
+    drive : ndarray, shape (samples, n_inputs)
+        Only with ``return_drive``.
+    """
+    rng = rng_from(seed)
+    fs = rig.fs
+    if getattr(rig, "name", "") == "seven post":
+        speed = (float(rng.uniform(8, 15)), float(rng.uniform(20, 35)))
+        drive = road_load(float(rng.uniform(20, 60)), rng, fs=fs, speed=speed)
+    elif rig.n_inputs == 1 and rig.n_outputs == 1:
+        drive = _lap_force(
+            rig,
+            rng,
+            float(rng.uniform(15, 40)),
+            -float(rng.uniform(0.05, 0.12)),
+            speeds=int(rng.integers(3, 9)),
+            road_class=str(rng.choice(["B", "C", "D"])),
+            road_share=float(rng.uniform(0.1, 0.4)),
+            road_band=float(rng.uniform(20, 60)),
+        )
+    else:
+        seconds = float(rng.uniform(15, 40))
+        low = float(rng.uniform(1, 5))
+        high = float(rng.uniform(20, min(60, 0.4 * fs)))
+        sos = scipy.signal.butter(4, [low, high], "bandpass", fs=fs, output="sos")
+        n = int(round(seconds * fs))
+        x = scipy.signal.sosfiltfilt(sos, rng.standard_normal((n, rig.n_inputs)), axis=0)
+        x /= np.sqrt(np.mean(x**2, axis=0))
+        if getattr(rig, "name", "") == "quarter car":
+            x *= np.array([1500.0, 0.01]) * rng.uniform(0.3, 1.0, 2)
+        drive = taper(x, fs, min(1.0, seconds / 10))
     target = rig.run(drive)
     return (target, drive) if return_drive else target
 
