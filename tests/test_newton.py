@@ -29,7 +29,7 @@ def test_newton_ilc_reaches_minus_60_db_within_10_runs(setups, name):
 
 def test_one_newton_step_inverts_an_exact_linear_model(setups):
     rig, model, target = setups["linear"]
-    r = dfid.replicate(rig, target, dfid.NewtonILC(model, memory=0), iterations=2)
+    r = dfid.replicate(rig, target, dfid.NewtonILC(model, refine=False, memory=0), iterations=2)
     assert r.nee_db[1, 0] < -70
 
 
@@ -56,7 +56,7 @@ def test_cg_solves_the_normal_equations(setups):
 def test_anderson_from_the_gram_matrix_equals_the_stacked_least_squares():
     rng = np.random.default_rng(0)
     model = dfid.FirModel(rng.standard_normal((1, 1, 8)), FS)
-    m = dfid.NewtonILC(model, memory=3)
+    m = dfid.NewtonILC(model, refine=False, memory=3)
     m._dU = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
     m._dF = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
     f = rng.standard_normal((500, 1))
@@ -69,7 +69,7 @@ def test_anderson_from_the_gram_matrix_equals_the_stacked_least_squares():
 def test_the_secant_history_keeps_memory_differences():
     rng = np.random.default_rng(1)
     model = dfid.FirModel(rng.standard_normal((1, 1, 8)) * 0.1, FS)
-    m = dfid.NewtonILC(model, memory=2)
+    m = dfid.NewtonILC(model, refine=False, memory=2)
     target = rng.standard_normal((400, 1))
     m.start(target, FS)
     u = np.zeros((400, 1))

@@ -162,3 +162,41 @@ def test_eb_shows_its_simulation_passes(bench_models, monkeypatch):
     dfid.replicate(rig, target, dfid.EBPTFxLMS(model, sims=4, progress=True), 2)
     text = shown.getvalue()
     assert "simulation pass 4/4" in text and "NEE_s" in text.splitlines()[-1]
+
+
+def test_the_target_band_edge():
+    from dfid.methods.pulse_train import target_band_edge
+
+    t = np.arange(20000) / FS
+    tone = np.sin(2 * np.pi * 10 * t)[:, None]
+    assert 10.0 <= target_band_edge(tone, FS) <= 14.0
+    assert target_band_edge(np.random.default_rng(0).standard_normal((20000, 2)), FS) == FS / 2
+    assert target_band_edge(np.zeros((1000, 1)), FS) == FS / 2
+
+
+def test_the_band_confines_step_and_drive_and_none_is_the_whole_band_step(bench_models):
+    rig, model, target = bench_models["mild_cubic"]
+    whole = dfid.PTFxLMS(model, band=None)
+    banded = dfid.PTFxLMS(model)
+    for m in (whole, banded):
+        m.start(target, FS)
+    assert whole.edge is None and 10 < banded.edge < 30
+    np.testing.assert_allclose(whole.mu, 0.5 * 2 / whole.op.lambda_max())
+    assert banded.mu.max() > whole.mu.max()  # the gain above the band no longer sets it
+    drive = np.zeros_like(target)
+    for _ in range(3):
+        drive = banded.pass_(drive, target - rig.run(drive))
+    f, p = dfid.metrics.welch(drive, FS, 2048)
+    assert p[f > 2 * banded.edge].max() < 1e-8 * p.max()
+
+
+@pytest.mark.slow
+def test_pt_finds_the_drive_through_40_db_of_noise(bench_models):
+    # The case: the whole-band step reached -20.8 dB; the floor is -40 dB.
+    clean = benches.mild_cubic()
+    rig = clean.with_noise(40.0, seed=1000)
+    drive = benches.spring_identification_drive(fs=FS)
+    model = dfid.ident.lstsq(drive, rig.run(drive), 1000, fs=FS)
+    target = benches.lap_target(clean, 0)
+    r = dfid.replicate(rig, target, dfid.PTFxLMS(model), 101)
+    assert dfid.metrics.nee_db(target - clean.run(r.drive), target)[0] < -45

@@ -34,6 +34,7 @@ seconds = 10.0
 
 [method]
 name = "pt"
+band = "whole"                  # the thesis's step: it runs the whole budget at this noise
 
 [run]
 iterations = {iterations}

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import tomllib
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -21,13 +22,13 @@ import numpy as np
 BUDGET = {"newton": 21, "pt": 101}
 
 
-def _one(job: tuple[str, str, float | None, int]) -> dict:
+def _one(job: tuple[str, str, float | None, int, tuple]) -> dict:
     from threadpoolctl import threadpool_limits
 
     import dfid
     from dfid import benches, ident, methods
 
-    bench, method, snr, seed = job
+    bench, method, snr, seed, options = job
     with threadpool_limits(1):
         spec = benches.BENCHES[bench]
         clean = spec.make()
@@ -36,7 +37,7 @@ def _one(job: tuple[str, str, float | None, int]) -> dict:
         model = ident.lstsq(drive, rig.run(drive), 1000, fs=rig.fs, ridge=spec.ridge)
         target = benches.lap_target(clean, seed)
         result = dfid.replicate(
-            rig, target, methods.build(method, model), BUDGET[method], relax=True
+            rig, target, methods.build(method, model, **dict(options)), BUDGET[method]
         )
     nee = np.max(result.nee_db, axis=1)
     reached = np.flatnonzero(nee <= -50.0)
@@ -57,13 +58,25 @@ def main() -> None:
     )
     parser.add_argument("--methods", nargs="+", default=["newton", "pt"], choices=sorted(BUDGET))
     parser.add_argument("--snr", nargs="+", default=["none", "60", "40", "30"])
+    parser.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        metavar="METHOD.KEY=VALUE",
+        help="a method option instead of its default (to compare), e.g. newton.refine=true",
+    )
     parser.add_argument("--quick", action="store_true", help="3 targets, no noise, two benches")
     args = parser.parse_args()
     if args.quick:
         args.targets, args.snr, args.benches = 3, ["none"], ["linear", "mild_cubic"]
     levels = [None if s == "none" else float(s) for s in args.snr]
+    chosen: dict[str, list] = {m: [] for m in args.methods}
+    for text in args.option:
+        target, _, value = text.partition("=")
+        m, _, key = target.partition(".")
+        chosen[m].append((key, tomllib.loads(f"v = {value}")["v"]))
     jobs = [
-        (b, m, snr, seed)
+        (b, m, snr, seed, tuple(chosen[m]))
         for b in args.benches
         for m in args.methods
         for snr in levels
@@ -71,7 +84,8 @@ def main() -> None:
     ]
     with ProcessPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
         results = list(pool.map(_one, jobs))
-    print(f"Defaults on {args.targets} random lap targets per row (lap_target seeds 0..)")
+    given = "; ".join(args.option) or "none"
+    print(f"{args.targets} random lap targets per row (lap_target seeds 0..); options: {given}")
     print(
         "| bench | method | SNR (dB) | runs to -50 dB, median / worst "
         "| final NEE (dB), median / worst | on the clean rig, median |"

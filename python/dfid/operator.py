@@ -130,19 +130,29 @@ class ModelOperator:
         """
         return self.adjoint(self.apply(drive))
 
-    def lambda_max(self) -> float:
+    def lambda_max(self, fmax: float | None = None) -> float:
         """An upper bound of the largest eigenvalue of ``ĜᵀĜ`` (the squared largest singular
-        value of ``Ĝ``); cached.
+        value of ``Ĝ``); cached. With ``fmax`` (Hz), over the lines up to it only: the bound
+        for drives whose content stays below ``fmax``.
 
         The Toeplitz (or circulant) operator's norm is at most the supremum over frequency of
         its symbol's largest singular value, whatever K, so the bound is the maximum of
         ``σmax(Ĝ(f))²`` on a grid 32 times finer than the taps' resolution, plus 1 % for
         what lies between the lines. A gradient step ``u += μ Ĝᵀ e`` is stable for
         ``0 < μ < 2 / lambda_max``.
+
+        Parameters
+        ----------
+        fmax : float, optional
+            Hz: bound the gain on the lines up to here only.
         """
         if self._lambda_max is None:
             size = max(4096, 1 << int(np.ceil(np.log2(32 * self.model.n_taps))))
             g = symbol(self.model.taps, size)
             gram = np.einsum("fnm,fnk->fmk", g.conj(), g)
-            self._lambda_max = float(np.linalg.eigvalsh(gram)[:, -1].max()) * 1.01
-        return self._lambda_max
+            self._largest = np.linalg.eigvalsh(gram)[:, -1]
+            self._lambda_max = float(self._largest.max()) * 1.01
+        if fmax is None:
+            return self._lambda_max
+        freqs = np.arange(self._largest.size) * self.model.fs / (2 * (self._largest.size - 1))
+        return float(self._largest[freqs <= fmax].max()) * 1.01

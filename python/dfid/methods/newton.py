@@ -64,6 +64,10 @@ class NewtonILC:
         CG iterations per Newton step at most.
     refine : bool
         Re-identify the model from the runs (see above); turns Anderson acceleration off.
+        The default: on targets nobody tuned for it is what converges (a race-lap target on
+        the mild cubic with an LMS model: -83.6 dB in 10 runs, against -27.1 dB without).
+        ``refine=False`` is Gauss-Newton with Anderson acceleration, and with ``memory=0``
+        plain Gauss-Newton.
     refine_runs : int
         Run-to-run differences used by each refit; the latest alone tracks the tangent best
         on the thesis benches.
@@ -89,7 +93,7 @@ class NewtonILC:
         cg_tol: float = 1e-8,
         cg_reduction: float = 1e-8,
         cg_maxiter: int = 100,
-        refine: bool = False,
+        refine: bool = True,
         refine_runs: int = 1,
         refine_ridge: float = 1e-4,
         output_weights: str | np.ndarray | None = "target",

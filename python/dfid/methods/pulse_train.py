@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.signal
 
 from .. import _core
 from .._arrays import as_signal, positive_float, positive_int, unit_interval
@@ -14,7 +15,39 @@ from ..plants import Plant
 from ..progress import ProgressBar
 from .base import gradient_step, input_scale, output_weights
 
-__all__ = ["EBPTFxLMS", "PTFxLMS", "fast_eb_stops", "online_pass"]
+__all__ = ["EBPTFxLMS", "PTFxLMS", "fast_eb_stops", "online_pass", "target_band_edge"]
+
+
+def target_band_edge(target: np.ndarray, fs: float, floor_db: float = -60.0) -> float:
+    """The target's upper band edge (Hz): 1.2 times the highest frequency at which some
+    output's PSD is within ``floor_db`` of that output's peak.
+
+    Parameters
+    ----------
+    target : ndarray, shape (samples, n_outputs)
+    fs : float
+    floor_db : float
+    """
+    from ..metrics import welch
+
+    f, p = welch(target, fs, min(4096, target.shape[0]))
+    peak = p.max(axis=0)
+    level = (p / np.where(peak > 0, peak, 1.0)).max(axis=1)
+    live = np.flatnonzero(level >= 10 ** (floor_db / 10))
+    return float(min(1.2 * f[live[-1]], fs / 2)) if live.size else fs / 2
+
+
+def _zero_phase_lowpass(edge: float, fs: float, samples: int) -> np.ndarray:
+    """A zero-phase low-pass with cutoff ``edge`` whose frequency response is nowhere
+    negative: a Hann-windowed sinc (transition about a fifth of ``edge`` wide) convolved
+    with itself, response ``|H|²``. A negative sidelobe would turn the gradient step uphill
+    there, where the model's gain (fitted to noise) can be large; this one only shrinks it.
+    At most the record long."""
+    length = int(min(2 * fs / (0.2 * edge), samples / 2)) | 1
+    n = np.arange(length) - length // 2
+    h = np.sinc(2 * edge / fs * n) * np.hanning(length + 2)[1:-1]
+    h /= h.sum()
+    return np.convolve(h, h)
 
 
 def _started(method: PTFxLMS | EBPTFxLMS) -> tuple[ModelOperator, np.ndarray]:
@@ -82,6 +115,16 @@ class PTFxLMS:
         Take the gradient step in scaled drive coordinates (see
         :func:`dfid.methods.base.input_scale`): a consistent per-input step, unlike eq 6.1's
         per-path one. No effect on a single-input rig; off for the literal thesis algorithm.
+    band : "target", "whole", float or None
+        Confine the step to the target's band: the step size is set by the model's gain
+        below the band edge only, and each update is low-passed there (zero phase), so the
+        drive gains nothing above it. ``"target"`` (the default) takes the edge from the
+        target within the adapted samples (:func:`target_band_edge`), a number gives it in
+        Hz, ``"whole"`` or ``None`` is the thesis's whole-band step, which the literal loop
+        (``fast=False``) always takes. A model identified on a noisy rig fits the noise
+        where the identification drive had no energy; its gain there set the whole-band step
+        (15x too small at 40 dB SNR on the mild cubic, 100x at 30 dB) and its update put
+        noise into the drive.
     """
 
     name = "PT-Fx-LMS"
@@ -98,11 +141,20 @@ class PTFxLMS:
         fast: bool = True,
         output_weights: str | np.ndarray | None = "target",
         scale_inputs: bool = True,
+        band: str | float | None = "target",
     ) -> None:
         if not isinstance(model, FirModel):
             raise ParameterError("model must be a dfid.FirModel")
         self.model = model
         self._mu_given = mu
+        if band == "whole":
+            band = None
+        elif band is not None and band != "target":
+            if isinstance(band, str):
+                raise ParameterError(f"band must be 'target', 'whole' or a frequency, got {band!r}")
+            band = positive_float(band, "band")
+        self.band = band
+        self.edge: float | None = None
         self.scale_inputs = bool(scale_inputs)
         self.safety = unit_interval(safety, "safety")
         if step not in ("svd", "eq6.1"):
@@ -133,6 +185,15 @@ class PTFxLMS:
         self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
         self.op = ModelOperator(self.weighted, d.shape[0], wrap=self.wrap)
         self.mu = gradient_step(self.op, self._mu_given, self.safety, self.rule, self.fos)
+        self.edge = None
+        if self.band is not None and self.fast:
+            adapted = d if mask is None else d[np.asarray(mask, bool)]
+            edge = target_band_edge(adapted, fs) if self.band == "target" else float(self.band)
+            if edge < 0.45 * fs:
+                self.edge = edge
+                self._lowpass = _zero_phase_lowpass(edge, fs, d.shape[0])
+                if self._mu_given is None and self.rule == "svd":
+                    self.mu = self.mu * (self.op.lambda_max() / self.op.lambda_max(edge))
         self.history = []
 
     def pass_(self, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
@@ -147,7 +208,10 @@ class PTFxLMS:
         error = error * self.weights
         v = drive / self.scale
         if self.fast:
-            v = v + op.adjoint(error, weights=mu)
+            step = op.adjoint(error, weights=mu)
+            if self.edge is not None:
+                step = scipy.signal.oaconvolve(step, self._lowpass[:, None], mode="same", axes=0)
+            v = v + step
         else:
             v = _core.pt_batch_pass(self.weighted.taps, mu, v, error, self.wrap)
         return v * self.scale
