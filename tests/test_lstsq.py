@@ -39,3 +39,19 @@ def test_ridge_resolves_inputs_that_cannot_be_told_apart():
     # The minimum-norm answer shares the path equally between the two inputs.
     np.testing.assert_allclose(model.taps[0, 0], h / 2, atol=1e-6)
     np.testing.assert_allclose(model.taps[0, 1], h / 2, atol=1e-6)
+
+
+def test_a_model_that_fits_noise_is_reported():
+    import warnings
+
+    from dfid import benches
+    from dfid.ident import NoiseFitWarning
+
+    drive = benches.spring_identification_drive(fs=1000.0)
+    clean = benches.mild_cubic()
+    with pytest.warns(NoiseFitWarning, match="fits measurement noise"):
+        ident.lstsq(drive, clean.with_noise(40.0, seed=1).run(drive), 1000, fs=1000.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NoiseFitWarning)
+        ident.lstsq(drive, clean.run(drive), 1000, fs=1000.0)
+        ident.lstsq(drive, clean.with_noise(60.0, seed=1).run(drive), 1000, fs=1000.0)

@@ -10,7 +10,14 @@ import numpy as np
 import scipy.signal
 
 from . import _core
-from ._arrays import as_float_array, as_signal, positive_float, positive_int, same_length
+from ._arrays import (
+    as_float_array,
+    as_signal,
+    positive_float,
+    positive_int,
+    same_length,
+    warn_user,
+)
 from .convolution import correlations
 from .exceptions import ParameterError, ShapeError
 from .models import FirModel, Frf, StateSpace, TransferFunction
@@ -20,7 +27,9 @@ __all__ = [
     "fit_tf",
     "h1",
     "lms",
+    "NoiseFitWarning",
     "lstsq",
+    "noise_fit",
 ]
 
 
@@ -163,12 +172,73 @@ def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float
     ------
     SingularError
         If the drive does not determine the taps and ``ridge`` is 0.
+
+    Warns
+    -----
+    NoiseFitWarning
+        The model's largest gain lies where the drive had no energy (see
+        :func:`noise_fit`).
     """
     u, y = _pair(drive, response)
     taps = positive_int(taps, "taps")
     fs = positive_float(fs, "fs")
     ridge = positive_float(ridge, "ridge", allow_zero=True)
-    return FirModel(lstsq_taps(u, y, taps, ridge), fs)
+    model = FirModel(lstsq_taps(u, y, taps, ridge), fs)
+    found = noise_fit(model, u)
+    if found is not None:
+        excess, where = found
+        warn_user(
+            f"the model's largest gain, {excess:.0f} dB above its peak where the drive had "
+            f"energy, lies at {where:.0f} Hz, where the drive had none (below -60 dB): it "
+            "fits measurement noise there. A step sized over the whole band will be too "
+            "small (PTFxLMS's default band='target' sizes it in the target's band); a ridge "
+            "or a drive that covers the band fits less noise",
+            NoiseFitWarning,
+        )
+    return model
+
+
+class NoiseFitWarning(UserWarning):
+    """An identified model's gain is largest where the drive did not excite the rig."""
+
+
+def noise_fit(
+    model: FirModel, drive: np.ndarray, floor_db: float = -60.0
+) -> tuple[float, float] | None:
+    """Whether ``model`` fits noise: its largest gain (largest singular value per line)
+    lies where ``drive``'s PSD is below ``floor_db`` of its peak, and exceeds its largest
+    gain where the drive had energy by more than 10 dB.
+
+    Measured on the mild cubic bench with its white-pink drive and a 1000-tap least-squares
+    fit: the out-of-band peak over the in-band peak is 0 dB without noise and at 60 dB SNR,
+    12 dB at 40 dB SNR and 14 dB at 30 dB.
+
+    Parameters
+    ----------
+    model : FirModel
+    drive : ndarray, shape (samples, n_inputs)
+        The identification drive.
+    floor_db : float
+
+    Returns
+    -------
+    (float, float) or None
+        The excess in dB and the frequency (Hz) of the out-of-band peak, or None.
+    """
+    from .metrics import welch
+    from .operator import symbol
+
+    size = max(4096, 1 << int(np.ceil(np.log2(4 * model.n_taps))))
+    g = symbol(model.taps, size)
+    gain = np.linalg.svd(g, compute_uv=False)[:, 0] ** 2  # the largest per line
+    freqs = np.arange(gain.size) * model.fs / size
+    f, p = welch(drive, model.fs, min(4096, drive.shape[0]))
+    level = np.interp(freqs, f, p.max(axis=1))
+    dead = level < 10 ** (floor_db / 10) * level.max()
+    if not dead.any() or dead.all():
+        return None
+    excess = 10 * np.log10(gain[dead].max() / max(gain[~dead].max(), 1e-300))
+    return (float(excess), float(freqs[dead][np.argmax(gain[dead])])) if excess > 10 else None
 
 
 def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndarray:
