@@ -79,3 +79,21 @@ def test_the_secant_history_keeps_memory_differences():
     assert len(m._dU) == len(m._dF) == 2 and m._dU[0].dtype == np.float32
     m.relax(0.5)
     assert m._last is None and not m._dF
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,runs,goal", [("mild_cubic", 10, -55.0), ("harsh_cubic", 20, -50.0)])
+def test_defaults_replicate_a_held_out_lap_with_an_lms_model(
+    identification_drive, name, runs, goal
+):
+    # The case: a lap target that is not service_target and an LMS model; the old
+    # defaults (no refinement) ended at -27 dB on the mild cubic.
+    rig = benches.BENCHES[name].make()
+    model = ident.lms(
+        identification_drive, rig.run(identification_drive), 1000, fs=FS, passes=100, safety=0.1
+    )
+    target = benches.lap_target(rig, 100)
+    r = dfid.replicate(rig, target, dfid.NewtonILC(model), runs + 1)
+    accepted = r.nee_db[r.accepted, 0]
+    assert accepted[-1] <= goal
+    assert np.all(np.diff(accepted) <= 1e-9)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import tomllib
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -29,6 +30,8 @@ def _one(job: tuple[str, str, float | None, int, tuple]) -> dict:
     from dfid import benches, ident, methods
 
     bench, method, snr, seed, options = job
+    # At 40 and 30 dB SNR the fit is known to fit noise: the table is the point here.
+    warnings.simplefilter("ignore", ident.NoiseFitWarning)
     with threadpool_limits(1):
         spec = benches.BENCHES[bench]
         clean = spec.make()
