@@ -49,7 +49,7 @@ def test_a_model_that_fits_noise_is_reported():
 
     drive = benches.spring_identification_drive(fs=1000.0)
     clean = benches.mild_cubic()
-    with pytest.warns(NoiseFitWarning, match="fits measurement noise"):
+    with pytest.warns(NoiseFitWarning, match="fits noise"):
         ident.lstsq(drive, clean.with_noise(40.0, seed=1).run(drive), 1000, fs=1000.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error", NoiseFitWarning)

@@ -190,7 +190,8 @@ def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float
         warn_user(
             f"the model's largest gain, {excess:.0f} dB above its peak where the drive had "
             f"energy, lies at {where:.0f} Hz, where the drive had none (below -60 dB): it "
-            "fits measurement noise there. A step sized over the whole band will be too "
+            "fits noise (or what too few taps leave over) there, not the rig. A step sized "
+            "over the whole band will be too "
             "small (PTFxLMS's default band='target' sizes it in the target's band); a ridge "
             "or a drive that covers the band fits less noise",
             NoiseFitWarning,
@@ -199,7 +200,8 @@ def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float
 
 
 class NoiseFitWarning(UserWarning):
-    """An identified model's gain is largest where the drive did not excite the rig."""
+    """An identified model's gain is largest where the drive did not excite the rig: it fits
+    measurement noise there, or the tail of a response longer than its taps."""
 
 
 def noise_fit(
