@@ -38,4 +38,5 @@ bench: venv
 	$(PY) benches/python/methods_compare.py
 	$(PY) benches/python/acoustic_compare.py
 	$(PY) benches/python/scale.py
+	$(PY) benches/python/robustness.py
 	cargo bench -p dfid-benches
