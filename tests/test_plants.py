@@ -164,17 +164,20 @@ def test_service_target_has_the_shape_of_fig_3_4(name):
 def test_ctrl_c_interrupts_a_long_simulation():
     p = benches.harsh_cubic(substeps=64).plant
     u = np.full((1_000_000, 1), -5000.0)
-    # Aimed at the main thread, which runs the loop and its signal polls (a process-wide
-    # signal may land on another thread, and under load reach the loop late).
+    # Python's own Ctrl-C handler, whatever this process inherited: a job started in the
+    # background by a non-interactive shell has SIGINT ignored, and then nothing is raised.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     main = threading.main_thread().ident
     timer = threading.Timer(0.3, lambda: signal.pthread_kill(main, signal.SIGINT))
     start = time.perf_counter()
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        p.simulate(u)  # about 8 s uninterrupted
-    elapsed = time.perf_counter() - start
-    timer.join()
-    assert elapsed < 0.3 + 2.0
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            p.simulate(u)  # about 8 s uninterrupted
+    finally:
+        timer.join()
+        signal.signal(signal.SIGINT, previous)
+    assert time.perf_counter() - start < 0.3 + 2.0
 
 
 def test_simulated_rigs_implement_the_rig_protocol():
