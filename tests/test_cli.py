@@ -279,3 +279,19 @@ def test_a_seven_post_campaign_from_a_file(tmp_path):
     ident_drive, _ = session.identification()
     seven_post.LIMITS.check(ident_drive, 1000.0)
     assert session.runs[-1]["metrics"]["nee_db"][0] < session.runs[0]["metrics"]["nee_db"][0]
+
+
+def test_a_warning_at_the_command_line_is_one_line(tmp_path, capsys):
+    (tmp_path / "c.toml").write_text(
+        '[rig]\nbench = "linear"\nsnr_db = 30.0\n[target]\nservice = true\n'
+        '[model]\ntaps = 1000\n[method]\nname = "pt"\n[run]\niterations = 2\n'
+    )
+    assert cli.main(["replicate", str(tmp_path / "c.toml"), "-q"]) == 0
+    lines = [
+        line
+        for line in capsys.readouterr().err.splitlines()
+        if "NoiseFit" in line or "fits noise" in line
+    ]
+    assert lines and all(
+        line.startswith("dfid: warning: the model's largest gain") for line in lines
+    )

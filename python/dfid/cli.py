@@ -4,9 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 __all__ = ["main"]
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A warning at the command line: one line, no source excerpt."""
+    print(f"dfid: warning: {message}", file=sys.stderr, flush=True)
 
 
 def _say(args: argparse.Namespace, text: str) -> None:
@@ -205,7 +211,9 @@ def main(argv: list[str] | None = None) -> int:
 
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return args.func(args)
     except (DfidError, OSError) as exc:
         print(f"dfid: error: {exc}", file=sys.stderr)
         return 2
