@@ -239,6 +239,17 @@ def replicate(
         A drive broke the limits and ``clip`` is False.
     DivergenceError
         The rig's response was not finite.
+    ParameterError, ShapeError
+        The method's model (or inverse) has another sample rate or other channels than
+        the rig.
+
+    Warns
+    -----
+    LagWarning
+        The first measured response lags the model's prediction (a DAQ's latency), unless
+        the rig says its measurements are ``aligned``.
+    ConvergenceWarning
+        The budget ended before ``tol_db``.
     """
     d = as_signal(target, "target", rig.n_outputs)
     k, fs = d.shape[0], float(rig.fs)
