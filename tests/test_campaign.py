@@ -193,4 +193,6 @@ def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
     assert cli.main(["report", str(folder)]) == 0
     summary = (folder / "report" / "summary.md").read_text()
     assert "Runs clipped to the drive limits: 1, 2." in summary
+    assert "| TRAC |" in summary and "- global SRS error, maximax, Q = 10: " in summary
+    assert runs[-1]["acceptance"]["global_rms_db"] >= 0
     assert "| 1 | yes | yes |" in summary

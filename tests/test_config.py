@@ -135,7 +135,7 @@ def test_every_schema_key_is_documented_and_checked_for_type():
     for table, keys in schema.SCHEMA.items():
         for key, spec in keys.items():
             assert spec.doc, f"[{table}] {key}"
-            wrong = "text" if spec.kind != "str" else 3
+            wrong = 3 if spec.kind in ("str", "switch") else "text"
             assert schema._type_error(spec.kind, wrong) is not None, f"[{table}] {key}"
 
 

@@ -97,3 +97,45 @@ def test_defaults_replicate_a_held_out_lap_with_an_lms_model(
     accepted = r.nee_db[r.accepted, 0]
     assert accepted[-1] <= goal
     assert np.all(np.diff(accepted) <= 1e-9)
+
+
+class Overshooting:
+    """A linear rig whose gain is 2.5 times its model's: a full Newton step overshoots."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        self.__dict__.update(dfid.rig.channels_of(rig))
+
+    def run(self, drive):
+        return 2.5 * self.rig.run(drive)
+
+
+def test_a_rejected_run_refits_the_model_and_keeps_the_step(setups):
+    rig, model, target = setups["linear"]
+    loud = Overshooting(rig)
+    m = dfid.NewtonILC(model)
+    r = dfid.replicate(loud, target, m, iterations=4)
+    # Run 1 (the model's full step) lands at 2.5x the target: rejected; the refit learns the
+    # gain from that overshoot, so run 2 inverts the rig without halving α.
+    assert list(r.accepted) == [True, False, True, True]
+    assert m.alpha == 1.0
+    assert r.nee_db[2, 0] < -40
+    halved = dfid.NewtonILC(model, refine=False, memory=0)
+    h = dfid.replicate(loud, target, halved, iterations=4)
+    assert halved.alpha == 0.5
+    assert h.nee_db[2, 0] == pytest.approx(20 * np.log10(0.25), abs=0.5)  # 1 - 0.5 * 2.5
+
+
+def test_a_second_rejection_in_a_row_halves_the_step(setups):
+    _, model, target = setups["linear"]
+    m = dfid.NewtonILC(model)
+    m.start(target, FS)
+    u = np.zeros_like(target[:, :1])
+    m.update(u, np.zeros_like(target), target)
+    m.rejected(u + 1.0, target)
+    m.relax(0.5)
+    assert m.alpha == 1.0
+    m.update(u, np.zeros_like(target), target)
+    m.rejected(u + 2.0, target)
+    m.relax(0.5)
+    assert m.alpha == 0.5

@@ -34,7 +34,7 @@ def test_run_history_marks_rejected_runs():
     ax = fig.axes[0]
     assert labels(ax) == ("rig run", "NEE (dB)")
     texts = legend_texts(ax)
-    assert "fz" in texts and "fz: rejected, step halved" in texts
+    assert "fz" in texts and "fz: rejected" in texts
     rejected = [line for line in ax.get_lines() if line.get_marker() == "x"]
     assert len(rejected) == 2 and list(rejected[0].get_xdata()) == [2]
 

@@ -47,20 +47,42 @@ def test_a_drive_over_the_limits_never_reaches_the_rig(linear_setup):
     spy = SpyRig(rig)
     limits = DriveLimits(min=0.5 * truth.min(), max=1000.0)
     with pytest.raises(DriveLimitError, match="not played"):
-        dfid.replicate(spy, target, dfid.NewtonILC(model), iterations=5, limits=limits)
-    assert spy.played  # the zero drive was fine
+        dfid.replicate(spy, target, dfid.NewtonILC(model), iterations=5, limits=limits, clip=False)
+    assert len(spy.played) == 1  # the zero drive was fine, the first proposal was not
     for u in spy.played:
         assert not limits.violations(u, FS)
 
 
-def test_clipping_is_opt_in_and_recorded(linear_setup):
+def test_proposals_are_clipped_by_default_with_one_warning(linear_setup):
     rig, model, target, truth = linear_setup
     spy = SpyRig(rig)
     limits = DriveLimits(min=0.8 * truth.min(), max_rate=2e6)
-    r = dfid.replicate(spy, target, dfid.NewtonILC(model), iterations=4, limits=limits, clip=True)
-    assert r.clipped
+    with pytest.warns(dfid.ClipWarning, match="run 1's drive was clipped.*min") as caught:
+        r = dfid.replicate(spy, target, dfid.NewtonILC(model), iterations=4, limits=limits)
+    assert len(caught) == 1
+    assert r.clipped == [1, 2, 3]
     for u in spy.played:
         assert not limits.violations(u, FS)
+    assert spy.played[1].min() == pytest.approx(0.8 * truth.min())
+
+
+def test_an_initial_drive_over_the_limits_is_refused_unless_clip_is_true(linear_setup):
+    rig, model, target, truth = linear_setup
+    limits = DriveLimits(min=0.8 * truth.min())
+    for clip in ("updates", False):
+        spy = SpyRig(rig)
+        with pytest.raises(DriveLimitError, match="not played"):
+            dfid.replicate(
+                spy, target, dfid.NewtonILC(model), 3, drive=truth, limits=limits, clip=clip
+            )
+        assert not spy.played
+    with pytest.warns(dfid.ClipWarning, match="run 0"):
+        r = dfid.replicate(
+            rig, target, dfid.NewtonILC(model), 2, drive=truth, limits=limits, clip=True
+        )
+    assert r.clipped[0] == 0
+    with pytest.raises(dfid.ParameterError, match="clip"):
+        dfid.replicate(rig, target, dfid.NewtonILC(model), 2, clip="always")
 
 
 def test_the_rate_limit_equals_the_sample_by_sample_clip():
@@ -82,7 +104,10 @@ def test_rig_limits_are_used_when_none_are_given(linear_setup):
     spy = SpyRig(rig)
     spy.limits = DriveLimits(max_rms=1.0)
     with pytest.raises(DriveLimitError, match="rms"):
-        dfid.replicate(spy, target, dfid.PTFxLMS(model), iterations=3)
+        dfid.replicate(spy, target, dfid.PTFxLMS(model), iterations=3, clip=False)
+    with pytest.warns(dfid.ClipWarning, match="rms"):
+        r = dfid.replicate(spy, target, dfid.PTFxLMS(model), iterations=3)
+    assert r.clipped and np.sqrt(np.mean(r.drive**2)) <= 1.0 + 1e-12
 
 
 def test_time_slices_leave_the_drive_outside_bit_for_bit(linear_setup):

@@ -18,7 +18,7 @@ use dfid_core::plant::{
     Plant as CorePlant,
 };
 use dfid_core::pulse_train::PulseTrainFxLms;
-use dfid_core::{lstsq, rainflow, slew, Error};
+use dfid_core::{lstsq, rainflow, slew, srs, Error};
 use numpy::{
     PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArray3, PyUntypedArrayMethods,
@@ -209,6 +209,26 @@ fn rainflow_count<'py>(
     let xs = slice("signal", &x)?;
     let (r, n) = py.detach(|| rainflow::count(xs)).map_err(CoreError)?;
     Ok((PyArray1::from_vec(py, r), PyArray1::from_vec(py, n)))
+}
+
+/// SRS peaks of one channel `x (K,)` at `freqs (F,)` Hz: `(primary +, primary -,
+/// residual +, residual -)`, each `(F,)`.
+#[pyfunction]
+fn srs_peaks<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    fs: f64,
+    freqs: PyReadonlyArray1<'py, f64>,
+    q: f64,
+) -> PyResult<(Arr1<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>)> {
+    let (xs, fr) = (slice("signal", &x)?, slice("freqs", &freqs)?);
+    let p = py.detach(|| srs::peaks(xs, fs, fr, q)).map_err(CoreError)?;
+    Ok((
+        PyArray1::from_vec(py, p.primary_positive),
+        PyArray1::from_vec(py, p.primary_negative),
+        PyArray1::from_vec(py, p.residual_positive),
+        PyArray1::from_vec(py, p.residual_negative),
+    ))
 }
 
 /// `Σ n S^m` over the rainflow cycles of one channel `x (K,)`.
@@ -515,6 +535,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(era_realize, m)?)?;
     m.add_function(wrap_pyfunction!(rainflow_count, m)?)?;
     m.add_function(wrap_pyfunction!(rainflow_damage, m)?)?;
+    m.add_function(wrap_pyfunction!(srs_peaks, m)?)?;
     m.add_function(wrap_pyfunction!(limit_rate, m)?)?;
     m.add_function(wrap_pyfunction!(fxlms_inverse, m)?)?;
     m.add_function(wrap_pyfunction!(pt_batch_pass, m)?)?;

@@ -37,12 +37,13 @@ from .limits import DriveLimits
 from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
 from .models import FirModel, Frf, StateSpace, TransferFunction
 from .plants import Plant
-from .replicate import ConvergenceWarning, LagWarning, ReplicationResult, replicate
+from .replicate import ClipWarning, ConvergenceWarning, LagWarning, ReplicationResult, replicate
 from .rig import ModelRig, Rig, SimulatedRig
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "ClipWarning",
     "ConvergenceWarning",
     "DaqError",
     "DfidError",

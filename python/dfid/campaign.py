@@ -145,11 +145,11 @@ def go(
     def on_run(run: int, info: dict) -> None:
         relaxed[0] += not info["accepted"]
         worst = max(float(v) for v in info["nee_db"])
-        note = f", {relaxed[0]} relaxed" if relaxed[0] else ""
+        note = f", {relaxed[0]} rejected" if relaxed[0] else ""
         clipped = ", clipped" if info.get("clipped") else ""
         bar.update(run + 1, f"NEE {worst:7.2f} dB{note}{clipped}")
         if verbose and not bar.enabled:
-            flag = "" if info["accepted"] else " (rejected, step halved)"
+            flag = "" if info["accepted"] else " (rejected)"
             print(f"dfid: run {run:4d}  NEE {worst:8.2f} dB{flag}{clipped}", file=sys.stderr)
 
     with warnings.catch_warnings():

@@ -28,7 +28,7 @@ which limits, how many runs. ``dfid replicate CONFIG.toml`` reads one.
     [limits]                    # DriveLimits, per channel or for all
     min = -20000.0
     max = 5000.0
-    clip = false
+    clip = "updates"            # clip the method's proposals; true: every drive; false: none
 
     [run]
     iterations = 10
@@ -291,7 +291,7 @@ class Config:
     def limits(self) -> tuple[DriveLimits | None, bool]:
         """``[limits]`` as DriveLimits (None if absent) and whether to clip."""
         spec = dict(self._table("limits"))
-        clip = spec.pop("clip", False)
+        clip = spec.pop("clip", "updates")
         try:
             return (DriveLimits(**spec) if spec else None), clip
         except ParameterError as exc:

@@ -16,8 +16,14 @@ from .exceptions import ParameterError, ShapeError
 __all__ = [
     "AsdError",
     "Criterion",
+    "GlobalError",
+    "SRS_KINDS",
     "asd_error",
     "default_nperseg",
+    "default_srs_freqs",
+    "global_asd_error",
+    "global_rms_error",
+    "global_srs_error",
     "max_abs_error",
     "nee",
     "nee_db",
@@ -28,8 +34,10 @@ __all__ = [
     "rms_ratio_db",
     "spectral_nee",
     "spectral_nee_db",
+    "srs",
     "summary",
     "TargetMetrics",
+    "trac",
     "welch",
 ]
 
@@ -255,8 +263,9 @@ def rms_error(error: object) -> np.ndarray:
 
 
 def rms_ratio_db(response: object, target: object) -> np.ndarray:
-    """Global RMS error (MIL-STD-810H 525.2): ``20 log10(RMS response / RMS target)`` per
-    channel; 0 dB is a match of overall level whatever the waveform.
+    """RMS level error per channel over the whole record: ``20 log10(RMS response / RMS
+    target)``; 0 dB is a match of overall level whatever the waveform. (The standard's
+    *global* RMS error is frame by frame and across channels: :func:`global_rms_error`.)
 
     Parameters
     ----------
@@ -270,6 +279,271 @@ def rms_ratio_db(response: object, target: object) -> np.ndarray:
     d = as_signal(target, "target", y.shape[1])
     with np.errstate(divide="ignore"):
         return 20 * np.log10(np.sqrt(np.mean(y**2, axis=0)) / np.sqrt(np.mean(d**2, axis=0)))
+
+
+def _frames(k: int, fs: float, frame: float, overlap: float) -> tuple[np.ndarray, int]:
+    """Start samples of the frames of ``frame`` s with fractional ``overlap``, and their
+    length; one frame of the whole record when it is shorter."""
+    fs = positive_float(fs, "fs")
+    n = min(k, max(2, int(round(positive_float(frame, "frame") * fs))))
+    if not 0 <= overlap < 1:
+        raise ParameterError(f"overlap must be in [0, 1), got {overlap}")
+    hop = max(1, int(round(n * (1 - overlap))))
+    return np.arange(0, k - n + 1, hop), n
+
+
+def _framed_sums(x: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
+    """``Σ x`` over each frame, ``(frames, channels)``, from one cumulative sum."""
+    c = np.zeros((x.shape[0] + 1, x.shape[1]))
+    np.cumsum(x, axis=0, out=c[1:])
+    return c[starts + n] - c[starts]
+
+
+def trac(
+    response: object,
+    target: object,
+    *,
+    fs: float | None = None,
+    frame: float | None = None,
+    overlap: float = 0.5,
+) -> np.ndarray:
+    """Time response assurance criterion per channel: ``(Σ d·y)² / (Σ d² · Σ y²)``, 1 for a
+    response proportional to the target, 0 for one orthogonal to it. It scores the
+    waveform's shape, not its level (pair it with :func:`rms_ratio_db`).
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    fs : float, optional
+        Hz; needed with ``frame``.
+    frame : float, optional
+        Frame length (s): TRAC frame by frame instead of over the whole record.
+    overlap : float
+        Of consecutive frames, in [0, 1).
+
+    Returns
+    -------
+    ndarray, shape (channels,), or (frames, channels) with ``frame``
+        NaN where the target or the response is all zero.
+    """
+    y, d = _pair(response, target)
+    if frame is None:
+        dy, dd, yy = (np.einsum("kc,kc->c", a, b) for a, b in ((d, y), (d, d), (y, y)))
+    else:
+        if fs is None:
+            raise ParameterError("trac with a frame needs fs")
+        starts, n = _frames(d.shape[0], fs, frame, overlap)
+        dy, dd, yy = (_framed_sums(a * b, starts, n) for a, b in ((d, y), (d, d), (y, y)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where((dd > 0) & (yy > 0), dy**2 / (dd * yy), np.nan)
+
+
+def _pair(response: object, target: object) -> tuple[np.ndarray, np.ndarray]:
+    y = as_signal(response, "response")
+    d = as_signal(target, "target", y.shape[1])
+    if y.shape[0] != d.shape[0]:
+        raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
+    return y, d
+
+
+SRS_KINDS = ("maximax", "positive", "negative", "primary", "residual")
+
+
+def srs(
+    x: object, fs: float, freqs: object, *, q: float = 10.0, kind: str = "maximax"
+) -> np.ndarray:
+    """Shock response spectrum: the peak absolute acceleration of a single-degree-of-freedom
+    oscillator at each natural frequency with its base moved by ``x``, by Smallwood's
+    ramp-invariant recursive filter (Smallwood, Shock and Vibration Bulletin 51, 1981; the
+    filter of ISO 18431-4), in Rust.
+
+    The residual response is the free vibration after the record (the input continued by
+    zeros for one damped period of each oscillator, where its residual peak lies).
+
+    Parameters
+    ----------
+    x : array_like, shape (samples, channels)
+        Base acceleration, any unit (the SRS is in the same).
+    fs : float
+        Hz.
+    freqs : array_like, shape (F,)
+        Natural frequencies (Hz), each in (0, fs/2); the filter is accurate to 1 % up to
+        about fs/10.
+    q : float
+        Quality factor (> 0.5); 10 (5 % damping) is the shock-test convention.
+    kind : {"maximax", "positive", "negative", "primary", "residual"}
+        ``maximax``: the largest absolute peak; ``positive`` / ``negative``: the largest
+        positive / negative peak (as a magnitude) over primary and residual;
+        ``primary``: the largest absolute peak while the input lasts; ``residual``: after.
+
+    Returns
+    -------
+    ndarray, shape (F, channels)
+    """
+    u = as_signal(x, "signal")
+    fs = positive_float(fs, "fs")
+    f = np.ascontiguousarray(np.atleast_1d(np.asarray(freqs, dtype=np.float64)))
+    if f.ndim != 1 or f.size == 0:
+        raise ShapeError(f"freqs must be a non-empty 1-D array, got shape {f.shape}")
+    if kind not in SRS_KINDS:
+        raise ParameterError(f"kind must be one of {', '.join(SRS_KINDS)}, got {kind!r}")
+    out = np.empty((f.size, u.shape[1]))
+    for c in range(u.shape[1]):
+        pp, pn, rp, rn = _core.srs_peaks(np.ascontiguousarray(u[:, c]), fs, f, float(q))
+        out[:, c] = {
+            "maximax": np.maximum.reduce([pp, -pn, rp, -rn]),
+            "positive": np.maximum(pp, rp),
+            "negative": -np.minimum(pn, rn),
+            "primary": np.maximum(pp, -pn),
+            "residual": np.maximum(rp, -rn),
+        }[kind]
+    return out
+
+
+def default_srs_freqs(fs: float) -> np.ndarray:
+    """1/6-octave natural frequencies from ``fs / 500`` to ``fs / 10`` (Hz): where the
+    recursion is accurate to 1 % at the record's rate.
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+
+    Returns
+    -------
+    ndarray, shape (34,)
+    """
+    fs = positive_float(fs, "fs")
+    n = int(np.floor(6 * np.log2(50.0))) + 1
+    return fs / 500 * 2.0 ** (np.arange(n) / 6)
+
+
+@dataclass(frozen=True)
+class GlobalError:
+    """A global error (MIL-STD-810H Method 527.2 Annex C): one dB value per frame or line,
+    each channel's dB error weighted by its share of the target's squared level there.
+
+    Attributes
+    ----------
+    at : ndarray, shape (n,)
+        Frame centres (s) or frequencies (Hz).
+    db : ndarray, shape (n,)
+        ``Σ_c w_c E_c`` with ``w_c = L_c² / Σ_j L_j²`` (``L`` the target's level: frame RMS,
+        ASD or SRS) and ``E_c`` the channel's dB error (``20 log10`` of an amplitude ratio,
+        ``10 log10`` of a PSD ratio). NaN where the target is silent on every channel.
+    """
+
+    at: np.ndarray
+    db: np.ndarray
+
+    @property
+    def worst(self) -> float:
+        """The largest ``|db|`` (dB): what a tolerance of ± dB is checked against."""
+        finite = self.db[np.isfinite(self.db)]
+        return float(np.max(np.abs(finite))) if finite.size else float("nan")
+
+
+def _weighted_db(level_y: np.ndarray, level_d: np.ndarray, power: bool) -> np.ndarray:
+    """``Σ_c w_c E_c`` row by row (see :class:`GlobalError`)."""
+    w_num = level_d**2
+    total = w_num.sum(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = w_num / total
+        e = (10.0 if power else 20.0) * np.log10(level_y / level_d)
+        terms = np.where(w > 0, w * e, 0.0)
+        return np.where(total[:, 0] > 0, terms.sum(axis=1), np.nan)
+
+
+def global_rms_error(
+    response: object, target: object, fs: float, *, frame: float = 1.0, overlap: float = 0.5
+) -> GlobalError:
+    """Global RMS error frame by frame, as MIL-STD-810H Method 527.2 Annex C defines it
+    (followed as ForceFinder's documentation of it spells it out: Sandia's
+    ``global_rms_error``): each frame's per-channel ``20 log10(RMS y / RMS d)`` weighted by
+    the channel's share of the target's mean square in that frame.
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    fs : float
+        Hz.
+    frame : float
+        Frame length (s).
+    overlap : float
+        Of consecutive frames, in [0, 1).
+
+    Returns
+    -------
+    GlobalError
+        ``at`` the frame centres (s).
+    """
+    y, d = _pair(response, target)
+    starts, n = _frames(d.shape[0], fs, frame, overlap)
+    ry = np.sqrt(_framed_sums(y * y, starts, n) / n)
+    rd = np.sqrt(_framed_sums(d * d, starts, n) / n)
+    return GlobalError((starts + n / 2) / fs, _weighted_db(ry, rd, power=False))
+
+
+def global_asd_error(
+    response: object,
+    target: object,
+    fs: float,
+    *,
+    band: tuple[float, float] | None = None,
+    nperseg: int | None = None,
+) -> GlobalError:
+    """Global ASD error line by line (MIL-STD-810H Method 527.2 Annex C, as
+    :func:`global_rms_error`): each channel's ``10 log10(S_yy / S_dd)`` weighted by
+    ``S_dd² / Σ S_dd²`` on that line. Welch PSDs as :func:`asd_error`.
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    fs : float
+        Hz.
+    band : (float, float), optional
+        Hz (default every line).
+    nperseg : int, optional
+
+    Returns
+    -------
+    GlobalError
+        ``at`` the frequencies (Hz).
+    """
+    f, syy, sdd = _welch_pair(response, target, fs, nperseg)
+    keep = _band(f, band)
+    return GlobalError(f[keep], _weighted_db(syy[keep], sdd[keep], power=True))
+
+
+def global_srs_error(
+    response: object,
+    target: object,
+    fs: float,
+    *,
+    freqs: object | None = None,
+    q: float = 10.0,
+) -> GlobalError:
+    """Global SRS error per natural frequency (MIL-STD-810H Method 527.2 Annex C, as
+    :func:`global_rms_error`): each channel's ``20 log10(SRS y / SRS d)`` (maximax)
+    weighted by ``SRS_d² / Σ SRS_d²`` at that frequency.
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    fs : float
+        Hz.
+    freqs : array_like, shape (F,), optional
+        Hz (default :func:`default_srs_freqs`).
+    q : float
+
+    Returns
+    -------
+    GlobalError
+        ``at`` the frequencies (Hz).
+    """
+    y, d = _pair(response, target)
+    f = default_srs_freqs(fs) if freqs is None else np.asarray(freqs, dtype=np.float64)
+    return GlobalError(f, _weighted_db(srs(y, fs, f, q=q), srs(d, fs, f, q=q), power=False))
 
 
 @dataclass(frozen=True)
@@ -426,15 +700,15 @@ def summary(
     -------
     dict of str to ndarray, shape (channels,)
         ``nee_db``, ``spectral_nee_db``, ``rms_error``, ``peak_error``, ``rms_ratio_db``,
-        ``asd_max_db``, ``asd_min_db``, ``pseudo_damage_ratio``.
+        ``trac``, ``asd_max_db``, ``asd_min_db``, ``pseudo_damage_ratio``.
     """
     return TargetMetrics(target, fs, band=band, exponent=exponent).summary(response)
 
 
 class TargetMetrics:
     """The costly target side of :func:`summary`'s metrics, computed once: the target's
-    Welch PSD and rainflow pseudo-damage. A campaign scores each run against it, so a
-    run's metrics cost only the response's side.
+    Welch PSD, rainflow pseudo-damage, frame RMS and SRS. A campaign scores each run against
+    it, so a run's metrics cost only the response's side.
 
     Parameters
     ----------
@@ -445,6 +719,8 @@ class TargetMetrics:
         For the spectral metrics (Hz).
     exponent : float
         Basquin exponent of the pseudo-damage.
+    frame : float
+        Frame of the global RMS error (s).
     """
 
     def __init__(
@@ -454,6 +730,7 @@ class TargetMetrics:
         *,
         band: tuple[float, float] | None = None,
         exponent: float = 5.0,
+        frame: float = 1.0,
     ) -> None:
         self.target_given = target
         self.target = as_signal(target, "target")
@@ -466,6 +743,10 @@ class TargetMetrics:
         _band(self.freqs, band)
         self.damage = pseudo_damage(d, self.exponent)
         self.energy = np.einsum("kc,kc->c", d, d)
+        self.frames = _frames(d.shape[0], self.fs, frame, 0.5)
+        self.frame_rms = np.sqrt(_framed_sums(d * d, *self.frames) / self.frames[1])
+        self.srs_freqs = default_srs_freqs(self.fs)
+        self.srs = srs(d, self.fs, self.srs_freqs)
 
     def summary(self, response: object) -> dict[str, np.ndarray]:
         """:func:`summary` of ``response`` against this target.
@@ -492,15 +773,50 @@ class TargetMetrics:
             nee_ratio[self.energy == 0] = np.where(err[self.energy == 0] == 0, 0.0, np.inf)
             level = 10 * np.log10(out / self.energy)
             nee_level = 10 * np.log10(nee_ratio)
+            dy = np.einsum("kc,kc->c", d, y)
+            shape = np.where((self.energy > 0) & (out > 0), dy**2 / (self.energy * out), np.nan)
         return {
             "nee_db": nee_level,
             "spectral_nee_db": spectral,
             "rms_error": np.sqrt(err / d.shape[0]),
             "peak_error": np.maximum(e.max(axis=0), -e.min(axis=0)),
             "rms_ratio_db": level,
+            "trac": shape,
             "asd_max_db": asd.max_db,
             "asd_min_db": asd.min_db,
             "pseudo_damage_ratio": damage,
+        }
+
+    def acceptance(self, response: object) -> dict[str, float]:
+        """The global errors of MIL-STD-810H Method 527.2 Annex C against this target, each
+        as its worst ``|dB|``: ``global_rms_db`` (frames of ``frame`` s, 50 % overlap),
+        ``global_asd_db`` (the Welch lines, within ``band``) and ``global_srs_db``
+        (maximax, Q = 10, :func:`default_srs_freqs`).
+
+        Parameters
+        ----------
+        response : array_like, shape (samples, channels)
+        """
+        d = self.target
+        y = as_signal(response, "response", d.shape[1])
+        if y.shape[0] != d.shape[0]:
+            raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
+        starts, n = self.frames
+        rms = GlobalError(
+            starts,
+            _weighted_db(np.sqrt(_framed_sums(y * y, starts, n) / n), self.frame_rms, power=False),
+        )
+        _, syy = welch(y, self.fs, self.nperseg)
+        keep = _band(self.freqs, self.band)
+        asd = GlobalError(self.freqs[keep], _weighted_db(syy[keep], self.psd[keep], power=True))
+        shock = GlobalError(
+            self.srs_freqs,
+            _weighted_db(srs(y, self.fs, self.srs_freqs), self.srs, power=False),
+        )
+        return {
+            "global_rms_db": rms.worst,
+            "global_asd_db": asd.worst,
+            "global_srs_db": shock.worst,
         }
 
 
@@ -516,7 +832,12 @@ class Criterion:
         NEE at or below this (dB).
     spectral_nee_db : float, optional
     rms_ratio_db : float, optional
-        ``|global RMS error|`` at most this (dB).
+        ``|RMS level error|`` (:func:`rms_ratio_db`) at most this (dB).
+    trac : float, optional
+        TRAC at least this on every channel (e.g. 0.9).
+    global_rms_db, global_asd_db, global_srs_db : float, optional
+        The MIL-STD-810H global errors (:meth:`TargetMetrics.acceptance`) within ± this
+        (dB) on every frame, line or SRS frequency.
     asd_db : float, optional
         Every ASD line within ± this (dB) of the target's.
     pseudo_damage : float, optional
@@ -530,13 +851,18 @@ class Criterion:
     nee_db: float | None = None
     spectral_nee_db: float | None = None
     rms_ratio_db: float | None = None
+    trac: float | None = None
+    global_rms_db: float | None = None
+    global_asd_db: float | None = None
+    global_srs_db: float | None = None
     asd_db: float | None = None
     pseudo_damage: float | None = None
     exponent: float = 5.0
     band: tuple[float, float] | None = None
 
     def values(self, response: object, target: object, fs: float) -> Mapping[str, np.ndarray]:
-        """:func:`summary` with this criterion's band and exponent.
+        """:func:`summary` with this criterion's band and exponent, and the global errors
+        when a bound asks for them.
 
         Parameters
         ----------
@@ -548,7 +874,10 @@ class Criterion:
             cached = TargetMetrics(target, fs, band=self.band, exponent=self.exponent)
             cached.target_given = target
             object.__setattr__(self, "_reference", cached)  # a cache, not state: frozen
-        return cached.summary(response)
+        out = dict(cached.summary(response))
+        if any(getattr(self, k) is not None for k in _GLOBAL_BOUNDS):
+            out.update({k: np.array([v]) for k, v in cached.acceptance(response).items()})
+        return out
 
     def met(self, response: object, target: object, fs: float) -> bool:
         """Whether every bound holds on every channel.
@@ -566,18 +895,35 @@ class Criterion:
             checks.append(v["spectral_nee_db"] <= self.spectral_nee_db)
         if self.rms_ratio_db is not None:
             checks.append(np.abs(v["rms_ratio_db"]) <= self.rms_ratio_db)
+        if self.trac is not None:
+            checks.append(v["trac"] >= self.trac)
+        for key in _GLOBAL_BOUNDS:
+            bound = getattr(self, key)
+            if bound is not None:
+                checks.append(np.asarray(v[key]) <= bound)
         if self.asd_db is not None:
             checks.append((v["asd_max_db"] <= self.asd_db) & (v["asd_min_db"] >= -self.asd_db))
         if self.pseudo_damage is not None:
             checks.append(np.abs(v["pseudo_damage_ratio"] - 1) <= self.pseudo_damage)
         if not checks:
             raise ParameterError("a Criterion needs at least one bound")
-        return bool(np.all(checks))
+        return all(bool(np.all(c)) for c in checks)
 
     def __str__(self) -> str:
         parts = []
-        for name in ("nee_db", "spectral_nee_db", "rms_ratio_db", "asd_db", "pseudo_damage"):
+        for name in (
+            "nee_db",
+            "spectral_nee_db",
+            "rms_ratio_db",
+            "trac",
+            *_GLOBAL_BOUNDS,
+            "asd_db",
+            "pseudo_damage",
+        ):
             value = getattr(self, name)
             if value is not None:
                 parts.append(f"{name} {value:g}")
         return ", ".join(parts)
+
+
+_GLOBAL_BOUNDS = ("global_rms_db", "global_asd_db", "global_srs_db")

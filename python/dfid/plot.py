@@ -370,7 +370,7 @@ def run_history(
                 "x",
                 color=line.get_color(),
                 markersize=7,
-                label=f"{name}: rejected, step halved",
+                label=f"{name}: rejected",
             )
     ax.set_xlabel("rig run")
     ax.set_ylabel("NEE (dB)")

@@ -15,11 +15,23 @@ from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
 from .rig import Rig
 
-__all__ = ["ConvergenceWarning", "LagWarning", "ReplicationResult", "replicate", "slice_mask"]
+__all__ = [
+    "ClipWarning",
+    "ConvergenceWarning",
+    "LagWarning",
+    "ReplicationResult",
+    "replicate",
+    "slice_mask",
+]
 
 
 class ConvergenceWarning(UserWarning):
     """The run budget ended before the target NEE was reached."""
+
+
+class ClipWarning(UserWarning):
+    """A method's proposal broke the drive limits and was clipped to them before it was
+    played."""
 
 
 class LagWarning(UserWarning):
@@ -116,7 +128,7 @@ class ReplicationResult:
     relaxations : list of dict
         One per rejected run: ``run``, ``factor``, ``nee_db`` of the rejected run.
     clipped : list of int
-        Runs whose drive was clipped to the limits (only with ``clip=True``).
+        Runs whose drive was clipped to the limits.
     history : list of dict
         What the method reported for each update (e.g. simulation passes used).
     """
@@ -174,7 +186,7 @@ def replicate(
     drive: object | None = None,
     tol_db: float | None = None,
     limits: DriveLimits | None = None,
-    clip: bool = False,
+    clip: bool | str = "updates",
     slices: Sequence[tuple[float, float]] | None = None,
     relax: bool = True,
     relax_tol: float = 0.0,
@@ -203,9 +215,14 @@ def replicate(
     limits : DriveLimits, optional
         Default: the rig's ``limits`` attribute, if it has one. No drive that breaks them is
         passed to ``rig.run``.
-    clip : bool
-        Clip a drive that breaks the limits (recorded in ``clipped``) instead of raising
-        :class:`~dfid.exceptions.DriveLimitError`.
+    clip : {"updates", True, False}
+        What to do with a drive that breaks the limits. ``"updates"`` (the default): clip
+        the method's proposals to them (the run is recorded in ``clipped``, and the first
+        clip warns), but refuse an initial ``drive`` that breaks them: that is the user's
+        drive, not the method's. On a nonlinear rig a Newton or gradient step can ask the
+        actuators for more than the target needs on its way there (the 7-post's aero
+        loaders, asked for rate where the model mispredicts). ``True`` clips every drive;
+        ``False`` raises :class:`~dfid.exceptions.DriveLimitError` for any.
     slices : sequence of (float, float), optional
         Adapt only within these time intervals (s): the drive outside stays bit for bit as
         it was, and the error outside is not used.
@@ -236,7 +253,8 @@ def replicate(
     Raises
     ------
     DriveLimitError
-        A drive broke the limits and ``clip`` is False.
+        The initial drive broke the limits (unless ``clip=True``), a proposal did with
+        ``clip=False``, or clipping cannot satisfy a limit (``max_rms``).
     DivergenceError
         The rig's response was not finite.
     ParameterError, ShapeError
@@ -250,6 +268,8 @@ def replicate(
         the rig says its measurements are ``aligned``.
     ConvergenceWarning
         The budget ended before ``tol_db``.
+    ClipWarning
+        The first time a proposal is clipped to the limits.
     """
     d = as_signal(target, "target", rig.n_outputs)
     k, fs = d.shape[0], float(rig.fs)
@@ -265,14 +285,23 @@ def replicate(
     mask = slice_mask(slices, k, fs)
     keep = mask[:, None]
     whole = bool(mask.all())  # no slices: skip the masking products on every run
+    if clip not in ("updates", True, False):
+        raise ParameterError(f'clip must be "updates", True or False, got {clip!r}')
     clipped: list[int] = []
 
     def play(u: np.ndarray, run: int) -> tuple[np.ndarray, np.ndarray]:
         if limits is not None and limits.violations(u, fs):
-            if not clip:
+            if clip is False or (clip == "updates" and run == 0):
                 limits.check(u, fs)
+            broken = "; ".join(map(str, limits.violations(u, fs)[:3]))
             u = limits.clip(u, fs)
             limits.check(u, fs)  # a clip that cannot satisfy every limit still refuses
+            if not clipped:
+                warn_user(
+                    f"replicate: run {run}'s drive was clipped to the limits ({broken}); "
+                    "later clips are listed in the result's `clipped`",
+                    ClipWarning,
+                )
             clipped.append(run)
         y = as_signal(rig.run(u), "response", rig.n_outputs)
         if y.shape[0] != k:
@@ -304,7 +333,7 @@ def replicate(
     def report(run: int, ok: bool, u: np.ndarray, y: np.ndarray) -> bool:
         if progress:
             worst = float(np.max(nees[-1]))
-            flag = "" if ok else "  (rejected: step halved)"
+            flag = "" if ok else "  (rejected)"
             print(f"[dfid] run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
         if callback is not None:
             info = {
@@ -368,6 +397,9 @@ def replicate(
             rejected_in_a_row = 0
             met = stop_met(y)
         else:
+            learn = getattr(method, "rejected", None)
+            if learn is not None:
+                learn(proposal, y_new)
             method.relax(0.5)
             relaxations.append({"run": run, "factor": 0.5, "nee_db": nees[-1].copy()})
             rejected_in_a_row += 1

@@ -24,11 +24,31 @@ _METRICS = (
     ("spectral_nee_db", "spectral NEE (dB)", "{:.2f}"),
     ("rms_error", "RMS error", "{:.4g}"),
     ("peak_error", "peak error", "{:.4g}"),
-    ("rms_ratio_db", "global RMS error (dB)", "{:+.2f}"),
+    ("rms_ratio_db", "RMS level error (dB)", "{:+.2f}"),
+    ("trac", "TRAC", "{:.4f}"),
     ("asd_max_db", "ASD max (dB)", "{:+.2f}"),
     ("asd_min_db", "ASD min (dB)", "{:+.2f}"),
     ("pseudo_damage_ratio", "pseudo-damage ratio", "{:.3f}"),
 )
+
+
+def _acceptance(run: dict) -> list[str]:
+    """The run's MIL-STD-810H global errors, worst over frames, lines and SRS frequencies."""
+    values = run.get("acceptance")
+    if not values:
+        return []
+    rows = (
+        ("global_rms_db", "global RMS error, 1 s frames"),
+        ("global_asd_db", "global ASD error, every Welch line"),
+        ("global_srs_db", "global SRS error, maximax, Q = 10"),
+    )
+    return [
+        "Global errors (MIL-STD-810H Method 527.2 Annex C: each channel's dB error weighted "
+        "by its share of the target's level), worst |dB|:",
+        "",
+        *(f"- {label}: {_float(values[key]):.2f} dB" for key, label in rows),
+        "",
+    ]
 
 
 def _float(v) -> float:
@@ -114,9 +134,11 @@ def write(session: Session, out: str | Path) -> list[Path]:
             "|---|" + "---|" * len(names),
         ]
         for key, label, fmt in _METRICS:
-            values = [fmt.format(_float(v)) for v in final[key]]
-            lines.append(f"| {label} | " + " | ".join(values) + " |")
+            if key in final:  # sessions written before a metric existed lack it
+                values = [fmt.format(_float(v)) for v in final[key]]
+                lines.append(f"| {label} | " + " | ".join(values) + " |")
         lines.append("")
+        lines += _acceptance(runs[best])
     lines += _identification(session)
     if runs:
         lines += [

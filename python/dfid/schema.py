@@ -83,6 +83,10 @@ def _positive(v) -> str | None:
     return None if _all(v, lambda x: x > 0) else f"must be positive, got {v}"
 
 
+def _fraction(v) -> str | None:
+    return None if 0 < v <= 1 else f"must be in (0, 1], got {v}"
+
+
 def _negative(v) -> str | None:
     return None if v < 0 else f"must be negative (dB below the target), got {v}"
 
@@ -180,9 +184,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "max_rate": Key("floats", "Largest slew rate (unit/s).", "none", check=_positive),
         "max_rms": Key("floats", "Largest RMS over the record.", "none", check=_positive),
         "clip": Key(
-            "bool",
-            "Clip a drive over the limits (recorded per run) instead of stopping the campaign.",
-            False,
+            "switch",
+            "`updates`: clip the method's proposals over the limits (recorded per run, the "
+            "first warns) and refuse an initial drive over them; `true`: clip every drive; "
+            "`false`: stop the campaign on any drive over them.",
+            "updates",
+            choices=("updates",),
         ),
     },
     "run": {
@@ -211,7 +218,31 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "stop": {
         "nee_db": Key("float", "NEE at or below this on every channel (dB).", check=_negative),
         "spectral_nee_db": Key("float", "Spectral NEE at or below this (dB).", check=_negative),
-        "rms_ratio_db": Key("float", "Global RMS error within ± this (dB).", check=_positive),
+        "rms_ratio_db": Key(
+            "float",
+            "RMS level of every channel within ± this of its target's (dB).",
+            check=_positive,
+        ),
+        "trac": Key(
+            "float",
+            "TRAC (time response assurance criterion) at least this on every channel.",
+            check=_fraction,
+        ),
+        "global_rms_db": Key(
+            "float",
+            "MIL-STD-810H global RMS error (1 s frames) within ± this (dB).",
+            check=_positive,
+        ),
+        "global_asd_db": Key(
+            "float",
+            "MIL-STD-810H global ASD error within ± this on every line (dB).",
+            check=_positive,
+        ),
+        "global_srs_db": Key(
+            "float",
+            "MIL-STD-810H global SRS error (maximax, Q = 10) within ± this (dB).",
+            check=_positive,
+        ),
         "asd_db": Key(
             "float", "Every ASD line within ± this of the target's (dB).", check=_positive
         ),
@@ -241,6 +272,9 @@ def _type_error(kind: str, v) -> str | None:
         return None if isinstance(v, bool) else f"must be true or false, got {v!r}"
     if kind == "str":
         return None if isinstance(v, str) else f"must be a string, got {v!r}"
+    if kind == "switch":
+        ok = isinstance(v, (bool, str))
+        return None if ok else f"must be true, false or a string, got {v!r}"
     if kind == "strs":
         ok = isinstance(v, list) and all(isinstance(x, str) for x in v)
         return None if ok else f"must be a list of strings, got {v!r}"
@@ -277,7 +311,8 @@ def _check_keys(source: str, table: str, values: dict, keys: dict[str, Key]) -> 
             raise _unknown(source, table, key, keys)
         spec = keys[key]
         problem = _type_error(spec.kind, v)
-        for item in (v if spec.kind == "strs" else [v]) if problem is None else []:
+        items = v if spec.kind == "strs" else [] if isinstance(v, bool) else [v]
+        for item in items if problem is None else []:
             if spec.choices and item not in spec.choices:
                 close = difflib.get_close_matches(str(item), [str(c) for c in spec.choices], n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
@@ -473,7 +508,9 @@ def markdown() -> str:
             kind = _KIND_WORDS.get(spec.kind, spec.kind)
             if spec.choices:
                 kind += ": " + ", ".join(f"`{c}`" for c in spec.choices)
-            default = "" if spec.default is None else _show(spec.default, spec.kind == "str")
+            default = (
+                "" if spec.default is None else _show(spec.default, spec.kind in ("str", "switch"))
+            )
             lines.append(f"| `{key}` | {kind} | {default} | {spec.doc} |")
         lines.append("")
     lines += [
@@ -513,6 +550,7 @@ def _show(v: object, literal_strings: bool) -> str:
 _KIND_WORDS = {
     "floats": "number, or list (per channel)",
     "strs": "list of str",
+    "switch": "bool, or str",
     "interval": "[low, high]",
     "intervals": "list of [start, end]",
 }

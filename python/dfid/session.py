@@ -466,6 +466,7 @@ class Session:
                 "accepted": bool(info["accepted"]),
                 "clipped": bool(info.get("clipped", False)),
                 "metrics": _jsonable(scoring.summary(response)),
+                "acceptance": _jsonable(scoring.acceptance(response)),
             }
         )
         self._save_manifest()
@@ -611,7 +612,7 @@ def run(
     *,
     iterations: int,
     limits: DriveLimits | None = None,
-    clip: bool = False,
+    clip: bool | str = "updates",
     stop: Criterion | None = None,
     on_run: Callable[[int, dict], None] | None = None,
     stop_requested: list | None = None,
@@ -629,7 +630,8 @@ def run(
     iterations : int
         Rig runs in total, the recorded ones included.
     limits : DriveLimits, optional
-    clip : bool
+    clip : {"updates", True, False}
+        See :func:`dfid.replicate`.
     stop : Criterion, optional
     on_run : callable, optional
         ``on_run(run, info)`` after each new run is recorded (progress display).

@@ -3,7 +3,7 @@
 //! Pure Rust, no Python: FIR banks with streaming state ([`fir`]), LMS identification
 //! ([`lms`]), least-squares FIR fits ([`lstsq`]), the simulated plants of the thesis test
 //! benches ([`plant`]), the eigensystem realization algorithm ([`era`]), rainflow counting
-//! ([`rainflow`]) and drive rate limiting ([`slew`]). Arrays are flat
+//! ([`rainflow`]), shock response spectra ([`srs`]) and drive rate limiting ([`slew`]). Arrays are flat
 //! row-major slices; a time series is `(K samples, channels)`.
 
 pub mod era;
@@ -17,6 +17,7 @@ pub mod plant;
 pub mod pulse_train;
 pub mod rainflow;
 pub mod slew;
+pub mod srs;
 #[cfg(test)]
 mod test_signals;
 

@@ -22,6 +22,8 @@ class Method(Protocol):
     the method may use (zero outside the adapted samples) and returns the next drive (the
     loop restores the drive outside the adapted samples); ``relax`` scales the
     method's step after a rejected run; ``history`` lists one dict of diagnostics per update.
+    A method may also define ``rejected(drive, response)``: the loop passes it each rejected
+    run's drive and response, before ``relax``, to learn from.
     """
 
     name: str
