@@ -196,3 +196,65 @@ def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
     assert "| TRAC |" in summary and "- global SRS error, maximax, Q = 10: " in summary
     assert runs[-1]["acceptance"]["global_rms_db"] >= 0
     assert "| 1 | yes | yes |" in summary
+
+
+QUARTER = """
+[rig]
+bench = "quarter_car"
+
+[target]
+file = "lap.npz"
+
+[model]
+taps = 2000
+seconds = 60.0
+
+[run]
+iterations = 6
+
+[response_limits]
+warn_peak = {warn}
+abort_peak = {abort}
+"""
+
+
+def test_an_abort_level_below_the_target_ends_aborted_keeps_every_run_and_resumes(tmp_path, capsys):
+    import numpy as np
+
+    from dfid import benches, io
+
+    # A road load in the band the bench's identification drive covers (2-50 Hz); the body's
+    # 1.2 Hz mode rings for seconds, hence the long model.
+    rig = benches.quarter_car()
+    target = rig.run(benches.BENCHES["quarter_car"].drive(rig, 10.0, 3))
+    io.write(tmp_path / "lap.npz", io.TimeHistory(target, rig.fs))
+    peak = np.abs(target).max(axis=0)
+    low = tmp_path / "quarter.toml"
+    low.write_text(QUARTER.format(warn=(0.5 * peak).tolist(), abort=(0.9 * peak).tolist()))
+    assert cli.main(["replicate", str(low), "-q"]) == 3
+    out = capsys.readouterr().out
+    assert "aborted: run 1's response went over an abort level" in out
+    assert "dfid resume" in out
+    folder = tmp_path / "quarter-session"
+    session = Session.open(folder)
+    assert session.manifest["status"] == "aborted"
+    runs = session.runs
+    assert [r["aborted"] for r in runs] == [False, True]
+    assert [r["accepted"] for r in runs] == [True, False]
+    assert runs[1]["response_events"][0]["aborts"] and runs[1]["response_events"][0]["warnings"]
+    aborting = session.load_run(1)["drive"]  # nothing lost: the aborting run is on disk
+    assert np.abs(aborting).max() > 0
+    summary_before = session.manifest["message"]
+
+    high = tmp_path / "raised.toml"
+    high.write_text(QUARTER.format(warn=(2 * peak).tolist(), abort=(3 * peak).tolist()))
+    assert cli.main(["resume", str(folder), "--config", str(high), "-q"]) == 0
+    session = Session.open(folder)
+    assert session.manifest["status"] == "finished"
+    assert list(session.manifest["amendments"][0]["after"]) == ["response_limits"]
+    assert len(session.runs) == 6 and not any(r["aborted"] for r in session.runs[2:])
+    assert not np.array_equal(session.load_run(2)["drive"], aborting)  # not replayed as is
+    assert max(session.runs[session.best_run()]["metrics"]["nee_db"]) < -30
+    assert "aborted" in summary_before
+    assert cli.main(["report", str(folder)]) == 0
+    assert "Runs aborted: 1." in (folder / "report" / "summary.md").read_text()

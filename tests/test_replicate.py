@@ -263,3 +263,34 @@ def test_a_measurement_that_lags_the_model_is_reported(linear_setup):
         late = Delayed(rig, 12)
         late.aligned = True  # a rig that says it aligns its measurements is taken at its word
         dfid.replicate(late, target, dfid.PTFxLMS(model), iterations=3)
+
+
+def test_response_limits_warn_abort_and_are_checked():
+    y = np.zeros((100, 2))
+    y[40, 0], y[:, 1] = -3.0, 0.5
+    limits = dfid.ResponseLimits(warn_peak=[2.0, 1.0], abort_peak=[4.0, 1.0], abort_rms=0.4)
+    found = {(v.channel, v.kind, v.level): v for v in limits.violations(y)}
+    assert set(found) == {(0, "peak", "warning"), (1, "rms", "abort")}
+    assert found[(0, "peak", "warning")].sample == 40
+    assert "over the abort level 0.4" in str(found[(1, "rms", "abort")])
+    with pytest.raises(dfid.ParameterError, match="exceeds"):
+        dfid.ResponseLimits(warn_peak=2.0, abort_peak=1.0)
+    with pytest.raises(dfid.ParameterError, match="at least one"):
+        dfid.ResponseLimits()
+    with pytest.raises(dfid.ShapeError, match="3 values"):
+        dfid.ResponseLimits(warn_rms=[1.0, 1.0, 1.0]).violations(y)
+
+
+def test_an_abort_rejects_the_run_and_stops_and_reject_replays_it(linear_setup):
+    rig, model, target, _ = linear_setup
+    peak = float(np.abs(target).max())
+    limits = dfid.ResponseLimits(warn_peak=0.5 * peak, abort_peak=0.95 * peak)
+    with pytest.warns(dfid.ResponseWarning, match="run 1's response is over a warning level"):
+        r = dfid.replicate(rig, target, dfid.NewtonILC(model), 6, response_limits=limits)
+    assert r.status == 4 and r.message.startswith("aborted: run 1's response")
+    assert list(r.accepted) == [True, False] and r.runs == 2
+    assert r.response_events[0]["run"] == 1 and r.response_events[0]["aborts"]
+    # Replayed with run 1 forced rejected, the loop goes on past it without checking it.
+    again = dfid.replicate(rig, target, dfid.NewtonILC(model), 4, reject=[1])
+    assert list(again.accepted)[:2] == [True, False] and again.status == 1
+    assert again.nee_db[-1, 0] < -60

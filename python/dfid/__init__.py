@@ -33,11 +33,18 @@ from .exceptions import (
     ShapeError,
     SingularError,
 )
-from .limits import DriveLimits
+from .limits import DriveLimits, ResponseLimits
 from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
 from .models import FirModel, Frf, StateSpace, TransferFunction
 from .plants import Plant
-from .replicate import ClipWarning, ConvergenceWarning, LagWarning, ReplicationResult, replicate
+from .replicate import (
+    ClipWarning,
+    ConvergenceWarning,
+    LagWarning,
+    ReplicationResult,
+    ResponseWarning,
+    replicate,
+)
 from .rig import ModelRig, Rig, SimulatedRig
 
 __version__ = "0.1.0"
@@ -63,6 +70,8 @@ __all__ = [
     "ParameterError",
     "Plant",
     "ReplicationResult",
+    "ResponseLimits",
+    "ResponseWarning",
     "SessionError",
     "Rig",
     "ShapeError",

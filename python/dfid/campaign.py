@@ -28,7 +28,8 @@ from .session import Session
 __all__ = ["AMENDABLE", "amend", "go", "resume_config", "start"]
 
 #: The tables ``dfid resume --config`` may change: the budget, the stop criteria, the limits.
-AMENDABLE = ("run", "stop", "limits")
+#: (A raised abort level is how a campaign goes on after an abort.)
+AMENDABLE = ("run", "stop", "limits", "response_limits")
 
 
 def start(
@@ -162,6 +163,7 @@ def go(
                 iterations=budget,
                 limits=limits,
                 clip=clip,
+                response_limits=config.response_limits(),
                 stop=config.criterion(),
                 on_run=on_run,
                 stop_requested=stop_requested,

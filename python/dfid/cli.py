@@ -73,6 +73,13 @@ def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
     if result.status == 3:
         print(f"stopped on request; go on with: dfid resume {session.path}")
         return 130
+    if result.status == 4:
+        print(
+            "the campaign aborted on a response limit; every run is kept. Raise the level in "
+            f"[response_limits] of a copy of the TOML, then: dfid resume {session.path} "
+            "--config COPY"
+        )
+        return 3
     return 0
 
 
@@ -190,7 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     res.add_argument("session")
     res.add_argument(
         "--config",
-        help="a changed TOML: its [run], [stop] and [limits] apply from the next run (recorded)",
+        help="a changed TOML: its [run], [stop], [limits] and [response_limits] apply from the "
+        "next run (recorded)",
     )
     res.add_argument("--iterations", type=int, help="total run budget (default: the config's)")
     res.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")

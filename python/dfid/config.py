@@ -59,7 +59,7 @@ from .benches import BENCHES, service_target
 from .exceptions import ParameterError
 from .io import TimeHistory
 from .io import read as read_history
-from .limits import DriveLimits
+from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion
 from .models import FirModel
 from .rig import Rig
@@ -296,6 +296,16 @@ class Config:
             return (DriveLimits(**spec) if spec else None), clip
         except ParameterError as exc:
             raise self._error("limits", "", str(exc)) from None
+
+    def response_limits(self) -> ResponseLimits | None:
+        """``[response_limits]`` as ResponseLimits, or None."""
+        spec = self._table("response_limits")
+        if not spec:
+            return None
+        try:
+            return ResponseLimits(**spec)
+        except ParameterError as exc:
+            raise self._error("response_limits", "", str(exc)) from None
 
     def criterion(self) -> Criterion | None:
         """``[stop]`` as a Criterion, or None."""

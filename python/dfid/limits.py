@@ -1,4 +1,5 @@
-"""Actuator limits, checked before any drive reaches a rig."""
+"""Actuator limits, checked before any drive reaches a rig, and response limits, checked on
+every measurement."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from . import _core
 from ._arrays import as_signal
 from .exceptions import DriveLimitError, ParameterError, ShapeError
 
-__all__ = ["DriveLimits", "Violation"]
+__all__ = ["DriveLimits", "ResponseLimits", "ResponseViolation", "Violation"]
 
 
 @dataclass(frozen=True)
@@ -171,3 +172,106 @@ class DriveLimits:
             scale = np.where(now > rms, rms / np.where(now > 0, now, 1.0), 1.0)
             u = u * scale
         return u
+
+
+@dataclass(frozen=True)
+class ResponseViolation:
+    """A measured response over a warning or abort level.
+
+    Attributes
+    ----------
+    channel : int
+    kind : {"peak", "rms"}
+    level : {"warning", "abort"}
+    limit, value : float
+        The level and the worst value found, in the channel's unit.
+    sample : int or None
+        Where the peak is (None for RMS).
+    """
+
+    channel: int
+    kind: str
+    level: str
+    limit: float
+    value: float
+    sample: int | None
+
+    def __str__(self) -> str:
+        where = "" if self.sample is None else f" at sample {self.sample}"
+        return (
+            f"channel {self.channel}: {self.kind} {self.value:.6g} over the {self.level} "
+            f"level {self.limit:.6g}{where}"
+        )
+
+
+@dataclass(frozen=True)
+class ResponseLimits:
+    """Per-channel levels a measured response must stay under, to protect the specimen.
+
+    Each is a scalar (every channel) or one value per channel, in the response's unit;
+    ``None`` means unwatched. A run over a warning level is recorded and reported; a run
+    over an abort level stops the campaign (:func:`dfid.replicate` status 4, a session's
+    status *aborted*) and is treated as rejected: a resumed campaign goes on from the best
+    run before it with a smaller step, never replaying the aborting drive as it was.
+
+    Parameters
+    ----------
+    warn_peak, abort_peak : float or array_like, optional
+        Largest ``|y|``.
+    warn_rms, abort_rms : float or array_like, optional
+        Largest RMS over the record.
+    """
+
+    warn_peak: object = None
+    abort_peak: object = None
+    warn_rms: object = None
+    abort_rms: object = None
+    _arrays: dict = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        names = ("warn_peak", "abort_peak", "warn_rms", "abort_rms")
+        arrays = {k: _per_channel(getattr(self, k), k) for k in names}
+        for k, arr in arrays.items():
+            if arr is not None and np.any(arr <= 0):
+                raise ParameterError(f"{k} must be positive")
+        if all(a is None for a in arrays.values()):
+            raise ParameterError("ResponseLimits needs at least one level")
+        for kind in ("peak", "rms"):
+            warn, abort = arrays[f"warn_{kind}"], arrays[f"abort_{kind}"]
+            if warn is not None and abort is not None:
+                if np.any(np.broadcast_arrays(warn, abort)[0] > abort):
+                    raise ParameterError(f"warn_{kind} exceeds abort_{kind} on some channel")
+        object.__setattr__(self, "_arrays", arrays)
+
+    def violations(self, response: object) -> list[ResponseViolation]:
+        """Every level ``response`` exceeds, worst value per channel, kind and level.
+
+        Parameters
+        ----------
+        response : array_like, shape (samples, channels)
+        """
+        y = as_signal(response, "response")
+        c = y.shape[1]
+        found = []
+        peak_at = np.abs(y).argmax(axis=0)
+        peaks = np.abs(y[peak_at, np.arange(c)])
+        rms = np.sqrt(np.mean(y**2, axis=0))
+        for level in ("warning", "abort"):
+            prefix = "warn" if level == "warning" else "abort"
+            for kind, values in (("peak", peaks), ("rms", rms)):
+                arr = self._arrays[f"{prefix}_{kind}"]
+                if arr is None:
+                    continue
+                if arr.size not in (1, c):
+                    raise ShapeError(
+                        f"{prefix}_{kind} has {arr.size} values but the response has {c} channels"
+                    )
+                limit = np.broadcast_to(arr, (c,))
+                for ch in np.flatnonzero(values > limit):
+                    sample = int(peak_at[ch]) if kind == "peak" else None
+                    found.append(
+                        ResponseViolation(
+                            int(ch), kind, level, float(limit[ch]), float(values[ch]), sample
+                        )
+                    )
+        return found

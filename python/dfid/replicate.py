@@ -3,20 +3,21 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ._arrays import as_signal, positive_float, positive_int, warn_user
 from .exceptions import DivergenceError, ParameterError, ShapeError
-from .limits import DriveLimits
+from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
 from .rig import Rig
 
 __all__ = [
     "ClipWarning",
+    "ResponseWarning",
     "ConvergenceWarning",
     "LagWarning",
     "ReplicationResult",
@@ -32,6 +33,10 @@ class ConvergenceWarning(UserWarning):
 class ClipWarning(UserWarning):
     """A method's proposal broke the drive limits and was clipped to them before it was
     played."""
+
+
+class ResponseWarning(UserWarning):
+    """A measured response went over a warning level of the :class:`dfid.ResponseLimits`."""
 
 
 class LagWarning(UserWarning):
@@ -121,7 +126,8 @@ class ReplicationResult:
         Rig runs made.
     status : int
         0: reached ``tol_db`` or met ``stop``; 1: used the run budget; 2: stopped after
-        ``max_relaxations`` consecutive rejected runs; 3: stopped by the callback.
+        ``max_relaxations`` consecutive rejected runs; 3: stopped by the callback; 4: a
+        response went over an abort level (the run is rejected).
     success : bool
         ``status == 0``.
     message : str
@@ -129,6 +135,9 @@ class ReplicationResult:
         One per rejected run: ``run``, ``factor``, ``nee_db`` of the rejected run.
     clipped : list of int
         Runs whose drive was clipped to the limits.
+    response_events : list of dict
+        One per run whose response went over a response limit: ``run``, ``warnings`` and
+        ``aborts`` (lists of str).
     history : list of dict
         What the method reported for each update (e.g. simulation passes used).
     """
@@ -144,6 +153,7 @@ class ReplicationResult:
     message: str
     relaxations: list[dict] = field(default_factory=list)
     clipped: list[int] = field(default_factory=list)
+    response_events: list[dict] = field(default_factory=list)
     history: list[dict] = field(default_factory=list)
 
     @property
@@ -187,6 +197,8 @@ def replicate(
     tol_db: float | None = None,
     limits: DriveLimits | None = None,
     clip: bool | str = "updates",
+    response_limits: ResponseLimits | None = None,
+    reject: Collection[int] = (),
     slices: Sequence[tuple[float, float]] | None = None,
     relax: bool = True,
     relax_tol: float = 0.0,
@@ -223,6 +235,15 @@ def replicate(
         actuators for more than the target needs on its way there (the 7-post's aero
         loaders, asked for rate where the model mispredicts). ``True`` clips every drive;
         ``False`` raises :class:`~dfid.exceptions.DriveLimitError` for any.
+    response_limits : ResponseLimits, optional
+        Levels every measured response is checked against. Over a warning level: recorded
+        in ``response_events`` (the first warns, ``ResponseWarning``). Over an abort level:
+        the run is rejected (the method learns from it and shrinks its step) and the loop
+        stops with status 4.
+    reject : collection of int
+        Runs to treat as rejected whatever they measured, without checking their response
+        limits: a resumed session's aborted runs, so that its replay takes the decisions the
+        campaign took.
     slices : sequence of (float, float), optional
         Adapt only within these time intervals (s): the drive outside stays bit for bit as
         it was, and the error outside is not used.
@@ -236,8 +257,9 @@ def replicate(
         Consecutive rejected runs before giving up (status 2).
     callback : callable, optional
         ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
-        ``accepted``, ``clipped`` (the drive played is the clipped proposal), ``drive``,
-        ``response``. Returning True stops the loop after this run
+        ``accepted``, ``clipped`` (the drive played is the clipped proposal), ``aborted``,
+        ``response_events`` (this run's, as in the result), ``drive``, ``response``.
+        Returning True stops the loop after this run
         (status 3), e.g. on an operator's request.
     progress : bool
         One line per run on stderr.
@@ -270,6 +292,8 @@ def replicate(
         The budget ended before ``tol_db``.
     ClipWarning
         The first time a proposal is clipped to the limits.
+    ResponseWarning
+        The first time a response goes over a warning level.
     """
     d = as_signal(target, "target", rig.n_outputs)
     k, fs = d.shape[0], float(rig.fs)
@@ -308,8 +332,33 @@ def replicate(
             raise ShapeError(f"the rig returned {y.shape[0]} samples for a {k}-sample drive")
         return u, y
 
+    if response_limits is not None and not isinstance(response_limits, ResponseLimits):
+        raise ParameterError("response_limits must be a dfid.ResponseLimits")
+    forced = {int(r) for r in reject}
+    events: list[dict] = []
+
+    def screen(run: int, y: np.ndarray) -> bool:
+        """Check the response limits; True when the run must abort."""
+        if response_limits is None or run in forced:
+            return False
+        found = response_limits.violations(y)
+        if not found:
+            return False
+        warns = [str(v) for v in found if v.level == "warning"]
+        aborts = [str(v) for v in found if v.level == "abort"]
+        if warns and not any(ev["warnings"] for ev in events):
+            warn_user(
+                f"replicate: run {run}'s response is over a warning level "
+                f"({'; '.join(warns[:3])}); later ones are listed in the result's "
+                "`response_events`",
+                ResponseWarning,
+            )
+        events.append({"run": run, "warnings": warns, "aborts": aborts})
+        return bool(aborts)
+
     method.start(d, fs, mask)
     u, y = play(u, 0)
+    aborted = screen(0, y)
     e = d - y
     nees = [nee_db(e, d)]
     maxes = [max_abs_error(e)]
@@ -340,6 +389,8 @@ def replicate(
                 "nee_db": nees[-1],
                 "accepted": ok,
                 "clipped": bool(clipped) and clipped[-1] == run,
+                "aborted": aborted,
+                "response_events": [ev for ev in events if ev["run"] == run],
                 "drive": u,
                 "response": y,
             }
@@ -355,7 +406,9 @@ def replicate(
 
     halted = report(0, True, u, y)
     met = stop_met(y)
-    for run in range(1, iterations + 1):
+    if aborted:
+        status, message = 4, _abort_message(0, events)
+    for run in range(1, iterations + 1 if not aborted else 1):
         if halted:
             status, message = 3, f"stopped by the callback after run {run - 1}"
             break
@@ -389,7 +442,9 @@ def replicate(
         nees.append(nee_db(e_new, d))
         maxes.append(max_abs_error(e_new))
         energy_new = error_energy(e_new)
+        aborted = screen(run, y_new)
         ok = not relax or energy_new <= (1.0 + relax_tol) * energy
+        ok = ok and not aborted and run not in forced
         accepted.append(ok)
         halted = report(run, ok, proposal, y_new)
         if ok:
@@ -403,6 +458,9 @@ def replicate(
             method.relax(0.5)
             relaxations.append({"run": run, "factor": 0.5, "nee_db": nees[-1].copy()})
             rejected_in_a_row += 1
+            if aborted:
+                status, message = 4, _abort_message(run, events)
+                break
             if rejected_in_a_row >= max_relaxations:
                 status = 2
                 message = (
@@ -425,8 +483,15 @@ def replicate(
         message=message,
         relaxations=relaxations,
         clipped=clipped,
+        response_events=events,
         history=list(getattr(method, "history", [])),
     )
+
+
+def _abort_message(run: int, events: list[dict]) -> str:
+    aborts = events[-1]["aborts"]
+    more = f" and {len(aborts) - 3} more" if len(aborts) > 3 else ""
+    return f"aborted: run {run}'s response went over an abort level ({'; '.join(aborts[:3])}{more})"
 
 
 def _last_accepted(nees: list[np.ndarray], accepted: list[bool]) -> np.ndarray:

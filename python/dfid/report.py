@@ -118,6 +118,12 @@ def write(session: Session, out: str | Path) -> list[Path]:
         clip_note = (
             f" Runs clipped to the drive limits: {', '.join(map(str, clipped))}." if clipped else ""
         )
+        for kind, label in (("warnings", "over a response warning level"), ("aborts", "aborted")):
+            flagged = [
+                str(r["run"]) for r in runs if any(ev[kind] for ev in r.get("response_events", []))
+            ]
+            if flagged:
+                clip_note += f" Runs {label}: {', '.join(flagged)}."
         lines += [
             f"{len(runs)} rig runs, {sum(not r['accepted'] for r in runs)} rejected by a step "
             f"relaxation. The drive to play is run {best}'s (`dfid export {session.path}`)."

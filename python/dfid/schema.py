@@ -17,7 +17,8 @@ import numpy as np
 
 from . import acoustic, methods
 from .benches import BENCHES
-from .exceptions import ParameterError
+from .exceptions import ParameterError, ShapeError
+from .limits import ResponseLimits
 
 __all__ = ["SCHEMA", "ConfigError", "Key", "markdown", "validate"]
 
@@ -190,6 +191,27 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "`false`: stop the campaign on any drive over them.",
             "updates",
             choices=("updates",),
+        ),
+    },
+    "response_limits": {
+        "warn_peak": Key(
+            "floats",
+            "Largest |response| before a run is flagged (per channel or for all).",
+            "none",
+            check=_positive,
+        ),
+        "abort_peak": Key(
+            "floats",
+            "Largest |response| before the campaign aborts (the run is rejected; raise it "
+            "and `dfid resume` to go on).",
+            "none",
+            check=_positive,
+        ),
+        "warn_rms": Key(
+            "floats", "Largest response RMS before a run is flagged.", "none", check=_positive
+        ),
+        "abort_rms": Key(
+            "floats", "Largest response RMS before the campaign aborts.", "none", check=_positive
         ),
     },
     "run": {
@@ -402,7 +424,7 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
         if not isinstance(value, dict):
             raise ConfigError(source, table, "", "must be a table")
     t = {name: raw.get(name, {}) for name in SCHEMA}
-    for table in ("rig", "target", "model", "limits", "run", "stop"):
+    for table in ("rig", "target", "model", "limits", "response_limits", "run", "stop"):
         _check_keys(source, table, t[table], SCHEMA[table])
     _check_method(source, t["method"])
 
@@ -457,6 +479,11 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
                 )
 
     _check_limits(source, t["limits"])
+    if t["response_limits"]:
+        try:
+            ResponseLimits(**t["response_limits"])
+        except (ParameterError, ShapeError) as exc:
+            raise ConfigError(source, "response_limits", "", str(exc)) from None
 
 
 def _check_limits(source: str, spec: dict) -> None:

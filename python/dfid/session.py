@@ -41,7 +41,7 @@ from . import __version__
 from ._arrays import as_signal
 from .exceptions import SessionError
 from .io import TimeHistory, atomic_write, read_npz, write_npz
-from .limits import DriveLimits
+from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion, TargetMetrics
 from .models import FirModel
 from .replicate import ReplicationResult, replicate
@@ -465,6 +465,8 @@ class Session:
                 "sha256": digest,
                 "accepted": bool(info["accepted"]),
                 "clipped": bool(info.get("clipped", False)),
+                "aborted": bool(info.get("aborted", False)),
+                "response_events": _jsonable(info.get("response_events", [])),
                 "metrics": _jsonable(scoring.summary(response)),
                 "acceptance": _jsonable(scoring.acceptance(response)),
             }
@@ -533,7 +535,9 @@ class Session:
         stopped : bool
             The operator stopped it (status "stopped", resumable).
         """
-        self.manifest["status"] = "stopped" if stopped else "finished"
+        self.manifest["status"] = (
+            "stopped" if stopped else "aborted" if result.status == 4 else "finished"
+        )
         self.manifest["message"] = result.message
         self.manifest["relaxations"] = _jsonable(result.relaxations)
         self._save_manifest()
@@ -613,6 +617,7 @@ def run(
     iterations: int,
     limits: DriveLimits | None = None,
     clip: bool | str = "updates",
+    response_limits: ResponseLimits | None = None,
     stop: Criterion | None = None,
     on_run: Callable[[int, dict], None] | None = None,
     stop_requested: list | None = None,
@@ -632,6 +637,9 @@ def run(
     limits : DriveLimits, optional
     clip : {"updates", True, False}
         See :func:`dfid.replicate`.
+    response_limits : ResponseLimits, optional
+        A recorded run that aborted stays rejected on replay, whatever these levels are
+        now (raise them in ``[response_limits]`` to go on).
     stop : Criterion, optional
     on_run : callable, optional
         ``on_run(run, info)`` after each new run is recorded (progress display).
@@ -665,6 +673,8 @@ def run(
                 iterations,
                 limits=limits,
                 clip=clip,
+                response_limits=response_limits,
+                reject=[r["run"] for r in session.runs if r.get("aborted")],
                 stop=stop,
                 callback=callback,
                 **options,
