@@ -258,3 +258,29 @@ def test_an_abort_level_below_the_target_ends_aborted_keeps_every_run_and_resume
     assert "aborted" in summary_before
     assert cli.main(["report", str(folder)]) == 0
     assert "Runs aborted: 1." in (folder / "report" / "summary.md").read_text()
+
+
+def test_a_ramped_campaign_records_its_levels_and_resumes_bit_for_bit(tmp_path):
+    import numpy as np
+
+    text = BASE.format(iterations=5).replace("[run]\n", "[run]\nramp = [0.25, 0.5]\n")
+    whole = tmp_path / "whole"
+    whole.mkdir()
+    assert cli.main(["replicate", str(_campaign(whole, text)), "-q"]) == 0
+    straight = Session.open(whole / "camp-session")
+    assert [r["level"] for r in straight.runs] == [0.25, 0.25, 0.5, 1.0, 1.0]
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    path = _campaign(parts, text)
+    assert cli.main(["replicate", str(path), "-q", "--iterations", "3"]) == 0
+    folder = parts / "camp-session"
+    with pytest.raises(Exception, match="ramp run at 0.5"):
+        Session.open(folder).exportable_run()
+    assert cli.main(["resume", str(folder), "-q", "--iterations", "5"]) == 0
+    resumed = Session.open(folder)
+    for a, b in zip(straight.runs, resumed.runs, strict=True):
+        assert a["level"] == b["level"]
+        np.testing.assert_array_equal(
+            straight.load_run(a["run"])["drive"], resumed.load_run(b["run"])["drive"]
+        )
+    assert resumed.exportable_run() == 4

@@ -294,3 +294,34 @@ def test_an_abort_rejects_the_run_and_stops_and_reject_replays_it(linear_setup):
     again = dfid.replicate(rig, target, dfid.NewtonILC(model), 4, reject=[1])
     assert list(again.accepted)[:2] == [True, False] and again.status == 1
     assert again.nee_db[-1, 0] < -60
+
+
+@pytest.mark.parametrize("method", ["newton", "pt"])
+def test_a_ramp_converges_to_the_same_nee_as_no_ramp(identification_drive, method):
+    rig = benches.mild_cubic()
+    model = ident.lstsq(identification_drive, rig.run(identification_drive), 1000, fs=FS)
+    target = benches.service_target(rig)
+    ramp = [0.25, 0.5, 0.75, 1.0]
+    runs = 12 if method == "newton" else 40
+    plain = dfid.replicate(rig, target, dfid.methods.build(method, model), runs)
+    seen = []
+    ramped = dfid.replicate(
+        rig,
+        target,
+        dfid.methods.build(method, model),
+        runs + 3,  # three runs spent below full level
+        ramp=ramp,
+        callback=lambda run, info: seen.append(info["level"]),
+    )
+    np.testing.assert_array_equal(ramped.levels[:5], [0.25, 0.25, 0.5, 0.75, 1.0])
+    assert seen == list(ramped.levels)
+    # Each ramp run is scored against its own level's target, which it approaches.
+    assert np.all(ramped.nee_db[1:4, 0] < -10)
+    assert ramped.nee_db[-1, 0] == pytest.approx(plain.nee_db[-1, 0], abs=1.0)
+
+
+def test_ramp_levels_are_checked(linear_setup):
+    rig, model, target, _ = linear_setup
+    for bad in ([0.5, 0.25], [0.0, 1.0], [1.5], []):
+        with pytest.raises(dfid.ParameterError, match="ramp"):
+            dfid.replicate(rig, target, dfid.NewtonILC(model), 3, ramp=bad)

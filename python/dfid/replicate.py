@@ -138,6 +138,9 @@ class ReplicationResult:
     response_events : list of dict
         One per run whose response went over a response limit: ``run``, ``warnings`` and
         ``aborts`` (lists of str).
+    levels : ndarray, shape (runs,)
+        The fraction of the target each run aimed at (1.0 without a ``ramp``); ``nee_db``
+        is against that scaled target.
     history : list of dict
         What the method reported for each update (e.g. simulation passes used).
     """
@@ -154,6 +157,7 @@ class ReplicationResult:
     relaxations: list[dict] = field(default_factory=list)
     clipped: list[int] = field(default_factory=list)
     response_events: list[dict] = field(default_factory=list)
+    levels: np.ndarray = field(default_factory=lambda: np.ones(0))
     history: list[dict] = field(default_factory=list)
 
     @property
@@ -199,6 +203,7 @@ def replicate(
     clip: bool | str = "updates",
     response_limits: ResponseLimits | None = None,
     reject: Collection[int] = (),
+    ramp: Sequence[float] | None = None,
     slices: Sequence[tuple[float, float]] | None = None,
     relax: bool = True,
     relax_tol: float = 0.0,
@@ -244,6 +249,12 @@ def replicate(
         Runs to treat as rejected whatever they measured, without checking their response
         limits: a resumed session's aborted runs, so that its replay takes the decisions the
         campaign took.
+    ramp : sequence of float, optional
+        A level ramp: run 1 aims at ``ramp[0]`` times the target, run 2 at ``ramp[1]``...,
+        every later run at the full target (e.g. ``[0.25, 0.5, 0.75]``). Each level is in
+        (0, 1] and none is below the one before. The method sees the scaled target: its
+        errors are against it, and at a step up the last accepted run is rescored against
+        the new level before the next update. ``tol_db`` and ``stop`` apply at full level.
     slices : sequence of (float, float), optional
         Adapt only within these time intervals (s): the drive outside stays bit for bit as
         it was, and the error outside is not used.
@@ -258,6 +269,7 @@ def replicate(
     callback : callable, optional
         ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
         ``accepted``, ``clipped`` (the drive played is the clipped proposal), ``aborted``,
+        ``level`` (of the ramp),
         ``response_events`` (this run's, as in the result), ``drive``, ``response``.
         Returning True stops the loop after this run
         (status 3), e.g. on an operator's request.
@@ -356,6 +368,10 @@ def replicate(
         events.append({"run": run, "warnings": warns, "aborts": aborts})
         return bool(aborts)
 
+    levels = _ramp(ramp, iterations)
+    full, level = d, float(levels[0])
+    if level != 1.0:
+        d = level * full
     method.start(d, fs, mask)
     u, y = play(u, 0)
     aborted = screen(0, y)
@@ -390,6 +406,7 @@ def replicate(
                 "accepted": ok,
                 "clipped": bool(clipped) and clipped[-1] == run,
                 "aborted": aborted,
+                "level": float(levels[run]),
                 "response_events": [ev for ev in events if ev["run"] == run],
                 "drive": u,
                 "response": y,
@@ -398,7 +415,7 @@ def replicate(
         return False
 
     def stop_met(y: np.ndarray) -> bool:
-        if stop is None:
+        if stop is None or level != 1.0:
             return False
         if isinstance(stop, Criterion):
             return stop.met(y, d, fs)
@@ -412,7 +429,7 @@ def replicate(
         if halted:
             status, message = 3, f"stopped by the callback after run {run - 1}"
             break
-        if tol_db is not None and np.all(_last_accepted(nees, accepted) <= tol_db):
+        if level == 1.0 and tol_db is not None and np.all(_last_accepted(nees, accepted) <= tol_db):
             status, message = 0, f"reached {tol_db} dB NEE on every output"
             break
         if met:
@@ -420,6 +437,16 @@ def replicate(
             break
         if run == iterations:
             break
+        if levels[run] != level:
+            # A step up the ramp: the method and the acceptance test see the new level.
+            level = float(levels[run])
+            d = full if level == 1.0 else level * full
+            retarget = getattr(method, "retarget", None)
+            if retarget is not None:
+                retarget(d)
+            e = d - y
+            energy = error_energy(e)
+            met = stop_met(y)
         proposal = method.update(u, y, e if whole else e * keep)
         proposal = as_signal(proposal, "drive", rig.n_inputs)
         if not whole:
@@ -484,8 +511,27 @@ def replicate(
         relaxations=relaxations,
         clipped=clipped,
         response_events=events,
+        levels=levels[:runs].copy(),
         history=list(getattr(method, "history", [])),
     )
+
+
+def _ramp(ramp: Sequence[float] | None, iterations: int) -> np.ndarray:
+    """Each run's level, ``(iterations,)``: run 0 shares run 1's."""
+    levels = np.ones(iterations)
+    if ramp is None:
+        return levels
+    r = np.atleast_1d(np.asarray(ramp, dtype=float))
+    if r.ndim != 1 or r.size == 0:
+        raise ParameterError(f"ramp must be a non-empty list of levels, got {ramp!r}")
+    if not np.all((r > 0) & (r <= 1)):
+        raise ParameterError(f"every ramp level must be in (0, 1], got {r.tolist()}")
+    if np.any(np.diff(r) < 0):
+        raise ParameterError(f"ramp levels must not decrease, got {r.tolist()}")
+    n = min(r.size, iterations - 1)
+    levels[1 : 1 + n] = r[:n]
+    levels[0] = levels[1] if iterations > 1 else r[0]
+    return levels
 
 
 def _abort_message(run: int, events: list[dict]) -> str:

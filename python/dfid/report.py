@@ -147,19 +147,23 @@ def write(session: Session, out: str | Path) -> list[Path]:
         lines += _acceptance(runs[best])
     lines += _identification(session)
     if runs:
+        ramped = any(r.get("level", 1.0) != 1.0 for r in runs)
+        lines += ["## Runs", ""]
+        if ramped:
+            lines += ["NEE and pseudo-damage of a ramp run are against its level's target.", ""]
         lines += [
-            "## Runs",
-            "",
             "| run | accepted | clipped | "
+            + ("level | " if ramped else "")
             + " | ".join(f"NEE {n} (dB)" for n in names)
             + " | pseudo-damage |",
-            "|---|---|---|" + "---|" * len(names) + "---|",
+            "|---|---|---|" + ("---|" if ramped else "") + "---|" * len(names) + "---|",
         ]
         for r in runs:
             nee = " | ".join(f"{_float(v):.2f}" for v in r["metrics"]["nee_db"])
             pd = ", ".join(f"{_float(v):.3f}" for v in r["metrics"]["pseudo_damage_ratio"])
             ok, cut = ("yes" if r["accepted"] else "no"), ("yes" if r.get("clipped") else "")
-            lines.append(f"| {r['run']} | {ok} | {cut} | {nee} | {pd} |")
+            level = f"{r.get('level', 1.0):g} | " if ramped else ""
+            lines.append(f"| {r['run']} | {ok} | {cut} | {level}{nee} | {pd} |")
         lines.append("")
     if plot.available():
         files += _figures(session, out)

@@ -84,6 +84,15 @@ def _positive(v) -> str | None:
     return None if _all(v, lambda x: x > 0) else f"must be positive, got {v}"
 
 
+def _ramp_levels(v) -> str | None:
+    levels = v if isinstance(v, list) else [v]
+    if not all(0 < x <= 1 for x in levels):
+        return f"every level must be in (0, 1], got {v}"
+    if any(b < a for a, b in zip(levels, levels[1:], strict=False)):
+        return f"levels must not decrease, got {v}"
+    return None
+
+
 def _fraction(v) -> str | None:
     return None if 0 < v <= 1 else f"must be in (0, 1], got {v}"
 
@@ -228,6 +237,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "intervals", "Adapt only within these time intervals (s).", "the whole record"
         ),
         "relax": Key("bool", "Halve the step and redo a run that made the error grow.", True),
+        "ramp": Key(
+            "floats",
+            "Level ramp: run 1 aims at this fraction of the target, run 2 at the next... "
+            "(each in (0, 1], never decreasing), later runs at full level.",
+            "none",
+            check=_ramp_levels,
+        ),
         "relax_tol": Key(
             "float", "Growth of the error energy tolerated (a fraction).", 0.0, check=_at_least(0)
         ),

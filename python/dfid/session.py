@@ -405,15 +405,22 @@ class Session:
         return accepted[-1]
 
     def exportable_run(self) -> int:
-        """:meth:`best_run`, refusing run 0: it plays the initial (zero) drive, which no
-        one means to export.
+        """:meth:`best_run`, refusing run 0 (it plays the initial, zero drive, which no one
+        means to export) and a run of a level ramp below full level.
 
         Raises
         ------
         SessionError
-            No run after the first was accepted.
+            No run after the first was accepted, or the best is a ramp run.
         """
         best = self.best_run()
+        level = float(self.runs[best].get("level", 1.0))
+        if best and level < 1.0:
+            raise SessionError(
+                f"{self.path}: the best run, {best}, is a ramp run at {level:g} of full level; "
+                "go on with `dfid resume` until a full-level run is accepted, or pick a run "
+                "with --run"
+            )
         if best == 0:
             raise SessionError(
                 f"{self.path} has no accepted run after run 0 (the zero drive): nothing to "
@@ -452,6 +459,9 @@ class Session:
         if run != len(self.runs):
             raise SessionError(f"run {run} recorded out of order (expected {len(self.runs)})")
         drive, response = info["drive"], info["response"]
+        # A ramp run is scored as its level's target: the response scaled up to full level.
+        level = info.get("level", 1.0)
+        scored = response if level == 1.0 else response / level
         name = f"runs/run-{run:04d}.npz"
         atomic_write(self.path / name, lambda fh: np.savez(fh, drive=drive, response=response))
         digest = _sha256(self.path / name)
@@ -466,9 +476,10 @@ class Session:
                 "accepted": bool(info["accepted"]),
                 "clipped": bool(info.get("clipped", False)),
                 "aborted": bool(info.get("aborted", False)),
+                "level": float(level),
                 "response_events": _jsonable(info.get("response_events", [])),
-                "metrics": _jsonable(scoring.summary(response)),
-                "acceptance": _jsonable(scoring.acceptance(response)),
+                "metrics": _jsonable(scoring.summary(scored)),
+                "acceptance": _jsonable(scoring.acceptance(scored)),
             }
         )
         self._save_manifest()
@@ -656,6 +667,13 @@ def run(
     target = session.target()
     recorded = len(session.runs)
     replay = ReplayRig(rig, session)
+    # The recorded runs replay at the levels they were played at; a changed ramp applies to
+    # the runs to come.
+    ramp = options.pop("ramp", None)
+    done = [float(r.get("level", 1.0)) for r in session.runs[1:]]
+    schedule = list(ramp or [])
+    if done or schedule:
+        options["ramp"] = done + schedule[len(done) :]
 
     def callback(run_index: int, info: dict) -> bool:
         if run_index >= recorded:

@@ -23,7 +23,9 @@ class Method(Protocol):
     loop restores the drive outside the adapted samples); ``relax`` scales the
     method's step after a rejected run; ``history`` lists one dict of diagnostics per update.
     A method may also define ``rejected(drive, response)``: the loop passes it each rejected
-    run's drive and response, before ``relax``, to learn from.
+    run's drive and response, before ``relax``, to learn from; and ``retarget(target)``,
+    which a level ramp calls when the target steps up (a method that keeps only the errors it
+    is given needs none).
     """
 
     name: str

@@ -352,6 +352,16 @@ class NewtonILC:
             out += g * df
         return out
 
+    def retarget(self, target: np.ndarray) -> None:
+        """A level ramp stepped the target up: the weights (set by the target's shape) and
+        everything learned stay.
+
+        Parameters
+        ----------
+        target : ndarray, shape (samples, n_outputs)
+        """
+        self.target = as_signal(target, "target", self.model.n_outputs)
+
     def rejected(self, drive: np.ndarray, response: np.ndarray) -> None:
         """Keep a rejected run for the next refit (with ``refine``).
 

@@ -405,6 +405,16 @@ class EBPTFxLMS:
         )
         return u
 
+    def retarget(self, target: np.ndarray) -> None:
+        """A level ramp stepped the target up: the weights and the step stay.
+
+        Parameters
+        ----------
+        target : ndarray, shape (samples, n_outputs)
+        """
+        _started(self)
+        self.target = as_signal(target, "target", self.model.n_outputs) * self.weights
+
     def relax(self, factor: float) -> None:
         """Scale the simulation step by ``factor``.
 
