@@ -157,3 +157,59 @@ def test_a_random_mimo_bench_with_a_target_file_runs_from_the_cli(tmp_path):
     assert cli.main(["replicate", str(path), "-q"]) == 0
     runs = Session.open(tmp_path / "mimo-session").runs
     assert max(runs[-1]["metrics"]["nee_db"]) < -40
+
+
+PREPARED = """
+[rig]
+bench = "linear"
+[target]
+file = "road.npz"
+[target.prepare]
+detrend = "linear"
+band = [1.0, 100.0]
+taper = 0.5
+[model]
+taps = 200
+seconds = 6.0
+[run]
+iterations = 3
+"""
+
+
+def test_a_target_file_is_prepared_before_the_campaign(tmp_path, capsys):
+    import numpy as np
+
+    from dfid import benches, io
+    from dfid.session import Session
+
+    rig = benches.linear()
+    truth = benches.service_target(rig)[:8000]
+    # Recorded at 1024 Hz with an offset and a drift: prepare resamples and detrends it.
+    t = np.arange(int(truth.shape[0] * 1.024)) / 1024.0
+    recorded = np.interp(t, np.arange(truth.shape[0]) / 1000.0, truth[:, 0]) + 0.01 + 0.002 * t
+    io.write(tmp_path / "road.npz", io.TimeHistory(recorded[:, None], 1024.0))
+    path = _write(tmp_path / "prep.toml", PREPARED)
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    target = Session.open(tmp_path / "prep-session").target()
+    assert target.fs == 1000.0 and abs(target.data.mean()) < 5e-3 * np.abs(target.data).max()
+    assert target.data[0, 0] == 0.0  # tapered
+    recorded[5000] += 10 * np.abs(recorded).max()
+    io.write(tmp_path / "road.npz", io.TimeHistory(recorded[:, None], 1024.0))
+    other = _write(tmp_path / "spiky.toml", PREPARED)
+    assert cli.main(["replicate", str(other), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "[target] file: ch1: a spike: sample 5000" in err
+    assert not (tmp_path / "spiky-session").exists()
+
+
+def test_prepare_keys_are_checked():
+    base = GOOD.replace("service = true", 'file = "x.npz"\n[target.prepare]\ndetrend = "cubic"')
+    with pytest.raises(schema.ConfigError, match=r"\[target.prepare\] detrend: 'cubic'"):
+        schema.validate(__import__("tomllib").loads(base), "c.toml")
+    with pytest.raises(schema.ConfigError, match=r"\[target\] prepare: applies only to a target"):
+        schema.validate(
+            __import__("tomllib").loads(
+                GOOD.replace("service = true", "service = true\n[target.prepare]\ntaper = 1.0")
+            ),
+            "c.toml",
+        )

@@ -18,6 +18,7 @@ from . import (
     metrics,
     models,
     plants,
+    prepare,
     signals,
 )
 from .alignment import align
@@ -92,6 +93,7 @@ __all__ = [
     "metrics",
     "models",
     "plants",
+    "prepare",
     "replicate",
     "signals",
 ]

@@ -62,6 +62,7 @@ from .io import read as read_history
 from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion
 from .models import FirModel
+from .prepare import prepare
 from .rig import Rig
 from .schema import ConfigError, validate
 
@@ -201,6 +202,8 @@ class Config:
             data, _ = acoustic.record_target(room, spec["acoustic"])
             return TimeHistory(data, rig.fs, rig.output_names, rig.output_units)
         history = read_history(self.path(spec["file"]))
+        if "prepare" in spec:
+            history = self._prepared(history, spec["prepare"], rig)
         if history.n_channels != rig.n_outputs:
             raise self._error(
                 "target",
@@ -213,6 +216,22 @@ class Config:
                 "target", "file", f"the target is sampled at {history.fs} Hz, the rig at {rig.fs}"
             )
         return history
+
+    def _prepared(self, history: TimeHistory, spec: dict, rig: Rig) -> TimeHistory:
+        """``[target.prepare]`` applied to the target file's record."""
+        checked = spec.get("check", True)
+        try:
+            return prepare(
+                history,
+                rig_fs=rig.fs if spec.get("resample", True) else None,
+                detrend=spec.get("detrend", "constant"),
+                band=tuple(spec["band"]) if "band" in spec else None,
+                taper_seconds=spec.get("taper"),
+                dropout=spec.get("dropout", 0.1) if checked else None,
+                spike=spec.get("spike", 10.0) if checked else None,
+            )
+        except ParameterError as exc:
+            raise self._error("target", "file", str(exc)) from None
 
     def model(self, rig: Rig, *, progress: bool = False) -> FirModel:
         """The model: read from ``[model] file`` or identified on ``rig`` now.

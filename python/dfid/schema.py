@@ -146,6 +146,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
         "file": Key("str", "A target file in any `dfid.io` format (RPC III, WAV, CSV, NPZ)."),
         "seed": Key("int", "Seed of the service target.", 0, check=_at_least(0)),
+        "prepare": Key(
+            "table",
+            "Prepare a target file (`dfid.prepare.prepare`): the `[target.prepare]` keys below.",
+        ),
     },
     "model": {
         "identify": Key(
@@ -290,6 +294,33 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "interval", "Band of the spectral metrics (Hz).", "the whole band", check=_band
         ),
     },
+}
+
+
+#: ``[target.prepare]``: how a target file is made into a target (``dfid.prepare``).
+PREPARE: dict[str, Key] = {
+    "detrend": Key(
+        "str",
+        "Remove each channel's mean or drift.",
+        "constant",
+        choices=("constant", "linear", "none"),
+    ),
+    "band": Key(
+        "interval",
+        "Zero-phase Butterworth band-pass (Hz), below Nyquist.",
+        "none",
+        check=lambda v: None if v[0] > 0 else f"must start above 0 Hz, got {v}",
+    ),
+    "taper": Key("float", "Fade in and out (s).", "none", check=_positive),
+    "resample": Key("bool", "Resample to the rig's rate when the file's differs.", True),
+    "check": Key("bool", "Refuse a target with a drop-out or a spike.", True),
+    "dropout": Key("float", "Shortest flat run that is a drop-out (s).", 0.1, check=_positive),
+    "spike": Key(
+        "float",
+        "Spike threshold, in the channel's typical sample-to-sample steps.",
+        10.0,
+        check=_positive,
+    ),
 }
 
 
@@ -467,6 +498,9 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
                 source, "target", "service", f"the {rig['bench']} bench has no service target"
             )
     _only_with(source, "target", target, "seed", "service", "to a service target")
+    _only_with(source, "target", target, "prepare", "file", "to a target file")
+    if "prepare" in target:
+        _check_keys(source, "target.prepare", target["prepare"], PREPARE)
     if which == "acoustic" and kind != "acoustic":
         raise ConfigError(source, "target", "acoustic", "needs an acoustic rig")
 
@@ -545,7 +579,7 @@ def markdown() -> str:
         "admit zero (the first run plays zeros).",
         "",
     ]
-    for table, keys in SCHEMA.items():
+    for table, keys in [*SCHEMA.items(), ("target.prepare", PREPARE)]:
         lines += [f"## [{table}]", "", "| key | type | default | meaning |", "|---|---|---|---|"]
         for key, spec in keys.items():
             kind = _KIND_WORDS.get(spec.kind, spec.kind)
