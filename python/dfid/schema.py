@@ -93,6 +93,10 @@ def _ramp_levels(v) -> str | None:
     return None
 
 
+def _above_zero(v) -> str | None:
+    return None if v[0] > 0 else f"must start above 0 Hz, got {v}"
+
+
 def _fraction(v) -> str | None:
     return None if 0 < v <= 1 else f"must be in (0, 1], got {v}"
 
@@ -309,7 +313,7 @@ PREPARE: dict[str, Key] = {
         "interval",
         "Zero-phase Butterworth band-pass (Hz), below Nyquist.",
         "none",
-        check=lambda v: None if v[0] > 0 else f"must start above 0 Hz, got {v}",
+        check=_above_zero,
     ),
     "taper": Key("float", "Fade in and out (s).", "none", check=_positive),
     "resample": Key("bool", "Resample to the rig's rate when the file's differs.", True),
