@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.signal
 
-from dfid import FirModel, ShapeError, benches, ident
+from dfid import FirModel, ParameterError, ShapeError, SimulatedRig, benches, ident
 
 from conftest import FS, random_fir
 
@@ -74,3 +74,68 @@ def test_records_are_averaged_with_coherence_weights(two_by_two):
     assert both.coherent(0.5).any()
     with pytest.raises(ShapeError):
         ident.h1([x, x], [y], FS)
+
+
+def test_h2_and_hv_match_scipys_spectra_for_siso():
+    rng = np.random.default_rng(2)
+    x = rng.standard_normal(2**14)
+    y = np.convolve(x, [0.0, 1.0, 0.5, -0.25])[: x.size] + 0.3 * rng.standard_normal(x.size)
+    x_noisy = x + 0.2 * rng.standard_normal(x.size)
+    _, pxx = scipy.signal.welch(x_noisy, FS, nperseg=1024)
+    _, pyy = scipy.signal.welch(y, FS, nperseg=1024)
+    _, pxy = scipy.signal.csd(x_noisy, y, FS, nperseg=1024)  # E[X* Y]
+    h2 = ident.frf(x_noisy, y, FS, estimator="h2", nperseg=1024)
+    np.testing.assert_allclose(h2.H[1:, 0, 0], (pyy / pxy.conj())[1:], rtol=1e-9)
+    # Hv in closed form: S_yu / (S_uu - λ₋), λ₋ the smaller eigenvalue of the 2x2 matrix.
+    lam = 0.5 * (pxx + pyy - np.sqrt((pxx - pyy) ** 2 + 4 * np.abs(pxy) ** 2))
+    hv = ident.frf(x_noisy, y, FS, estimator="hv", nperseg=1024)
+    np.testing.assert_allclose(hv.H[1:, 0, 0], (pxy / (pxx - lam))[1:], rtol=1e-8)
+
+
+def test_the_three_estimators_agree_without_noise_and_split_with_it():
+    # A static 2x2 mixing: no leakage, so without noise every estimator is exact.
+    rng = np.random.default_rng(4)
+    g = np.array([[1.0, 0.4], [-0.3, 0.8]])
+    x = rng.standard_normal((2**16, 2))
+    y = x @ g.T
+    want = np.broadcast_to(g, (513, 2, 2))
+    for e in ident.ESTIMATORS:
+        got = ident.frf(x, y, FS, estimator=e, nperseg=1024).H
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9, err_msg=e)
+    rng = np.random.default_rng(5)
+    noisy_in = x + 0.3 * rng.standard_normal(x.shape)  # the drive measured with noise
+    noisy_out = y + 0.3 * np.std(y, axis=0) * rng.standard_normal(y.shape)
+
+    def gain_bias(est, u, v):
+        h = ident.frf(u, v, FS, estimator=est, nperseg=1024).H
+        return float(np.median(np.abs(h) / np.abs(want)))
+
+    # Input noise: H1 biased low by 1/(1+0.09), H2 unbiased; output noise: the reverse.
+    assert gain_bias("h1", noisy_in, y) == pytest.approx(1 / 1.09, rel=0.02)
+    assert gain_bias("h2", noisy_in, y) == pytest.approx(1.0, rel=0.02)
+    assert gain_bias("h1", x, noisy_out) == pytest.approx(1.0, rel=0.02)
+    assert gain_bias("h2", x, noisy_out) > 1.03
+    assert 1 / 1.09 < gain_bias("hv", noisy_in, y) <= 1.01
+
+
+def test_estimator_arguments_are_checked(two_by_two):
+    _, x, y = two_by_two
+    with pytest.raises(ParameterError, match="estimator"):
+        ident.frf(x, y, FS, estimator="h3")
+    with pytest.raises(ParameterError, match="at least as many outputs"):
+        ident.frf(x, y[:, :1], FS, estimator="h2")
+
+
+def test_the_noise_floor_and_a_weak_identification_drive():
+    rig = benches.linear()
+    noisy = SimulatedRig(rig.plant, noise_rms=1e-5, seed=1)
+    floor = ident.noise_floor(noisy, 5.0)
+    assert floor.rms[0] == pytest.approx(1e-5, rel=0.02)
+    assert floor.psd.shape == (floor.freqs.size, 1)
+    # White noise: its PSD integrates back to its variance.
+    assert np.trapezoid(floor.psd[:, 0], floor.freqs) == pytest.approx(1e-10, rel=0.05)
+    drive = benches.spring_identification_drive()
+    strong = floor.check(noisy.run(drive))
+    assert strong[0] > 60
+    with pytest.warns(ident.WeakDriveWarning, match=r"output 0 \(1\d\.\d dB\)"):
+        floor.check(noisy.run(1e-3 * drive), names=None)

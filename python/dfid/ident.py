@@ -1,10 +1,12 @@
-"""System identification: FIR models by LMS (thesis 2.2.3) or least squares, H1 frequency
-response estimates with coherence (2.2.2), state-space realizations by ERA (App. C.2), and
-transfer functions fitted to a frequency response (scipy has no ``invfreqz``)."""
+"""System identification: FIR models by LMS (thesis 2.2.3) or least squares, H1, H2 and Hv
+frequency response estimates with coherence (2.2.2), the rig's noise floor, state-space
+realizations by ERA (App. C.2), and transfer functions fitted to a frequency response (scipy
+has no ``invfreqz``)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal
@@ -23,11 +25,16 @@ from .exceptions import ParameterError, ShapeError
 from .models import FirModel, Frf, StateSpace, TransferFunction
 
 __all__ = [
+    "ESTIMATORS",
     "era",
     "fit_tf",
+    "frf",
     "h1",
     "lms",
     "NoiseFitWarning",
+    "NoiseFloor",
+    "WeakDriveWarning",
+    "noise_floor",
     "lstsq",
     "noise_fit",
 ]
@@ -259,9 +266,16 @@ def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndar
 
 
 def _spectra(
-    u: np.ndarray, y: np.ndarray, nperseg: int, noverlap: int, window: np.ndarray, detrend: bool
+    u: np.ndarray,
+    y: np.ndarray,
+    nperseg: int,
+    noverlap: int,
+    window: np.ndarray,
+    detrend: bool,
+    full_syy: bool = False,
 ):
-    """Averaged auto and cross spectra over Welch segments (common scale, which cancels)."""
+    """Averaged auto and cross spectra over Welch segments (common scale, which cancels);
+    with ``full_syy`` the outputs' whole cross-spectral matrix as a fourth."""
     step = nperseg - noverlap
     starts = range(0, u.shape[0] - nperseg + 1, step)
 
@@ -277,7 +291,45 @@ def _spectra(
     Suu = np.einsum("sfi,sfj->fij", U, U.conj()) / len(starts)
     Syu = np.einsum("sfn,sfm->fnm", Y, U.conj()) / len(starts)
     Syy = np.einsum("sfn,sfn->fn", Y, Y.conj()).real / len(starts)
-    return Suu, Syu, Syy
+    if not full_syy:
+        return Suu, Syu, Syy, None
+    return Suu, Syu, Syy, np.einsum("sfn,sfk->fnk", Y, Y.conj()) / len(starts)
+
+
+ESTIMATORS = ("h1", "h2", "hv")
+
+
+def _estimate(estimator: str, Suu, Syu, Syy, Syy_full) -> np.ndarray:
+    """``H (F, n, m)`` of one record from its spectra (see :func:`frf`)."""
+    if estimator == "h1":
+        try:
+            # H Suu = Syu  ⇔  Suuᵀ Hᵀ = Syuᵀ
+            return np.linalg.solve(Suu.transpose(0, 2, 1), Syu.transpose(0, 2, 1)).transpose(
+                0, 2, 1
+            )
+        except np.linalg.LinAlgError:
+            raise ShapeError(
+                "the input cross-spectral matrix is singular: the drives are not independent "
+                "(or are zero) at some frequency"
+            ) from None
+    if estimator == "h2":
+        # Syy = H Suy with Suy = Syuᴴ (m × n): H = Syy Suy⁺, exact for noise on the inputs.
+        return np.einsum("fnk,fkm->fnm", Syy_full, np.linalg.pinv(Syu.conj().transpose(0, 2, 1)))
+    # Hv: per output, the eigenvector of [[Suu, E[u yᵢ*]], [E[yᵢ uᴴ], E|yᵢ|²]] with the
+    # smallest eigenvalue is ∝ [-hᵢᴴ; 1] (total least squares: noise on both sides).
+    f, n, m = Syu.shape
+    H = np.empty((f, n, m), complex)
+    c = np.empty((f, m + 1, m + 1), complex)
+    c[:, :m, :m] = Suu
+    for i in range(n):
+        c[:, m, :m] = Syu[:, i, :]
+        c[:, :m, m] = Syu[:, i, :].conj()
+        c[:, m, m] = Syy[:, i]
+        _, vec = np.linalg.eigh(c)
+        v = vec[:, :, 0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            H[:, i, :] = -(v[:, :m] / v[:, m : m + 1]).conj()
+    return np.nan_to_num(H)
 
 
 def h1(
@@ -290,7 +342,59 @@ def h1(
     window: str = "hann",
     detrend: bool = True,
 ) -> Frf:
-    """H1 estimate ``H = S_yu S_uu⁻¹`` (eq 2.3) with ordinary and multiple coherence.
+    """H1 estimate ``H = S_yu S_uu⁻¹`` (eq 2.3) with ordinary and multiple coherence: unbiased
+    for noise on the outputs. :func:`frf` with ``estimator="h1"``.
+
+    Parameters
+    ----------
+    drive : array_like, shape (samples, n_inputs), or a list of ndarrays, one per record
+    response : array_like, shape (samples, n_outputs), or a list of ndarrays
+    fs : float
+        Hz.
+    nperseg, noverlap : int, optional
+    window : str
+    detrend : bool
+
+    Returns
+    -------
+    Frf
+    """
+    return frf(
+        drive,
+        response,
+        fs,
+        estimator="h1",
+        nperseg=nperseg,
+        noverlap=noverlap,
+        window=window,
+        detrend=detrend,
+    )
+
+
+def frf(
+    drive: object | Sequence[object],
+    response: object | Sequence[object],
+    fs: float,
+    *,
+    estimator: str = "h1",
+    nperseg: int | None = None,
+    noverlap: int | None = None,
+    window: str = "hann",
+    detrend: bool = True,
+) -> Frf:
+    """Frequency response estimate with ordinary and multiple coherence.
+
+    - ``"h1"``: ``H = S_yu S_uu⁻¹`` (eq 2.3), unbiased for noise on the outputs (where a
+      rig's is: sensors), biased low by noise on the inputs;
+    - ``"h2"``: ``H = S_yy S_uy⁺`` (``S_uy = S_yuᴴ``), unbiased for noise on the inputs,
+      biased high by output noise (on a resonance, where the input is small, it is the
+      better estimate); it needs at least as many outputs as inputs;
+    - ``"hv"``: per output, the total-least-squares fit (the eigenvector of the smallest
+      eigenvalue of the joint input-output spectral matrix), which splits the difference
+      when both carry noise of similar relative level.
+
+    On noise-free data all three agree; the coherence is the estimator's independent
+    measure of how much of each output the inputs explain (the H1 one).
 
     Spectra are averaged over Welch segments. Given several records (lists of drive and
     response arrays, one pair per record), each record's estimate is weighted by its
@@ -303,6 +407,7 @@ def h1(
     response : array_like, shape (samples, n_outputs), or a list of ndarrays
     fs : float
         Hz.
+    estimator : {"h1", "h2", "hv"}
     nperseg : int, optional
         Segment length; default ``min(4096, samples)``.
     noverlap : int, optional
@@ -317,7 +422,8 @@ def h1(
     -------
     Frf
     """
-
+    if estimator not in ESTIMATORS:
+        raise ParameterError(f"estimator must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
     fs = positive_float(fs, "fs")
     drives: list[object] = [drive]
     responses: list[object] = [response]
@@ -328,6 +434,10 @@ def h1(
         raise ShapeError(f"{len(drives)} drive records but {len(responses)} response records")
     pairs = [_pair(d, r) for d, r in zip(drives, responses, strict=True)]
     m, n = pairs[0][0].shape[1], pairs[0][1].shape[1]
+    if estimator == "h2" and n < m:
+        raise ParameterError(
+            f"H2 needs at least as many outputs as inputs, got {n} outputs and {m} inputs"
+        )
     for i, (u, y) in enumerate(pairs):
         if u.shape[1] != m or y.shape[1] != n:
             raise ShapeError(
@@ -348,16 +458,12 @@ def h1(
     coh_sum = np.zeros((freqs.size, n))
     ord_sum = np.zeros((freqs.size, n, m))
     for u, y in pairs:
-        Suu, Syu, Syy = _spectra(u, y, nperseg, noverlap, win, detrend)
-        try:
-            # H Suu = Syu  ⇔  Suuᵀ Hᵀ = Syuᵀ
-            H = np.linalg.solve(Suu.transpose(0, 2, 1), Syu.transpose(0, 2, 1)).transpose(0, 2, 1)
-        except np.linalg.LinAlgError:
-            raise ShapeError(
-                "the input cross-spectral matrix is singular: the drives are not independent "
-                "(or are zero) at some frequency"
-            ) from None
-        explained = np.einsum("fnm,fnm->fn", H, Syu.conj()).real
+        Suu, Syu, Syy, Syy_full = _spectra(
+            u, y, nperseg, noverlap, win, detrend, full_syy=estimator == "h2"
+        )
+        H1 = _estimate("h1", Suu, Syu, Syy, None)
+        H = H1 if estimator == "h1" else _estimate(estimator, Suu, Syu, Syy, Syy_full)
+        explained = np.einsum("fnm,fnm->fn", H1, Syu.conj()).real
         with np.errstate(invalid="ignore", divide="ignore"):
             coh = np.where(Syy > 0, explained / Syy, 0.0)
             auto = np.einsum("fmm->fm", Suu).real
@@ -533,3 +639,99 @@ def _cancel_unresolved_pairs(
     lead = b[delay]
     b_new = np.r_[np.zeros(delay), lead * np.real(np.poly(zeros))]
     return b_new, np.real(np.poly(kept_poles))
+
+
+class WeakDriveWarning(UserWarning):
+    """An identification response stands too little above the rig's noise floor."""
+
+
+@dataclass(frozen=True)
+class NoiseFloor:
+    """What a rig measures with its drive at zero: the floor an identification must clear.
+
+    Attributes
+    ----------
+    fs : float
+        Hz.
+    rms : ndarray, shape (n_outputs,)
+        Each output's noise RMS, in its unit.
+    freqs : ndarray, shape (F,)
+        Hz.
+    psd : ndarray, shape (F, n_outputs)
+        Welch PSD of the noise (unit² / Hz).
+    """
+
+    fs: float
+    rms: np.ndarray
+    freqs: np.ndarray
+    psd: np.ndarray
+
+    def snr_db(self, response: object) -> np.ndarray:
+        """``20 log10(RMS response / RMS noise)`` per output (dB); inf on a noiseless
+        output.
+
+        Parameters
+        ----------
+        response : array_like, shape (samples, n_outputs)
+        """
+        y = as_signal(response, "response", self.rms.size)
+        level = np.sqrt(np.mean((y - y.mean(axis=0)) ** 2, axis=0))
+        with np.errstate(divide="ignore"):
+            return 20 * np.log10(level / self.rms)
+
+    def check(
+        self, response: object, *, min_snr_db: float = 30.0, names: Sequence[str] | None = None
+    ) -> np.ndarray:
+        """:meth:`snr_db`, warning (:class:`WeakDriveWarning`) for each output below
+        ``min_snr_db``: there the identification fits noise, and a model's inverse
+        amplifies it.
+
+        Parameters
+        ----------
+        response : array_like, shape (samples, n_outputs)
+            The identification drive's measured response.
+        min_snr_db : float
+            30 dB: a model error of about 3 %.
+        names : sequence of str, optional
+
+        Returns
+        -------
+        ndarray, shape (n_outputs,)
+        """
+        snr = self.snr_db(response)
+        weak = [int(i) for i in np.flatnonzero(snr < min_snr_db)]
+        if weak:
+            label = [names[i] if names else f"output {i}" for i in weak]
+            listed = ", ".join(f"{n} ({snr[i]:.1f} dB)" for n, i in zip(label, weak, strict=True))
+            warn_user(
+                f"the identification drive stands less than {min_snr_db:g} dB above the "
+                f"noise floor on {listed}: raise its level (within the limits) or "
+                "lengthen it, or the model fits noise there",
+                WeakDriveWarning,
+            )
+        return snr
+
+
+def noise_floor(rig, seconds: float = 10.0, *, nperseg: int | None = None) -> NoiseFloor:
+    """Measure ``rig`` with a zero drive for ``seconds``: its noise floor per output.
+
+    Parameters
+    ----------
+    rig : Rig
+    seconds : float
+    nperseg : int, optional
+        Welch segment (default ``fs / 10`` rounded to a power of two).
+
+    Returns
+    -------
+    NoiseFloor
+    """
+    from .metrics import default_nperseg, welch
+
+    fs = positive_float(rig.fs, "fs")
+    k = int(round(positive_float(seconds, "seconds") * fs))
+    y = as_signal(rig.run(np.zeros((k, rig.n_inputs))), "response", rig.n_outputs)
+    y = y - y.mean(axis=0)  # the offset is the rig at rest, not noise
+    seg = min(default_nperseg(fs) if nperseg is None else positive_int(nperseg, "nperseg"), k)
+    freqs, psd = welch(y, fs, seg)
+    return NoiseFloor(fs, np.sqrt(np.mean(y**2, axis=0)), freqs, psd)

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from ._arrays import as_signal
-from .exceptions import ShapeError
+from .exceptions import ParameterError, ShapeError
 from .plants import Plant
 
 if TYPE_CHECKING:
@@ -169,6 +169,10 @@ class SimulatedRig:
     snr_db : float, optional
         Measurement noise: white Gaussian noise on each output channel at this
         signal-to-noise ratio (dB, from the RMS of that channel's clean response).
+    noise_rms : float or array_like, optional
+        A noise floor instead: white Gaussian noise of this RMS on each output (its unit),
+        whatever the drive (a sensor's and a DAQ's own noise); what
+        :func:`dfid.ident.noise_floor` measures.
     seed : int or numpy.random.Generator, optional
         Seeds the noise. With an int (or None) the noise of each acquisition is drawn from
         ``default_rng([entropy, n])`` for the acquisition counter ``n``, so a rig made again
@@ -196,6 +200,7 @@ class SimulatedRig:
         output_names: Sequence[str] | None = None,
         output_units: Sequence[str] | None = None,
         snr_db: float | None = None,
+        noise_rms: object | None = None,
         seed: int | np.random.Generator | None = None,
         limits: DriveLimits | None = None,
     ) -> None:
@@ -210,6 +215,14 @@ class SimulatedRig:
         self.output_names = _names(output_names, "y", self.n_outputs, "output_names")
         self.output_units = _names(output_units, "", self.n_outputs, "output_units")
         self.snr_db = None if snr_db is None else float(snr_db)
+        if noise_rms is not None and snr_db is not None:
+            raise ParameterError("give snr_db or noise_rms, not both")
+        self.noise_rms: np.ndarray | None = None
+        if noise_rms is not None:
+            floor = np.broadcast_to(np.asarray(noise_rms, dtype=float), (self.n_outputs,))
+            if not np.all(np.isfinite(floor) & (floor >= 0)):
+                raise ParameterError(f"noise_rms must be finite and ≥ 0, got {noise_rms}")
+            self.noise_rms = floor.copy()
         self._seed = seed
         self._generator = seed if isinstance(seed, np.random.Generator) else None
         self._entropy = (
@@ -233,17 +246,21 @@ class SimulatedRig:
         Returns
         -------
         ndarray, shape (samples, n_outputs)
-            The response, with measurement noise when ``snr_db`` is set.
+            The response, with measurement noise when ``snr_db`` or ``noise_rms`` is set.
         """
         u = checked_drive(drive, self.n_inputs, self.limits, self.fs)
         self.plant.reset()
         y = self.plant.simulate(u)
-        if self.snr_db is not None:
+        if self.snr_db is not None or self.noise_rms is not None:
             rng = self._generator or np.random.default_rng(
                 [self._entropy, self.acquisitions]  # type: ignore[arg-type]
             )
-            rms = np.sqrt(np.mean(y**2, axis=0))
-            y = y + rng.standard_normal(y.shape) * (rms / 10 ** (self.snr_db / 20))
+            if self.noise_rms is not None:
+                level = self.noise_rms
+            else:
+                assert self.snr_db is not None
+                level = np.sqrt(np.mean(y**2, axis=0)) / 10 ** (self.snr_db / 20)
+            y = y + rng.standard_normal(y.shape) * level
         self.acquisitions += 1
         return y
 
