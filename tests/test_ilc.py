@@ -74,11 +74,11 @@ def test_frequency_ilc_limits_the_band_to_coherent_lines():
     frf = ident.h1(x, y, FS, nperseg=512)
     ilc = dfid.FreqILC(frf, coherence_min=0.75)
     ilc.start(np.zeros((4000, 1)), FS)
-    assert 0 < ilc.band.sum() < ilc.band.size
+    assert 0 < ilc.lines.sum() < ilc.lines.size
     e = rng.standard_normal((4000, 1))
     step = ilc.update(np.zeros((4000, 1)), None, e)
     spectrum = np.abs(np.fft.rfft(step[:, 0]))
-    assert spectrum[~ilc.band].max() < 1e-9 * spectrum.max()
+    assert spectrum[~ilc.lines].max() < 1e-9 * spectrum.max()
 
 
 def test_ilc_arguments_are_checked(benches_and_models):

@@ -8,6 +8,7 @@ import scipy.fft
 
 from .._arrays import as_signal, positive_float, unit_interval
 from ..exceptions import ParameterError
+from ..inverse import REGULARIZATIONS, record_inverse
 from ..models import FirModel, Frf
 
 __all__ = ["FreqILC", "TimeILC"]
@@ -79,10 +80,14 @@ class TimeILC:
 class FreqILC:
     """Frequency-domain ILC (eqs 2.39-2.42): ``U ← U + gain · Ĝ⁺ E`` on the record's DFT lines.
 
-    ``Ĝ⁺`` is the SVD pseudo-inverse per line (eqs 2.31-2.33), dropping singular values
-    below ``rcond`` times the largest; lines where any output's coherence is below
-    ``coherence_min`` get no correction (the usual practice, 2.2.2.1). An FRF estimate is
-    interpolated onto the record's lines; an FIR model is evaluated there exactly.
+    ``Ĝ⁺`` is a regularized pseudo-inverse per line (:func:`dfid.inverse.line_inverse`):
+    the thesis's truncated SVD (eqs 2.31-2.33, singular values below ``rcond`` times the
+    largest dropped), or Tikhonov with λ given or chosen on the target by generalized
+    cross-validation or the L-curve. Lines outside ``band``, and lines where an estimate's
+    coherence is below ``coherence_min`` (the usual practice, 2.2.2.1), get no correction.
+    The inverse is taken in output space weighted by ``output_weights``, so that outputs in
+    different units count alike. An FRF estimate is interpolated onto the record's lines;
+    an FIR model is evaluated there exactly.
 
     Parameters
     ----------
@@ -91,8 +96,19 @@ class FreqILC:
         Iteration constant μ in (0, 1]; the thesis uses 0.03 after a full first step.
     coherence_min : float
         Lines where an output's coherence is below this get no correction.
+    regularization : {"gcv", "truncate", "tikhonov", "lcurve"}
+        How the inverse is regularized. GCV (the default) chooses a Tikhonov λ on the
+        target: on the quarter car (an FIR model, a road load) its first step reaches
+        -17.3 dB where the thesis's truncation (``"truncate"``, ``rcond``) reaches -8.6, and
+        on the SISO benches it ends 1-3 dB lower.
     rcond : float
-        Singular values below this fraction of the largest are dropped.
+        For ``"truncate"``: singular values below this fraction of the largest are dropped.
+    lam : float, optional
+        For ``"tikhonov"``: λ relative to the largest singular value.
+    band : (float, float), optional
+        Hz: only these lines are corrected.
+    output_weights : {"target", None} or array_like, shape (N,)
+        See :func:`dfid.methods.base.output_weights`.
     first_gain : float, optional
         Gain of the first update (a full inverse step, as the thesis's initial estimate).
     """
@@ -105,15 +121,30 @@ class FreqILC:
         *,
         gain: float = 0.5,
         coherence_min: float = 0.75,
+        regularization: str = "gcv",
         rcond: float = 1e-3,
+        lam: float | None = None,
+        band: tuple[float, float] | None = None,
+        output_weights: str | np.ndarray | None = "target",
         first_gain: float | None = None,
     ) -> None:
         if not isinstance(frf, (Frf, FirModel)):
             raise ParameterError("frf must be a dfid.Frf or a dfid.FirModel")
+        if regularization not in REGULARIZATIONS:
+            raise ParameterError(
+                f"regularization must be one of {', '.join(REGULARIZATIONS)}, "
+                f"got {regularization!r}"
+            )
+        if regularization == "tikhonov" and lam is None:
+            raise ParameterError('regularization="tikhonov" needs lam')
         self.frf = frf
         self.gain = unit_interval(gain, "gain")
         self.coherence_min = float(coherence_min)
+        self.regularization = regularization
         self.rcond = positive_float(rcond, "rcond")
+        self.lam = None if lam is None else positive_float(lam, "lam")
+        self.band = None if band is None else (float(band[0]), float(band[1]))
+        self.output_weights = output_weights
         self.first_gain = None if first_gain is None else unit_interval(first_gain, "first_gain")
         self.history: list[dict] = []
 
@@ -128,32 +159,20 @@ class FreqILC:
         """
         d = as_signal(target, "target")
         self.samples = d.shape[0]
-        freqs = np.fft.rfftfreq(self.samples, 1.0 / fs)
-        if isinstance(self.frf, FirModel):
-            H = self.frf.frf(freqs)
-            ok = np.ones(freqs.size, bool)
-        else:
-            H = np.empty((freqs.size, *self.frf.H.shape[1:]), complex)
-            for i in range(H.shape[1]):
-                for j in range(H.shape[2]):
-                    src = self.frf.H[:, i, j]
-                    H[:, i, j] = np.interp(freqs, self.frf.freqs, src.real) + 1j * np.interp(
-                        freqs, self.frf.freqs, src.imag
-                    )
-            coh = np.stack(
-                [np.interp(freqs, self.frf.freqs, c) for c in self.frf.coherence.T], axis=1
-            )
-            ok = (coh >= self.coherence_min).all(axis=1) & (freqs <= self.frf.freqs[-1])
-        if H.shape[1] != d.shape[1]:
-            raise ParameterError(
-                f"the FRF has {H.shape[1]} outputs but the target has {d.shape[1]}"
-            )
-        U, s, Vh = np.linalg.svd(H, full_matrices=False)
-        keep = s > self.rcond * s[:, :1]
-        inv_s = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
-        self.pinv = np.einsum("fmk,fk,fnk->fmn", Vh.conj().transpose(0, 2, 1), inv_s, U.conj())
-        self.pinv[~ok] = 0.0
-        self.band = ok
+        inv, _ = record_inverse(
+            self.frf,
+            d,
+            fs,
+            band=self.band,
+            regularization=self.regularization,
+            rcond=self.rcond,
+            lam=self.lam,
+            coherence_min=self.coherence_min,
+            output_weights=self.output_weights,
+        )
+        self.pinv = inv.pinv
+        self.lines = inv.kept
+        self.chosen_lam = inv.lam
         self.history = []
 
     def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
@@ -168,7 +187,9 @@ class FreqILC:
         gain = self.first_gain if (self.first_gain and not self.history) else self.gain
         E = scipy.fft.rfft(error, axis=0)
         correction = scipy.fft.irfft(np.einsum("fmn,fn->fm", self.pinv, E), n=self.samples, axis=0)
-        self.history.append({"gain": gain, "band_lines": int(self.band.sum())})
+        self.history.append(
+            {"gain": gain, "band_lines": int(self.lines.sum()), "lam": self.chosen_lam}
+        )
         return drive + gain * correction
 
     def relax(self, factor: float) -> None:
