@@ -114,7 +114,16 @@ def test_replicate_report_export_resume(tmp_path, capsys):
         assert (folder / "report" / f"{name}.png").stat().st_size > 10_000
 
     best = session.drive().data
-    for fmt, ext in (("rpc3", ".drv"), ("wav", ".wav"), ("csv", ".csv"), ("npz", ".npz")):
+    for fmt, ext in (
+        ("rpc3", ".drv"),
+        ("wav", ".wav"),
+        ("csv", ".csv"),
+        ("npz", ".npz"),
+        ("uff", ".uff"),
+        ("tdms", ".tdms"),
+        ("mdf", ".mf4"),
+        ("netcdf", ".nc"),
+    ):
         assert cli.main(["export", str(folder), "--format", fmt]) == 0
         back = io.read(folder / f"drive{ext}")
         assert back.data.shape == best.shape

@@ -137,7 +137,16 @@ def _export(args: argparse.Namespace) -> int:
     session = Session.open(args.session)
     run = session.exportable_run() if args.run is None else args.run
     drive = session.drive(run)
-    ext = {"rpc3": ".drv", "wav": ".wav", "csv": ".csv", "npz": ".npz"}[args.format]
+    ext = {
+        "rpc3": ".drv",
+        "wav": ".wav",
+        "csv": ".csv",
+        "npz": ".npz",
+        "uff": ".uff",
+        "tdms": ".tdms",
+        "mdf": ".mf4",
+        "netcdf": ".nc",
+    }[args.format]
     out = Path(args.out) if args.out else session.path / f"drive{ext}"
     io.write(out, drive, format=args.format)
     print(f"run {run}'s drive ({drive.data.shape[0]} samples x {drive.n_channels}) -> {out}")
@@ -212,7 +221,12 @@ def main(argv: list[str] | None = None) -> int:
 
     exp = sub.add_parser("export", help="write a session's drive for the rig controller")
     exp.add_argument("session")
-    exp.add_argument("--format", choices=("rpc3", "wav", "csv", "npz"), default="rpc3")
+    exp.add_argument(
+        "--format",
+        choices=("rpc3", "wav", "csv", "npz", "uff", "tdms", "mdf", "netcdf"),
+        default="rpc3",
+        help="uff, tdms, mdf and netcdf need pip install 'dfid[formats]' (uff does not)",
+    )
     exp.add_argument("--out", help="file (default: SESSION/drive.<ext>)")
     exp.add_argument("--run", type=int, help="which run (default: the last accepted after run 0)")
     exp.set_defaults(func=_export)

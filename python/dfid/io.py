@@ -112,15 +112,15 @@ def atomic_write(path: str | os.PathLike, payload: bytes | Callable[[BinaryIO], 
     ----------
     path : path
     payload : bytes or callable
-        The bytes, or a function that writes them to the (seekable) file it is given, so
-        that a large file never has to sit in memory whole first.
+        The bytes, or a function that writes them to the (seekable, readable) file it is
+        given, so that a large file never has to sit in memory whole first.
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         if hasattr(os, "fchmod"):  # mkstemp makes 0600; a file is as others' umask allows
             os.fchmod(fd, 0o666 & ~_umask())
-        with os.fdopen(fd, "wb") as fh:
+        with os.fdopen(fd, "w+b") as fh:  # readable too: HDF5 reads back what it writes
             if callable(payload):
                 payload(fh)
             else:
@@ -500,11 +500,27 @@ def read_npz(path: str | os.PathLike) -> TimeHistory:
         raise FileFormatError(f"{path}: not a readable NPZ time history ({exc})") from None
 
 
+def _lazy(name: str) -> Callable[..., object]:
+    """A reader or writer of :mod:`dfid.formats`, imported on first use."""
+
+    def call(*args, **kwargs):
+        from . import formats
+
+        return getattr(formats, name)(*args, **kwargs)
+
+    call.__name__ = name
+    return call
+
+
 FORMATS: dict[str, tuple[Callable[..., TimeHistory], Callable[..., None], tuple[str, ...]]] = {
     "rpc3": (read_rpc3, write_rpc3, (".rsp", ".drv", ".tim", ".rpc")),
     "wav": (read_wav, write_wav, (".wav",)),
     "csv": (read_csv, write_csv, (".csv",)),
     "npz": (read_npz, write_npz, (".npz",)),
+    "uff": (_lazy("read_uff"), _lazy("write_uff"), (".uff", ".unv")),  # type: ignore[dict-item]
+    "tdms": (_lazy("read_tdms"), _lazy("write_tdms"), (".tdms",)),  # type: ignore[dict-item]
+    "mdf": (_lazy("read_mdf"), _lazy("write_mdf"), (".mf4", ".mdf")),  # type: ignore[dict-item]
+    "netcdf": (_lazy("read_netcdf"), _lazy("write_netcdf"), (".nc", ".nc4")),  # type: ignore[dict-item]
 }
 
 
@@ -526,7 +542,8 @@ def read(path: str | os.PathLike, format: str | None = None) -> TimeHistory:
     Parameters
     ----------
     path : path
-    format : {"rpc3", "wav", "csv", "npz"}, optional
+    format : {"rpc3", "wav", "csv", "npz", "uff", "tdms", "mdf", "netcdf"}, optional
+        UFF 58, TDMS, MDF4 and netCDF (:mod:`dfid.formats`) need ``dfid[formats]``.
 
     Returns
     -------
@@ -547,7 +564,7 @@ def write(
     ----------
     path : path
     history : TimeHistory
-    format : {"rpc3", "wav", "csv", "npz"}, optional
+    format : {"rpc3", "wav", "csv", "npz", "uff", "tdms", "mdf", "netcdf"}, optional
     **options
         Passed to the format's writer (e.g. ``data_type`` for RPC III).
     """
