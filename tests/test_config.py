@@ -213,3 +213,27 @@ def test_prepare_keys_are_checked():
             ),
             "c.toml",
         )
+
+
+def test_a_noise_floor_before_identification_warns_on_a_weak_drive(tmp_path, capsys):
+    text = (
+        '[rig]\nfactory = "weakrig:make"\n[target]\nfile = "t.npz"\n'
+        '[model]\ndrive = "d.npz"\ntaps = 64\nnoise_floor = 2.0\n[run]\niterations = 2\n'
+    )
+    (tmp_path / "weakrig.py").write_text(
+        "import dfid\nfrom dfid import benches\n\n"
+        "def make():\n"
+        "    return dfid.SimulatedRig(benches.linear().plant, noise_rms=1e-4, seed=3)\n"
+    )
+
+    from dfid import benches, io
+
+    rig = benches.linear()
+    drive = benches.spring_identification_drive(5.0) * 1e-3  # a far too gentle drive
+    io.write(tmp_path / "d.npz", io.TimeHistory(drive, rig.fs))
+    io.write(tmp_path / "t.npz", io.TimeHistory(rig.run(drive[:2000] * 100), rig.fs))
+    path = _write(tmp_path / "weak.toml", text)
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "dfid: warning: the identification drive stands less than 30 dB above the" in err
+    assert "noise floor on y0 (" in err

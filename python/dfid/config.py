@@ -271,8 +271,13 @@ class Config:
             seconds = float(spec.get("seconds", bench.seconds))
             drive = bench.drive(rig, seconds, spec.get("seed", 7))
             ridge = bench.ridge
+        floor = None
+        if "noise_floor" in spec:
+            floor = ident.noise_floor(rig, spec["noise_floor"])
         response = rig.run(drive)
         self.identification = (drive, response)
+        if floor is not None:
+            self.noise_snr_db = floor.check(response, names=rig.output_names)
 
         def identify(how: str) -> FirModel:
             if how == "lstsq":

@@ -164,6 +164,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "str", "The identification drive, a `dfid.io` file (needed for a factory rig)."
         ),
         "taps": Key("int", "FIR length.", 1000, check=_at_least(1)),
+        "noise_floor": Key(
+            "float",
+            "Measure the rig at rest for this long (s) before identifying, and warn on each "
+            "output the identification drive leaves less than 30 dB above that floor.",
+            "none",
+            check=_positive,
+        ),
         "seconds": Key(
             "float", "Length of a bench's identification drive (s).", "the bench's", check=_positive
         ),
@@ -518,6 +525,10 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
             raise ConfigError(source, "model", "", "a factory rig needs file or drive")
         if kind == "acoustic" and "compare" in model:
             raise ConfigError(source, "model", "compare", "applies to a bench or a [model] drive")
+        if kind == "acoustic" and "noise_floor" in model:
+            raise ConfigError(
+                source, "model", "noise_floor", "applies to a bench or a [model] drive"
+            )
         if kind == "acoustic" and "drive" in model:
             raise ConfigError(source, "model", "drive", "the acoustic room is identified by chirps")
         used = {model.get("identify", "lstsq"), *model.get("compare", [])}
