@@ -9,6 +9,7 @@ from __future__ import annotations
 from . import (
     acoustic,
     benches,
+    convergence,
     daq,
     exceptions,
     ident,
@@ -84,6 +85,7 @@ __all__ = [
     "acoustic",
     "align",
     "benches",
+    "convergence",
     "daq",
     "exceptions",
     "ident",
