@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -115,6 +116,16 @@ def _resume(args: argparse.Namespace) -> int:
         _say(args, f"{args.config} changes {what} from run {len(session.runs)} on")
     else:
         config = campaign.resume_config(session)
+        factory = config.raw.get("rig", {}).get("factory")
+        if factory and not args.allow_factory:
+            from .exceptions import SessionError
+
+            raise SessionError(
+                f"{session.path}'s rig is built by code ({factory!r}, imported from "
+                f"{session.manifest.get('config_dir')}): resuming would import and run it, and "
+                "a session folder can name any code. Resume only a session you trust: "
+                "--allow-factory, or --config with your own TOML"
+            )
     return _campaign(session, config, args)
 
 
@@ -132,11 +143,19 @@ def _report(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from . import io
+    from .exceptions import DriveLimitError
     from .session import Session
 
     session = Session.open(args.session)
     run = session.exportable_run() if args.run is None else args.run
     drive = session.drive(run)
+    for limits in session.limits():  # nothing over the rig's limits leaves dfid either
+        broken = limits.violations(drive.data, drive.fs)
+        if broken:
+            raise DriveLimitError(
+                f"run {run}'s drive breaks the session's drive limits and was not exported: "
+                + "; ".join(map(str, broken[:3]))
+            )
     ext = {
         "rpc3": ".drv",
         "wav": ".wav",
@@ -210,6 +229,11 @@ def main(argv: list[str] | None = None) -> int:
         "next run (recorded)",
     )
     res.add_argument("--iterations", type=int, help="total run budget (default: the config's)")
+    res.add_argument(
+        "--allow-factory",
+        action="store_true",
+        help="let the session's factory rig (code it names) be imported and run",
+    )
     res.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")
     res.add_argument("-v", "--verbose", action="store_true", help="a line per run off a terminal")
     res.set_defaults(func=_resume)
@@ -242,6 +266,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("dfid: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug, or a library's failure: still one line, not a traceback
+        if os.environ.get("DFID_TRACEBACK"):
+            raise
+        print(
+            f"dfid: error: {type(exc).__name__}: {exc} (unexpected: DFID_TRACEBACK=1 shows "
+            "where; please report it)",
+            file=sys.stderr,
+        )
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -39,7 +39,7 @@ import numpy as np
 
 from . import __version__
 from ._arrays import as_signal
-from .exceptions import SessionError
+from .exceptions import DfidError, SessionError
 from .io import TimeHistory, atomic_write, read_npz, write_npz
 from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion, TargetMetrics
@@ -51,6 +51,37 @@ __all__ = ["ReplayRig", "Session", "run", "stop_on_interrupt"]
 
 FORMAT = "dfid-session"
 VERSION = 1
+
+
+def _limits_record(limits: DriveLimits | None) -> dict | None:
+    """A rig's drive limits as JSON (per-channel lists or scalars; None for unlimited)."""
+    if not isinstance(limits, DriveLimits):
+        return None
+    out = {}
+    for key in ("min", "max", "max_rate", "max_rms"):
+        value = getattr(limits, key)
+        out[key] = None if value is None else np.asarray(value, dtype=float).tolist()
+    return out
+
+
+def _read_manifest(path: Path) -> dict:
+    """The manifest of the session in ``path``, checked for its format."""
+    try:
+        manifest = json.loads((path / "manifest.json").read_text())
+    except FileNotFoundError:
+        raise SessionError(f"{path} holds no session (no manifest.json)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise SessionError(f"{path}/manifest.json is damaged: {exc}") from None
+    if (
+        not isinstance(manifest, dict)
+        or manifest.get("format") != FORMAT
+        or not isinstance(manifest.get("version", 0), int)
+        or manifest.get("version", 0) > VERSION
+        or not isinstance(manifest.get("runs"), list)
+        or not isinstance(manifest.get("files"), dict)
+    ):
+        raise SessionError(f"{path} is not a dfid session this version can read")
+    return manifest
 
 
 def _sha256(path: Path) -> str:
@@ -204,6 +235,7 @@ class Session:
             "files": {name: _sha256(path / name) for name in files},
             "compared": labels,
             "acquisitions_before_runs": int(acquisitions),
+            "rig_limits": _limits_record(getattr(rig, "limits", None)),
             "status": "running",
             "message": "",
             "runs": [],
@@ -232,15 +264,8 @@ class Session:
             Not a session, a newer format, or a listed file is missing or damaged.
         """
         path = Path(path)
-        try:
-            manifest = json.loads((path / "manifest.json").read_text())
-        except FileNotFoundError:
-            raise SessionError(f"{path} holds no session (no manifest.json)") from None
-        except json.JSONDecodeError as exc:
-            raise SessionError(f"{path}/manifest.json is damaged: {exc}") from None
-        if manifest.get("format") != FORMAT or manifest.get("version", 0) > VERSION:
-            raise SessionError(f"{path} is not a dfid session this version can read")
-        session = cls(path, manifest)
+        session = cls(path, _read_manifest(path))
+        manifest = session.manifest
         for name, digest in manifest["files"].items():
             session._verify(name, digest)
         for rec in manifest["runs"]:
@@ -317,6 +342,12 @@ class Session:
         try:
             if not _try_lock(fd):
                 raise SessionError(f"another process is running the session {self.path}")
+            # What another writer recorded since this object read the manifest is kept:
+            # read it again under the lock, before deleting anything.
+            self.manifest = _read_manifest(self.path)
+            runs_dir = self.path / "runs"
+            if runs_dir.is_symlink():
+                raise SessionError(f"{runs_dir} is a symbolic link; a session never holds one")
             listed = {rec["file"] for rec in self.runs}
             for stray in [*self.path.glob(".*.tmp"), *(self.path / "runs").glob(".*.tmp")]:
                 stray.unlink()
@@ -327,8 +358,27 @@ class Session:
         finally:
             os.close(fd)
 
-    def _verify(self, name: str, digest: str) -> None:
+    def _inside(self, name: object) -> Path:
+        """``name`` (from the manifest) as a file of this folder: refused if it leaves the
+        folder or passes through a symbolic link (a session someone sent must not make dfid
+        read or delete anything else)."""
+        if not isinstance(name, str) or not name or Path(name).is_absolute():
+            raise SessionError(
+                f"{self.path}: the manifest lists {name!r}, not a file of the session"
+            )
+        parts = Path(name).parts
+        if ".." in parts or len(parts) > 2 or (len(parts) == 2 and parts[0] != "runs"):
+            raise SessionError(f"{self.path}: the manifest lists {name!r}, outside the session")
         f = self.path / name
+        for link in (f, f.parent):
+            if link.is_symlink():
+                raise SessionError(
+                    f"{self.path}: {link} is a symbolic link; a session never holds one"
+                )
+        return f
+
+    def _verify(self, name: str, digest: str) -> None:
+        f = self._inside(name)
         if not f.is_file():
             raise SessionError(f"{f} is listed in the manifest but missing")
         if _sha256(f) != digest:
@@ -369,7 +419,7 @@ class Session:
         """The models identified beside the session's model, by label."""
         out = {}
         for label, name in self.manifest.get("compared", {}).items():
-            with np.load(self.path / name, allow_pickle=False) as z:
+            with np.load(self._inside(name), allow_pickle=False) as z:
                 histories = {k: z[k] for k in ("nee_history", "prior_nee_history") if k in z}
                 out[label] = FirModel(z["taps"], float(z["fs"]), **histories)
         return out
@@ -391,7 +441,7 @@ class Session:
             Also derive the error (reads the target); a replay needs only the record.
         """
         rec = self.runs[index]
-        with np.load(self.path / rec["file"], allow_pickle=False) as z:
+        with np.load(self._inside(rec["file"]), allow_pickle=False) as z:
             run = {k: z[k] for k in ("drive", "response")}
         if error:
             run["error"] = self.target().data - run["response"]
@@ -427,6 +477,20 @@ class Session:
                 f"export; status {self.manifest['status']}: {self.manifest['message']}"
             )
         return best
+
+    def limits(self) -> list[DriveLimits]:
+        """The drive limits the session's drives must respect: the rig's own (recorded when
+        the session started) and its configuration's ``[limits]``."""
+        out = []
+        for spec in (self.manifest.get("rig_limits"), self.manifest["config"].get("limits")):
+            if spec:
+                given = {k: v for k, v in spec.items() if k != "clip" and v is not None}
+                if given:
+                    try:
+                        out.append(DriveLimits(**given))
+                    except (TypeError, ValueError) as exc:
+                        raise SessionError(f"{self.path}: its limits are damaged ({exc})") from None
+        return out
 
     def drive(self, index: int | None = None) -> TimeHistory:
         """A run's drive (default :meth:`best_run`) with the rig's input names and units.
@@ -664,25 +728,27 @@ def run(
     -------
     ReplicationResult
     """
-    target = session.target()
-    recorded = len(session.runs)
-    replay = ReplayRig(rig, session)
-    # The recorded runs replay at the levels they were played at; a changed ramp applies to
-    # the runs to come.
     ramp = options.pop("ramp", None)
-    done = [float(r.get("level", 1.0)) for r in session.runs[1:]]
-    schedule = list(ramp or [])
-    if done or schedule:
-        options["ramp"] = done + schedule[len(done) :]
-
-    def callback(run_index: int, info: dict) -> bool:
-        if run_index >= recorded:
-            session.record(run_index, info, target.data)
-            if on_run is not None:
-                on_run(run_index, info)
-        return bool(stop_requested)
-
     with session.writing():
+        # Everything from the manifest is read under the lock (writing() reads it afresh):
+        # a run another process recorded meanwhile is replayed, never deleted or redone.
+        target = session.target()
+        recorded = len(session.runs)
+        replay = ReplayRig(rig, session)
+        # The recorded runs replay at the levels they were played at; a changed ramp
+        # applies to the runs to come.
+        done = [float(r.get("level", 1.0)) for r in session.runs[1:]]
+        schedule = list(ramp or [])
+        if done or schedule:
+            options["ramp"] = done + schedule[len(done) :]
+
+        def callback(run_index: int, info: dict) -> bool:
+            if run_index >= recorded:
+                session.record(run_index, info, target.data)
+                if on_run is not None:
+                    on_run(run_index, info)
+            return bool(stop_requested)
+
         try:
             result = replicate(
                 replay,
@@ -699,6 +765,15 @@ def run(
             )
         except KeyboardInterrupt:
             session.fail("interrupted", status="stopped")
+            raise
+        except OSError as exc:
+            # A full disk, a lost network share: what is recorded stays resumable ("stopped");
+            # a rig's own error (DaqError) fails the campaign as any other.
+            status = "failed" if isinstance(exc, DfidError) else "stopped"
+            try:
+                session.fail(f"{type(exc).__name__}: {exc}", status=status)
+            except OSError:
+                pass  # the manifest cannot be written either; it still lists every run
             raise
         except Exception as exc:
             session.fail(f"{type(exc).__name__}: {exc}")
