@@ -125,3 +125,22 @@ def test_lists_ints_float32_and_strided_arrays_are_accepted():
     assert ints.taps.dtype == np.float64
     f32 = ident.lms(U.astype(np.float32), Y.astype(np.float32), 3, fs=1.0)
     assert np.isfinite(f32.taps).all()
+
+
+def test_sizes_beyond_the_machine_are_refused_before_allocating():
+    import dfid
+    from dfid import ident, inverse
+
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((1_000_000, 2))
+    model = dfid.FirModel(rng.standard_normal((2, 2, 8)), 1000.0)
+    cases = [
+        lambda: ident.lms(u[:1000], u[:1000], 10**12, fs=100),
+        lambda: ident.lstsq(u, u, 1_000_000, fs=1e3),  # a (2 000 000)² normal matrix: 32 TB
+        lambda: ident.era(np.ones((2, 2, 10)), fs=1.0, rows=10**6, cols=10**6),
+        lambda: inverse.fxlms_inverse(model, 10**12, 8, u[:1000]),
+        lambda: inverse.lstsq_inverse(model, 10**7, 8),
+    ]
+    for case in cases:
+        with pytest.raises(dfid.ParameterError, match="GiB, more than this machine"):
+            case()

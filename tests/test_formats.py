@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dfid import FileFormatError, ParameterError, io
+from dfid import FileFormatError, io
+from dfid.exceptions import MissingDependencyError
 
 FS = 512.0
 
@@ -177,5 +178,5 @@ def test_a_missing_library_names_the_extra(tmp_path, history, monkeypatch):
         return real(name, *args)
 
     monkeypatch.setattr(importlib, "import_module", without)
-    with pytest.raises(ParameterError, match=r"pip install 'dfid\[formats\]'"):
+    with pytest.raises(MissingDependencyError, match=r"pip install 'dfid\[formats\]'"):
         io.write(tmp_path / "x.tdms", history)

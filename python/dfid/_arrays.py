@@ -54,6 +54,33 @@ def same_length(a: np.ndarray, b: np.ndarray, name_a: str, name_b: str) -> None:
         raise ShapeError(f"{name_a} has {a.shape[0]} samples but {name_b} has {b.shape[0]}")
 
 
+def _physical_memory() -> int:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # not POSIX: no bound known
+        return 1 << 62
+
+
+def check_memory(nbytes: float, what: str) -> None:
+    """Refuse, before anything is reserved, work that needs more memory than the machine
+    has: a ``ParameterError`` naming the sizes instead of an allocation that aborts the
+    process.
+
+    Parameters
+    ----------
+    nbytes : float
+        What the work needs (bytes), as Python numbers (no overflow).
+    what : str
+        The work and the sizes that drive it, for the message.
+    """
+    have = _physical_memory()
+    if nbytes > have:
+        raise ParameterError(
+            f"{what} needs {nbytes / 2**30:.3g} GiB, more than this machine's "
+            f"{have / 2**30:.3g} GiB"
+        )
+
+
 def positive_int(value: object, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ParameterError(f"{name} must be a whole number, got {value!r}")

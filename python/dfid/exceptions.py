@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 __all__ = [
+    "MissingDependencyError",
     "DaqError",
     "DfidError",
     "DivergenceError",
@@ -50,6 +51,10 @@ class DaqError(DfidError, OSError):
 
 class FileFormatError(DfidError, ValueError):
     """A file is not the format it claims, or is truncated or inconsistent."""
+
+
+class MissingDependencyError(ParameterError, ImportError):
+    """An optional package a feature needs is not installed (the message names the extra)."""
 
 
 class SessionError(DfidError, RuntimeError):

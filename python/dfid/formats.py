@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import FileFormatError, ParameterError
-from .io import TimeHistory, atomic_write
+from .exceptions import FileFormatError, MissingDependencyError
+from .io import TimeHistory, atomic_write, format_errors
 
 __all__ = [
     "read_mdf",
@@ -37,7 +37,7 @@ def _library(module: str, package: str):
     try:
         return importlib.import_module(module)
     except ImportError:
-        raise ParameterError(
+        raise MissingDependencyError(
             f"this format needs the {package} package: pip install 'dfid[formats]' "
             f"(or pip install {package})"
         ) from None
@@ -92,6 +92,7 @@ def _numbers(line: str) -> list[float]:
     return [float(v.replace("D", "E").replace("d", "e")) for v in line.split()]
 
 
+@format_errors
 def read_uff(path: str | os.PathLike) -> TimeHistory:
     """Every dataset 58 of a UFF file (ASCII) as one time history: the channels must share
     their length and their even sample interval. Other datasets are skipped.
@@ -206,6 +207,7 @@ def write_tdms(path: str | os.PathLike, history: TimeHistory, *, group: str = "d
     atomic_write(path, payload)
 
 
+@format_errors
 def read_tdms(path: str | os.PathLike, *, group: str | None = None) -> TimeHistory:
     """The channels of one TDMS group (the first holding data unless ``group`` is given),
     sampled evenly (``wf_increment``) and of one length.
@@ -284,6 +286,7 @@ def write_mdf(path: str | os.PathLike, history: TimeHistory) -> None:
         mdf.close()
 
 
+@format_errors
 def read_mdf(path: str | os.PathLike, *, group: int | None = None) -> TimeHistory:
     """The channels of one MDF data group (the first with samples unless ``group``),
     evenly sampled on its time master.
@@ -367,6 +370,7 @@ def write_netcdf(path: str | os.PathLike, history: TimeHistory) -> None:
     atomic_write(path, payload)
 
 
+@format_errors
 def read_netcdf(path: str | os.PathLike) -> TimeHistory:
     """A netCDF time history in Rattlesnake's stream layout (see :func:`write_netcdf`):
     channel names from ``node_number`` and ``node_direction``, units from ``unit``.

@@ -15,6 +15,7 @@ from . import _core
 from ._arrays import (
     as_float_array,
     as_signal,
+    check_memory,
     positive_float,
     positive_int,
     same_length,
@@ -115,6 +116,10 @@ def lms(
     """
     u, y = _pair(drive, response)
     taps = positive_int(taps, "taps")
+    check_memory(
+        4 * 8 * taps * u.shape[1] * y.shape[1],
+        f"an LMS bank of {y.shape[1]} x {u.shape[1]} x {taps} taps",
+    )
     passes = positive_int(passes, "passes")
     fs = positive_float(fs, "fs")
     leakage = positive_float(leakage, "leakage", allow_zero=True)
@@ -258,6 +263,10 @@ def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndar
             "record more data or use fewer taps"
         )
     m = u.shape[1]
+    check_memory(
+        8 * ((m * taps) ** 2 + 4 * (m + y.shape[1]) * m * taps),
+        f"a least-squares fit of {m} inputs x {taps} taps (its {m * taps}-square normal matrix)",
+    )
     corr = correlations(np.concatenate([u, y], axis=1), u, taps)
     cxx = np.ascontiguousarray(corr[:, :m])
     cdx = np.ascontiguousarray(corr[:, m:])
@@ -522,6 +531,11 @@ def era(
     default = min((length - 1) // 2, 200)
     rows = default if rows is None else positive_int(rows, "rows")
     cols = default if cols is None else positive_int(cols, "cols")
+    n_out, n_in = y.shape[0], y.shape[1]
+    check_memory(
+        3 * 8 * (rows * n_out) * (cols * n_in),
+        f"ERA's Hankel matrix of {rows} x {cols} blocks of {n_out} x {n_in}",
+    )
     if order is not None:
         order = positive_int(order, "order")
     tol = positive_float(tol, "tol")

@@ -11,7 +11,7 @@ import numpy as np
 import scipy.signal
 
 from . import _core
-from ._arrays import as_signal, positive_float, positive_int
+from ._arrays import as_signal, check_memory, positive_float, positive_int
 from .exceptions import ParameterError, ShapeError
 from .models import FirModel, Frf, TransferFunction
 
@@ -106,6 +106,10 @@ def fxlms_inverse(
 
     r = as_signal(reference, "reference", model.n_outputs)
     taps = positive_int(taps, "taps")
+    check_memory(
+        4 * 8 * taps * model.n_inputs * model.n_outputs,
+        f"an Fx-LMS inverse of {model.n_inputs} x {model.n_outputs} x {taps} taps",
+    )
     delay = int(delay)
     if delay < 0:
         raise ParameterError(f"delay must be ≥ 0, got {delay}")
@@ -147,6 +151,10 @@ def lstsq_inverse(model: FirModel, taps: int, delay: int, *, ridge: float = 1e-8
         Taps ``(M, N, L)``.
     """
     taps = positive_int(taps, "taps")
+    check_memory(
+        8 * ((model.n_outputs * taps) ** 2 + 4 * model.n_outputs * model.n_inputs * taps),
+        f"a least-squares inverse of {model.n_outputs} outputs x {taps} taps",
+    )
     delay = int(delay)
     if not 0 <= delay < taps + model.n_taps - 1:
         raise ParameterError(f"delay must be in [0, {taps + model.n_taps - 1}), got {delay}")

@@ -15,9 +15,13 @@ scaled per channel (``SCALE.CHAN_n``) or as 32-bit floats.
 from __future__ import annotations
 
 import csv
+import functools
 import io as _io
+import math
 import os
+import struct
 import tempfile
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +30,13 @@ from typing import BinaryIO
 import numpy as np
 
 from ._arrays import as_signal, positive_float
-from .exceptions import FileFormatError, ParameterError, ShapeError
+from .exceptions import (
+    DfidError,
+    FileFormatError,
+    MissingDependencyError,
+    ParameterError,
+    ShapeError,
+)
 
 __all__ = [
     "FORMATS",
@@ -140,6 +150,34 @@ def atomic_write(path: str | os.PathLike, payload: bytes | Callable[[BinaryIO], 
         os.close(dirfd)
 
 
+def format_errors(reader: Callable[..., TimeHistory]) -> Callable[..., TimeHistory]:
+    """Make every failure of ``reader`` on a malformed file a :class:`FileFormatError`
+    naming the file: a reader that meets bytes it cannot parse raises whatever the
+    underlying parser raises (``BadZipFile``, ``EOFError``, ``UnicodeDecodeError``,
+    ``struct.error``...), and callers are promised one exception. A missing or unreadable
+    file stays the ``OSError`` it is."""
+
+    @functools.wraps(reader)
+    def read(path, *args, **kwargs):
+        try:
+            return reader(path, *args, **kwargs)
+        except DfidError as exc:
+            if isinstance(exc, (FileFormatError, MissingDependencyError)):
+                raise
+            raise FileFormatError(f"{path}: {exc}") from None  # e.g. a rate of 0 Hz
+        except (FileNotFoundError, PermissionError, IsADirectoryError):
+            raise
+        except MemoryError:
+            raise FileFormatError(f"{path}: claims more data than memory holds") from None
+        except Exception as exc:
+            detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            raise FileFormatError(f"{path}: malformed ({detail})") from None
+
+    return read
+
+
+# --- RPC III -------------------------------------------------------------------------------
+
 # --- RPC III -------------------------------------------------------------------------------
 
 
@@ -246,6 +284,7 @@ def _number(params: dict, key: str, kind=float, required: bool = True):
         raise FileFormatError(f"RPC III {key} = {params[key]!r} is not a number") from None
 
 
+@format_errors
 def read_rpc3(path: str | os.PathLike) -> TimeHistory:
     """Read an RPC III time history (``.rsp``, ``.drv``, ``.tim``).
 
@@ -305,7 +344,13 @@ def read_rpc3(path: str | os.PathLike) -> TimeHistory:
     frame = _number(params, "PTS_PER_FRAME", int)
     group = _number(params, "PTS_PER_GROUP", int)
     frames = _number(params, "FRAMES", int)
-    if channels < 1 or not dt > 0 or frame < 1 or group < frame or group % frame or frames < 0:
+    if channels > n_params:
+        # Every channel has its own header entries (DESC.CHAN_i, SCALE.CHAN_i...): a header
+        # of n parameters describes fewer than n channels, whatever CHANNELS claims.
+        raise FileFormatError(
+            f"{path}: CHANNELS={channels} cannot be described by {n_params} header parameters"
+        )
+    if channels < 1 or not dt > 0 or frame < 1 or group < frame or group % frame or frames < 1:
         raise FileFormatError(
             f"{path}: inconsistent header (CHANNELS={channels}, DELTA_T={dt}, "
             f"PTS_PER_FRAME={frame}, PTS_PER_GROUP={group}, FRAMES={frames})"
@@ -314,7 +359,7 @@ def read_rpc3(path: str | os.PathLike) -> TimeHistory:
     samples = _number(params, "SAMPLES", int, required=False)
     if samples is None:
         samples = total
-    if not 0 <= samples <= total:
+    if not 1 <= samples <= total:
         raise FileFormatError(f"{path}: SAMPLES={samples} exceeds FRAMES·PTS_PER_FRAME={total}")
     groups = -(-total // group)
     size = np.dtype(dtype).itemsize
@@ -371,6 +416,7 @@ def write_wav(path: str | os.PathLike, history: TimeHistory, *, subtype: str = "
     atomic_write(path, buf.getvalue())
 
 
+@format_errors
 def read_wav(path: str | os.PathLike) -> TimeHistory:
     """Read a WAV file; integer PCM is scaled to ±1 full scale, float kept as stored.
 
@@ -384,6 +430,7 @@ def read_wav(path: str | os.PathLike) -> TimeHistory:
     """
     from scipy.io import wavfile
 
+    _check_riff(Path(path))
     try:
         fs, x = wavfile.read(path)
     except ValueError as exc:
@@ -396,6 +443,41 @@ def read_wav(path: str | os.PathLike) -> TimeHistory:
     else:
         data = x.astype(np.float64)
     return TimeHistory(data, float(fs))
+
+
+def _check_riff(path: Path) -> None:
+    """Walk a WAV file's chunks: each must fit in the file, so that no header can make the
+    reader reserve more than the file holds."""
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(12)
+        if len(head) < 12 or head[:4] not in (b"RIFF", b"RIFX") or head[8:12] != b"WAVE":
+            raise FileFormatError(f"{path}: not a RIFF WAVE file")
+        order = "<" if head[:4] == b"RIFF" else ">"
+        pos, seen = 12, set()
+        while pos + 8 <= size:
+            fh.seek(pos)
+            cid, n = struct.unpack(f"{order}4sI", fh.read(8))
+            if pos + 8 + n > size:
+                raise FileFormatError(
+                    f"{path}: its {cid!r} chunk claims {n} bytes at byte {pos}, but the file "
+                    f"holds {size - pos - 8} after it"
+                )
+            if cid == b"fmt ":
+                fmt = fh.read(min(n, 16))
+                if len(fmt) < 16:
+                    raise FileFormatError(f"{path}: its fmt chunk is too short")
+                channels, rate = struct.unpack(f"{order}HI", fmt[2:8])
+                bits = struct.unpack(f"{order}H", fmt[14:16])[0]
+                if channels < 1 or rate < 1 or bits not in (8, 16, 24, 32, 64):
+                    raise FileFormatError(
+                        f"{path}: {channels} channels at {rate} Hz, {bits} bits: not a WAV "
+                        "time history"
+                    )
+            seen.add(cid)
+            pos += 8 + n + (n & 1)
+        if not {b"fmt ", b"data"} <= seen:
+            raise FileFormatError(f"{path}: a WAV file needs fmt and data chunks")
 
 
 def write_csv(path: str | os.PathLike, history: TimeHistory) -> None:
@@ -419,6 +501,7 @@ def write_csv(path: str | os.PathLike, history: TimeHistory) -> None:
     atomic_write(path, buf.getvalue().encode())
 
 
+@format_errors
 def read_csv(path: str | os.PathLike) -> TimeHistory:
     """Read a CSV written by :func:`write_csv` (or any with a uniform time column first).
 
@@ -475,6 +558,7 @@ def write_npz(path: str | os.PathLike, history: TimeHistory) -> None:
     )
 
 
+@format_errors
 def read_npz(path: str | os.PathLike) -> TimeHistory:
     """Read an NPZ written by :func:`write_npz`, never unpickling.
 
@@ -486,18 +570,65 @@ def read_npz(path: str | os.PathLike) -> TimeHistory:
     -------
     TimeHistory
     """
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = {"data", "fs"} - set(z.files)
-            if missing:
-                raise FileFormatError(f"{path}: the NPZ lacks {sorted(missing)}")
-            names = z["names"].tolist() if "names" in z.files else ()
-            units = z["units"].tolist() if "units" in z.files else ()
-            return TimeHistory(z["data"], float(z["fs"]), names, units)
-    except (ValueError, OSError) as exc:
-        if isinstance(exc, FileFormatError):
-            raise
-        raise FileFormatError(f"{path}: not a readable NPZ time history ({exc})") from None
+    z = load_npz(path, ("data", "fs", "names", "units"))
+    missing = {"data", "fs"} - set(z)
+    if missing:
+        raise FileFormatError(f"{path}: the NPZ lacks {sorted(missing)}")
+    names = z["names"].tolist() if "names" in z else ()
+    units = z["units"].tolist() if "units" in z else ()
+    return TimeHistory(z["data"], float(z["fs"]), names, units)
+
+
+#: The most a compressed NPZ member may expand over its compressed size (real signals
+#: compress 1-3 times; a decompression bomb, a thousand).
+NPZ_EXPANSION = 64
+
+
+def load_npz(path: str | os.PathLike, keys: Sequence[str]) -> dict[str, np.ndarray]:
+    """The arrays ``keys`` of an NPZ archive (those present), checked before anything is
+    reserved: no object arrays (never unpickled), each array no larger than its member
+    holds, and a compressed member expanding at most :data:`NPZ_EXPANSION` times
+    (beyond 64 MiB).
+
+    Parameters
+    ----------
+    path : path
+    keys : sequence of str
+
+    Returns
+    -------
+    dict of str to ndarray
+    """
+    out = {}
+    with zipfile.ZipFile(path) as archive:
+        for info in archive.infolist():
+            key = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
+            if key not in keys:
+                continue
+            if info.file_size > max(NPZ_EXPANSION * info.compress_size, 64 << 20):
+                raise FileFormatError(
+                    f"{path}: {info.filename} expands {info.compress_size} bytes to "
+                    f"{info.file_size}: refused as a decompression bomb"
+                )
+            with archive.open(info) as fp:
+                version = np.lib.format.read_magic(fp)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(fp)
+                elif version == (2, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(fp)
+                else:
+                    raise FileFormatError(f"{path}: {info.filename}: NPY version {version}")
+            if dtype.hasobject:
+                raise FileFormatError(f"{path}: {info.filename} holds objects; never unpickled")
+            claimed = math.prod(int(n) for n in shape) * dtype.itemsize  # exact: no overflow
+            if claimed > info.file_size:
+                raise FileFormatError(
+                    f"{path}: {info.filename} claims {claimed} bytes of data in a "
+                    f"{info.file_size}-byte member"
+                )
+            with archive.open(info) as fp:
+                out[key] = np.lib.format.read_array(fp, allow_pickle=False)
+    return out
 
 
 def _lazy(name: str) -> Callable[..., object]:
