@@ -144,3 +144,46 @@ def test_sizes_beyond_the_machine_are_refused_before_allocating():
     for case in cases:
         with pytest.raises(dfid.ParameterError, match="GiB, more than this machine"):
             case()
+
+
+def test_the_bad_inputs_found_by_fuzzing_get_specific_errors(tmp_path):
+    import dfid
+    from dfid import benches, io, metrics
+
+    rig = benches.linear()
+    step = np.zeros((100, 1))
+    step[50:] = 1.0
+    model = dfid.FirModel(np.ones((1, 1, 4)) * 1e-5, 1000.0)
+    target = benches.service_target(rig)[:2000]
+    with pytest.raises(dfid.ParameterError, match="fs"):
+        dfid.DriveLimits(max_rate=10).check(step, fs=0)
+    with pytest.raises(dfid.ShapeError, match="samples"):
+        metrics.rms_ratio_db(np.ones((10, 1)), np.ones((12, 1)))
+    with pytest.raises(dfid.ShapeError, match="samples"):
+        metrics.pseudo_damage_ratio(np.ones((10, 1)), np.ones((12, 1)))
+    with pytest.raises(dfid.ParameterError, match="slices is empty"):
+        dfid.replicate(rig, target, dfid.NewtonILC(model), 2, slices=[])
+    with pytest.raises(dfid.ParameterError, match="tol_db"):
+        dfid.replicate(rig, target, dfid.NewtonILC(model), 2, tol_db=float("nan"))
+    with pytest.raises(dfid.ParameterError, match="snr_db"):
+        rig.with_noise(float("nan"))
+    assert benches.random_mimo(4, 4, 2).n_outputs == 4  # more channels than states
+    with pytest.raises(dfid.ParameterError, match="Latin-1"):
+        io.write(tmp_path / "x.drv", io.TimeHistory(step, 1000.0, ("Kraft Δ",), ("N",)))
+
+    class Wild:
+        """A method whose proposal overflows: nothing may be played."""
+
+        name, history = "wild", []
+
+        def start(self, target, fs, mask):
+            pass
+
+        def update(self, drive, response, error):
+            return np.full_like(drive, 4e157)
+
+        def relax(self, factor):
+            pass
+
+    with pytest.raises(dfid.DivergenceError, match="unbounded energy"):
+        dfid.replicate(rig, target, Wild(), 3)

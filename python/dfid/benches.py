@@ -244,7 +244,8 @@ def random_mimo(
     C = rng.standard_normal((n_outputs, order))
     D = rng.standard_normal((n_outputs, n_inputs))
     if minimum_phase:
-        s = min(n_outputs, n_inputs)
+        # The square corner of s inputs and outputs carries the zeros (at most the order).
+        s = min(n_outputs, n_inputs, order)
         Ds = rng.standard_normal((s, s)) + 2.0 * np.eye(s)
         zeros = conjugate_set(order, zlo, zhi)
         Bs = B[:, :s]

@@ -263,7 +263,13 @@ def write_rpc3(
     params[2] = ("NUM_PARAMS", str(len(params)))
     header = bytearray(blocks * _BLOCK)
     for j, (key, value) in enumerate(params):
-        kb, vb = key.encode("latin-1"), value.encode("latin-1", "replace")
+        try:
+            kb, vb = key.encode("latin-1"), value.encode("latin-1")
+        except UnicodeEncodeError:
+            raise ParameterError(
+                f"RPC III header entry {key}={value!r} is not Latin-1, which RPC III files "
+                "hold: rename the channel or unit (or write CSV, NPZ, TDMS or MDF4)"
+            ) from None
         if len(kb) > _KEY or len(vb) > _RECORD - _KEY:
             raise ParameterError(f"RPC III header entry {key}={value!r} is too long")
         header[j * _RECORD : j * _RECORD + len(kb)] = kb

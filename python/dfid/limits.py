@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from ._arrays import as_signal
+from ._arrays import as_signal, positive_float
 from .exceptions import DriveLimitError, ParameterError, ShapeError
 
 __all__ = ["DriveLimits", "ResponseLimits", "ResponseViolation", "Violation"]
@@ -105,6 +105,7 @@ class DriveLimits:
             Hz, for the rate limit.
         """
         u = as_signal(drive, "drive")
+        fs = positive_float(fs, "fs")  # a rate limit means nothing at 0 Hz
         c = u.shape[1]
         found = []
         lo, hi = self._limit("min", c), self._limit("max", c)

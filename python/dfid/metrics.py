@@ -275,8 +275,7 @@ def rms_ratio_db(response: object, target: object) -> np.ndarray:
     -------
     ndarray, shape (channels,)
     """
-    y = as_signal(response, "response")
-    d = as_signal(target, "target", y.shape[1])
+    y, d = _pair(response, target)
     with np.errstate(divide="ignore"):
         return 20 * np.log10(np.sqrt(np.mean(y**2, axis=0)) / np.sqrt(np.mean(d**2, axis=0)))
 
@@ -670,8 +669,7 @@ def pseudo_damage_ratio(response: object, target: object, exponent: float = 5.0)
     -------
     ndarray, shape (channels,)
     """
-    y = as_signal(response, "response")
-    d = as_signal(target, "target", y.shape[1])
+    y, d = _pair(response, target)
     with np.errstate(divide="ignore", invalid="ignore"):
         return pseudo_damage(y, exponent) / pseudo_damage(d, exponent)
 

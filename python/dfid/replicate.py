@@ -177,6 +177,8 @@ def slice_mask(slices: Sequence[tuple[float, float]] | None, samples: int, fs: f
     """
     if slices is None:
         return np.ones(samples, bool)
+    if len(slices) == 0:
+        raise ParameterError("slices is empty: nothing would be adapted (None adapts everything)")
     mask = np.zeros(samples, bool)
     for pair in slices:
         try:
@@ -308,7 +310,11 @@ def replicate(
         The first time a response goes over a warning level.
     """
     d = as_signal(target, "target", rig.n_outputs)
-    k, fs = d.shape[0], float(rig.fs)
+    k, fs = d.shape[0], positive_float(rig.fs, "the rig's fs")
+    if tol_db is not None:
+        tol_db = float(tol_db)
+        if not np.isfinite(tol_db):
+            raise ParameterError(f"tol_db must be a finite level in dB, got {tol_db}")
     iterations = positive_int(iterations, "iterations")
     max_relaxations = positive_int(max_relaxations, "max_relaxations")
     relax_tol = positive_float(relax_tol, "relax_tol", allow_zero=True)
@@ -449,6 +455,11 @@ def replicate(
             met = stop_met(y)
         proposal = method.update(u, y, e if whole else e * keep)
         proposal = as_signal(proposal, "drive", rig.n_inputs)
+        if not np.isfinite(np.einsum("km,km->", proposal, proposal)):
+            raise DivergenceError(
+                f"run {run}: the method proposed a drive of unbounded energy (peak "
+                f"{np.abs(proposal).max():.3g}); its step is far too large. Nothing was played"
+            )
         if not whole:
             proposal = np.where(keep, proposal, u)
         proposal, y_new = play(proposal, run)

@@ -215,6 +215,8 @@ class SimulatedRig:
         self.output_names = _names(output_names, "y", self.n_outputs, "output_names")
         self.output_units = _names(output_units, "", self.n_outputs, "output_units")
         self.snr_db = None if snr_db is None else float(snr_db)
+        if self.snr_db is not None and not np.isfinite(self.snr_db):
+            raise ParameterError(f"snr_db must be finite, got {snr_db}")
         if noise_rms is not None and snr_db is not None:
             raise ParameterError("give snr_db or noise_rms, not both")
         self.noise_rms: np.ndarray | None = None

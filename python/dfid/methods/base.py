@@ -6,7 +6,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .._arrays import positive_float
+from .._arrays import positive_float, unit_interval
 from ..exceptions import ParameterError
 from ..operator import ModelOperator
 
@@ -106,7 +106,7 @@ def gradient_step(
         if not np.isfinite(arr).all() or (arr <= 0).any():
             raise ParameterError(f"mu must be positive and finite, got {mu}")
         return arr
-    safety = positive_float(safety, "safety")
+    safety = unit_interval(safety, "safety")
     if rule == "svd":
         return np.full((n, m), safety * 2.0 / op.lambda_max())
     if rule == "eq6.1":
