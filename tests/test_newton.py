@@ -126,7 +126,7 @@ def test_a_rejected_run_refits_the_model_and_keeps_the_step(setups):
     assert h.nee_db[2, 0] == pytest.approx(20 * np.log10(0.25), abs=0.5)  # 1 - 0.5 * 2.5
 
 
-def test_a_second_rejection_in_a_row_halves_the_step(setups):
+def test_a_later_rejection_halves_the_step(setups):
     _, model, target = setups["linear"]
     m = dfid.NewtonILC(model)
     m.start(target, FS)

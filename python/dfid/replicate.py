@@ -17,10 +17,10 @@ from .rig import Rig
 
 __all__ = [
     "ClipWarning",
-    "ResponseWarning",
     "ConvergenceWarning",
     "LagWarning",
     "ReplicationResult",
+    "ResponseWarning",
     "replicate",
     "slice_mask",
 ]

@@ -41,12 +41,13 @@ class NewtonILC:
     refinement are alternatives (a changing model breaks the secant history).
 
     A run whose error grew is rejected by the replication loop, which passes it to
-    :meth:`rejected` and calls :meth:`relax`. With ``refine``, the first rejection after an
-    accepted run refits the model to the overshoot it measured (the rejected drive minus the
-    best one, and their responses) and keeps α: the corrected model knows the direction the
-    step overshot in (on the 7-post with a least-squares model, -51 dB in 10 runs where
-    halving α reached -37). A second rejection in a row, and any rejection without
-    ``refine``, halves α and clears the secant history.
+    :meth:`rejected` and calls :meth:`relax`. With ``refine``, every rejected run refits the
+    model to the overshoot it measured (the rejected drive minus the best one, and their
+    responses); the campaign's first rejection keeps α, since the corrected model knows the
+    direction the step overshot in (on the 7-post with a least-squares model, -51 dB in 10
+    runs where halving α reached -37), and every later one halves it (keeping α each time
+    kept overshooting on the harsh cubic). Without ``refine`` a rejection halves α and clears
+    the secant history.
 
     Parameters
     ----------
@@ -378,8 +379,8 @@ class NewtonILC:
                 self._overshoot = (u, response * self.weights)
 
     def relax(self, factor: float) -> None:
-        """Scale α by ``factor`` and forget the secant history; with ``refine``, the first
-        rejection after an accepted run keeps α when :meth:`rejected` gave the refit the
+        """Scale α by ``factor`` and forget the secant history; with ``refine``, the
+        campaign's first rejection keeps α when :meth:`rejected` gave the refit the
         overshoot.
 
         Parameters
