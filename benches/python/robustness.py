@@ -37,7 +37,7 @@ def _one(job: tuple[str, str, float | None, int, tuple]) -> dict:
         clean = spec.make()
         rig = clean if snr is None else clean.with_noise(snr, seed=1000 + seed)
         drive = spec.drive(rig, spec.seconds, 7)
-        model = ident.lstsq(drive, rig.run(drive), 1000, fs=rig.fs, ridge=spec.ridge)
+        model = ident.lstsq(drive, rig.run(drive), spec.taps, fs=rig.fs, ridge=spec.ridge)
         target = benches.lap_target(clean, seed)
         result = dfid.replicate(
             rig, target, methods.build(method, model, **dict(options)), BUDGET[method]

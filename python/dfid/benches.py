@@ -496,6 +496,8 @@ class Bench:
         The least-squares fit's relative ridge for this bench's drive.
     service : bool
         Whether :func:`service_target` has a target for it.
+    taps : int
+        FIR length its model needs: the impulse response's length to its noise.
     """
 
     make: Callable[..., SimulatedRig]
@@ -504,6 +506,7 @@ class Bench:
     seconds: float
     ridge: float = 1e-9
     service: bool = True
+    taps: int = 1000
 
 
 def _spring_drive(rig: Rig, seconds: float, seed: int) -> np.ndarray:
@@ -526,6 +529,9 @@ BENCHES: dict[str, Bench] = {
         "actuator force 1.5 kN RMS and road 10 mm RMS, white-pink 2-50 Hz",
         lambda rig, seconds, seed: _quarter_car_drive(seconds, seed),
         60.0,
+        # The 0.86 Hz body mode rings for seconds: 1000 taps leave a lap target at -3 dB
+        # after 7 Newton runs, 4000 reach -55.
+        taps=4000,
     ),
     "seven_post": Bench(
         seven_post,

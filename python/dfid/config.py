@@ -257,7 +257,7 @@ class Config:
                 )
             return model
         how = spec.get("identify", "lstsq")
-        taps = spec.get("taps", 1000)
+        taps = spec.get("taps", BENCHES[kind["bench"]].taps if "bench" in kind else 1000)
         if "acoustic" in kind:
             seconds = float(spec.get("seconds", 40.0))
             paths = acoustic.identify_paths(rig, taps=taps, method=how, seconds=seconds)

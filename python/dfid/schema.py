@@ -163,7 +163,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "drive": Key(
             "str", "The identification drive, a `dfid.io` file (needed for a factory rig)."
         ),
-        "taps": Key("int", "FIR length.", 1000, check=_at_least(1)),
+        "taps": Key(
+            "int",
+            "FIR length.",
+            "the bench's (4000 for the quarter car), else 1000",
+            check=_at_least(1),
+        ),
         "noise_floor": Key(
             "float",
             "Measure the rig at rest for this long (s) before identifying, and warn on each "
