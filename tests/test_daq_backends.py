@@ -252,3 +252,17 @@ def test_rig_protocol(name):
     assert isinstance(y, np.ndarray) and y.dtype == np.float64
     assert y.shape == (2000, rig.n_outputs)
     assert np.isfinite(y).all()
+
+
+def test_identify_paths_fits_its_chirp_to_a_sound_cards_limits():
+    from dfid import acoustic
+
+    sd = FakeSoundDevice()
+    rig = SoundDeviceRig(12_000, speakers=[1], mics=[1], backend=sd)  # ±0.9 full scale
+    paths = acoustic.identify_paths(rig, seconds=1.0, taps=64, gap=0.1)
+    assert np.abs(paths.drive).max() == pytest.approx(0.81, rel=1e-3)
+    assert paths.model.taps[0, 0, 0] == pytest.approx(0.5, abs=0.05)  # the fake's half gain
+    limits = dfid.DriveLimits(max=2.0, min=-1.0, max_rate=2 * np.pi * 100.0)
+    np.testing.assert_allclose(limits.sine_amplitude(1, 200.0), [0.45])  # the rate binds
+    with pytest.raises(dfid.DriveLimitError):
+        acoustic.identify_paths(rig, seconds=1.0, taps=64, gap=0.1, amplitude=1.0)

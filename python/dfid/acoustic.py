@@ -166,7 +166,7 @@ def identify_paths(
     seconds: float = 40.0,
     f0: float = BAND[0],
     f1: float = BAND[1],
-    amplitude: float = 1.0,
+    amplitude: float | None = None,
     gap: float = 0.5,
     method: str = "lstsq",
     passes: int = 20,
@@ -192,8 +192,10 @@ def identify_paths(
         Length of each chirp (the thesis: 40 s).
     f0, f1 : float
         Sweep band (Hz).
-    amplitude : float
-        Chirp amplitude in drive units; within the rig's limits.
+    amplitude : float, optional
+        Chirp amplitude in drive units. Default 1 (V), or less where the rig's limits ask
+        for it (90 % of the largest chirp they admit: a sound card's ±0.9 full scale gives
+        0.81); an amplitude given over the limits is refused.
     gap : float
         Silence after each chirp (s), longer than the room's ring plus the DAQ latency.
     method : {"lstsq", "lms"}
@@ -219,6 +221,13 @@ def identify_paths(
         raise ParameterError(f"method must be 'lstsq' or 'lms', got {method!r}")
     taps = positive_int(taps, "taps")
     fs = float(rig.fs)
+    limits: DriveLimits | None = getattr(rig, "limits", None)
+    if amplitude is None:
+        amplitude = 1.0
+        if limits is not None:
+            amplitude = min(amplitude, float(limits.sine_amplitude(rig.n_inputs, f1).min()))
+        if not amplitude > 0:
+            raise ParameterError("the rig's limits leave no room for an identification chirp")
     sweep = chirp(seconds, fs, f0, f1, amplitude=amplitude)[:, 0]
     sweep = taper(sweep, fs, 0.05)[:, 0]
     silence = int(round(positive_float(gap, "gap") * fs))
@@ -231,7 +240,6 @@ def identify_paths(
     for i in range(m):
         drive[i * block : i * block + sweep.size, i] = sweep
         blocks.append(slice(i * block, (i + 1) * block))
-    limits: DriveLimits | None = getattr(rig, "limits", None)
     if limits is not None:
         limits.check(drive, fs)
     response = as_signal(rig.run(drive), "response", n)

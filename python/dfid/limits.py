@@ -144,6 +144,33 @@ class DriveLimits:
                 + "; ".join(str(v) for v in found)
             )
 
+    def sine_amplitude(self, channels: int, f_max: float, *, margin: float = 0.9) -> np.ndarray:
+        """The largest zero-mean sine (or chirp up to ``f_max`` Hz) each channel can play,
+        ``(channels,)``: ``margin`` times the least of ``max``, ``-min``, ``max_rate / (2π
+        f_max)`` and ``√2 max_rms`` (inf for a channel with no limit).
+
+        Parameters
+        ----------
+        channels : int
+        f_max : float
+            Hz, the highest frequency the signal reaches.
+        margin : float
+            In (0, 1].
+        """
+        f_max = positive_float(f_max, "f_max")
+        bounds = [np.full(channels, np.inf)]
+        lo, hi = self._limit("min", channels), self._limit("max", channels)
+        rate, rms = self._limit("max_rate", channels), self._limit("max_rms", channels)
+        if hi is not None:
+            bounds.append(np.asarray(hi, float))
+        if lo is not None:
+            bounds.append(-np.asarray(lo, float))
+        if rate is not None:
+            bounds.append(np.asarray(rate, float) / (2 * np.pi * f_max))
+        if rms is not None:
+            bounds.append(np.sqrt(2.0) * np.asarray(rms, float))
+        return margin * np.maximum(np.min(bounds, axis=0), 0.0)
+
     def clip(self, drive: object, fs: float) -> np.ndarray:
         """The nearest drive within the limits: amplitudes clipped, then each step limited to
         the rate, then the channel scaled down to its RMS limit (scaling keeps the others).
