@@ -27,12 +27,14 @@ class FakeSoundDevice:
 
     def __init__(self, overflow=False, fail=False):
         self.calls = []
-        self.overflow = overflow
+        self.overflow = overflow  # True always; an int: that many acquisitions overflow
         self.fail = fail
 
-    def playrec(self, data, samplerate, input_mapping, output_mapping, device, dtype, blocking):
+    def playrec(
+        self, data, samplerate, input_mapping, output_mapping, device, dtype, blocking, latency
+    ):
         self.calls.append(("playrec", data.dtype, samplerate, input_mapping, output_mapping))
-        assert blocking and dtype == "float32"
+        assert blocking and dtype == "float32" and latency == "high"
         if self.fail:
             raise self.PortAudioError("Error opening stream")
         out = np.zeros((data.shape[0], len(input_mapping)), np.float32)
@@ -43,7 +45,10 @@ class FakeSoundDevice:
 
     def get_status(self):
         self.calls.append(("get_status",))
-        return SimpleNamespace(input_overflow=self.overflow, output_underflow=False)
+        over = self.overflow
+        if over is not True and over:
+            self.overflow -= 1
+        return SimpleNamespace(input_overflow=bool(over), output_underflow=False)
 
 
 def test_sound_device_rig_plays_and_records_in_one_stream():
@@ -266,3 +271,32 @@ def test_identify_paths_fits_its_chirp_to_a_sound_cards_limits():
     np.testing.assert_allclose(limits.sine_amplitude(1, 200.0), [0.45])  # the rate binds
     with pytest.raises(dfid.DriveLimitError):
         acoustic.identify_paths(rig, seconds=1.0, taps=64, gap=0.1, amplitude=1.0)
+
+
+def test_an_overflowed_acquisition_is_retried_then_refused():
+    sd = FakeSoundDevice(overflow=2)
+    rig = SoundDeviceRig(48_000, speakers=[1], mics=[1], backend=sd)
+    u = np.linspace(-0.5, 0.5, 500)[:, None]
+    y = rig.run(u)
+    assert rig.last_retries == 2 and [c[0] for c in sd.calls].count("playrec") == 3
+    np.testing.assert_allclose(y[:, 0], 0.5 * u[:, 0], atol=1e-7)
+    stuck = SoundDeviceRig(48_000, backend=FakeSoundDevice(overflow=True), retries=1)
+    with pytest.raises(dfid.DaqError, match="all 2 acquisitions"):
+        stuck.run(u)
+    with pytest.raises(dfid.ParameterError, match="retries"):
+        SoundDeviceRig(backend=sd, retries=-1)
+
+
+def test_a_sessions_run_records_the_acquisitions_it_retried(tmp_path):
+    from dfid import io
+    from dfid import session as sessions
+
+    sd = FakeSoundDevice(overflow=1)  # the first acquisition overflows once
+    rig = SoundDeviceRig(1000, speakers=[1], mics=[1], backend=sd)
+    model = dfid.FirModel(np.full((1, 1, 1), 0.5), 1000.0)
+    target = 0.2 * np.sin(np.linspace(0, 20, 2000))[:, None]
+    s = sessions.Session.create(
+        tmp_path / "s", rig=rig, target=io.TimeHistory(target, 1000.0), model=model
+    )
+    sessions.run(s, rig, dfid.NewtonILC(model), iterations=3)
+    assert [r["retries"] for r in sessions.Session.open(tmp_path / "s").runs] == [1, 0, 0]

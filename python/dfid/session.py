@@ -541,6 +541,7 @@ class Session:
                 "clipped": bool(info.get("clipped", False)),
                 "aborted": bool(info.get("aborted", False)),
                 "level": float(level),
+                **({"retries": info["retries"]} if "retries" in info else {}),
                 "response_events": _jsonable(info.get("response_events", [])),
                 "metrics": _jsonable(scoring.summary(scored)),
                 "acceptance": _jsonable(scoring.acceptance(scored)),
@@ -634,6 +635,7 @@ class ReplayRig(StandIn):
         self.rig = rig
         self.session = session
         self.played = 0
+        self.last_retries: int | None = None  # a DAQ's re-acquisitions of the last run
         super().__init__(rig)
 
     def run(self, drive: object) -> np.ndarray:
@@ -657,7 +659,9 @@ class ReplayRig(StandIn):
             return rec["response"]
         if hasattr(self.rig, "acquisitions"):
             self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i
-        return self.rig.run(u)
+        y = self.rig.run(u)
+        self.last_retries = getattr(self.rig, "last_retries", None)
+        return y
 
 
 @contextmanager
@@ -744,6 +748,8 @@ def run(
 
         def callback(run_index: int, info: dict) -> bool:
             if run_index >= recorded:
+                if replay.last_retries is not None:
+                    info = {**info, "retries": int(replay.last_retries)}
                 session.record(run_index, info, target.data)
                 if on_run is not None:
                     on_run(run_index, info)

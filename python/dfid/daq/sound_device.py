@@ -55,6 +55,13 @@ class SoundDeviceRig:
         A PortAudio device (``sounddevice.query_devices()``); default the system's.
     limits : DriveLimits, optional
         Default ±0.9 full scale, below the card's clipping.
+    latency : str or float
+        PortAudio's suggested latency, ``"high"`` by default: a drive file is played
+        whole, so reliability matters and delay does not (it is aligned away).
+    retries : int
+        Acquisitions replayed when the stream over- or underran (the record would have a
+        gap) before :meth:`run` gives up with ``DaqError``. ``last_retries`` says how many
+        the last run needed.
     backend : module, optional
         Stands in for ``sounddevice`` (tests pass a fake).
     """
@@ -67,6 +74,8 @@ class SoundDeviceRig:
         mics: Sequence[int] = (1,),
         device: int | str | None = None,
         limits: DriveLimits | None = None,
+        latency: str | float = "high",
+        retries: int = 3,
         backend: ModuleType | None = None,
     ) -> None:
         self.fs = positive_float(fs, "fs")
@@ -74,6 +83,11 @@ class SoundDeviceRig:
         self.mics = _channels(mics, "mics")
         self.device = device
         self.limits = DriveLimits(min=-0.9, max=0.9) if limits is None else limits
+        self.latency = latency
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ParameterError(f"retries must be a whole number ≥ 0, got {retries!r}")
+        self.retries = retries
+        self.last_retries = 0
         self._sd = load_driver("sounddevice", _HINT) if backend is None else backend
         self.n_inputs = len(self.speakers)
         self.n_outputs = len(self.mics)
@@ -105,25 +119,37 @@ class SoundDeviceRig:
         DriveLimitError
             The drive exceeds ``limits``; nothing was played.
         DaqError
-            PortAudio failed, or a buffer over- or underran (the record has a gap).
+            PortAudio failed, or a buffer over- or underran (the record has a gap) in every
+            one of ``1 + retries`` acquisitions.
         """
         u = checked_drive(drive, self.n_inputs, self.limits, self.fs)
         sd = self._sd
-        try:
-            y = sd.playrec(
-                u.astype(np.float32),
-                samplerate=self.fs,
-                input_mapping=list(self.mics),
-                output_mapping=list(self.speakers),
-                device=self.device,
-                dtype="float32",
-                blocking=True,
-            )
-            status = sd.get_status()
-        except sd.PortAudioError as exc:
-            raise DaqError(f"the sound card failed: {exc}") from exc
-        if status.input_overflow or status.output_underflow:
-            raise DaqError(f"the stream dropped samples ({status}); the record has a gap")
+        data = u.astype(np.float32)
+        self.last_retries = 0
+        while True:
+            try:
+                y = sd.playrec(
+                    data,
+                    samplerate=self.fs,
+                    input_mapping=list(self.mics),
+                    output_mapping=list(self.speakers),
+                    device=self.device,
+                    dtype="float32",
+                    blocking=True,
+                    latency=self.latency,
+                )
+                status = sd.get_status()
+            except sd.PortAudioError as exc:
+                raise DaqError(f"the sound card failed: {exc}") from exc
+            if not (status.input_overflow or status.output_underflow):
+                break
+            if self.last_retries == self.retries:
+                raise DaqError(
+                    f"the stream dropped samples in all {self.retries + 1} acquisitions "
+                    f"({status}); the record would have a gap: close other audio programs or "
+                    "raise latency"
+                )
+            self.last_retries += 1
         y = np.asarray(y, dtype=np.float64)
         if y.shape != (u.shape[0], self.n_outputs):
             raise DaqError(f"the card returned shape {y.shape}, not {(u.shape[0], self.n_outputs)}")
