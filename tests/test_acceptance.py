@@ -161,3 +161,14 @@ def test_the_acceptance_metrics_are_stop_criteria():
     assert got["global_asd_db"] == pytest.approx(20 * np.log10(1.05), rel=1e-9)
     assert got["global_srs_db"] == pytest.approx(20 * np.log10(1.05), rel=1e-9)
     np.testing.assert_allclose(scored.summary(far)["trac"], metrics.trac(far, d), rtol=1e-12)
+
+
+def test_score_is_summary_and_acceptance_with_one_psd():
+    rng = np.random.default_rng(6)
+    d = rng.standard_normal((5000, 2))
+    y = d + 0.1 * rng.standard_normal(d.shape)
+    scored = metrics.TargetMetrics(d, 1000.0)
+    summary, acceptance = scored.score(y)
+    assert acceptance == scored.acceptance(y)
+    for key, value in scored.summary(y).items():
+        np.testing.assert_array_equal(summary[key], value)

@@ -298,6 +298,11 @@ def _framed_sums(x: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
     return c[starts + n] - c[starts]
 
 
+def _frame_rms(x: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
+    """RMS of each frame, ``(frames, channels)``."""
+    return np.sqrt(_framed_sums(x * x, starts, n) / n)
+
+
 def trac(
     response: object,
     target: object,
@@ -478,9 +483,10 @@ def global_rms_error(
     """
     y, d = _pair(response, target)
     starts, n = _frames(d.shape[0], fs, frame, overlap)
-    ry = np.sqrt(_framed_sums(y * y, starts, n) / n)
-    rd = np.sqrt(_framed_sums(d * d, starts, n) / n)
-    return GlobalError((starts + n / 2) / fs, _weighted_db(ry, rd, power=False))
+    return GlobalError(
+        (starts + n / 2) / fs,
+        _weighted_db(_frame_rms(y, starts, n), _frame_rms(d, starts, n), power=False),
+    )
 
 
 def global_asd_error(
@@ -742,7 +748,7 @@ class TargetMetrics:
         self.damage = pseudo_damage(d, self.exponent)
         self.energy = np.einsum("kc,kc->c", d, d)
         self.frames = _frames(d.shape[0], self.fs, frame, 0.5)
-        self.frame_rms = np.sqrt(_framed_sums(d * d, *self.frames) / self.frames[1])
+        self.frame_rms = _frame_rms(d, *self.frames)
         self.srs_freqs = default_srs_freqs(self.fs)
         self.srs = srs(d, self.fs, self.srs_freqs)
 
@@ -753,12 +759,44 @@ class TargetMetrics:
         ----------
         response : array_like, shape (samples, channels)
         """
+        y = self._checked(response)
+        return self._summary(y, welch(y, self.fs, self.nperseg)[1])
+
+    def acceptance(self, response: object) -> dict[str, float]:
+        """The global errors of MIL-STD-810H Method 527.2 Annex C against this target, each
+        as its worst ``|dB|``: ``global_rms_db`` (frames of ``frame`` s, 50 % overlap),
+        ``global_asd_db`` (the Welch lines, within ``band``) and ``global_srs_db``
+        (maximax, Q = 10, :func:`default_srs_freqs`).
+
+        Parameters
+        ----------
+        response : array_like, shape (samples, channels)
+        """
+        y = self._checked(response)
+        return self._acceptance(y, welch(y, self.fs, self.nperseg)[1])
+
+    def score(self, response: object) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+        """:meth:`summary` and :meth:`acceptance` together, the response's PSD computed once
+        (what a campaign records for every run).
+
+        Parameters
+        ----------
+        response : array_like, shape (samples, channels)
+        """
+        y = self._checked(response)
+        syy = welch(y, self.fs, self.nperseg)[1]
+        return self._summary(y, syy), self._acceptance(y, syy)
+
+    def _checked(self, response: object) -> np.ndarray:
         d = self.target
         y = as_signal(response, "response", d.shape[1])
         if y.shape[0] != d.shape[0]:
             raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
+        return y
+
+    def _summary(self, y: np.ndarray, syy: np.ndarray) -> dict[str, np.ndarray]:
+        d = self.target
         e = d - y
-        _, syy = welch(y, self.fs, self.nperseg)
         asd = _asd_error(self.freqs, syy, self.psd, self.band)
         # One pass each for the error's and the response's energy (same sums as nee_db,
         # rms_error and rms_ratio_db).
@@ -785,36 +823,19 @@ class TargetMetrics:
             "pseudo_damage_ratio": damage,
         }
 
-    def acceptance(self, response: object) -> dict[str, float]:
-        """The global errors of MIL-STD-810H Method 527.2 Annex C against this target, each
-        as its worst ``|dB|``: ``global_rms_db`` (frames of ``frame`` s, 50 % overlap),
-        ``global_asd_db`` (the Welch lines, within ``band``) and ``global_srs_db``
-        (maximax, Q = 10, :func:`default_srs_freqs`).
-
-        Parameters
-        ----------
-        response : array_like, shape (samples, channels)
-        """
-        d = self.target
-        y = as_signal(response, "response", d.shape[1])
-        if y.shape[0] != d.shape[0]:
-            raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
-        starts, n = self.frames
-        rms = GlobalError(
-            starts,
-            _weighted_db(np.sqrt(_framed_sums(y * y, starts, n) / n), self.frame_rms, power=False),
-        )
-        _, syy = welch(y, self.fs, self.nperseg)
+    def _acceptance(self, y: np.ndarray, syy: np.ndarray) -> dict[str, float]:
         keep = _band(self.freqs, self.band)
-        asd = GlobalError(self.freqs[keep], _weighted_db(syy[keep], self.psd[keep], power=True))
-        shock = GlobalError(
-            self.srs_freqs,
-            _weighted_db(srs(y, self.fs, self.srs_freqs), self.srs, power=False),
-        )
         return {
-            "global_rms_db": rms.worst,
-            "global_asd_db": asd.worst,
-            "global_srs_db": shock.worst,
+            "global_rms_db": GlobalError(
+                self.frames[0], _weighted_db(_frame_rms(y, *self.frames), self.frame_rms, False)
+            ).worst,
+            "global_asd_db": GlobalError(
+                self.freqs[keep], _weighted_db(syy[keep], self.psd[keep], power=True)
+            ).worst,
+            "global_srs_db": GlobalError(
+                self.srs_freqs,
+                _weighted_db(srs(y, self.fs, self.srs_freqs), self.srs, power=False),
+            ).worst,
         }
 
 

@@ -401,7 +401,10 @@ def _check_keys(source: str, table: str, values: dict, keys: dict[str, Key]) -> 
             if spec.choices and item not in spec.choices:
                 close = difflib.get_close_matches(str(item), [str(c) for c in spec.choices], n=1)
                 hint = f"; did you mean {close[0]!r}?" if close else ""
-                problem = f"{item!r} is not one of {', '.join(map(str, spec.choices))}{hint}"
+                allowed = ", ".join(map(str, spec.choices))
+                if spec.kind == "switch":
+                    allowed = f"true, false, {allowed}"
+                problem = f"{item!r} is not one of {allowed}{hint}"
                 break
         if problem is None and spec.check is not None:
             problem = spec.check(v)

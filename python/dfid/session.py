@@ -532,6 +532,7 @@ class Session:
         scoring = self.__dict__.get("_scoring")
         if scoring is None or scoring.target_given is not target or scoring.band != band:
             scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
+        metrics, acceptance = scoring.score(scored)
         self.runs.append(
             {
                 "run": run,
@@ -543,8 +544,8 @@ class Session:
                 "level": float(level),
                 **({"retries": info["retries"]} if "retries" in info else {}),
                 "response_events": _jsonable(info.get("response_events", [])),
-                "metrics": _jsonable(scoring.summary(scored)),
-                "acceptance": _jsonable(scoring.acceptance(scored)),
+                "metrics": _jsonable(metrics),
+                "acceptance": _jsonable(acceptance),
             }
         )
         self._save_manifest()
