@@ -41,6 +41,8 @@ MODULES = [
         "session",
         "seven_post",
         "signals",
+        "study",
+        "sweep",
         "threads",
         "methods.base",
         "methods.ilc",

@@ -1,4 +1,5 @@
-"""The ``dfid`` command line: ``demo``, ``replicate``, ``resume``, ``report``, ``export``."""
+"""The ``dfid`` command line: ``demo``, ``replicate``, ``resume``, ``sweep``, ``report``,
+``export``."""
 
 from __future__ import annotations
 
@@ -129,10 +130,45 @@ def _resume(args: argparse.Namespace) -> int:
     return _campaign(session, config, args)
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from . import sweep as sweeps
+
+    path = Path(args.sweep)
+    sweep = sweeps.load(path)
+    out = Path(args.out) if args.out else path.with_suffix("").with_name(path.stem + "-sweep")
+    _say(args, f"{len(sweep.points)} points, every one checked; results in {out}/")
+    rows = sweeps.run(
+        sweep,
+        out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        progress=False if args.quiet else None,
+        say=lambda text: _say(args, text),
+    )
+    counts: dict[str, int] = {}
+    for row in rows:
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    told = ", ".join(f"{n} {status}" for status, n in sorted(counts.items()))
+    print(f"{len(rows)} points: {told}; results in {out / 'results.csv'}; dfid report {out}")
+    unended = sum(n for status, n in counts.items() if status not in sweeps.ENDED)
+    if unended:
+        print(f"{unended} points did not finish; run the same command again to go on with them")
+        return 130 if "stopped" in counts or "not started" in counts else 3
+    return 0
+
+
 def _report(args: argparse.Namespace) -> int:
     from . import report
     from .session import Session
 
+    if (Path(args.session) / "sweep.json").exists():
+        from . import study
+
+        out = Path(args.out) if args.out else Path(args.session) / "report"
+        files = study.write(args.session, out)
+        print(f"study report written to {out}/ ({len(files)} files)")
+        _figures_hint(files)
+        return 0
     session = Session.open(args.session)
     out = Path(args.out) if args.out else session.path / "report"
     files = report.write(session, out)
@@ -238,8 +274,24 @@ def main(argv: list[str] | None = None) -> int:
     res.add_argument("-v", "--verbose", action="store_true", help="a line per run off a terminal")
     res.set_defaults(func=_resume)
 
-    rpt = sub.add_parser("report", help="write a session's plots and summary.md")
-    rpt.add_argument("session")
+    swp = sub.add_parser(
+        "sweep",
+        help="run a grid of campaigns on dask.distributed (local, or a cluster's scheduler)",
+        description="Run every point of SWEEP.toml (a [campaign] and a [grid] of its keys) as "
+        "a session in OUT/<point>/. Exit status 0: every point ended; 3: some failed; 130: "
+        "stopped (run the same command again to go on).",
+    )
+    swp.add_argument("sweep", help="the sweep's TOML file (see dfid.sweep)")
+    swp.add_argument("--out", help="the sweep's folder (default: SWEEP-sweep beside it)")
+    swp.add_argument(
+        "--scheduler", help="a dask scheduler's address, tcp://HOST:PORT (default: a local cluster)"
+    )
+    swp.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    swp.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")
+    swp.set_defaults(func=_sweep)
+
+    rpt = sub.add_parser("report", help="write a session's (or a sweep's) plots and summary.md")
+    rpt.add_argument("session", help="a session folder, or a sweep's")
     rpt.add_argument("--out", help="folder (default: SESSION/report)")
     rpt.set_defaults(func=_report)
 

@@ -12,6 +12,7 @@ which limits, how many runs. ``dfid replicate CONFIG.toml`` reads one.
 
     [target]
     service = true              # the bench's service target; or
+    # lap = true                # a random lap target of the bench, drawn from seed; or
     # acoustic = "speech"       # "sine" or "speech" recorded in the unshifted room; or
     # file = "target.rsp"       # any dfid.io format (RPC III, WAV, CSV, NPZ)
 
@@ -47,6 +48,7 @@ before anything is built).
 from __future__ import annotations
 
 import importlib
+import math
 import sys
 import tomllib
 from dataclasses import dataclass, field
@@ -55,7 +57,7 @@ from pathlib import Path
 import numpy as np
 
 from . import acoustic, methods
-from .benches import BENCHES, service_target
+from .benches import BENCHES, lap_target, service_target
 from .exceptions import ParameterError
 from .io import TimeHistory
 from .io import read as read_history
@@ -148,7 +150,7 @@ class Config:
                 rig = BENCHES[spec["bench"]].make(**spec.get("options", {}))
             except (TypeError, ParameterError) as exc:
                 raise self._error("rig", "options", str(exc)) from None
-            if "snr_db" in spec:
+            if "snr_db" in spec and math.isfinite(spec["snr_db"]):
                 rig = rig.with_noise(float(spec["snr_db"]), seed=spec.get("seed"))
             return rig
         if "acoustic" in spec:
@@ -186,12 +188,14 @@ class Config:
         rig : Rig
         """
         spec, kind = self._table("target"), self._table("rig")
-        if "service" in spec:
+        if "service" in spec or "lap" in spec:
             bench = BENCHES[kind["bench"]]
             clean = bench.make(**kind.get("options", {}))  # noise-free: the rig's noise stays
-            data, self.target_drive = service_target(
-                clean, seed=spec.get("seed", 0), return_drive=True
-            )
+            seed = spec.get("seed", 0)
+            if "service" in spec:
+                data, self.target_drive = service_target(clean, seed=seed, return_drive=True)
+            else:
+                data, self.target_drive = lap_target(clean, seed, return_drive=True)
             return TimeHistory(data, rig.fs, rig.output_names, rig.output_units)
         if "acoustic" in spec:
             from .daq import AcousticRoom

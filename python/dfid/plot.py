@@ -5,6 +5,7 @@ Each function takes the data it shows and returns a ``matplotlib.figure.Figure``
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -23,6 +24,8 @@ __all__ = [
     "nee_history",
     "psd",
     "run_history",
+    "study_nee",
+    "study_runs_to_tol",
     "time_histories",
 ]
 
@@ -569,4 +572,93 @@ def cascade(values: np.ndarray, fs: float, *, delay: int | None = None):
             ax.set_ylabel("cascade")
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize="small")
+    return fig
+
+
+def study_nee(
+    panels: Mapping[str, Mapping[str, np.ndarray]],
+    *,
+    tol_db: float | None = None,
+    title: str = "Worst channel's NEE per run: median over seeds, band from best to worst",
+):
+    """A sweep's NEE against run, a panel per condition and a line per method.
+
+    Parameters
+    ----------
+    panels : mapping of str to mapping of str to array_like, shape (points, runs)
+        Per panel label, per method: each point's worst-channel NEE per run (dB), NaN past
+        a point's last run.
+    tol_db : float, optional
+        The study's tolerance, drawn as a line.
+    title : str
+    """
+    n = max(1, len(panels))
+    cols = min(n, 4)
+    rows = -(-n // cols)
+    fig, axes = _figure(rows, cols, size=(3.2 * cols + 1.5, 2.6 * rows + 1.0))
+    for ax, (label, methods) in zip(axes.flat, panels.items(), strict=False):
+        for method, curves in methods.items():
+            c = np.asarray(curves, float)
+            runs = np.arange(c.shape[1])
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # a run no point reached
+                median = np.nanmedian(c, axis=0)
+                low, high = np.nanmin(c, axis=0), np.nanmax(c, axis=0)
+            (line,) = ax.plot(runs, median, label=f"{method} ({c.shape[0]})")
+            ax.fill_between(runs, low, high, color=line.get_color(), alpha=0.2, linewidth=0)
+        if tol_db is not None:
+            ax.axhline(tol_db, color="0.4", linestyle=":", linewidth=1)
+        ax.set_title(label, fontsize="small")
+        ax.set_xlabel("run")
+        ax.set_ylabel("NEE (dB)")
+        ax.grid(True, alpha=0.3)
+        _whole_runs(ax)
+        ax.legend(fontsize="x-small", loc="upper right", frameon=False)
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.set_visible(False)
+    fig.suptitle(title)
+    return fig
+
+
+def study_runs_to_tol(
+    groups: Mapping[str, Sequence[int | None]],
+    *,
+    tol_db: float,
+    budget: int,
+):
+    """How many runs each point took to reach the tolerance, a histogram per group; points
+    that never did are counted in a bar past the budget.
+
+    Parameters
+    ----------
+    groups : mapping of str to sequence of int or None
+        Per label (e.g. method), each point's runs to the tolerance (None: not reached).
+    tol_db : float
+    budget : int
+        The largest run budget, where the "not reached" bar is drawn.
+    """
+    fig, axes = _figure()
+    ax = axes[0, 0]
+    edges = np.arange(-0.5, budget + 2.5)
+    data = {
+        label: [budget + 1 if r is None else int(r) for r in runs] for label, runs in groups.items()
+    }
+    if data:
+        ax.hist(list(data.values()), bins=edges, label=list(data), histtype="bar")
+    ax.axvline(budget + 0.5, color="0.4", linestyle=":", linewidth=1)
+    ax.annotate(
+        "not reached",
+        (budget + 1, 0),
+        xytext=(0, -22),
+        textcoords="offset points",
+        ha="center",
+        fontsize="small",
+        annotation_clip=False,
+    )
+    ax.set_xlabel(f"runs to {tol_db:g} dB (run 0 plays the initial drive)")
+    ax.set_ylabel("points")
+    ax.grid(True, alpha=0.3)
+    _whole_runs(ax)
+    _legend(ax)
+    fig.suptitle(f"Runs to {tol_db:g} dB NEE on every channel")
     return fig

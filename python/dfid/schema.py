@@ -56,7 +56,7 @@ class Key:
     kind : str
         ``int``, ``float``, ``bool``, ``str``, ``floats`` (a number, or a list of one per
         channel), ``interval`` (two increasing numbers), ``intervals`` (a list of them) or
-        ``table`` (free-form keys).
+        ``table`` (free-form keys) or ``snr`` (a number, or ``inf`` for none).
     doc : str
     default : object
         What an absent key means, in words or as a value.
@@ -140,7 +140,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "table", "Keyword arguments of the factory, or of the bench (e.g. `random_mimo`)."
         ),
         "layout": Key("str", "The acoustic room's layout.", "unshifted", choices=_LAYOUTS),
-        "snr_db": Key("float", "Measurement noise of a simulated bench (dB SNR).", "none"),
+        "snr_db": Key(
+            "snr",
+            "Measurement noise of a simulated bench (dB SNR; `inf`: none, which a sweep's grid "
+            "can mix with finite levels).",
+            "none",
+        ),
         "seed": Key("int", "Seed of the simulated noise.", 0, check=_at_least(0)),
     },
     "target": {
@@ -149,7 +154,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "str", "A recording made in the unshifted room.", choices=_TARGET_RECORDINGS
         ),
         "file": Key("str", "A target file in any `dfid.io` format (RPC III, WAV, CSV, NPZ)."),
-        "seed": Key("int", "Seed of the service target.", 0, check=_at_least(0)),
+        "lap": Key(
+            "bool",
+            "A random lap target nobody tuned for (`dfid.benches.lap_target`), drawn from `seed`.",
+        ),
+        "seed": Key("int", "Seed of the service or lap target.", 0, check=_at_least(0)),
         "prepare": Key(
             "table",
             "Prepare a target file (`dfid.prepare.prepare`): the `[target.prepare]` keys below.",
@@ -353,6 +362,10 @@ def _type_error(kind: str, v) -> str | None:
         if not _number(v):
             return f"must be a number, got {v!r}"
         return None if math.isfinite(v) else f"must be finite, got {v}"
+    if kind == "snr":
+        if not _number(v) or math.isnan(v) or v == -math.inf:
+            return f"must be a number (dB) or inf, got {v!r}"
+        return None
     if kind == "bool":
         return None if isinstance(v, bool) else f"must be true or false, got {v!r}"
     if kind == "str":
@@ -506,17 +519,19 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
         )
 
     target = t["target"]
-    which = _exactly_one(source, "target", target, ("service", "acoustic", "file"))
-    if which == "service":
-        if target["service"] is not True:
-            raise ConfigError(source, "target", "service", "must be true when given")
+    which = _exactly_one(source, "target", target, ("service", "lap", "acoustic", "file"))
+    if which in ("service", "lap"):
+        if target[which] is not True:
+            raise ConfigError(source, "target", which, "must be true when given")
         if kind != "bench":
-            raise ConfigError(source, "target", "service", "needs a bench rig")
+            raise ConfigError(source, "target", which, "needs a bench rig")
+    if which == "service":
         if not BENCHES[rig["bench"]].service:
             raise ConfigError(
                 source, "target", "service", f"the {rig['bench']} bench has no service target"
             )
-    _only_with(source, "target", target, "seed", "service", "to a service target")
+    if "seed" in target and which not in ("service", "lap"):
+        raise ConfigError(source, "target", "seed", "applies to a service or lap target")
     _only_with(source, "target", target, "prepare", "file", "to a target file")
     if "prepare" in target:
         _check_keys(source, "target.prepare", target["prepare"], PREPARE)
@@ -596,10 +611,10 @@ def markdown() -> str:
         "relative to the TOML file.",
         "",
         "Rules between keys: `[rig]` takes exactly one of `bench`, `acoustic`, `factory`;",
-        "`[target]` exactly one of `service`, `acoustic`, `file` (`service` needs a bench",
-        "that has one); `[model] file` excludes the identification keys, and a factory rig",
-        "needs `[model] file` or `drive`; `[limits] min` < `max` on every channel, and both",
-        "admit zero (the first run plays zeros).",
+        "`[target]` exactly one of `service`, `lap`, `acoustic`, `file` (`service` and `lap`",
+        "need a bench, `service` one that has it); `[model] file` excludes the identification",
+        "keys, and a factory rig needs `[model] file` or `drive`; `[limits] min` < `max` on",
+        "every channel, and both admit zero (the first run plays zeros).",
         "",
     ]
     for table, keys in [*SCHEMA.items(), ("target.prepare", PREPARE)]:
@@ -651,6 +666,7 @@ _KIND_WORDS = {
     "floats": "number, or list (per channel)",
     "strs": "list of str",
     "switch": "bool, or str",
+    "snr": "number, or inf",
     "interval": "[low, high]",
     "intervals": "list of [start, end]",
 }
