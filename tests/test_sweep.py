@@ -489,3 +489,29 @@ def test_ctrl_c_stops_the_sweep_and_the_same_command_goes_on(tmp_path):
     serial = _serial(s, tmp_path / "serial")
     for pid_, row in rows.items():
         _same(row, serial[pid_])
+
+
+def test_the_command_refuses_what_it_cannot_do(tmp_path, capsys):
+    path = _write(tmp_path, CAMPAIGN + '[grid]\n"target.seed" = [0]')
+    # --workers sizes a local cluster only.
+    assert main(["sweep", str(path), "--scheduler", "tcp://127.0.0.1:9", "--workers", "2"]) == 2
+    assert "--workers sizes the local cluster" in capsys.readouterr().err
+    # A campaign's session is not a sweep's folder.
+    session = tmp_path / "session"
+    toml = tmp_path / "one.toml"
+    toml.write_text(sweeps.campaign_toml(sweeps.load(path).points[0].campaign))
+    assert main(["replicate", str(toml), "--session", str(session), "-q"]) == 0
+    capsys.readouterr()
+    assert main(["sweep", str(path), "--out", str(session), "-q"]) == 2
+    assert "is a campaign session" in capsys.readouterr().err
+    # A second sweep in a folder another one is running in.
+    out = tmp_path / "out"
+    out.mkdir()
+    with sweeps._holding(out):
+        assert main(["sweep", str(path), "--out", str(out), "-q"]) == 2
+    assert "another dfid sweep is running" in capsys.readouterr().err
+    # A damaged record: one line from dfid report.
+    (out / "sweep.toml").write_text(path.read_text())
+    (out / "sweep.json").write_text("{")
+    assert main(["report", str(out)]) == 2
+    assert "sweep.json is damaged" in capsys.readouterr().err

@@ -134,6 +134,10 @@ def _sweep(args: argparse.Namespace) -> int:
     from . import sweep as sweeps
 
     path = Path(args.sweep)
+    if args.scheduler and args.workers is not None:
+        raise sweeps.SweepError(
+            "--workers sizes the local cluster; a scheduler's cluster has the workers it has"
+        )
     sweep = sweeps.load(path)
     out = Path(args.out) if args.out else path.with_suffix("").with_name(path.stem + "-sweep")
     _say(args, f"{len(sweep.points)} points, every one checked; results in {out}/")

@@ -576,7 +576,19 @@ def _cell(v: object) -> str:
     return str(v)
 
 
-def results(sweep: Sweep, out: str | os.PathLike) -> list[dict]:
+def _summary(out: Path, point_id: str) -> dict:
+    f = out / "points" / f"{point_id}.json"
+    try:
+        return json.loads(f.read_text())
+    except FileNotFoundError:
+        return {"status": "pending"}
+    except (OSError, json.JSONDecodeError):
+        return {"status": "pending", "message": f"{f} cannot be read"}
+
+
+def results(
+    sweep: Sweep, out: str | os.PathLike, known: dict[str, dict] | None = None
+) -> list[dict]:
     """One row per point: its grid values and what its ``points/<id>.json`` holds
     (``status`` ``"pending"`` where there is none yet).
 
@@ -585,18 +597,17 @@ def results(sweep: Sweep, out: str | os.PathLike) -> list[dict]:
     sweep : Sweep
     out : path
         The sweep's folder.
+    known : dict, optional
+        Summaries already read, by point id (filled in with those read now).
     """
     out = Path(out)
+    known = {} if known is None else known
     rows = []
     for point in sweep.points:
         row: dict = {k: _lookup(point.campaign, k) for k in sweep.keys}
-        f = out / "points" / f"{point.id}.json"
-        summary = {"status": "pending"}
-        if f.exists():
-            try:
-                summary = json.loads(f.read_text())
-            except (OSError, json.JSONDecodeError):
-                pass
+        if point.id not in known:
+            known[point.id] = _summary(out, point.id)
+        summary = known[point.id]
         row.update({c: summary.get(c) for c in COLUMNS})
         row["point"] = point.id
         row["method"] = point.campaign.get("method", {}).get("name", "newton")
@@ -608,20 +619,24 @@ def results(sweep: Sweep, out: str | os.PathLike) -> list[dict]:
     return rows
 
 
-def write_results(sweep: Sweep, out: str | os.PathLike) -> list[Path]:
+def write_results(
+    sweep: Sweep, out: str | os.PathLike, known: dict[str, dict] | None = None
+) -> list[Path]:
     """Write ``results.csv`` (and ``results.parquet`` when pyarrow is installed).
 
     Parameters
     ----------
     sweep : Sweep
     out : path
+    known : dict, optional
+        As :func:`results` takes it.
 
     Returns
     -------
     list of Path
     """
     out = Path(out)
-    rows = results(sweep, out)
+    rows = results(sweep, out, known)
     columns = [*sweep.keys, *COLUMNS]
     buffer = _io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
@@ -701,12 +716,28 @@ def _check_workers(client, out: Path) -> int:
         blind = [w for w, ok in client.run(_sees, str(probe)).items() if not ok]
     finally:
         probe.unlink(missing_ok=True)
+    trimmed = {w: v for w, v in client.run(_trim_threshold).items() if v is not None}
+    if trimmed:
+        warnings.warn(
+            f"workers {', '.join(list(trimmed)[:3])} run with MALLOC_TRIM_THRESHOLD_="
+            f"{next(iter(trimmed.values()))} (dask's nanny default), which makes a campaign "
+            "about 2x slower: start them with "
+            "DASK_DISTRIBUTED__NANNY__PRE_SPAWN_ENVIRON__MALLOC_TRIM_THRESHOLD_=None",
+            stacklevel=3,
+        )
     if blind:
         raise SweepError(
             f"workers {', '.join(blind[:3])} do not see {out}: the sweep's folder must be on a "
             "filesystem every worker mounts at the same path"
         )
     return len(versions)
+
+
+_TRIM = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+
+
+def _trim_threshold() -> str | None:
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
 
 
 def _dashboard(client) -> str:
@@ -732,7 +763,12 @@ def _client(scheduler: str | None, workers: int | None, say: Callable[[str], Non
             k: "1"
             for k in ("DFID_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
         }
+        import dask
+
         with (
+            # dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which hands
+            # every large array back to the kernel when freed: a campaign then runs 2x slower.
+            dask.config.set({_TRIM: None}),
             distributed.LocalCluster(
                 n_workers=n,
                 threads_per_worker=1,
@@ -794,27 +830,54 @@ def run(
     Raises
     ------
     SweepError
-        The scheduler cannot be reached, its workers lack this dfid or do not see ``out``.
+        The scheduler cannot be reached, its workers lack this dfid or do not see ``out``,
+        or another ``dfid sweep`` is running in ``out``.
     SessionError
-        ``out`` holds another sweep.
+        ``out`` holds a session, or a damaged sweep record.
     KeyboardInterrupt
         On the second Ctrl-C.
     """
-    from .progress import ProgressBar
-
     out = Path(out).resolve()
     say = say or (lambda text: None)
     out.mkdir(parents=True, exist_ok=True)
+    if (out / "manifest.json").exists():
+        raise SessionError(f"{out} is a campaign session, not a sweep's folder")
+    with _holding(out):
+        return _run(sweep, out, scheduler, workers, progress, say)
+
+
+@contextmanager
+def _holding(out: Path) -> Iterator[None]:
+    """One ``dfid sweep`` at a time in a folder (an ``flock``, dropped if the process dies)."""
+    from .session import _try_lock
+
+    fd = os.open(out / ".sweep.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        if not _try_lock(fd):
+            raise SweepError(f"another dfid sweep is running in {out}")
+        yield
+    finally:
+        os.close(fd)
+
+
+def _run(sweep: Sweep, out: Path, scheduler, workers, progress, say) -> list[dict]:
+    from .progress import ProgressBar
+
     _claim(sweep, out)
     todo = [p for p in sweep.points if not _done(out, p)]
     if len(todo) < len(sweep.points):
         say(f"{len(sweep.points) - len(todo)} of {len(sweep.points)} points finished before")
-    write_results(sweep, out)
+    known: dict[str, dict] = {}
+    write_results(sweep, out, known)
     if not todo:
-        return results(sweep, out)
+        return results(sweep, out, known)
     distributed = _dask()
     bar = ProgressBar(len(sweep.points), "point", enabled=progress)
-    counts = {"finished": len(sweep.points) - len(todo)}
+    counts: dict[str, int] = {}
+    for point in sweep.points:
+        if point not in todo:
+            status = str(known[point.id].get("status"))
+            counts[status] = counts.get(status, 0) + 1
     stops: list[int] = []
     previous = signal.getsignal(signal.SIGINT)
 
@@ -833,6 +896,7 @@ def run(
         futures = client.map(
             run_point, tasks, key=[f"dfid-point-{p.id}-{event[-8:]}" for p in todo], pure=False
         )
+        task_of = dict(zip(futures, tasks, strict=True))
         pending = set(futures)
         try:
             signal.signal(signal.SIGINT, handler)
@@ -852,10 +916,11 @@ def run(
                     distributed.Event(event, client=client).set()
                     say("stopping: every point ends after its current run (Ctrl-C again: at once)")
                 for future in done:
-                    status = _collect(future, tasks[futures.index(future)])
-                    counts[status] = counts.get(status, 0) + 1
+                    row = _collect(future, task_of[future])
+                    known[row["point"]] = row
+                    counts[row["status"]] = counts.get(row["status"], 0) + 1
                 if done:
-                    write_results(sweep, out)
+                    write_results(sweep, out, known)
                     ended = sum(counts.values())
                     bar.update(ended, ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
         finally:
@@ -866,14 +931,14 @@ def run(
             except ValueError:
                 pass
             bar.close()
-            write_results(sweep, out)
-    return results(sweep, out)
+            write_results(sweep, out, known)
+    return results(sweep, out, known)
 
 
-def _collect(future, task: dict) -> str:
-    """A finished task's status; a task dask gave up on is recorded as failed."""
+def _collect(future, task: dict) -> dict:
+    """A finished task's summary; a task dask gave up on is recorded as failed."""
     if future.status == "finished":
-        return str(future.result().get("status"))
+        return {"point": task["id"], **future.result()}
     exc = future.exception()
     path = Path(task["summary"])
     row = {}
@@ -890,7 +955,7 @@ def _collect(future, task: dict) -> str:
     )
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, json.dumps(row, indent=1, allow_nan=True).encode())
-    return "failed"
+    return row
 
 
 def _done(out: Path, point: Point) -> bool:
@@ -906,8 +971,8 @@ def _done(out: Path, point: Point) -> bool:
 
 
 def _claim(sweep: Sweep, out: Path) -> None:
-    """Record the sweep in ``out/sweep.json`` (kept with its file's text for the report);
-    a folder may hold one sweep, whose points may grow."""
+    """Record the sweep in ``out/sweep.json`` and its file's text in ``out/sweep.toml``,
+    for the report (a sweep run again in the folder, perhaps grown, replaces them)."""
     record = out / "sweep.json"
     if record.exists():
         try:
@@ -916,14 +981,12 @@ def _claim(sweep: Sweep, out: Path) -> None:
             raise SessionError(f"{record} is damaged: {exc}") from None
         if known.get("format") != "dfid-sweep":
             raise SessionError(f"{out} holds a sweep.json that is not a dfid sweep's")
-    elif any(out.iterdir()):
-        if (out / "manifest.json").exists():
-            raise SessionError(f"{out} is a campaign session, not a sweep's folder")
     atomic_write(out / "sweep.toml", sweep.text.encode())
     payload = {
         "format": "dfid-sweep",
         "name": sweep.name,
         "source": sweep.source,
+        "base": str(sweep.base),
         "tol_db": sweep.tol_db,
         "keys": sweep.keys,
         "points": [{"id": p.id, "overrides": p.overrides} for p in sweep.points],
@@ -946,7 +1009,18 @@ def opened(out: str | os.PathLike) -> Sweep:
     out = Path(out)
     if not (out / "sweep.json").exists() or not (out / "sweep.toml").exists():
         raise SessionError(f"{out} holds no sweep (no sweep.json)")
-    recorded = json.loads((out / "sweep.json").read_text())
+    try:
+        recorded = json.loads((out / "sweep.json").read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise SessionError(f"{out}/sweep.json is damaged: {exc}") from None
     sweep = load(out / "sweep.toml")
-    base = Path(recorded.get("source", out / "sweep.toml")).resolve().parent
-    return Sweep(sweep.source, base, sweep.text, sweep.name, sweep.tol_db, sweep.keys, sweep.points)
+    base = Path(recorded.get("base", out))
+    return Sweep(
+        recorded.get("source", sweep.source),
+        base,
+        sweep.text,
+        sweep.name,
+        sweep.tol_db,
+        sweep.keys,
+        sweep.points,
+    )
