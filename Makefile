@@ -6,7 +6,19 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.dfid-installed
 RUST := Cargo.toml Cargo.lock $(shell find crates bindings -name '*.rs' -o -name Cargo.toml)
 
-.PHONY: venv demo test test-quick bench
+.PHONY: venv system-deps demo test test-quick bench
+
+# The real-audio tests' system packages (a private PulseAudio server, PortAudio and ALSA's
+# PulseAudio plugin), from the distribution: installed when this runs as root or with sudo;
+# without them those tests are skipped (outside CI, where they fail).
+AUDIO_DEBS := pulseaudio pulseaudio-utils libportaudio2 libasound2-plugins
+system-deps:
+	@if dpkg -s $(AUDIO_DEBS) >/dev/null 2>&1 || ! command -v apt-get >/dev/null; then exit 0; fi; \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO=sudo; \
+	  else echo "dfid: not root: the real-audio tests need apt-get install $(AUDIO_DEBS)"; exit 0; fi; \
+	  echo "dfid: installing $(AUDIO_DEBS) for the real-audio tests"; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
+	    --no-install-recommends $(AUDIO_DEBS) >/dev/null
 
 venv: $(STAMP)
 
@@ -25,7 +37,7 @@ demo: venv
 	$(VENV)/bin/dfid demo --out dfid-report
 
 # Release profile: the dependencies the extension's build compiled are reused.
-test: venv
+test: venv system-deps
 	cargo test --release
 	$(VENV)/bin/pytest
 

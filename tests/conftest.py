@@ -48,3 +48,20 @@ def identification_drive() -> np.ndarray:
 
 
 BENCHES = {name: benches.BENCHES[name].make for name in benches.SPRING}
+
+
+@pytest.fixture(scope="session")
+def pulse_server(tmp_path_factory):
+    """A private PulseAudio server with a null sink looped to its monitor (the real-audio
+    tests). Skipped where PulseAudio is not installed, except in CI, where it must be."""
+    import os
+
+    import audio_server
+
+    missing = audio_server.available()
+    if missing:
+        if os.environ.get("CI"):
+            pytest.fail(missing)
+        pytest.skip(missing)
+    with audio_server.server(tmp_path_factory.mktemp("pulse")) as env:
+        yield env

@@ -19,36 +19,97 @@ from dfid.daq import (
 # --- a fake sounddevice -------------------------------------------------------------------
 
 
+class _Flags(SimpleNamespace):
+    """sounddevice's CallbackFlags: attributes, and the set ones as its text."""
+
+    def __str__(self):
+        return ", ".join(k.replace("_", " ") for k, v in vars(self).items() if v)
+
+
+class _Loop(np.ndarray):
+    """A callback's input that reads its own output at half gain when indexed (no latency)."""
+
+    def __new__(cls, loop, out, common):
+        obj = np.asarray(loop).view(cls)
+        obj.out, obj.common = out, common
+        return obj
+
+    def __getitem__(self, index):
+        self.view(np.ndarray)[:, : self.common] = 0.5 * self.out[:, : self.common]
+        return self.view(np.ndarray)[index]
+
+
 class FakeSoundDevice:
-    """``playrec`` loops each output back to the input of the same number, at half gain."""
+    """A duplex ``Stream`` that loops each output back to the input of the same number, at
+    half gain and no latency, calling back in blocks of 256 frames from a thread as
+    PortAudio does.
+
+    ``overflow``: True, every acquisition overflows in every callback after its start; an
+    int, that many acquisitions do. Every acquisition also flags input underflow in its first
+    callbacks, as ALSA's PulseAudio plugin does while the stream starts.
+    """
 
     class PortAudioError(Exception):
         pass
 
-    def __init__(self, overflow=False, fail=False):
-        self.calls = []
-        self.overflow = overflow  # True always; an int: that many acquisitions overflow
-        self.fail = fail
+    class CallbackStop(Exception):  # noqa: N818 - sounddevice's name
+        pass
 
-    def playrec(
-        self, data, samplerate, input_mapping, output_mapping, device, dtype, blocking, latency
-    ):
-        self.calls.append(("playrec", data.dtype, samplerate, input_mapping, output_mapping))
-        assert blocking and dtype == "float32" and latency == "high"
+    def __init__(self, overflow=False, fail=False, stall=False):
+        self.calls = []
+        self.overflow = overflow
+        self.fail = fail
+        self.stall = stall
+
+    def Stream(self, samplerate, device, channels, dtype, latency, callback, finished_callback):  # noqa: N802
+        fake = self
+        self.calls.append(("Stream", samplerate, channels, dtype, latency))
+        assert dtype == "float32" and latency == "high"
         if self.fail:
             raise self.PortAudioError("Error opening stream")
-        out = np.zeros((data.shape[0], len(input_mapping)), np.float32)
-        for j, ch in enumerate(input_mapping):
-            if ch in output_mapping:
-                out[:, j] = 0.5 * data[:, output_mapping.index(ch)]
-        return out
-
-    def get_status(self):
-        self.calls.append(("get_status",))
         over = self.overflow
         if over is not True and over:
             self.overflow -= 1
-        return SimpleNamespace(input_overflow=bool(over), output_underflow=False)
+        n_in, n_out = channels
+        late = 1024  # after the start-up's underflows
+
+        class Stream:
+            latency = (0.01, 0.01)
+
+            def __enter__(self):
+                import threading
+
+                def play():
+                    if fake.stall:
+                        return
+                    frame = 0
+                    while True:
+                        out = np.zeros((256, n_out), np.float32)
+                        loop = np.zeros((256, n_in), np.float32)
+                        common = min(n_in, n_out)
+
+                        status = _Flags(
+                            input_underflow=frame < 256,
+                            input_overflow=bool(over) and frame >= late,
+                            output_underflow=False,
+                            output_overflow=False,
+                        )
+                        flagged = status if any(vars(status).values()) else None
+                        try:
+                            callback(_Loop(loop, out, common), out, 256, None, flagged)
+                        except fake.CallbackStop:
+                            break
+                        frame += 256
+                    finished_callback()
+
+                self.thread = threading.Thread(target=play)
+                self.thread.start()
+                return self
+
+            def __exit__(self, *exc):
+                self.thread.join()
+
+        return Stream()
 
 
 def test_sound_device_rig_plays_and_records_in_one_stream():
@@ -56,17 +117,20 @@ def test_sound_device_rig_plays_and_records_in_one_stream():
     rig = SoundDeviceRig(48_000, speakers=[1, 2], mics=[2], backend=sd)
     u = np.column_stack([np.linspace(-0.5, 0.5, 1000), np.linspace(0.5, -0.5, 1000)])
     y = rig.run(u)
-    assert [c[0] for c in sd.calls] == ["playrec", "get_status"]
-    assert sd.calls[0][1:] == (np.float32, 48_000.0, [2], [1, 2])
+    assert sd.calls == [("Stream", 48_000.0, (2, 2), "float32", "high")]
     assert y.dtype == np.float64 and y.shape == (1000, 1)
-    assert np.allclose(y[:, 0], 0.5 * u[:, 1], atol=1e-7)
+    # Speaker 2 loops to mic 2; the start-up's input underflow is no gap.
+    np.testing.assert_allclose(y[:, 0], 0.5 * u[:, 1], atol=1e-7)
+    assert rig.last_retries == 0
 
 
 def test_sound_device_faults_become_daq_errors():
     with pytest.raises(dfid.DaqError, match="dropped"):
-        SoundDeviceRig(backend=FakeSoundDevice(overflow=True)).run(np.zeros((100, 1)))
+        SoundDeviceRig(backend=FakeSoundDevice(overflow=True)).run(np.zeros((5000, 1)))
     with pytest.raises(dfid.DaqError, match="failed"):
         SoundDeviceRig(backend=FakeSoundDevice(fail=True)).run(np.zeros((100, 1)))
+    with pytest.raises(dfid.DaqError, match="delivered 0 of 24100 frames"):
+        SoundDeviceRig(backend=FakeSoundDevice(stall=True), timeout=0.1).run(np.zeros((100, 1)))
     with pytest.raises(dfid.ParameterError, match="channel numbers"):
         SoundDeviceRig(speakers=[0], backend=FakeSoundDevice())
 
@@ -276,12 +340,12 @@ def test_identify_paths_fits_its_chirp_to_a_sound_cards_limits():
 def test_an_overflowed_acquisition_is_retried_then_refused():
     sd = FakeSoundDevice(overflow=2)
     rig = SoundDeviceRig(48_000, speakers=[1], mics=[1], backend=sd)
-    u = np.linspace(-0.5, 0.5, 500)[:, None]
+    u = np.linspace(-0.5, 0.5, 5000)[:, None]
     y = rig.run(u)
-    assert rig.last_retries == 2 and [c[0] for c in sd.calls].count("playrec") == 3
+    assert rig.last_retries == 2 and [c[0] for c in sd.calls].count("Stream") == 3
     np.testing.assert_allclose(y[:, 0], 0.5 * u[:, 0], atol=1e-7)
     stuck = SoundDeviceRig(48_000, backend=FakeSoundDevice(overflow=True), retries=1)
-    with pytest.raises(dfid.DaqError, match="all 2 acquisitions"):
+    with pytest.raises(dfid.DaqError, match="all 2 acquisitions.*input overflow at frame 0"):
         stuck.run(u)
     with pytest.raises(dfid.ParameterError, match="retries"):
         SoundDeviceRig(backend=sd, retries=-1)

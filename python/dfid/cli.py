@@ -147,6 +147,7 @@ def _sweep(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         workers=args.workers,
         progress=False if args.quiet else None,
+        verbose=args.verbose,
         say=lambda text: _say(args, text),
     )
     counts: dict[str, int] = {}
@@ -292,6 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     swp.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     swp.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")
+    swp.add_argument("-v", "--verbose", action="store_true", help="a line per point off a terminal")
     swp.set_defaults(func=_sweep)
 
     rpt = sub.add_parser("report", help="write a session's (or a sweep's) plots and summary.md")

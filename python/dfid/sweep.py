@@ -537,7 +537,7 @@ def run_point(task: dict) -> dict:
         return {**previous, "point": task["id"], "status": previous.get("status", "not started")}
     error = None
     with _one_thread(), warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+        warnings.simplefilter("default")  # once per place and point (filters reset them)
         try:
             rig = None
             if session is None or not session.runs:
@@ -546,7 +546,7 @@ def run_point(task: dict) -> dict:
         except (DfidError, OSError) as exc:  # the point failed; the sweep goes on
             error = f"{type(exc).__name__}: {exc}"
         if session is not None and (folder / "manifest.json").exists():
-            row = summarize(Session.open(folder), config, task.get("tol_db"))
+            row = summarize(session, config, task.get("tol_db"))
         else:  # failed before its session existed (e.g. identification)
             row = {"status": "failed", "runs": 0, "nee_db": [], "accepted": []}
     row["warnings"] = sorted({f"{w.category.__name__}: {w.message}" for w in caught})
@@ -799,6 +799,7 @@ def run(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool | None = None,
+    verbose: bool = False,
     say: Callable[[str], None] | None = None,
 ) -> list[dict]:
     """Run every point of ``sweep`` not yet finished in ``out``, on dask.distributed.
@@ -819,6 +820,8 @@ def run(
         The local cluster's worker processes (default one per core; one thread each).
     progress : bool, optional
         A progress bar over the points (default: on a terminal).
+    verbose : bool
+        Without a bar, ``say`` a line per point as it ends.
     say : callable, optional
         ``say(text)`` for what is happening (the dashboard's address).
 
@@ -843,7 +846,7 @@ def run(
     if (out / "manifest.json").exists():
         raise SessionError(f"{out} is a campaign session, not a sweep's folder")
     with _holding(out):
-        return _run(sweep, out, scheduler, workers, progress, say)
+        return _run(sweep, out, scheduler, workers, progress, verbose, say)
 
 
 @contextmanager
@@ -860,7 +863,7 @@ def _holding(out: Path) -> Iterator[None]:
         os.close(fd)
 
 
-def _run(sweep: Sweep, out: Path, scheduler, workers, progress, say) -> list[dict]:
+def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) -> list[dict]:
     from .progress import ProgressBar
 
     _claim(sweep, out)
@@ -919,6 +922,8 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, say) -> list[dic
                     row = _collect(future, task_of[future])
                     known[row["point"]] = row
                     counts[row["status"]] = counts.get(row["status"], 0) + 1
+                    if verbose and not bar.enabled:
+                        say(_line(row, task_of[future]))
                 if done:
                     write_results(sweep, out, known)
                     ended = sum(counts.values())
@@ -933,6 +938,13 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, say) -> list[dic
             bar.close()
             write_results(sweep, out, known)
     return results(sweep, out, known)
+
+
+def _line(row: dict, task: dict) -> str:
+    nee = row.get("final_nee_db")
+    told = f", final NEE {nee:.1f} dB" if isinstance(nee, float) else ""
+    what = task["source"].split(", point ", 1)[-1]
+    return f"point {what}: {row['status']} after {row.get('runs', 0)} runs{told}"
 
 
 def _collect(future, task: dict) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from types import ModuleType
 
@@ -27,6 +28,16 @@ def available() -> bool:
     return driver_available("sounddevice")
 
 
+def _xrun(status) -> bool:
+    """Whether a PortAudio callback's flags say a buffer ran dry or over."""
+    return bool(
+        status.input_underflow
+        or status.input_overflow
+        or status.output_underflow
+        or status.output_overflow
+    )
+
+
 def _channels(given: Sequence[int], name: str) -> tuple[int, ...]:
     chans = tuple(int(c) for c in given)
     if not chans or len(set(chans)) != len(chans) or min(chans) < 1:
@@ -39,9 +50,10 @@ class SoundDeviceRig:
 
     The way to reproduce chapter 7 at a desk: a speaker on an output, a microphone on an
     input. The drive is in sound-card full-scale units (±1); the response likewise.
-    One ``playrec`` call per run, so playback and recording share the card's clock; the
-    card's own input-output latency stays in the record (align it, or iterate with the model
-    in the loop, see :mod:`dfid.acoustic`).
+    One duplex stream per run, so playback and recording share the card's clock; the card's
+    own input-output latency stays in the record (align it, or iterate with the model in the
+    loop, see :mod:`dfid.acoustic`). Tested against a real PulseAudio server (a null sink
+    looped to its monitor, through PortAudio's ALSA plugin).
 
     Parameters
     ----------
@@ -62,6 +74,12 @@ class SoundDeviceRig:
         Acquisitions replayed when the stream over- or underran (the record would have a
         gap) before :meth:`run` gives up with ``DaqError``. ``last_retries`` says how many
         the last run needed.
+    preroll : float
+        Silence played before each drive (s), while the stream settles: the stream's
+        start-up xruns fall in it, and the record starts at the drive's first frame.
+    timeout : float
+        How long past the record's own length a run may take (s) before the card is taken
+        for stuck (``DaqError``).
     backend : module, optional
         Stands in for ``sounddevice`` (tests pass a fake).
     """
@@ -76,6 +94,8 @@ class SoundDeviceRig:
         limits: DriveLimits | None = None,
         latency: str | float = "high",
         retries: int = 3,
+        preroll: float = 0.5,
+        timeout: float = 10.0,
         backend: ModuleType | None = None,
     ) -> None:
         self.fs = positive_float(fs, "fs")
@@ -87,6 +107,10 @@ class SoundDeviceRig:
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
             raise ParameterError(f"retries must be a whole number ≥ 0, got {retries!r}")
         self.retries = retries
+        self.timeout = positive_float(timeout, "timeout")
+        if not (isinstance(preroll, (int, float)) and 0 <= preroll < 60):
+            raise ParameterError(f"preroll must be 0-60 s, got {preroll!r}")
+        self.preroll = float(preroll)
         self.last_retries = 0
         self._sd = load_driver("sounddevice", _HINT) if backend is None else backend
         self.n_inputs = len(self.speakers)
@@ -123,34 +147,78 @@ class SoundDeviceRig:
             one of ``1 + retries`` acquisitions.
         """
         u = checked_drive(drive, self.n_inputs, self.limits, self.fs)
-        sd = self._sd
         data = u.astype(np.float32)
         self.last_retries = 0
         while True:
-            try:
-                y = sd.playrec(
-                    data,
-                    samplerate=self.fs,
-                    input_mapping=list(self.mics),
-                    output_mapping=list(self.speakers),
-                    device=self.device,
-                    dtype="float32",
-                    blocking=True,
-                    latency=self.latency,
-                )
-                status = sd.get_status()
-            except sd.PortAudioError as exc:
-                raise DaqError(f"the sound card failed: {exc}") from exc
-            if not (status.input_overflow or status.output_underflow):
-                break
+            y, gaps = self._acquire(data)
+            if not gaps:
+                return y.astype(np.float64)
             if self.last_retries == self.retries:
                 raise DaqError(
                     f"the stream dropped samples in all {self.retries + 1} acquisitions "
-                    f"({status}); the record would have a gap: close other audio programs or "
-                    "raise latency"
+                    f"(last: {'; '.join(gaps[:3])}); the record would have a gap: close other "
+                    "audio programs or raise latency"
                 )
             self.last_retries += 1
-        y = np.asarray(y, dtype=np.float64)
-        if y.shape != (u.shape[0], self.n_outputs):
-            raise DaqError(f"the card returned shape {y.shape}, not {(u.shape[0], self.n_outputs)}")
-        return y
+
+    def _acquire(self, data: np.ndarray) -> tuple[np.ndarray, list[str]]:
+        """One duplex stream: ``preroll`` seconds of silence, then ``data``; returns what was
+        recorded from the drive's first frame on (as many frames) and the xruns that broke it.
+
+        PortAudio flags every callback in which a buffer ran dry or over. While a stream
+        starts, ALSA's PulseAudio plugin flags under- and overruns in every callback for up
+        to a few hundred milliseconds: during the silence they only lengthen the latency that
+        the alignment takes out. A flag on a callback that carries the drive is a gap.
+        """
+        sd = self._sd
+        pre = int(round(self.preroll * self.fs))
+        n = data.shape[0]
+        total = pre + n
+        outs = [c - 1 for c in self.speakers]
+        ins = [c - 1 for c in self.mics]
+        y = np.zeros((total, self.n_outputs), np.float32)
+        played = [0]
+        events: list[tuple[int, object]] = []
+        finished = threading.Event()
+
+        def callback(indata, outdata, frames, time, status) -> None:
+            i = played[0]
+            if status and i + frames > pre:
+                events.append((i - pre, status))
+            k = max(0, min(frames, total - i))
+            outdata.fill(0)
+            if k:
+                lo = max(i, pre)
+                if lo < i + k:
+                    outdata[lo - i : k, outs] = data[lo - pre : i + k - pre]
+                y[i : i + k] = indata[:k, ins]
+            played[0] = i + frames
+            if played[0] >= total:
+                raise sd.CallbackStop
+
+        try:
+            stream = sd.Stream(
+                samplerate=self.fs,
+                device=self.device,
+                channels=(max(self.mics), max(self.speakers)),
+                dtype="float32",
+                latency=self.latency,
+                callback=callback,
+                finished_callback=finished.set,
+            )
+            with stream:
+                if not finished.wait(total / self.fs + self.timeout):
+                    raise DaqError(
+                        f"the sound card delivered {played[0]} of {total} frames and then stopped"
+                    )
+        except sd.PortAudioError as exc:
+            raise DaqError(f"the sound card failed: {exc}") from exc
+        except ValueError as exc:  # sounddevice's word for a device or setting it lacks
+            raise DaqError(
+                f"the sound card cannot be opened as asked: {exc} (sounddevice.query_devices() "
+                "lists the devices)"
+            ) from exc
+        if not np.isfinite(y).all():  # a driver that handed over an unfilled buffer
+            return y[pre:], ["samples that are not numbers in the record"]
+        gaps = [f"{s} at frame {max(i, 0)}" for i, s in events if _xrun(s)]
+        return y[pre:], gaps

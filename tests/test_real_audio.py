@@ -1,0 +1,75 @@
+"""SoundDeviceRig against a real PulseAudio server (tests/audio_server.py): a null sink looped
+to its monitor, reached through PortAudio's ALSA plugin, as a desk's sound card is."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+from audio_server import RATE
+
+from dfid import acoustic, methods, signals
+from dfid.daq import SoundDeviceRig
+
+
+class _Logged(SoundDeviceRig):
+    """Keeps every run's re-acquisitions."""
+
+    def run(self, drive):
+        y = super().run(drive)
+        self.log.append(self.last_retries)
+        return y
+
+
+def _rig(channels: int) -> _Logged:
+    chans = tuple(range(1, channels + 1))
+    rig = _Logged(RATE, speakers=chans, mics=chans, device="pulse")
+    rig.log = []
+    return rig
+
+
+def test_a_drive_comes_back_whole_through_the_server(pulse_server):
+    rig = _rig(1)
+    x = signals.white_pink_noise(1.0, RATE, f1=100.0, f2=4000.0, rms=0.1, seed=3)
+    x = signals.taper(x, RATE, 0.05)
+    lags = []
+    for _ in range(3):
+        y = rig.run(x)
+        assert y.shape == x.shape and y.dtype == np.float64 and np.isfinite(y).all()
+        assert rig.last_retries <= rig.retries
+        c = scipy.signal.correlate(y[:, 0], x[:, 0], mode="full", method="fft")
+        lag = int(np.argmax(c)) - (len(x) - 1)
+        assert 0 <= lag < RATE // 5  # the server's latency: tens of milliseconds
+        # The null sink loops exactly (float32): what was played is what came back.
+        np.testing.assert_allclose(y[lag:, 0], x[: len(x) - lag, 0], atol=1e-6)
+        lags.append(lag)
+    print(f"latency {np.array(lags) / RATE * 1e3} ms, retries {rig.log}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("channels", [1, 2])
+def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_server, channels):
+    """identify_paths, then Newton ILC at its defaults with every measurement aligned to the
+    model (measured_in_the_loop): the latency changes from one acquisition to the next."""
+    rig = _rig(channels)
+    paths = acoustic.identify_paths(rig, taps=2048, seconds=2.0, f0=100.0, f1=4000.0, gap=0.3)
+    assert np.abs(paths.drive).max() == pytest.approx(0.81, rel=1e-3)  # fitted to ±0.9
+    rng = np.random.default_rng(1)
+    sos = scipy.signal.butter(4, [200.0, 3000.0], "bandpass", fs=RATE, output="sos")
+    x = scipy.signal.sosfiltfilt(sos, rng.standard_normal((2 * RATE, channels)), axis=0)
+    target = rig.run(signals.taper(0.2 * x / np.abs(x).max(), RATE, 0.05))
+    result = acoustic.measured_in_the_loop(
+        rig,
+        paths.model,
+        target,
+        methods.build("newton", paths.model),
+        5,
+        band=(200.0, 3000.0),
+        max_lag=0.1,
+    )
+    spectral = result.spectral_nee_db
+    print(
+        f"{channels} channels: spectral NEE per run {np.round(spectral.max(axis=1), 1)} dB, "
+        f"re-acquisitions per acquisition {rig.log}"
+    )
+    assert spectral[-1].max() <= -40.0
