@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import dfid
 from dfid import (
     FirModel,
     NonFiniteError,
@@ -187,3 +188,12 @@ def test_the_bad_inputs_found_by_fuzzing_get_specific_errors(tmp_path):
 
     with pytest.raises(dfid.DivergenceError, match="unbounded energy"):
         dfid.replicate(rig, target, Wild(), 3)
+
+
+@pytest.mark.parametrize("name", sorted(dfid.methods.METHODS))
+def test_a_model_of_zeros_is_refused_by_every_method(name):
+    """A silent identification record gives a zero model: LinAlgError and ZeroDivisionError
+    came out of Newton and the pulse-train methods at their first update."""
+    zero = dfid.FirModel(np.zeros((1, 1, 64)), 1000.0)
+    with pytest.raises(dfid.ParameterError, match="zero"):
+        dfid.methods.build(name, zero)

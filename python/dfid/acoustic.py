@@ -253,7 +253,8 @@ def identify_paths(
         else:
             path = ident.lms(u, y, taps, fs=fs, passes=passes, safety=safety, score_passes=False)
         h[:, i, :] = path.taps[:, 0, :]
-        fit_nee[:, i] = 10 * np.log10(path.nee(u, y))
+        with np.errstate(divide="ignore"):  # a microphone the speaker never reaches: -inf
+            fit_nee[:, i] = 10 * np.log10(path.nee(u, y))
         frfs.append(ident.h1(u, y, fs, nperseg=nperseg))
     frf = Frf(
         freqs=frfs[0].freqs,

@@ -8,6 +8,7 @@ import numpy as np
 
 from .._arrays import positive_float, unit_interval
 from ..exceptions import ParameterError
+from ..models import FirModel
 from ..operator import ModelOperator
 
 __all__ = ["Method", "gradient_step", "input_scale", "output_weights"]
@@ -71,6 +72,29 @@ class Method(Protocol):
             In (0, 1).
         """
         ...
+
+
+def checked_model(model: object) -> FirModel:
+    """``model`` if it is a :class:`~dfid.FirModel` with a path that is not all zeros.
+
+    Parameters
+    ----------
+    model : object
+
+    Raises
+    ------
+    ParameterError
+        Not a FirModel, or every tap is zero (nothing to invert: identified from a silent
+        record, or on a rig that returned nothing).
+    """
+    if not isinstance(model, FirModel):
+        raise ParameterError("model must be a dfid.FirModel")
+    if not np.any(model.taps):
+        raise ParameterError(
+            "the model is zero on every path, so it cannot be inverted: was it identified "
+            "from a silent drive, or on a rig that recorded nothing?"
+        )
+    return model
 
 
 def gradient_step(

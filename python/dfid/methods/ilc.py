@@ -10,6 +10,7 @@ from .._arrays import as_signal, positive_float, unit_interval
 from ..exceptions import ParameterError
 from ..inverse import REGULARIZATIONS, record_inverse
 from ..models import FirModel, Frf
+from .base import checked_model
 
 __all__ = ["FreqILC", "TimeILC"]
 
@@ -128,8 +129,10 @@ class FreqILC:
         output_weights: str | np.ndarray | None = "target",
         first_gain: float | None = None,
     ) -> None:
-        if not isinstance(frf, (Frf, FirModel)):
-            raise ParameterError("frf must be a dfid.Frf or a dfid.FirModel")
+        if isinstance(frf, FirModel):
+            checked_model(frf)
+        elif not isinstance(frf, Frf) or not np.any(frf.H):
+            raise ParameterError("frf must be a dfid.Frf or a dfid.FirModel, not all zeros")
         if regularization not in REGULARIZATIONS:
             raise ParameterError(
                 f"regularization must be one of {', '.join(REGULARIZATIONS)}, "

@@ -10,7 +10,7 @@ from ..exceptions import ParameterError
 from ..ident import lstsq_taps
 from ..models import FirModel
 from ..operator import ModelOperator, symbol
-from .base import input_scale, output_weights
+from .base import checked_model, input_scale, output_weights
 
 __all__ = ["NewtonILC"]
 
@@ -105,9 +105,7 @@ class NewtonILC:
         output_weights: str | np.ndarray | None = "target",
         full_error: bool = False,
     ) -> None:
-        if not isinstance(model, FirModel):
-            raise ParameterError("model must be a dfid.FirModel")
-        self.model = model
+        self.model = checked_model(model)
         self.full_error = bool(full_error)
         self.alpha = positive_float(alpha, "alpha")
         if self.alpha > 1:

@@ -13,7 +13,7 @@ from ..models import FirModel
 from ..operator import ModelOperator
 from ..plants import Plant
 from ..progress import ProgressBar
-from .base import gradient_step, input_scale, output_weights
+from .base import checked_model, gradient_step, input_scale, output_weights
 
 __all__ = ["EBPTFxLMS", "PTFxLMS", "fast_eb_stops", "online_pass", "target_band_edge"]
 
@@ -143,9 +143,7 @@ class PTFxLMS:
         scale_inputs: bool = True,
         band: str | float | None = "target",
     ) -> None:
-        if not isinstance(model, FirModel):
-            raise ParameterError("model must be a dfid.FirModel")
-        self.model = model
+        self.model = checked_model(model)
         self._mu_given = mu
         if band == "whole":
             band = None
@@ -323,9 +321,7 @@ class EBPTFxLMS:
         output_weights: str | np.ndarray | None = "target",
         progress: bool = False,
     ) -> None:
-        if not isinstance(model, FirModel):
-            raise ParameterError("model must be a dfid.FirModel")
-        self.model = model
+        self.model = checked_model(model)
         self.output_weights = output_weights
         self.progress = bool(progress)
         self._mu_given = mu_s
