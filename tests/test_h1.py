@@ -139,3 +139,28 @@ def test_the_noise_floor_and_a_weak_identification_drive():
     assert strong[0] > 60
     with pytest.warns(ident.WeakDriveWarning, match=r"output 0 \(1\d\.\d dB\)"):
         floor.check(noisy.run(1e-3 * drive), names=None)
+
+
+def test_uncovered_finds_target_energy_the_drive_never_excited():
+    import warnings
+
+    from dfid import campaign
+    from dfid.io import TimeHistory
+
+    fs = 1000.0
+    rng = np.random.default_rng(0)
+    sos = scipy.signal.butter(6, [20.0, 100.0], "bandpass", fs=fs, output="sos")
+    drive = scipy.signal.sosfiltfilt(sos, rng.standard_normal((20_000, 2)), axis=0)
+    inside = scipy.signal.sosfiltfilt(sos, rng.standard_normal(20_000))
+    sine = np.sin(2 * np.pi * 5.0 * np.arange(20_000) / fs)
+    target = np.column_stack([sine, inside])
+    fraction, band = ident.uncovered(drive, target, fs)
+    share = np.sum(sine**2) / np.sum(target**2)  # the 5 Hz sine's share of the energy
+    assert fraction == pytest.approx(share, rel=0.02)
+    assert band[0] <= 5.0 <= band[1] and band[1] - band[0] < 2.0
+    assert ident.uncovered(drive, target[:, 1:], fs)[0] < 1e-4
+    with pytest.warns(ident.UncoveredTargetWarning, match=r"\d+\.\d % of the target's energy"):
+        campaign._check_coverage(drive, TimeHistory(target, fs), fs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        campaign._check_coverage(drive, TimeHistory(target[:, 1:], fs), fs)

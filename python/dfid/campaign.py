@@ -75,6 +75,8 @@ def start(
     rig = config.rig()
     target = config.target(rig)
     model = config.model(rig, progress=progress is not False)
+    if config.identification is not None:
+        _check_coverage(config.identification[0], target, rig.fs)
     config.method(model)
     config.limits()
     session = Session.create(
@@ -91,6 +93,22 @@ def start(
         compared=config.compared,
     )
     return session, rig
+
+
+def _check_coverage(drive, target, fs: float) -> None:
+    """Warn when the target asks for frequencies the identification never excited."""
+    from .ident import UncoveredTargetWarning, uncovered
+
+    fraction, band = uncovered(drive, target.data, fs)
+    if fraction > 0.01:
+        where = f" ({band[0]:.3g}-{band[1]:.3g} Hz)" if band else ""
+        warnings.warn(
+            f"{100 * fraction:.1f} % of the target's energy lies where the identification "
+            f"drive had none{where}: the model is a guess there. Widen the drive's band "
+            "([model] drive or seconds), or prepare the target's band ([target.prepare])",
+            UncoveredTargetWarning,
+            stacklevel=3,
+        )
 
 
 def go(

@@ -34,8 +34,10 @@ __all__ = [
     "lms",
     "NoiseFitWarning",
     "NoiseFloor",
+    "UncoveredTargetWarning",
     "WeakDriveWarning",
     "noise_floor",
+    "uncovered",
     "lstsq",
     "noise_fit",
 ]
@@ -653,6 +655,59 @@ def _cancel_unresolved_pairs(
     lead = b[delay]
     b_new = np.r_[np.zeros(delay), lead * np.real(np.poly(zeros))]
     return b_new, np.real(np.poly(kept_poles))
+
+
+class UncoveredTargetWarning(UserWarning):
+    """A target has energy where the identification drive had none: there the model is a
+    guess, and a drive iterated on it converges slowly or not at all."""
+
+
+def uncovered(
+    drive: object, target: object, fs: float, *, floor_db: float = -40.0
+) -> tuple[float, tuple[float, float] | None]:
+    """How much of the target's energy lies where the identification drive had none.
+
+    Both are Welch-averaged on the same lines (2 s segments, rounded up to a power of two, at
+    most a quarter of the shorter record: half-hertz lines, fine enough that a road's
+    1-5 Hz body modes are not smeared into a drive that starts at 5 Hz); a line is
+    unexcited where the drive's power, summed over its inputs, is ``floor_db`` or more
+    below its largest line.
+
+    Parameters
+    ----------
+    drive : array_like, shape (samples, n_inputs)
+        The identification drive.
+    target : array_like, shape (samples, n_outputs)
+    fs : float
+        Hz.
+    floor_db : float
+        dB below the drive's peak line.
+
+    Returns
+    -------
+    fraction : float
+        Of the target's energy (summed over outputs) on unexcited lines, 0 to 1.
+    band : (float, float) or None
+        The lowest and highest unexcited line holding 1 % or more of that energy (Hz).
+    """
+    from .metrics import welch
+
+    fs = positive_float(fs, "fs")
+    u = as_signal(drive, "drive")
+    d = as_signal(target, "target")
+    seg = max(8, min(1 << int(np.ceil(np.log2(2 * fs))), min(u.shape[0], d.shape[0]) // 4))
+    freqs, puu = welch(u - u.mean(axis=0), fs, seg)
+    _, pdd = welch(d - d.mean(axis=0), fs, seg)
+    excitation = puu.sum(axis=1)
+    energy = pdd.sum(axis=1)
+    total = energy.sum()
+    if total <= 0 or excitation.max() <= 0:
+        return 0.0, None
+    dead = excitation < excitation.max() * 10 ** (floor_db / 10)
+    fraction = float(energy[dead].sum() / total)
+    heavy = np.flatnonzero(dead & (energy >= 0.01 * energy[dead].sum()))
+    band = (float(freqs[heavy[0]]), float(freqs[heavy[-1]])) if fraction > 0 else None
+    return fraction, band
 
 
 class WeakDriveWarning(UserWarning):
