@@ -65,3 +65,25 @@ def test_checks_its_arguments(plant):
         ident.era(markov)
     with pytest.raises(ShapeError):
         ident.era(markov[:, :, :2], fs=FS)
+
+
+@pytest.mark.slow
+def test_ctrl_c_interrupts_a_large_realization_at_once():
+    """The SVD is one compiled call that cannot poll: it runs beside the main thread, which
+    takes the KeyboardInterrupt (it took the whole SVD, 17 s at the size found, before)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    rng = np.random.default_rng(0)
+    h = rng.standard_normal((2, 2, 1500)) * np.exp(-np.arange(1500) / 300)
+    start = time.perf_counter()
+    ident.era(h, fs=1000.0, rows=700, cols=700, order=10)
+    whole = time.perf_counter() - start
+    threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    start = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        ident.era(h, fs=1000.0, rows=700, cols=700, order=10)
+    assert time.perf_counter() - start < 0.1 + 0.5 * whole
+    assert ident.era(h[:, :, :200], fs=1000.0, order=4).order == 4  # still usable after

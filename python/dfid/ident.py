@@ -24,6 +24,7 @@ from ._arrays import (
 from .convolution import correlations
 from .exceptions import ParameterError, ShapeError
 from .models import FirModel, Frf, StateSpace, TransferFunction
+from .threads import interruptible
 
 __all__ = [
     "ESTIMATORS",
@@ -273,7 +274,7 @@ def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndar
     cxx = np.ascontiguousarray(corr[:, :m])
     cdx = np.ascontiguousarray(corr[:, m:])
     tail = np.ascontiguousarray(u[u.shape[0] - (taps - 1) :])
-    return _core.lstsq_fit_correlated(cxx, cdx, tail, ridge)
+    return interruptible(_core.lstsq_fit_correlated, cxx, cdx, tail, ridge)
 
 
 def _spectra(
@@ -541,7 +542,7 @@ def era(
     if order is not None:
         order = positive_int(order, "order")
     tol = positive_float(tol, "tol")
-    A, B, C, D, sv = _core.era_realize(y, rows, cols, order, tol)
+    A, B, C, D, sv = interruptible(_core.era_realize, y, rows, cols, order, tol)
     return StateSpace(A, B, C, D, fs, sv)
 
 

@@ -12,9 +12,13 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+import threading
+from collections.abc import Callable, Iterator
+from typing import TypeVar
 
-__all__ = ["blas_limit", "cores", "fft_workers"]
+_T = TypeVar("_T")
+
+__all__ = ["blas_limit", "cores", "fft_workers", "interruptible"]
 
 _controller = None
 
@@ -47,3 +51,37 @@ def blas_limit() -> Iterator[None]:
         _controller = ThreadpoolController()
     with _controller.limit(limits=1, user_api="blas"):
         yield
+
+
+def interruptible(fn: Callable[..., _T], *args: object) -> _T:
+    """``fn(*args)``, a compiled call that releases the GIL but cannot poll for Ctrl-C (one
+    large factorization), run so that Ctrl-C still interrupts the caller at once.
+
+    On the main thread the call runs in a daemon thread while the main thread waits in
+    short joins, where Python delivers signals: Ctrl-C raises ``KeyboardInterrupt`` within
+    about 50 ms, and the abandoned call finishes in the background, its result dropped.
+    Elsewhere it is called directly.
+
+    Parameters
+    ----------
+    fn : callable
+    *args
+        Its arguments.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return fn(*args)
+    box: dict[str, object] = {}
+
+    def work() -> None:
+        try:
+            box["value"] = fn(*args)
+        except BaseException as exc:  # handed to the caller below
+            box["error"] = exc
+
+    worker = threading.Thread(target=work, name="dfid-interruptible", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.05)
+    if "error" in box:
+        raise box["error"]  # type: ignore[misc]
+    return box["value"]  # type: ignore[return-value]
