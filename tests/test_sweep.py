@@ -515,3 +515,24 @@ def test_the_command_refuses_what_it_cannot_do(tmp_path, capsys):
     (out / "sweep.json").write_text("{")
     assert main(["report", str(out)]) == 2
     assert "sweep.json is damaged" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_failing_point_does_not_stop_the_others(tmp_path, capsys):
+    path = _write(
+        tmp_path,
+        CAMPAIGN
+        + """
+        [grid]
+        "target.seed" = [0]
+        [[cases]]
+        target = { file = "missing.npz" }
+        """,
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "-q"]) == 3
+    printed = capsys.readouterr().out
+    assert "2 points: 1 failed, 1 finished" in printed and "run the same command again" in printed
+    rows = {r["status"]: r for r in _csv(out / "results.csv")}
+    assert "missing.npz" in rows["failed"]["message"]
+    assert rows["finished"]["runs"] == "4"

@@ -25,8 +25,8 @@ sweep, and optionally ``[[cases]]``, a list of overrides that extend the product
     "rig.bench" = ["linear", "mild_cubic"]
     "target.seed" = [0, 1, 2]
 
-    [[cases]]                   # a case that changes the method starts from its defaults
-    "method.name" = "pt"
+    [[cases]]                   # a case that changes the method (or the rig's or target's
+    "method.name" = "pt"        # kind) starts that table afresh
     "run.iterations" = 30
 
 Every point is checked against :mod:`dfid.schema` before anything runs. A point is named by
@@ -183,14 +183,30 @@ def _flatten(table: dict, prefix: str = "") -> dict:
     return out
 
 
+#: What each table is: a point that changes it (another rig or target kind, another method)
+#: starts the table afresh, since the campaign's other keys there belong to its own kind.
+_KINDS = {
+    "rig": ("bench", "acoustic", "factory"),
+    "target": ("service", "lap", "acoustic", "file"),
+    "method": ("name",),
+}
+
+
 def _apply(campaign: dict, overrides: dict) -> dict:
-    """A copy of ``campaign`` with each dotted key set. A point that changes the method's
-    name starts from that method's defaults: the campaign's other ``[method]`` options are
-    its own method's."""
+    """A copy of ``campaign`` with each dotted key set; a table whose kind the overrides
+    change (:data:`_KINDS`) keeps only what they set."""
     out = json.loads(json.dumps(campaign))
-    name = overrides.get("method.name")
-    if name is not None and name != out.get("method", {}).get("name", "newton"):
-        out["method"] = {}
+    for table, kinds in _KINDS.items():
+        given = [k for k in kinds if f"{table}.{k}" in overrides]
+        if not given:
+            continue
+        base = out.get(table, {})
+        if table == "method":
+            changed = overrides["method.name"] != base.get("name", "newton")
+        else:
+            changed = not any(k in base for k in given)
+        if changed:
+            out[table] = {}
     for dotted, value in overrides.items():
         parts = dotted.split(".")
         node = out
