@@ -626,8 +626,8 @@ def study_runs_to_tol(
     tol_db: float,
     budget: int,
 ):
-    """How many runs each point took to reach the tolerance, a histogram per group; points
-    that never did are counted in a bar past the budget.
+    """The distribution of runs to the tolerance: per group, the share of its points that
+    had reached it by each run (a line that ends below 100 % left points short of it).
 
     Parameters
     ----------
@@ -635,30 +635,20 @@ def study_runs_to_tol(
         Per label (e.g. method), each point's runs to the tolerance (None: not reached).
     tol_db : float
     budget : int
-        The largest run budget, where the "not reached" bar is drawn.
+        The largest run budget (the x axis' end).
     """
     fig, axes = _figure()
     ax = axes[0, 0]
-    edges = np.arange(-0.5, budget + 2.5)
-    data = {
-        label: [budget + 1 if r is None else int(r) for r in runs] for label, runs in groups.items()
-    }
-    if data:
-        ax.hist(list(data.values()), bins=edges, label=list(data), histtype="bar")
-    ax.axvline(budget + 0.5, color="0.4", linestyle=":", linewidth=1)
-    ax.annotate(
-        "not reached",
-        (budget + 1, 0),
-        xytext=(0, -22),
-        textcoords="offset points",
-        ha="center",
-        fontsize="small",
-        annotation_clip=False,
-    )
-    ax.set_xlabel(f"runs to {tol_db:g} dB (run 0 plays the initial drive)")
-    ax.set_ylabel("points")
+    runs = np.arange(budget + 1)
+    for label, reached in groups.items():
+        r = np.array([np.inf if x is None else x for x in reached], float)
+        share = 100.0 * np.mean(r[:, None] <= runs[None, :], axis=0) if r.size else runs * 0.0
+        ax.step(runs, share, where="post", label=f"{label} ({r.size} points)")
+    ax.set_xlabel("rig runs (run 0 plays the initial drive)")
+    ax.set_ylabel(f"points at {tol_db:g} dB (%)")
+    ax.set_ylim(0, 102)
     ax.grid(True, alpha=0.3)
     _whole_runs(ax)
     _legend(ax)
-    fig.suptitle(f"Runs to {tol_db:g} dB NEE on every channel")
+    fig.suptitle(f"Share of the points whose every channel had reached {tol_db:g} dB NEE")
     return fig

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 from collections import Counter
 from pathlib import Path
 
@@ -156,10 +157,18 @@ def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
             cells.append(f"{np.median(walls):.1f}" if walls else "—")
             lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
-    warned = Counter(w for r in rows for w in r["warning_texts"])
-    if warned:
-        lines += ["## Warnings", "", "| points | warning |", "|---|---|"]
-        lines += [f"| {n} | {w.replace('|', '/')} |" for w, n in warned.most_common()]
+    # One line per kind of warning: the same words with other numbers are one kind.
+    kinds: dict[str, set] = {}
+    example: dict[str, str] = {}
+    for r in rows:
+        for w in r["warning_texts"]:
+            kind = re.sub(r"-?\d+(\.\d+)?", "#", w)
+            kinds.setdefault(kind, set()).add(r["point"])
+            example.setdefault(kind, w)
+    if kinds:
+        lines += ["## Warnings", "", "| points | warning (the first point's words) |", "|---|---|"]
+        for kind, points in sorted(kinds.items(), key=lambda kv: -len(kv[1])):
+            lines.append(f"| {len(points)} | {example[kind].replace('|', '/')} |")
         lines.append("")
     failed = [r for r in rows if r["status"] not in ENDED]
     if failed:
