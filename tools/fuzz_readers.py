@@ -100,6 +100,9 @@ def _one(job: tuple[str, bytes]) -> tuple[str, str, str]:
 
 
 def main() -> None:
+    import logging
+
+    logging.getLogger("nptdms").setLevel(logging.ERROR)  # it logs each bad string, whole
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=3000)
     parser.add_argument("--seed", type=int, default=0)
