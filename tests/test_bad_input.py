@@ -97,6 +97,28 @@ CASES = [
     (lambda: methods.NewtonILC(MODEL, alpha=1.5), ParameterError, "alpha"),
     (lambda: methods.build("newtn", MODEL), ParameterError, "unknown method"),
     (lambda: methods.build("pt", MODEL, saftey=0.5), ParameterError, "saftey"),
+    # Found by tools/bad_inputs.py (each raised numpy's, Python's or Rust's own error).
+    (lambda: signals.white_pink_noise(1.0, 100.0, seed=-1), ParameterError, "seed"),
+    (lambda: signals.white_pink_noise(1.0, 100.0, seed="x"), ParameterError, "seed"),
+    (lambda: benches.linear().with_noise("x"), ParameterError, "snr_db"),
+    (lambda: dfid.DriveLimits(min="x"), ParameterError, "min must be a number"),
+    (lambda: dfid.DriveLimits(max=1.0).clip(U, None), ParameterError, "fs"),
+    (lambda: ident.fit_tf(MODEL, float("nan"), 2), ParameterError, "zeros"),
+    (lambda: dfid.inverse.lstsq_inverse(None, 8, 2), ParameterError, "FirModel"),
+    (lambda: dfid.inverse.lstsq_inverse(MODEL, 8, float("inf")), ParameterError, "delay"),
+    (lambda: dfid.inverse.fxlms_inverse(MODEL, 8, 2, 0 * U), ParameterError, "all zeros"),
+    (lambda: dfid.inverse.zmetc_inverse("x", 8), ParameterError, "TransferFunction"),
+    (lambda: ident.lms(U, Y, 4, fs=1.0, passes=10**12), ParameterError, "GiB"),
+    (lambda: metrics.srs(U, 1e12, [5.0]), ParameterError, "free period"),
+    (lambda: metrics.srs(U, 100.0, "x"), ParameterError, "freqs"),
+    (lambda: benches.lap_target(None), ParameterError, "Rig"),
+    (lambda: dfid.replicate(None, Y, methods.NewtonILC(MODEL)), ParameterError, "Rig"),
+    (lambda: dfid.replicate(benches.linear(), U, None), ParameterError, "method"),
+    (
+        lambda: dfid.replicate(benches.linear(), 0 * U, methods.NewtonILC(MODEL)),
+        ParameterError,
+        "all zeros",
+    ),
 ]
 
 

@@ -103,9 +103,11 @@ def test_the_schema_accepts_every_shipped_example():
         config.load(path)
 
 
-def test_the_toml_in_the_docs_follows_the_schema():
+def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
     import re
     import tomllib
+
+    from dfid import sweep
 
     root = Path(__file__).resolve().parents[1]
     blocks = [
@@ -115,7 +117,12 @@ def test_the_toml_in_the_docs_follows_the_schema():
     ]
     assert blocks
     for block in blocks:
-        schema.validate(tomllib.loads(block), "docs")
+        raw = tomllib.loads(block)
+        if "campaign" in raw:  # a sweep: every point is checked
+            (tmp_path / "sweep.toml").write_text(block)
+            assert sweep.load(tmp_path / "sweep.toml").points
+        else:
+            schema.validate(raw, "docs")
 
 
 def test_docs_config_md_is_generated_from_the_schema():

@@ -120,7 +120,22 @@ def warn_user(message: str, category: type[Warning]) -> None:
 
 
 def rng_from(seed: int | np.random.Generator | None) -> np.random.Generator:
-    """A generator from a seed, or the generator itself."""
+    """A generator from a seed (None, or a whole number ≥ 0), or the generator itself."""
     if isinstance(seed, np.random.Generator):
         return seed
+    if seed is not None and (
+        isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0
+    ):
+        raise ParameterError(
+            f"seed must be a whole number ≥ 0, a numpy Generator or None, got {seed!r}"
+        )
     return np.random.default_rng(seed)
+
+
+def whole(value: object, name: str, low: int = 0) -> int:
+    """``value`` as an int of at least ``low``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    if value < low:
+        raise ParameterError(f"{name} must be at least {low}, got {value}")
+    return int(value)

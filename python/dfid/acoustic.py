@@ -28,7 +28,7 @@ from .limits import DriveLimits
 from .metrics import nee_db, spectral_nee_db
 from .models import FirModel, Frf
 from .replicate import ReplicationResult, replicate
-from .rig import ModelRig, Rig, StandIn
+from .rig import ModelRig, Rig, StandIn, checked_rig
 from .signals import chirp, taper
 
 __all__ = [
@@ -219,6 +219,7 @@ def identify_paths(
     """
     if method not in ("lstsq", "lms"):
         raise ParameterError(f"method must be 'lstsq' or 'lms', got {method!r}")
+    rig = checked_rig(rig)
     taps = positive_int(taps, "taps")
     fs = float(rig.fs)
     limits: DriveLimits | None = getattr(rig, "limits", None)

@@ -22,7 +22,7 @@ import scipy.signal
 from ._arrays import positive_float, positive_int, rng_from
 from .exceptions import ParameterError
 from .plants import FeedbackChannel, PiecewiseLinear, Plant, Polynomial
-from .rig import Rig, SimulatedRig
+from .rig import Rig, SimulatedRig, checked_rig
 from .seven_post import identification_drive as seven_post_identification_drive
 from .seven_post import road_load, seven_post
 from .signals import iso8608_road, taper, white_pink_noise
@@ -325,6 +325,7 @@ def service_target(
     drive : ndarray, shape (samples, 1)
         Only with ``return_drive``.
     """
+    checked_rig(rig)
     if getattr(rig, "name", "") == "seven post":
         drive = road_load(seconds, seed, fs=rig.fs)
         target = rig.run(drive)
@@ -412,6 +413,7 @@ def lap_target(
     drive : ndarray, shape (samples, n_inputs)
         Only with ``return_drive``.
     """
+    checked_rig(rig)
     rng = rng_from(seed)
     fs = rig.fs
     if getattr(rig, "name", "") == "seven post":

@@ -20,6 +20,7 @@ from ._arrays import (
     positive_int,
     same_length,
     warn_user,
+    whole,
 )
 from .convolution import correlations
 from .exceptions import ParameterError, ShapeError
@@ -124,6 +125,7 @@ def lms(
         f"an LMS bank of {y.shape[1]} x {u.shape[1]} x {taps} taps",
     )
     passes = positive_int(passes, "passes")
+    check_memory(3 * 8 * passes * y.shape[1], f"NEE histories of {passes} passes")
     fs = positive_float(fs, "fs")
     leakage = positive_float(leakage, "leakage", allow_zero=True)
     eps = positive_float(eps, "eps", allow_zero=True)
@@ -594,9 +596,7 @@ def fit_tf(
         ok = (response.coherence[:, 0] > coherence_min) & (freqs > 0)
     else:
         raise ParameterError("response must be a dfid.Frf or a dfid.FirModel")
-    nb, na = int(zeros), positive_int(poles, "poles")
-    if nb < 0:
-        raise ParameterError(f"zeros must be ≥ 0, got {zeros}")
+    nb, na = whole(zeros, "zeros"), positive_int(poles, "poles")
     if fmax is not None:
         ok &= freqs <= positive_float(fmax, "fmax")
     if ok.sum() < nb + na + 1:

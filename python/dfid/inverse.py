@@ -11,7 +11,7 @@ import numpy as np
 import scipy.signal
 
 from . import _core
-from ._arrays import as_signal, check_memory, positive_float, positive_int
+from ._arrays import as_signal, check_memory, positive_float, positive_int, whole
 from .exceptions import ParameterError, ShapeError
 from .models import FirModel, Frf, TransferFunction
 
@@ -60,6 +60,12 @@ def cascade(model: FirModel, inverse: FirModel) -> np.ndarray:
     return out
 
 
+def _model(model: object) -> FirModel:
+    if not isinstance(model, FirModel):
+        raise ParameterError(f"model must be a dfid.FirModel, got {type(model).__name__}")
+    return model
+
+
 def fxlms_inverse(
     model: FirModel,
     taps: int,
@@ -104,16 +110,18 @@ def fxlms_inverse(
     """
     from ._arrays import rng_from
 
+    model = _model(model)
     r = as_signal(reference, "reference", model.n_outputs)
+    if not np.any(r):
+        raise ParameterError("reference is all zeros: it excites nothing to invert")
     taps = positive_int(taps, "taps")
     check_memory(
         4 * 8 * taps * model.n_inputs * model.n_outputs,
         f"an Fx-LMS inverse of {model.n_inputs} x {model.n_outputs} x {taps} taps",
     )
-    delay = int(delay)
-    if delay < 0:
-        raise ParameterError(f"delay must be ≥ 0, got {delay}")
+    delay = whole(delay, "delay")
     passes = positive_int(passes, "passes")
+    check_memory(8 * passes * model.n_outputs, f"an NEE history of {passes} passes")
     if dither_snr_db is not None:
         rms = np.sqrt(np.mean(r**2, axis=0))
         r = r + rng_from(seed).standard_normal(r.shape) * rms / 10 ** (dither_snr_db / 20)
@@ -150,13 +158,14 @@ def lstsq_inverse(model: FirModel, taps: int, delay: int, *, ridge: float = 1e-8
     FirModel
         Taps ``(M, N, L)``.
     """
+    model = _model(model)
     taps = positive_int(taps, "taps")
     check_memory(
         8 * ((model.n_outputs * taps) ** 2 + 4 * model.n_outputs * model.n_inputs * taps),
         f"a least-squares inverse of {model.n_outputs} outputs x {taps} taps",
     )
-    delay = int(delay)
-    if not 0 <= delay < taps + model.n_taps - 1:
+    delay = whole(delay, "delay")
+    if not delay < taps + model.n_taps - 1:
         raise ParameterError(f"delay must be in [0, {taps + model.n_taps - 1}), got {delay}")
     n, m, q = model.taps.shape
     span = q + taps - 1
@@ -194,7 +203,10 @@ def zmetc_inverse(tf: TransferFunction, taps: int) -> tuple[FirModel, int]:
         Where the cascade with ``tf`` peaks: ``n_n``, the number of non-minimum-phase
         zeros, plus the pure delay of ``tf`` (its leading zero coefficients of b).
     """
+    if not isinstance(tf, TransferFunction):
+        raise ParameterError(f"tf must be a dfid.TransferFunction, got {type(tf).__name__}")
     taps = positive_int(taps, "taps")
+    check_memory(8 * 4 * taps, f"an inverse of {taps} taps")
     z = tf.zeros
     # A zero on the unit circle has no stable inverse either way: pull it just inside.
     near = np.abs(np.abs(z) - 1.0) < 1e-3

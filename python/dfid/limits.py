@@ -44,7 +44,12 @@ class Violation:
 def _per_channel(value: object, name: str) -> np.ndarray | None:
     if value is None:
         return None
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    try:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name} must be a number or one number per channel, got {value!r}"
+        ) from None
     if arr.ndim != 1:
         raise ShapeError(f"{name} must be a scalar or one value per channel")
     if np.isnan(arr).any():
@@ -185,6 +190,7 @@ class DriveLimits:
         ndarray, shape (samples, channels)
         """
         u = as_signal(drive, "drive").copy()
+        fs = positive_float(fs, "fs")
         c = u.shape[1]
         lo, hi = self._limit("min", c), self._limit("max", c)
         rate, rms = self._limit("max_rate", c), self._limit("max_rms", c)

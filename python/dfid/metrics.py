@@ -386,9 +386,18 @@ def srs(
     """
     u = as_signal(x, "signal")
     fs = positive_float(fs, "fs")
-    f = np.ascontiguousarray(np.atleast_1d(np.asarray(freqs, dtype=np.float64)))
+    try:
+        f = np.ascontiguousarray(np.atleast_1d(np.asarray(freqs, dtype=np.float64)))
+    except (TypeError, ValueError):
+        raise ParameterError(f"freqs must be natural frequencies in Hz, got {freqs!r}") from None
     if f.ndim != 1 or f.size == 0:
         raise ShapeError(f"freqs must be a non-empty 1-D array, got shape {f.shape}")
+    if np.all(f > 0) and fs / f.min() > 1e8:
+        raise ParameterError(
+            f"the residual spectrum steps every oscillator through its first free period: "
+            f"{fs / f.min():.3g} samples at {f.min():g} Hz and fs = {fs:g} Hz, past the 1e8 "
+            "this allows (is fs in Hz?)"
+        )
     if kind not in SRS_KINDS:
         raise ParameterError(f"kind must be one of {', '.join(SRS_KINDS)}, got {kind!r}")
     out = np.empty((f.size, u.shape[1]))

@@ -13,7 +13,7 @@ from .exceptions import DivergenceError, ParameterError, ShapeError
 from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
-from .rig import Rig
+from .rig import Rig, checked_rig
 
 __all__ = [
     "ClipWarning",
@@ -309,7 +309,14 @@ def replicate(
     ResponseWarning
         The first time a response goes over a warning level.
     """
+    rig = checked_rig(rig)
+    if not (callable(getattr(method, "start", None)) and callable(getattr(method, "update", None))):
+        raise ParameterError(
+            f"method must be a dfid method (start() and update()), got {type(method).__name__}"
+        )
     d = as_signal(target, "target", rig.n_outputs)
+    if not np.any(d):
+        raise ParameterError("the target is all zeros: there is nothing to replicate")
     k, fs = d.shape[0], positive_float(rig.fs, "the rig's fs")
     if tol_db is not None:
         tol_db = float(tol_db)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
-from ._arrays import as_signal
+from ._arrays import as_signal, rng_from
 from .exceptions import ParameterError, ShapeError
 from .plants import Plant
 
@@ -78,6 +79,32 @@ CHANNEL_ATTRIBUTES = (
     "output_names",
     "output_units",
 )
+
+
+def checked_rig(rig: object, name: str = "rig") -> Rig:
+    """``rig`` if it has what the :class:`Rig` protocol asks (``fs``, the channel counts
+    and ``run``).
+
+    Parameters
+    ----------
+    rig : object
+    name : str
+        For the message.
+
+    Raises
+    ------
+    ParameterError
+        Something is missing.
+    """
+    missing = [a for a in ("fs", "n_inputs", "n_outputs") if not hasattr(rig, a)]
+    if not callable(getattr(rig, "run", None)):
+        missing.append("run()")
+    if missing:
+        raise ParameterError(
+            f"{name} must be a dfid Rig (fs, n_inputs, n_outputs, run()); "
+            f"{type(rig).__name__} lacks {', '.join(missing)}"
+        )
+    return rig  # type: ignore[return-value]
 
 
 def channels_of(rig: Rig) -> dict:
@@ -214,6 +241,10 @@ class SimulatedRig:
         self.input_units = _names(input_units, "", self.n_inputs, "input_units")
         self.output_names = _names(output_names, "y", self.n_outputs, "output_names")
         self.output_units = _names(output_units, "", self.n_outputs, "output_units")
+        if snr_db is not None and (
+            isinstance(snr_db, bool) or not isinstance(snr_db, numbers.Real)
+        ):
+            raise ParameterError(f"snr_db must be a number (dB), got {snr_db!r}")
         self.snr_db = None if snr_db is None else float(snr_db)
         if self.snr_db is not None and not np.isfinite(self.snr_db):
             raise ParameterError(f"snr_db must be finite, got {snr_db}")
@@ -225,6 +256,7 @@ class SimulatedRig:
             if not np.all(np.isfinite(floor) & (floor >= 0)):
                 raise ParameterError(f"noise_rms must be finite and ≥ 0, got {noise_rms}")
             self.noise_rms = floor.copy()
+        rng_from(seed)  # refuses a seed that is not one
         self._seed = seed
         self._generator = seed if isinstance(seed, np.random.Generator) else None
         self._entropy = (
@@ -288,7 +320,7 @@ class SimulatedRig:
             input_units=self.input_units,
             output_names=self.output_names,
             output_units=self.output_units,
-            snr_db=float(snr_db),
+            snr_db=snr_db,
             seed=seed,
             limits=self.limits,
         )
