@@ -278,7 +278,9 @@ def test_local_cluster_of_two_workers_equals_the_serial_run(tmp_path):
         '"method.name" = ["newton", "pt"]',
     )
     s = sweeps.load(path)
+    before = dict(os.environ)
     rows = sweeps.run(s, tmp_path / "out", workers=2, progress=False)
+    assert dict(os.environ) == before  # dask's nannies set OMP_NUM_THREADS=1 and more here
     serial = _serial(s, tmp_path / "serial")
     assert [r["point"] for r in rows] == [p.id for p in s.points]
     for row in rows:

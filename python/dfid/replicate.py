@@ -14,6 +14,7 @@ from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
 from .rig import Rig, checked_rig
+from .threads import one_blas_thread
 
 __all__ = [
     "ClipWarning",
@@ -193,6 +194,7 @@ def slice_mask(slices: Sequence[tuple[float, float]] | None, samples: int, fs: f
     return mask
 
 
+@one_blas_thread
 def replicate(
     rig: Rig,
     target: object,

@@ -781,6 +781,9 @@ def _client(scheduler: str | None, workers: int | None, say: Callable[[str], Non
         }
         import dask
 
+        # A nanny sets its workers' variables in this process's environment before it
+        # spawns them (OMP_NUM_THREADS=1 and others) and leaves them: they are put back.
+        saved = dict(os.environ)
         with (
             # dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which hands
             # every large array back to the kernel when freed: a campaign then runs 2x slower.
@@ -797,7 +800,11 @@ def _client(scheduler: str | None, workers: int | None, say: Callable[[str], Non
             distributed.Client(cluster) as client,
         ):
             say(f"a local dask cluster of {n} workers; {_dashboard(client)}")
-            yield client
+            try:
+                yield client
+            finally:
+                os.environ.clear()
+                os.environ.update(saved)
         return
     try:
         client = distributed.Client(scheduler, timeout="10s")

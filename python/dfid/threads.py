@@ -11,6 +11,7 @@ worker of a parallel sweep sets it to 1.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import threading
 from collections.abc import Callable, Iterator
@@ -18,7 +19,7 @@ from typing import TypeVar
 
 _T = TypeVar("_T")
 
-__all__ = ["blas_limit", "cores", "fft_workers", "interruptible"]
+__all__ = ["blas_limit", "cores", "fft_workers", "interruptible", "one_blas_thread"]
 
 _controller = None
 
@@ -51,6 +52,27 @@ def blas_limit() -> Iterator[None]:
         _controller = ThreadpoolController()
     with _controller.limit(limits=1, user_api="blas"):
         yield
+
+
+def one_blas_thread(fn: Callable[..., _T]) -> Callable[..., _T]:
+    """Decorate ``fn`` to run with BLAS on one thread (:func:`blas_limit`) throughout.
+
+    Not for speed: a BLAS reduction split over threads sums in another order, so the same
+    replication on 1 and on 2 threads parts by rounding, which Newton ILC's conjugate
+    gradients (stopped on a tolerance) grow to 1 % of a drive. A session resumed on another
+    machine, or in a process whose thread count differs, must replay its runs bit for bit.
+
+    Parameters
+    ----------
+    fn : callable
+    """
+
+    @functools.wraps(fn)
+    def pinned(*args: object, **kwargs: object) -> _T:
+        with blas_limit():
+            return fn(*args, **kwargs)
+
+    return pinned
 
 
 def interruptible(fn: Callable[..., _T], *args: object) -> _T:
