@@ -58,5 +58,31 @@ pub(crate) fn check_finite(name: &str, values: &[f64]) -> Result<()> {
     }
 }
 
+/// `len(dims)`-dimensional zeros, or a `Parameter` error naming `what` when the size
+/// overflows or the allocator refuses it: a size from the caller never aborts the process.
+pub(crate) fn zeros(dims: &[usize], what: &str) -> Result<Vec<f64>> {
+    let mut v = with_capacity(dims, what)?;
+    v.resize(v.capacity(), 0.0);
+    Ok(v)
+}
+
+/// An empty vector with room for the product of `dims`, refused as [`zeros`] is.
+pub(crate) fn with_capacity(dims: &[usize], what: &str) -> Result<Vec<f64>> {
+    let refuse = |len: Option<usize>| {
+        let size = len.map_or("more than the address space".to_string(), |n| {
+            format!("{:.3} GiB", n as f64 * 8.0 / (1u64 << 30) as f64)
+        });
+        Error::Parameter(format!("cannot allocate {what} ({size})"))
+    };
+    let len = dims
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .filter(|n| n.checked_mul(8).is_some())
+        .ok_or_else(|| refuse(None))?;
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| refuse(Some(len)))?;
+    Ok(v)
+}
+
 /// How many samples a long loop runs between two polls of its interrupt callback.
 pub const POLL_EVERY: usize = 4096;

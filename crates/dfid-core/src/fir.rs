@@ -1,6 +1,6 @@
 //! A bank of FIR filters `(N, M, Q)` applied to `(K, M)` inputs, with streaming state.
 
-use crate::error::{check_finite, check_len, Error, Result, POLL_EVERY};
+use crate::error::{check_finite, check_len, zeros, Error, Result, POLL_EVERY};
 use crate::kernels::dot;
 
 /// An `(N outputs, M inputs, Q taps)` FIR bank: `y[k, n] = Σ_m Σ_q h[n, m, q] x[k - q, m]`.
@@ -80,9 +80,9 @@ impl FirBank {
         if let Some(zi) = zi {
             check_len("zi", zi.len(), (q - 1) * m)?;
         }
-        let ext = extended_columns(x, k, m, q, zi);
+        let ext = extended_columns(x, k, m, q, zi)?;
         let width = k + q - 1;
-        let mut y = vec![0.0; k * n];
+        let mut y = zeros(&[k, n], "the filtered output")?;
         for start in (0..k).step_by(POLL_EVERY) {
             if interrupt() {
                 return Err(Error::Interrupted);
@@ -119,9 +119,9 @@ pub(crate) fn extended_columns(
     m: usize,
     q: usize,
     zi: Option<&[f64]>,
-) -> Vec<f64> {
-    let width = k + q - 1;
-    let mut ext = vec![0.0; width * m];
+) -> Result<Vec<f64>> {
+    let width = k.saturating_add(q - 1);
+    let mut ext = zeros(&[width, m], "the tap windows of the input")?;
     for i in 0..m {
         let col = &mut ext[i * width..(i + 1) * width];
         if let Some(zi) = zi {
@@ -133,7 +133,7 @@ pub(crate) fn extended_columns(
             col[q - 1 + t] = x[t * m + i];
         }
     }
-    ext
+    Ok(ext)
 }
 
 #[cfg(test)]

@@ -5,7 +5,7 @@
 //! `y_o[k] = Σ_mn (W_mn * f_omn)[k]`, the error `ε_o[k] = r_o[k - Δ] - y_o[k]`, and every
 //! weight moves by `W_mn[l] += μ Σ_o ε_o[k] f_omn[k - l]`.
 
-use crate::error::{check_finite, check_len, Error, Result, POLL_EVERY};
+use crate::error::{check_finite, check_len, with_capacity, zeros, Error, Result, POLL_EVERY};
 use crate::fir::{extended_columns, FirBank};
 use crate::kernels::{axpy, dot};
 
@@ -53,7 +53,7 @@ pub fn inverse(
         )));
     }
     // Filtered references: f[(o, m, n)] = ĝ_om * r_n, each K long, as windows of L taps.
-    let mut filtered = Vec::with_capacity(n * m * n * k);
+    let mut filtered = with_capacity(&[n, m, n, k], "the filtered references")?;
     for o in 0..n {
         for i in 0..m {
             let path = single_path(model, o, i)?;
@@ -65,14 +65,14 @@ pub fn inverse(
         }
     }
     let width = k + l - 1;
-    let ext = extended_columns(&transpose(&filtered, n * m * n, k), k, n * m * n, l, None);
+    let ext = extended_columns(&transpose(&filtered, n * m * n, k), k, n * m * n, l, None)?;
     let window = |o: usize, i: usize, j: usize, t: usize| {
         let c = (o * m + i) * n + j;
         &ext[c * width + t..c * width + t + l]
     };
     // Reversed weights per (m, n), aligned with the windows.
-    let mut w = vec![0.0; m * n * l];
-    let mut nee = vec![0.0; passes * n];
+    let mut w = zeros(&[m, n, l], "the inverse's taps")?;
+    let mut nee = zeros(&[passes, n], "the NEE history of every pass")?;
     let target: Vec<f64> = (0..n)
         .map(|o| (delay..k).map(|t| r[(t - delay) * n + o].powi(2)).sum())
         .collect();

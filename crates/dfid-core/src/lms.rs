@@ -5,7 +5,7 @@
 //! `w ← (1 - 2μγ) w + 2μ e[k] x[k]` (γ the leakage). The normalized variant divides the
 //! step by `ε + ‖x[k]‖²`, the energy of the whole regressor. Inputs are zero before k = 0.
 
-use crate::error::{check_finite, check_len, Error, Result, POLL_EVERY};
+use crate::error::{check_finite, check_len, zeros, Error, Result, POLL_EVERY};
 use crate::fir::extended_columns;
 use crate::kernels::{dot, update_then_dot, AlignedRows};
 
@@ -101,15 +101,11 @@ pub fn identify_from(
     }
     let k = x.len() / m;
     let width = k + q - 1;
-    let ext = extended_columns(x, k, m, q, None);
-    let mut taps = vec![0.0; n * m * q];
-    let mut nee = vec![0.0; opts.passes * n];
-    let scored = if opts.score_passes {
-        opts.passes * n
-    } else {
-        0
-    };
-    let mut model_nee = vec![0.0; scored];
+    let ext = extended_columns(x, k, m, q, None)?;
+    let mut taps = zeros(&[n, m, q], "the LMS taps")?;
+    let mut nee = zeros(&[opts.passes, n], "the NEE history of every pass")?;
+    let scored = if opts.score_passes { opts.passes } else { 0 };
+    let mut model_nee = zeros(&[scored, n], "the frozen models' NEE history")?;
     let (normalized, eps) = match opts.variant {
         Variant::Plain => (false, 0.0),
         Variant::Normalized { eps } => (true, eps),

@@ -1,6 +1,6 @@
 //! Rate (slew) limiting of a drive: each sample moves at most a step from the one before.
 
-use crate::error::{check_len, Error, Result};
+use crate::error::{check_finite, check_len, Error, Result};
 
 /// Limit `u` `(K, C)` in place so that `|u[k, c] - u[k - 1, c]| ≤ step[c]`: each sample is
 /// clipped into the band around its (already limited) predecessor.
@@ -16,6 +16,8 @@ pub fn limit_rate(u: &mut [f64], steps: &[f64]) -> Result<()> {
     if let Some(s) = steps.iter().find(|s| s.is_nan() || **s < 0.0) {
         return Err(Error::Parameter(format!("rate steps must be ≥ 0, got {s}")));
     }
+    // A NaN sample would make its successor's band NaN (and f64::clamp panics on one).
+    check_finite("drive", u)?;
     for k in 1..u.len() / c {
         let (before, now) = u.split_at_mut(k * c);
         let prev = &before[(k - 1) * c..];
