@@ -111,6 +111,7 @@ CASES = [
     (lambda: ident.lms(U, Y, 4, fs=1.0, passes=10**12), ParameterError, "GiB"),
     (lambda: metrics.srs(U, 1e12, [5.0]), ParameterError, "free period"),
     (lambda: metrics.srs(U, 100.0, "x"), ParameterError, "freqs"),
+    (lambda: metrics.srs(U, 100.0, [5.0 + 1j]), ParameterError, "freqs"),
     (lambda: benches.lap_target(None), ParameterError, "Rig"),
     (lambda: dfid.replicate(None, Y, methods.NewtonILC(MODEL)), ParameterError, "Rig"),
     (lambda: dfid.replicate(benches.linear(), U, None), ParameterError, "method"),

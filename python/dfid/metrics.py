@@ -387,6 +387,8 @@ def srs(
     u = as_signal(x, "signal")
     fs = positive_float(fs, "fs")
     try:
+        if np.iscomplexobj(freqs):
+            raise TypeError("complex")
         f = np.ascontiguousarray(np.atleast_1d(np.asarray(freqs, dtype=np.float64)))
     except (TypeError, ValueError):
         raise ParameterError(f"freqs must be natural frequencies in Hz, got {freqs!r}") from None
