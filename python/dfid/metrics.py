@@ -387,9 +387,10 @@ def srs(
     u = as_signal(x, "signal")
     fs = positive_float(fs, "fs")
     try:
-        if np.iscomplexobj(freqs):
+        given = np.asarray(freqs)
+        if given.dtype.kind == "c":
             raise TypeError("complex")
-        f = np.ascontiguousarray(np.atleast_1d(np.asarray(freqs, dtype=np.float64)))
+        f = np.ascontiguousarray(np.atleast_1d(given.astype(np.float64)))
     except (TypeError, ValueError):
         raise ParameterError(f"freqs must be natural frequencies in Hz, got {freqs!r}") from None
     if f.ndim != 1 or f.size == 0:

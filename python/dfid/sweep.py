@@ -52,7 +52,6 @@ import itertools
 import json
 import math
 import os
-import signal
 import socket
 import time
 import uuid
@@ -67,6 +66,7 @@ import numpy as np
 from .exceptions import DfidError, MissingDependencyError, SessionError
 from .io import atomic_write
 from .schema import SCHEMA, ConfigError
+from .session import stop_on_interrupt
 
 __all__ = [
     "COLUMNS",
@@ -904,15 +904,6 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) ->
         if point not in todo:
             status = str(known[point.id].get("status"))
             counts[status] = counts.get(status, 0) + 1
-    stops: list[int] = []
-    previous = signal.getsignal(signal.SIGINT)
-
-    def handler(signum, frame):
-        if stops:
-            signal.signal(signal.SIGINT, previous)
-            raise KeyboardInterrupt
-        stops.append(signum)
-
     with _client(scheduler, workers, say) as client:
         if scheduler is not None:
             n = _check_workers(client, out)
@@ -925,39 +916,32 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) ->
         task_of = dict(zip(futures, tasks, strict=True))
         pending = set(futures)
         try:
-            signal.signal(signal.SIGINT, handler)
-        except ValueError:  # not the main thread
-            pass
-        try:
-            asked = False
-            while pending:
-                try:
-                    distributed.wait(pending, timeout=0.5, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    pass
-                done = {f for f in pending if f.done()}
-                pending -= done
-                if stops and not asked:
-                    asked = True
-                    distributed.Event(event, client=client).set()
-                    say("stopping: every point ends after its current run (Ctrl-C again: at once)")
-                for future in done:
-                    row = _collect(future, task_of[future])
-                    known[row["point"]] = row
-                    counts[row["status"]] = counts.get(row["status"], 0) + 1
-                    if verbose and not bar.enabled:
-                        say(_line(row, task_of[future]))
-                if done:
-                    write_results(sweep, out, known)
-                    ended = sum(counts.values())
-                    bar.update(ended, ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
+            with stop_on_interrupt() as stops:
+                asked = False
+                while pending:
+                    try:
+                        distributed.wait(pending, timeout=0.5, return_when="FIRST_COMPLETED")
+                    except TimeoutError:
+                        pass
+                    done = {f for f in pending if f.done()}
+                    pending -= done
+                    if stops and not asked:
+                        asked = True
+                        distributed.Event(event, client=client).set()
+                        say("stopping: every point ends after its current run (Ctrl-C again: now)")
+                    for future in done:
+                        row = _collect(future, task_of[future])
+                        known[row["point"]] = row
+                        counts[row["status"]] = counts.get(row["status"], 0) + 1
+                        if verbose and not bar.enabled:
+                            say(_line(row, task_of[future]))
+                    if done:
+                        write_results(sweep, out, known)
+                        ended = sum(counts.values())
+                        bar.update(ended, ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
         finally:
             if pending:
                 client.cancel(list(pending))
-            try:
-                signal.signal(signal.SIGINT, previous)
-            except ValueError:
-                pass
             bar.close()
             write_results(sweep, out, known)
     return results(sweep, out, known)
