@@ -373,6 +373,11 @@ def _start_cluster(tmp_path: Path, workers: int) -> tuple[subprocess.Popen, list
     return scheduler, procs, address
 
 
+def _command(path: Path, out: Path, *extra: str) -> list[str]:
+    """``dfid sweep PATH --out OUT ... -q`` in a process of its own."""
+    return [sys.executable, "-m", "dfid", "sweep", str(path), "--out", str(out), *extra, "-q"]
+
+
 def _stop(*procs) -> None:
     for p in procs:
         if p.poll() is None:
@@ -393,18 +398,7 @@ def test_a_worker_killed_mid_sweep_loses_and_doubles_nothing(tmp_path):
         pids = client.run(os.getpid)
         out = tmp_path / "out"
         sweep = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "dfid",
-                "sweep",
-                str(path),
-                "--out",
-                str(out),
-                "--scheduler",
-                address,
-                "-q",
-            ],
+            _command(path, out, "--scheduler", address),
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -460,18 +454,7 @@ def test_ctrl_c_stops_the_sweep_and_the_same_command_goes_on(tmp_path):
     path = _slow_sweep(tmp_path, points=4)
     s = sweeps.load(path)
     out = tmp_path / "out"
-    command = [
-        sys.executable,
-        "-m",
-        "dfid",
-        "sweep",
-        str(path),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "-q",
-    ]
+    command = _command(path, out, "--workers", "2")
     sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
