@@ -528,3 +528,23 @@ def test_the_shipped_study_is_a_valid_sweep():
     assert len(s.points) == 4 * 4 * 20 * 2 and s.tol_db == -50.0
     budgets = {p.campaign["method"]["name"]: p.campaign["run"]["iterations"] for p in s.points}
     assert budgets == {"newton": 21, "pt": 101}
+
+
+def test_a_grid_reaches_into_a_benchs_options(tmp_path):
+    path = _write(
+        tmp_path,
+        """
+        [campaign.rig]
+        bench = "random_mimo"
+        options = { n_outputs = 2, n_inputs = 2, order = 4 }
+        [campaign.target]
+        lap = true
+        [grid]
+        rig.options.order = [2, 6]
+        """,
+    )
+    rigs = [p.campaign["rig"] for p in sweeps.load(path).points]
+    assert rigs == [
+        {"bench": "random_mimo", "options": {"n_outputs": 2, "n_inputs": 2, "order": k}}
+        for k in (2, 6)
+    ]

@@ -114,9 +114,9 @@ ENDED = ("finished", "aborted")
 
 _SWEEP_KEYS = {"name", "tol_db", "combine"}
 
-#: Tables whose keys a dotted key descends into (``target.prepare.band``); anything deeper
-#: (``rig.options.order``) is set inside the key's table value.
-_TABLES = {*SCHEMA, "target.prepare"}
+#: Tables whose keys a dotted key descends into (``target.prepare.band``,
+#: ``rig.options.order``); anything deeper is set inside the key's table value.
+_TABLES = {*SCHEMA, "target.prepare", "rig.options"}
 
 
 class SweepError(DfidError, RuntimeError):
