@@ -18,6 +18,7 @@ import pytest
 
 from dfid import sweep as sweeps
 from dfid.cli import main
+from dfid.config import dumps
 from dfid.schema import ConfigError
 
 CAMPAIGN = """
@@ -183,9 +184,9 @@ def test_campaign_toml_reads_back_as_the_campaign():
         "method": {"name": "newton", "refine": True},
         "run": {"iterations": 3, "tol_db": -60.5, "slices": [[0.0, 1.5]]},
     }
-    assert tomllib.loads(sweeps.campaign_toml(campaign)) == campaign
+    assert tomllib.loads(dumps(campaign)) == campaign
     noisy = {"rig": {"bench": "linear", "snr_db": float("inf")}}
-    assert tomllib.loads(sweeps.campaign_toml(noisy)) == noisy
+    assert tomllib.loads(dumps(noisy)) == noisy
 
 
 # --- one point, serially -------------------------------------------------------------------
@@ -202,7 +203,7 @@ def test_a_point_is_the_campaign_dfid_replicate_runs(tmp_path):
     row = sweeps.run_point(_task(s, point, tmp_path / "sweep"))
     assert row["status"] == "finished" and row["runs"] == 4 and row["attempts"] == 1
     toml = tmp_path / "one.toml"
-    toml.write_text(sweeps.campaign_toml(point.campaign))
+    toml.write_text(dumps(point.campaign))
     with sweeps._one_thread():  # as a worker runs it: one thread (Newton's CG stops on a
         # tolerance, so another thread count's rounding can end it an iteration apart)
         assert main(["replicate", str(toml), "--session", str(tmp_path / "one"), "-q"]) == 0
@@ -484,7 +485,7 @@ def test_the_command_refuses_what_it_cannot_do(tmp_path, capsys):
     # A campaign's session is not a sweep's folder.
     session = tmp_path / "session"
     toml = tmp_path / "one.toml"
-    toml.write_text(sweeps.campaign_toml(sweeps.load(path).points[0].campaign))
+    toml.write_text(dumps(sweeps.load(path).points[0].campaign))
     assert main(["replicate", str(toml), "--session", str(session), "-q"]) == 0
     capsys.readouterr()
     assert main(["sweep", str(path), "--out", str(session), "-q"]) == 2

@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 
 from . import campaign, report
-from .config import Config
+from .config import Config, dumps
 from .exceptions import ParameterError
 from .session import Session
 
@@ -31,24 +31,6 @@ _LABELS = {"newton": "Newton ILC", "pt": "PT-Fx-LMS"}
 def config_text() -> str:
     """The shipped demo campaign (TOML)."""
     return resources.files("dfid").joinpath("data/demo.toml").read_text()
-
-
-def _dump(raw: dict) -> str:
-    """A configuration of flat tables as TOML."""
-    lines = []
-    for table, values in raw.items():
-        lines += ["", f"[{table}]", *(f"{k} = {_toml(v)}" for k, v in values.items())]
-    return "\n".join(lines).lstrip() + "\n"
-
-
-def _toml(value: object) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    return repr(value)
 
 
 def run(
@@ -112,7 +94,7 @@ def run(
         raw["method"] = {"name": "pt"}
         raw["run"].pop("tol_db")
     config = Config(raw, out.resolve().parent, "demo.toml")
-    text = f"{DEMO_MARK}: dfid/data/demo.toml with the demo's flags\n\n{_dump(raw)}"
+    text = f"{DEMO_MARK}: dfid/data/demo.toml with the demo's flags\n\n{dumps(raw)}"
     _replace_previous_demo(out)
     say(f"identifying the {bench} bench and recording its service target")
     session, rig = campaign.start(config, out, text, progress=progress)

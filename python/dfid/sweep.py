@@ -63,6 +63,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import dumps
 from .exceptions import DfidError, MissingDependencyError, SessionError
 from .io import atomic_write
 from .schema import SCHEMA, ConfigError
@@ -74,7 +75,6 @@ __all__ = [
     "Point",
     "Sweep",
     "SweepError",
-    "campaign_toml",
     "load",
     "opened",
     "results",
@@ -363,45 +363,6 @@ def load(path: str | os.PathLike) -> Sweep:
 # --- one point, on a worker -------------------------------------------------------------------
 
 
-def _toml_value(v: object) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return (
-            ("inf" if v > 0 else "-inf") if math.isinf(v) else "nan" if math.isnan(v) else repr(v)
-        )
-    if isinstance(v, (int, str)):
-        return json.dumps(v) if isinstance(v, str) else str(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(type(v))
-
-
-def campaign_toml(campaign: dict) -> str:
-    """``campaign`` as a TOML campaign file (what ``dfid replicate`` reads).
-
-    Parameters
-    ----------
-    campaign : dict
-    """
-    lines = []
-    for table, keys in campaign.items():
-        lines.append(f"[{table}]")
-        subtables = []
-        for key, value in keys.items():
-            if f"{table}.{key}" in _TABLES and isinstance(value, dict):
-                subtables.append((key, value))
-            else:
-                lines.append(f"{json.dumps(key)} = {_toml_value(value)}")
-        for key, value in subtables:
-            lines.append(f"[{table}.{key}]")
-            lines += [f"{json.dumps(k)} = {_toml_value(v)}" for k, v in value.items()]
-        lines.append("")
-    return "\n".join(lines)
-
-
 class _StopFlag:
     """True once the sweep's dask ``Event`` is set (polled at most every half second)."""
 
@@ -557,7 +518,7 @@ def run_point(task: dict) -> dict:
         try:
             rig = None
             if session is None or not session.runs:
-                session, rig = campaigns.start(config, folder, campaign_toml(task["campaign"]))
+                session, rig = campaigns.start(config, folder, dumps(task["campaign"]))
             campaigns.go(session, config, rig=rig, progress=False, stop_requested=stop)  # type: ignore[arg-type]
         except (DfidError, OSError) as exc:  # the point failed; the sweep goes on
             error = f"{type(exc).__name__}: {exc}"
