@@ -64,8 +64,9 @@ pub fn inverse(
             }
         }
     }
-    let width = k + l - 1;
+    // Allocated first: it refuses a size whose width would overflow.
     let ext = extended_columns(&transpose(&filtered, n * m * n, k), k, n * m * n, l, None)?;
+    let width = k + l - 1;
     let window = |o: usize, i: usize, j: usize, t: usize| {
         let c = (o * m + i) * n + j;
         &ext[c * width + t..c * width + t + l]

@@ -100,8 +100,9 @@ pub fn identify_from(
         }
     }
     let k = x.len() / m;
-    let width = k + q - 1;
+    // Allocated first: it refuses a size whose width would overflow.
     let ext = extended_columns(x, k, m, q, None)?;
+    let width = k + q - 1;
     let mut taps = zeros(&[n, m, q], "the LMS taps")?;
     let mut nee = zeros(&[opts.passes, n], "the NEE history of every pass")?;
     let scored = if opts.score_passes { opts.passes } else { 0 };

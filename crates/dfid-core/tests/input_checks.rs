@@ -118,3 +118,21 @@ proptest! {
         }
     }
 }
+
+/// The cases proptest found: a tap count of `usize::MAX` overflowed the window width
+/// `k + q - 1` before the allocation could refuse it.
+#[test]
+fn the_largest_tap_count_is_refused_not_overflowed() {
+    let opts = lms::Options {
+        mu: 0.01,
+        variant: lms::Variant::Plain,
+        leakage: 0.0,
+        passes: 1,
+        score_passes: false,
+    };
+    let fit = lms::identify(&[0.5], &[0.5], 1, 1, usize::MAX, &opts, &mut || never(()));
+    assert!(matches!(fit, Err(Error::Parameter(_))));
+    let bank = fir::FirBank::new(&[0.0, 1.0, 0.5], 1, 1, 3).unwrap();
+    let inv = fxlms::inverse(&bank, &[0.5], usize::MAX, 0, 0.01, 1, &mut || never(()));
+    assert!(matches!(inv, Err(Error::Parameter(_))));
+}

@@ -7,7 +7,6 @@
 use super::state_space::{linear_derivative, ContinuousStateSpace};
 use super::{Nonlinearity, Plant};
 use crate::error::{check_finite, check_len, Result};
-use crate::kernels::dot;
 use std::mem::take;
 
 /// One static feedback path: a linear combination in, a nonlinearity, injections out.
@@ -83,6 +82,7 @@ impl Csr {
 #[derive(Debug, Clone)]
 struct Compiled {
     nonlinearity: Nonlinearity,
+    input_weights: Sparse,
     state_weights: Sparse,
     state_injection: Sparse,
     output_injection: Sparse,
@@ -92,10 +92,11 @@ struct Compiled {
 #[derive(Debug, Clone)]
 pub struct LurePlant {
     linear: ContinuousStateSpace,
-    channels: Vec<FeedbackChannel>,
     compiled: Vec<Compiled>,
     /// A as a sparse matrix when most of it is zero (a mechanical model's is).
     sparse_a: Option<Csr>,
+    /// The channels whose nonlinearity has kinks.
+    kinked: Vec<usize>,
     /// `b_c · u` for the sample being integrated, one per channel.
     vu: Vec<f64>,
     /// Scratch: the state at the start of a step, each channel's signal and piece there and
@@ -111,9 +112,11 @@ pub struct LurePlant {
 const MAX_EVENTS: usize = 8;
 /// The uniform pieces of that fallback.
 const KINK_REFINEMENT: usize = 32;
-/// The shortest step toward a kink, as a fraction of the substep: guarantees progress when
-/// a step starts on a kink.
-const MIN_EVENT_STEP: f64 = 1e-3;
+/// A kink this close to either end of a step, as a fraction of the substep, stays inside
+/// it rather than cost a step of its own; it is also the shortest step toward a kink, so
+/// every step makes progress. (On the 7-post car 1e-2 is as accurate as locating every
+/// kink; 5e-2 doubles the error.)
+const SLIVER: f64 = 1e-2;
 
 impl LurePlant {
     pub fn new(linear: ContinuousStateSpace, channels: Vec<FeedbackChannel>) -> Result<Self> {
@@ -146,21 +149,25 @@ impl LurePlant {
             ch.nonlinearity.validate()?;
         }
         let c = channels.len();
+        let kinked = (0..c)
+            .filter(|&i| !matches!(channels[i].nonlinearity, Nonlinearity::Polynomial(_)))
+            .collect();
         let compiled = channels
-            .iter()
+            .into_iter()
             .map(|ch| Compiled {
-                nonlinearity: ch.nonlinearity.clone(),
+                input_weights: Sparse::of(&ch.input_weights),
                 state_weights: Sparse::of(&ch.state_weights),
                 state_injection: Sparse::of(&ch.state_injection),
                 output_injection: Sparse::of(&ch.output_injection),
+                nonlinearity: ch.nonlinearity,
             })
             .collect();
         Ok(Self {
             compiled,
+            kinked,
             sparse_a: Csr::of(&linear.a, linear.n_states),
             start: vec![0.0; linear.n_states],
             linear,
-            channels,
             vu: vec![0.0; c],
             v_before: vec![0.0; c],
             v_after: vec![0.0; c],
@@ -217,8 +224,8 @@ impl Plant for LurePlant {
         self.linear.reset();
     }
     fn step_unchecked(&mut self, u: &[f64], y: &mut [f64]) {
-        for (ch, vu_c) in self.channels.iter().zip(self.vu.iter_mut()) {
-            *vu_c = dot(&ch.input_weights, u);
+        for (ch, vu_c) in self.compiled.iter().zip(self.vu.iter_mut()) {
+            *vu_c = ch.input_weights.dot(u);
         }
         self.linear.output(u, y);
         // The channels' signals at the sample's start serve the output and the first substep.
@@ -245,42 +252,83 @@ impl LurePlant {
         }
     }
 
-    fn rk_step(&mut self, h: f64) {
+    /// The state derivative at the current state, into the Runge-Kutta first stage.
+    fn slope(&mut self) {
         let lin = &mut self.linear;
         let (a, bu, channels, vu) = (&lin.a, &lin.bu, &self.compiled, &self.vu);
         let sparse_a = self.sparse_a.as_ref();
-        lin.rk.step(&mut lin.x, h, |z, dz| {
+        lin.rk.slope(&lin.x, |z, dz| {
             lure_derivative(a, sparse_a, bu, channels, vu, z, dz);
         });
     }
 
+    /// One Runge-Kutta step of `h` from the state whose [`slope`](Self::slope) was taken.
+    fn rk_step(&mut self, h: f64) {
+        let lin = &mut self.linear;
+        let (a, bu, channels, vu) = (&lin.a, &lin.bu, &self.compiled, &self.vu);
+        let sparse_a = self.sparse_a.as_ref();
+        lin.rk.step_from_slope(&mut lin.x, h, |z, dz| {
+            lure_derivative(a, sparse_a, bu, channels, vu, z, dz);
+        });
+    }
+
+    /// How far to step, at most `left`: up to the first kink that the channels' signals,
+    /// extrapolated along the slope, would cross (kinks within a sliver of the start stay
+    /// in the step).
+    fn predicted_step(&self, left: f64, sliver: f64) -> f64 {
+        let slope = &self.linear.rk.k1;
+        let mut tau: f64 = 1.0;
+        for &i in &self.kinked {
+            let ch = &self.compiled[i];
+            let (v, piece) = (self.v_before[i], self.before[i]);
+            let end = v + left * ch.state_weights.dot(slope);
+            let to = ch.nonlinearity.piece(end);
+            if to != piece {
+                let t = (ch.nonlinearity.kink(piece, to) - v) / (end - v);
+                if t * left > sliver {
+                    tau = tau.min(t);
+                }
+            }
+        }
+        if (1.0 - tau) * left <= sliver {
+            left
+        } else {
+            tau * left
+        }
+    }
+
     /// Advance by `h` from a state whose signals are in `v_before` / `before` (and leave the
-    /// new state's there). A step over which some channel's signal crosses a kink (where
-    /// Runge-Kutta loses its order) is redone up to the kink, located by linear
-    /// interpolation of the signal, and continued from there; after `MAX_EVENTS` kinks the
-    /// rest is stepped in `KINK_REFINEMENT` pieces.
+    /// new state's there). Runge-Kutta loses its order over a kink, so each step ends at the
+    /// first kink the signals are predicted to cross; a step that crosses one anyway (away
+    /// from its ends) is redone up to it, located by linear interpolation of the signal.
+    /// After `MAX_EVENTS` steps the rest is stepped in `KINK_REFINEMENT` pieces.
     fn substep(&mut self, h: f64) {
+        let sliver = SLIVER * h;
         let mut left = h;
         for _ in 0..MAX_EVENTS {
             self.start.copy_from_slice(&self.linear.x);
+            self.slope();
+            let trial = self.predicted_step(left, sliver);
+            self.rk_step(trial);
             let (vb, pb) = (take(&mut self.v_before), take(&mut self.before));
-            self.rk_step(left);
             let (mut va, mut pa) = (take(&mut self.v_after), take(&mut self.after));
             self.signals(&self.linear.x, &mut va, &mut pa);
             let mut tau: f64 = 1.0;
-            for (i, ch) in self.compiled.iter().enumerate() {
+            for &i in &self.kinked {
                 if pb[i] != pa[i] {
-                    let kink = ch.nonlinearity.kink(pb[i], pa[i]);
+                    let kink = self.compiled[i].nonlinearity.kink(pb[i], pa[i]);
                     tau = tau.min(((kink - vb[i]) / (va[i] - vb[i])).clamp(0.0, 1.0));
                 }
             }
-            let crossed = pb != pa;
-            let to_kink = (tau * left).max(MIN_EVENT_STEP * h);
-            if !crossed || to_kink >= left {
-                // Kept (a kink in the last sliver stays in the step): the end's signals
-                // are the next start's.
+            let to_kink = tau * trial;
+            if to_kink <= sliver || trial - to_kink <= sliver {
+                // Kept: the end's signals are the next start's.
                 (self.v_before, self.before, self.v_after, self.after) = (va, pa, vb, pb);
-                return;
+                if trial >= left {
+                    return;
+                }
+                left -= trial;
+                continue;
             }
             (self.v_after, self.after) = (va, pa);
             self.linear.x.copy_from_slice(&self.start);
@@ -292,6 +340,7 @@ impl LurePlant {
         }
         let piece = left / KINK_REFINEMENT as f64;
         for _ in 0..KINK_REFINEMENT {
+            self.slope();
             self.rk_step(piece);
         }
         let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));

@@ -79,7 +79,7 @@ impl Nonlinearity {
         match self {
             Nonlinearity::Polynomial(_) => 0,
             Nonlinearity::PiecewiseLinear { breakpoints, .. } => {
-                breakpoints.iter().take_while(|b| v > **b).count()
+                breakpoints.iter().map(|b| usize::from(v > *b)).sum()
             }
             Nonlinearity::Saturation { lower, upper } | Nonlinearity::DeadZone { lower, upper } => {
                 usize::from(v > *lower) + usize::from(v > *upper)
@@ -114,19 +114,16 @@ impl Nonlinearity {
                 slopes,
                 value_at_first,
             } => {
-                let b0 = breakpoints[0];
-                if v <= b0 {
-                    return value_at_first + slopes[0] * (v - b0);
+                // Branch-free (a damper's signal changes piece every few samples): each piece
+                // adds its slope times the length of the path from `b0` to `v` inside it.
+                let (first, last) = (breakpoints[0], breakpoints[breakpoints.len() - 1]);
+                let mut value = value_at_first
+                    + slopes[0] * (v - first).min(0.0)
+                    + slopes[slopes.len() - 1] * (v - last).max(0.0);
+                for (w, s) in breakpoints.windows(2).zip(&slopes[1..]) {
+                    value += s * (v - w[0]).max(0.0).min(w[1] - w[0]);
                 }
-                let mut value = *value_at_first;
-                for (i, w) in breakpoints.windows(2).enumerate() {
-                    if v <= w[1] {
-                        return value + slopes[i + 1] * (v - w[0]);
-                    }
-                    value += slopes[i + 1] * (w[1] - w[0]);
-                }
-                let last = breakpoints[breakpoints.len() - 1];
-                value + slopes[slopes.len() - 1] * (v - last)
+                value
             }
             Nonlinearity::Saturation { lower, upper } => v.clamp(*lower, *upper),
             Nonlinearity::DeadZone { lower, upper } => {

@@ -116,7 +116,8 @@ impl Plant for ContinuousStateSpace {
 /// Scratch for one classic fourth-order Runge-Kutta step, so stepping never allocates.
 #[derive(Debug, Clone)]
 pub(crate) struct Rk4 {
-    k1: Vec<f64>,
+    /// The first stage: the derivative at the step's start.
+    pub(crate) k1: Vec<f64>,
     k2: Vec<f64>,
     k3: Vec<f64>,
     k4: Vec<f64>,
@@ -137,8 +138,26 @@ impl Rk4 {
     /// Advance `z` by `h` under `ż = f(z)`.
     #[inline]
     pub(crate) fn step(&mut self, z: &mut [f64], h: f64, mut f: impl FnMut(&[f64], &mut [f64])) {
-        let half = 0.5 * h;
         f(z, &mut self.k1);
+        self.step_from_slope(z, h, f);
+    }
+
+    /// `f(z)` into the first stage, for [`step_from_slope`](Self::step_from_slope).
+    #[inline]
+    pub(crate) fn slope(&mut self, z: &[f64], mut f: impl FnMut(&[f64], &mut [f64])) {
+        f(z, &mut self.k1);
+    }
+
+    /// [`step`](Self::step) with the first stage already holding `f(z)`: steps of several
+    /// lengths from one state share it.
+    #[inline]
+    pub(crate) fn step_from_slope(
+        &mut self,
+        z: &mut [f64],
+        h: f64,
+        mut f: impl FnMut(&[f64], &mut [f64]),
+    ) {
+        let half = 0.5 * h;
         for i in 0..z.len() {
             self.tmp[i] = z[i] + half * self.k1[i];
         }
