@@ -72,7 +72,8 @@ def test_the_block_adjoint_is_the_literal_pulse_train_pass(bank, wrap):
 def test_literal_and_fast_pt_passes_agree_over_many_blocks(bank):
     model, u, e = bank
     target = np.ones((u.shape[0], 3))
-    fast, literal = dfid.PTFxLMS(model), dfid.PTFxLMS(model, fast=False)
+    # The literal loop takes one step per path; so must the FFT pass it is checked against.
+    fast, literal = dfid.PTFxLMS(model, step="svd"), dfid.PTFxLMS(model, fast=False)
     fast.start(target, FS)
     literal.start(target, FS)
     a, b = fast.pass_(u, e), literal.pass_(u, e)

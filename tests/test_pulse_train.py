@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import dfid
-from dfid import FirModel, ParameterError, benches, ident
+from dfid import FirModel, ParameterError, benches, ident, signals
 from dfid.methods import online_pass
 from dfid.methods.base import gradient_step
 from dfid.operator import ModelOperator
@@ -80,6 +80,48 @@ def test_default_step_is_half_the_stability_limit(mimo):
     np.testing.assert_allclose(eq61, 2 / (energy * 50.0))
     with pytest.raises(ParameterError, match="step rule"):
         gradient_step(op, None, 0.5, "thesis", 50.0)
+
+
+def test_the_default_step_is_per_line_on_mimo_models_only(mimo):
+    model = mimo[0]
+    siso = FirModel(model.taps[:1, :1], FS)
+    assert dfid.PTFxLMS(siso).rule == "svd"  # the thesis's kind of step
+    assert dfid.PTFxLMS(model).rule == "line"
+    assert dfid.PTFxLMS(model, fast=False).rule == "svd"  # the literal loop's
+    with pytest.raises(ParameterError, match="per-line step needs the FFT pass"):
+        dfid.PTFxLMS(model, step="line", fast=False)
+    with pytest.raises(ParameterError, match="step must be"):
+        dfid.PTFxLMS(model, step="per-line")
+
+
+def test_the_per_line_step_is_the_svd_step_when_the_model_is_flat():
+    # One tap: the same gain matrix on every line, so every line gets λmax's step.
+    taps = np.zeros((3, 2, 8))
+    taps[:, :, 1] = np.random.default_rng(2).standard_normal((3, 2))
+    model = FirModel(taps, FS)
+    rng = np.random.default_rng(3)
+    drive, error = rng.standard_normal((5000, 2)), rng.standard_normal((5000, 3))
+    steps = []
+    for rule in ("line", "svd"):
+        pt = dfid.PTFxLMS(model, step=rule, band="whole", output_weights=None)
+        pt.start(np.ones((5000, 3)), FS)
+        steps.append(pt.pass_(drive, error) - drive)
+    # The svd step's λmax bound carries 1 % of margin; the line step's floor adds 1e-3 λmax.
+    np.testing.assert_allclose(steps[0], steps[1] * 1.01 / (1 + 1.01e-3), rtol=1e-9, atol=1e-12)
+
+
+def test_the_per_line_step_reaches_the_lines_the_largest_one_starved():
+    rig = benches.random_mimo(6, 6, 12, seed=4, fs=256.0)
+    x = signals.white_pink_noise(60.0, rig.fs, f1=0.5, f2=100.0, channels=6, seed=1)
+    model = ident.lstsq(x, rig.run(x), 256, fs=rig.fs)
+    truth = signals.white_pink_noise(100.0, rig.fs, f1=0.5, f2=100.0, channels=6, seed=6)
+    target = rig.run(truth)
+    worst = {}
+    for rule in ("svd", "line"):
+        r = dfid.replicate(rig, target, dfid.PTFxLMS(model, step=rule), iterations=31)
+        assert r.accepted.all()
+        worst[rule] = r.nee_db[-1].max()
+    assert worst["svd"] > -10 and worst["line"] < -25, worst
 
 
 @pytest.fixture(scope="module")

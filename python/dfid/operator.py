@@ -24,6 +24,19 @@ from .models import FirModel
 __all__ = ["ModelOperator", "symbol"]
 
 
+def line_block(n_taps: int, samples: int) -> int:
+    """The block length of a per-line operator (a :class:`~dfid.convolution.
+    WindowedCirculant`) for a model of ``n_taps``: about 16 model lengths, a power of two,
+    at least 1024 and no longer than the record (rounded up to even).
+
+    Parameters
+    ----------
+    n_taps : int
+    samples : int
+    """
+    return min(max(1024, 1 << int(np.ceil(np.log2(16 * n_taps)))), 2 * -(-samples // 2))
+
+
 def symbol(taps: np.ndarray, size: int) -> np.ndarray:
     """The model's frequency response on ``size // 2 + 1`` lines of a ``size``-point grid.
 

@@ -9,7 +9,7 @@ from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
 from ..ident import lstsq_taps
 from ..models import FirModel
-from ..operator import ModelOperator, symbol
+from ..operator import ModelOperator, line_block, symbol
 from .base import checked_model, input_scale, output_weights
 
 __all__ = ["NewtonILC"]
@@ -165,7 +165,7 @@ class NewtonILC:
         self.lam = self.regularization * lam_max
         # Preconditioner: (GᴴG + λI)⁻¹ per line, as a windowed block circulant of ~16 model
         # lengths (symmetric positive definite whatever the record).
-        size = min(max(1024, 1 << int(np.ceil(np.log2(16 * model.n_taps)))), 2 * -(-k // 2))
+        size = line_block(model.n_taps, k)
         g = symbol(model.taps, size)
         normal = np.einsum("fnm,fnk->fmk", g.conj(), g)
         floor = max(self.lam, 1e-12 * lam_max)

@@ -8,9 +8,10 @@ import scipy.signal
 
 from .. import _core
 from .._arrays import as_signal, positive_float, positive_int, unit_interval
+from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError, ShapeError
 from ..models import FirModel
-from ..operator import ModelOperator
+from ..operator import ModelOperator, line_block, symbol
 from ..plants import Plant
 from ..progress import ProgressBar
 from .base import checked_model, gradient_step, input_scale, output_weights
@@ -80,6 +81,11 @@ def fast_eb_stops(deltas: list[float], c: float) -> bool:
     return bool(abs(m_s) < c * abs(m_i))
 
 
+#: The per-line step's floor under ``σmax(Ĝ(f))²``, relative to λmax: lines the model
+#: transmits 30 dB below its strongest take at most 10³ times the strongest line's step.
+LINE_FLOOR = 1e-3
+
+
 class PTFxLMS:
     """Pulse-train Fx-LMS (eq 4.10; MIMO with a step per path, 6.2).
 
@@ -95,11 +101,20 @@ class PTFxLMS:
     mu : float or array_like, shape (N, M), optional
         Step. Default from ``step``.
     safety : float
-        With ``step="svd"``, the fraction of the stability limit ``2 / λmax(ĜᵀĜ)``, in
-        (0, 1].
-    step : {"svd", "eq6.1"}
-        The default step rule; see :func:`dfid.methods.base.gradient_step`. The thesis's
-        eq 6.1 is available but fragile, hence not the default.
+        The fraction of the stability limit the default step takes, in (0, 1]: of
+        ``2 / λmax(ĜᵀĜ)`` with ``step="svd"``, of ``2 / σmax(Ĝ(f))²`` on each line with
+        ``step="line"``.
+    step : {"auto", "svd", "line", "eq6.1"}
+        The default step rule. ``"svd"``: one step from the model's largest singular value,
+        ``safety · 2 / λmax(ĜᵀĜ)`` (see :func:`dfid.methods.base.gradient_step`), the
+        thesis's kind of step. ``"line"``: a step per frequency line,
+        ``safety · 2 / (σmax(Ĝ(f))² + 10⁻³ λmax)``, applied to each gradient as a windowed
+        block circulant (:class:`dfid.convolution.WindowedCirculant`, symmetric positive
+        definite, so still a descent direction): the lines where the model is weak are no
+        longer starved by the one where it is strongest. ``"auto"`` (the default) is
+        ``"line"`` on a MIMO model and ``"svd"`` on a SISO one (and with ``fast=False``,
+        whose literal loop takes one step per path). The thesis's eq 6.1
+        (``"eq6.1"``) is available but fragile.
     fos : float
         Factor of safety of eq 6.1.
     wrap : bool
@@ -135,7 +150,7 @@ class PTFxLMS:
         mu: float | np.ndarray | None = None,
         *,
         safety: float = 0.5,
-        step: str = "svd",
+        step: str = "auto",
         fos: float = 50.0,
         wrap: bool = False,
         fast: bool = True,
@@ -155,8 +170,13 @@ class PTFxLMS:
         self.edge: float | None = None
         self.scale_inputs = bool(scale_inputs)
         self.safety = unit_interval(safety, "safety")
-        if step not in ("svd", "eq6.1"):
-            raise ParameterError(f"step must be 'svd' or 'eq6.1', got {step!r}")
+        if step not in ("auto", "svd", "line", "eq6.1"):
+            raise ParameterError(f"step must be 'auto', 'svd', 'line' or 'eq6.1', got {step!r}")
+        mimo = self.model.n_inputs > 1 or self.model.n_outputs > 1
+        if step == "auto":
+            step = "line" if mimo and fast else "svd"
+        if step == "line" and not fast:
+            raise ParameterError("the per-line step needs the FFT pass (fast=True)")
         self.rule = step
         self.fos = fos
         self.wrap = bool(wrap)
@@ -164,6 +184,7 @@ class PTFxLMS:
         self.output_weights = output_weights
         self.mu: np.ndarray | None = None
         self.op: ModelOperator | None = None
+        self.per_line: WindowedCirculant | None = None
         self.history: list[dict] = []
 
     def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
@@ -182,7 +203,13 @@ class PTFxLMS:
         self.scale = input_scale(taps) if self.scale_inputs else np.ones(self.model.n_inputs)
         self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
         self.op = ModelOperator(self.weighted, d.shape[0], wrap=self.wrap)
-        self.mu = gradient_step(self.op, self._mu_given, self.safety, self.rule, self.fos)
+        self.per_line = None
+        if self.rule == "line" and self._mu_given is None:
+            self.mu = np.ones((self.model.n_outputs, self.model.n_inputs))
+            self.per_line = self._line_steps(d.shape[0])
+        else:
+            rule = "svd" if self.rule == "line" else self.rule
+            self.mu = gradient_step(self.op, self._mu_given, self.safety, rule, self.fos)
         self.edge = None
         if self.band is not None and self.fast:
             adapted = d if mask is None else d[np.asarray(mask, bool)]
@@ -193,6 +220,15 @@ class PTFxLMS:
                 if self._mu_given is None and self.rule == "svd":
                     self.mu = self.mu * (self.op.lambda_max() / self.op.lambda_max(edge))
         self.history = []
+
+    def _line_steps(self, samples: int) -> WindowedCirculant:
+        """``safety · 2 / (σmax(Ĝ(f))² + 10⁻³ λmax)`` per line, as an operator on drives."""
+        m = self.model.n_inputs
+        size = line_block(self.model.n_taps, samples)
+        g = symbol(self.weighted.taps, size)
+        largest = np.linalg.eigvalsh(np.einsum("fnm,fnk->fmk", g.conj(), g))[:, -1]
+        step = self.safety * 2.0 / (largest + LINE_FLOOR * self.op.lambda_max())
+        return WindowedCirculant(step[:, None, None] * np.eye(m), size)
 
     def pass_(self, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
         """One pass: the drive updated by the error it produced.
@@ -207,6 +243,8 @@ class PTFxLMS:
         v = drive / self.scale
         if self.fast:
             step = op.adjoint(error, weights=mu)
+            if self.per_line is not None:
+                step = self.per_line(step)
             if self.edge is not None:
                 step = scipy.signal.oaconvolve(step, self._lowpass[:, None], mode="same", axes=0)
             v = v + step
