@@ -172,3 +172,15 @@ def test_score_is_summary_and_acceptance_with_one_psd():
     assert acceptance == scored.acceptance(y)
     for key, value in scored.summary(y).items():
         np.testing.assert_array_equal(summary[key], value)
+
+
+@pytest.mark.parametrize(
+    ("k", "frame", "overlap"),
+    [(12_007, 1.0, 0.5), (5000, 0.25, 0.3), (999, 2.0, 0.5), (1001, 0.1, 0.5)],
+)
+def test_framed_sums_equal_the_direct_sums(k, frame, overlap):
+    # Hop sums for 50 % overlap, a cumulative sum otherwise: both must be the plain sums.
+    x = np.random.default_rng(k).standard_normal((k, 3))
+    starts, n = metrics._frames(k, 1000.0, frame, overlap)
+    direct = np.array([x[s : s + n].sum(axis=0) for s in starts])
+    np.testing.assert_allclose(metrics._framed_sums(x, starts, n), direct, rtol=1e-10, atol=1e-10)

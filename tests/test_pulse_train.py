@@ -7,6 +7,7 @@ import dfid
 from dfid import FirModel, ParameterError, benches, ident, signals
 from dfid.methods import online_pass
 from dfid.methods.base import gradient_step
+from dfid.methods.pulse_train import LINE_FLOOR
 from dfid.operator import ModelOperator
 
 from conftest import FS, random_fir
@@ -106,8 +107,28 @@ def test_the_per_line_step_is_the_svd_step_when_the_model_is_flat():
         pt = dfid.PTFxLMS(model, step=rule, band="whole", output_weights=None)
         pt.start(np.ones((5000, 3)), FS)
         steps.append(pt.pass_(drive, error) - drive)
-    # The svd step's λmax bound carries 1 % of margin; the line step's floor adds 1e-3 λmax.
-    np.testing.assert_allclose(steps[0], steps[1] * 1.01 / (1 + 1.01e-3), rtol=1e-9, atol=1e-12)
+    # The svd step's λmax bound carries 1 % of margin; the line step's floor adds to σmax².
+    ratio = 1.01 / (1 + 1.01 * LINE_FLOOR)
+    np.testing.assert_allclose(steps[0], steps[1] * ratio, rtol=1e-9, atol=1e-12)
+
+
+def test_the_per_line_step_keeps_the_whole_band_step_where_the_target_has_nothing():
+    # A flat model (σmax = 1 on every line) and a 30 Hz sine target: the lines at 30 Hz get
+    # the per-line step, those far from it the whole-band one.
+    taps = np.zeros((2, 2, 64))
+    taps[:, :, 1] = np.eye(2)
+    model = FirModel(taps, FS)
+    target = np.zeros((8000, 2))
+    t = np.arange(8000) / FS
+    target[:, 0] = np.sin(2 * np.pi * 30 * t)
+    pt = dfid.PTFxLMS(model, step="line", band="whole", output_weights=None)
+    pt.start(target, FS)
+    spectrum = pt.per_line.spectrum[:, 0, 0].real
+    freqs = np.fft.rfftfreq(pt.per_line.size, 1 / FS)
+    lam = pt.op.lambda_max()
+    on = np.abs(freqs - 30) < 1
+    np.testing.assert_allclose(spectrum[on], 1.0 / (1.0 + LINE_FLOOR * lam), rtol=1e-9)
+    np.testing.assert_allclose(spectrum[freqs > 100], 1.0 / lam, rtol=1e-12)
 
 
 def test_the_per_line_step_reaches_the_lines_the_largest_one_starved():

@@ -292,7 +292,16 @@ def _frames(k: int, fs: float, frame: float, overlap: float) -> tuple[np.ndarray
 
 
 def _framed_sums(x: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
-    """``Σ x`` over each frame, ``(frames, channels)``, from one cumulative sum."""
+    """``Σ x`` over each frame, ``(frames, channels)``. Frames a whole number of hops long
+    (50 % overlap) add up sums over hops, each a contiguous reduction; others come from one
+    cumulative sum (a strided scan, several times slower on a long record)."""
+    hop = int(starts[1] - starts[0]) if starts.size > 1 else n
+    if starts[0] == 0 and n % hop == 0:
+        blocks = x[: (starts.size - 1) * hop + n].reshape(-1, hop, x.shape[1]).sum(axis=1)
+        c = np.zeros((blocks.shape[0] + 1, x.shape[1]))
+        np.cumsum(blocks, axis=0, out=c[1:])
+        first = np.arange(starts.size)
+        return c[first + n // hop] - c[first]
     c = np.zeros((x.shape[0] + 1, x.shape[1]))
     np.cumsum(x, axis=0, out=c[1:])
     return c[starts + n] - c[starts]
@@ -404,8 +413,10 @@ def srs(
     if kind not in SRS_KINDS:
         raise ParameterError(f"kind must be one of {', '.join(SRS_KINDS)}, got {kind!r}")
     out = np.empty((f.size, u.shape[1]))
-    for c in range(u.shape[1]):
-        pp, pn, rp, rn = _core.srs_peaks(np.ascontiguousarray(u[:, c]), fs, f, float(q))
+    peaks = threads.map_channels(
+        lambda c: _core.srs_peaks(np.ascontiguousarray(u[:, c]), fs, f, float(q)), u.shape[1]
+    )
+    for c, (pp, pn, rp, rn) in enumerate(peaks):
         out[:, c] = {
             "maximax": np.maximum.reduce([pp, -pn, rp, -rn]),
             "positive": np.maximum(pp, rp),
@@ -670,7 +681,9 @@ def pseudo_damage(signal: object, exponent: float = 5.0) -> np.ndarray:
     x = as_signal(signal, "signal")
     m = positive_float(exponent, "exponent")
     return np.array(
-        [_core.rainflow_damage(np.ascontiguousarray(x[:, c]), m) for c in range(x.shape[1])]
+        threads.map_channels(
+            lambda c: _core.rainflow_damage(np.ascontiguousarray(x[:, c]), m), x.shape[1]
+        )
     )
 
 

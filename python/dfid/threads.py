@@ -4,12 +4,14 @@ dfid's products are many small BLAS calls (a few inputs by a few outputs per fre
 between FFTs. An OpenBLAS pool that spins a thread per core on each of them oversubscribes
 the cores and costs up to 14× on two cores, so BLAS runs on one thread inside every dfid
 product (:func:`blas_limit`), and the batched FFTs, which split cleanly, use the cores
-(:func:`fft_workers`). The Rust core is single-threaded. ``DFID_THREADS`` caps both; a
-worker of a parallel sweep sets it to 1.
+(:func:`fft_workers`). The Rust core is single-threaded; per-channel Rust calls (SRS,
+rainflow) run on the cores side by side (:func:`map_channels`). ``DFID_THREADS`` caps all
+of them; a worker of a parallel sweep sets it to 1.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import functools
 import os
@@ -19,7 +21,14 @@ from typing import TypeVar
 
 _T = TypeVar("_T")
 
-__all__ = ["blas_limit", "cores", "fft_workers", "interruptible", "one_blas_thread"]
+__all__ = [
+    "blas_limit",
+    "cores",
+    "fft_workers",
+    "interruptible",
+    "map_channels",
+    "one_blas_thread",
+]
 
 _controller = None
 
@@ -39,6 +48,23 @@ def cores() -> int:
 def fft_workers() -> int:
     """Threads for scipy.fft's batched transforms."""
     return cores()
+
+
+def map_channels(fn: Callable[[int], _T], count: int) -> list[_T]:
+    """``[fn(0), ..., fn(count - 1)]``, on up to :func:`cores` threads: for compiled calls
+    that release the GIL, one per channel.
+
+    Parameters
+    ----------
+    fn : callable
+        Takes the channel index.
+    count : int
+    """
+    workers = min(cores(), count)
+    if workers <= 1:
+        return [fn(c) for c in range(count)]
+    with concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="dfid") as pool:
+        return list(pool.map(fn, range(count)))
 
 
 @contextlib.contextmanager

@@ -10,6 +10,7 @@ from .. import _core
 from .._arrays import as_signal, positive_float, positive_int, unit_interval
 from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError, ShapeError
+from ..metrics import welch
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from ..plants import Plant
@@ -82,8 +83,23 @@ def fast_eb_stops(deltas: list[float], c: float) -> bool:
 
 
 #: The per-line step's floor under ``σmax(Ĝ(f))²``, relative to λmax: lines the model
-#: transmits 30 dB below its strongest take at most 10³ times the strongest line's step.
-LINE_FLOOR = 1e-3
+#: transmits 20 dB below its strongest take at most 10² times the strongest line's step.
+LINE_FLOOR = 1e-2
+#: Lines whose target power is below this share of the target's strongest line keep the
+#: whole-band step: where the target asks for nothing a larger step only amplifies the
+#: model's errors (and a target's onset, which is broadband).
+LINE_TARGET_SHARE = 1e-4
+
+
+def _target_lines(target: np.ndarray, size: int, fs: float) -> np.ndarray:
+    """The target's power on the ``size // 2 + 1`` lines, summed over outputs, relative to
+    its largest line."""
+    if target.shape[0] >= size:
+        power = welch(target, fs, size)[1].sum(axis=1)
+    else:
+        power = np.sum(np.abs(np.fft.rfft(target, n=size, axis=0)) ** 2, axis=1)
+    top = power.max()
+    return power / top if top > 0 else np.ones_like(power)
 
 
 class PTFxLMS:
@@ -108,7 +124,8 @@ class PTFxLMS:
         The default step rule. ``"svd"``: one step from the model's largest singular value,
         ``safety · 2 / λmax(ĜᵀĜ)`` (see :func:`dfid.methods.base.gradient_step`), the
         thesis's kind of step. ``"line"``: a step per frequency line,
-        ``safety · 2 / (σmax(Ĝ(f))² + 10⁻³ λmax)``, applied to each gradient as a windowed
+        ``safety · 2 / (σmax(Ĝ(f))² + 10⁻² λmax)`` where the target has energy (the
+        whole-band step elsewhere), applied to each gradient as a windowed
         block circulant (:class:`dfid.convolution.WindowedCirculant`, symmetric positive
         definite, so still a descent direction): the lines where the model is weak are no
         longer starved by the one where it is strongest. ``"auto"`` (the default) is
@@ -206,7 +223,8 @@ class PTFxLMS:
         self.per_line = None
         if self.rule == "line" and self._mu_given is None:
             self.mu = np.ones((self.model.n_outputs, self.model.n_inputs))
-            self.per_line = self._line_steps(d.shape[0])
+            adapted = d if mask is None else d[np.asarray(mask, bool)]
+            self.per_line = self._line_steps(d.shape[0], adapted * self.weights, fs)
         else:
             rule = "svd" if self.rule == "line" else self.rule
             self.mu = gradient_step(self.op, self._mu_given, self.safety, rule, self.fos)
@@ -221,13 +239,18 @@ class PTFxLMS:
                     self.mu = self.mu * (self.op.lambda_max() / self.op.lambda_max(edge))
         self.history = []
 
-    def _line_steps(self, samples: int) -> WindowedCirculant:
-        """``safety · 2 / (σmax(Ĝ(f))² + 10⁻³ λmax)`` per line, as an operator on drives."""
+    def _line_steps(self, samples: int, target: np.ndarray, fs: float) -> WindowedCirculant:
+        """``safety · 2 / (σmax(Ĝ(f))² + floor)`` on the lines that carry the target's
+        energy, the whole-band step ``safety · 2 / λmax`` on the others, as an operator on
+        drives."""
         m = self.model.n_inputs
         size = line_block(self.model.n_taps, samples)
         g = symbol(self.weighted.taps, size)
         largest = np.linalg.eigvalsh(np.einsum("fnm,fnk->fmk", g.conj(), g))[:, -1]
-        step = self.safety * 2.0 / (largest + LINE_FLOOR * self.op.lambda_max())
+        lam = self.op.lambda_max()
+        step = np.full(largest.shape, self.safety * 2.0 / lam)
+        carried = _target_lines(target, size, fs) >= LINE_TARGET_SHARE
+        step[carried] = self.safety * 2.0 / (largest[carried] + LINE_FLOOR * lam)
         return WindowedCirculant(step[:, None, None] * np.eye(m), size)
 
     def pass_(self, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
