@@ -78,7 +78,9 @@ impl Csr {
     }
 }
 
-/// A channel as the stepping uses it.
+/// A channel as the stepping uses it. Consecutive channels that inject alike (a damper and
+/// the bump stop beside it) add their φ first and inject the sum once: `injects` marks the
+/// last of such a run.
 #[derive(Debug, Clone)]
 struct Compiled {
     nonlinearity: Nonlinearity,
@@ -86,6 +88,8 @@ struct Compiled {
     state_weights: Sparse,
     state_injection: Sparse,
     output_injection: Sparse,
+    injects_state: bool,
+    injects_output: bool,
 }
 
 /// A [`ContinuousStateSpace`] closed through static nonlinear feedback channels.
@@ -99,6 +103,8 @@ pub struct LurePlant {
     kinked: Vec<usize>,
     /// `b_c · u` for the sample being integrated, one per channel.
     vu: Vec<f64>,
+    /// Whether `v_before` holds the signals at the current state (for `vu`).
+    signals_valid: bool,
     /// Scratch: the state at the start of a step, each channel's signal and piece there and
     /// at its end.
     start: Vec<f64>,
@@ -152,14 +158,28 @@ impl LurePlant {
         let kinked = (0..c)
             .filter(|&i| !matches!(channels[i].nonlinearity, Nonlinearity::Polynomial(_)))
             .collect();
+        let last_of_run = |i: usize, same: &dyn Fn(&FeedbackChannel, &FeedbackChannel) -> bool| {
+            i + 1 == c || !same(&channels[i], &channels[i + 1])
+        };
+        let injects: Vec<(bool, bool)> = (0..c)
+            .map(|i| {
+                (
+                    last_of_run(i, &|a, b| a.state_injection == b.state_injection),
+                    last_of_run(i, &|a, b| a.output_injection == b.output_injection),
+                )
+            })
+            .collect();
         let compiled = channels
             .into_iter()
-            .map(|ch| Compiled {
+            .zip(injects)
+            .map(|(ch, (injects_state, injects_output))| Compiled {
                 input_weights: Sparse::of(&ch.input_weights),
                 state_weights: Sparse::of(&ch.state_weights),
                 state_injection: Sparse::of(&ch.state_injection),
                 output_injection: Sparse::of(&ch.output_injection),
                 nonlinearity: ch.nonlinearity,
+                injects_state,
+                injects_output,
             })
             .collect();
         Ok(Self {
@@ -169,6 +189,7 @@ impl LurePlant {
             start: vec![0.0; linear.n_states],
             linear,
             vu: vec![0.0; c],
+            signals_valid: false,
             v_before: vec![0.0; c],
             v_after: vec![0.0; c],
             before: vec![0; c],
@@ -198,9 +219,13 @@ fn lure_derivative(
         }
         None => linear_derivative(a, bu, z, dz),
     }
+    let mut phi = 0.0;
     for (ch, vu_c) in channels.iter().zip(vu) {
-        let phi = ch.nonlinearity.eval(ch.state_weights.dot(z) + vu_c);
-        ch.state_injection.add_scaled(dz, phi);
+        phi += ch.nonlinearity.eval(ch.state_weights.dot(z) + vu_c);
+        if ch.injects_state {
+            ch.state_injection.add_scaled(dz, phi);
+            phi = 0.0;
+        }
     }
 }
 
@@ -218,28 +243,51 @@ impl Plant for LurePlant {
         &self.linear.x
     }
     fn set_state(&mut self, x: &[f64]) -> Result<()> {
+        self.signals_valid = false;
         self.linear.set_state(x)
     }
     fn reset(&mut self) {
+        self.signals_valid = false;
         self.linear.reset();
     }
     fn step_unchecked(&mut self, u: &[f64], y: &mut [f64]) {
-        for (ch, vu_c) in self.compiled.iter().zip(self.vu.iter_mut()) {
-            *vu_c = ch.input_weights.dot(u);
+        // The channels' signals at the sample's start serve the output and the first substep:
+        // the last step left `a_c · z + b_c · u` of the previous input, so only `b_c · u`
+        // changes (unless the state was set since).
+        let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));
+        let fresh = take(&mut self.signals_valid);
+        for (((ch, vu_c), v_c), p) in self
+            .compiled
+            .iter()
+            .zip(self.vu.iter_mut())
+            .zip(vb.iter_mut())
+            .zip(pb.iter_mut())
+        {
+            let new = ch.input_weights.dot(u);
+            if fresh {
+                *v_c += new - *vu_c;
+                *p = ch.nonlinearity.piece(*v_c);
+            }
+            *vu_c = new;
+        }
+        if !fresh {
+            self.signals(&self.linear.x, &mut vb, &mut pb);
         }
         self.linear.output(u, y);
-        // The channels' signals at the sample's start serve the output and the first substep.
-        let (mut vb, mut pb) = (take(&mut self.v_before), take(&mut self.before));
-        self.signals(&self.linear.x, &mut vb, &mut pb);
+        let mut phi = 0.0;
         for (ch, v_c) in self.compiled.iter().zip(&vb) {
-            ch.output_injection
-                .add_scaled(y, ch.nonlinearity.eval(*v_c));
+            phi += ch.nonlinearity.eval(*v_c);
+            if ch.injects_output {
+                ch.output_injection.add_scaled(y, phi);
+                phi = 0.0;
+            }
         }
         (self.v_before, self.before) = (vb, pb);
         self.linear.hold(u);
         for _ in 0..self.linear.substeps {
             self.substep(self.linear.h);
         }
+        self.signals_valid = true;
     }
 }
 
@@ -444,10 +492,38 @@ mod tests {
         let u = [5.0, -0.5, 0.3];
         let y = simulate(&mut p, &u, &mut || false).unwrap();
         let lin = simulate(&mut linear_bench(), &u, &mut || false).unwrap();
-        // The state injection is zero, so the state is the linear plant's.
-        assert_eq!(y[0], lin[0] + 2.0);
-        assert_eq!(y[1], lin[1] - 1.0);
-        assert_eq!(y[2], lin[2] + 0.6);
+        // The state injection is zero, so the state is the linear plant's. (A sample's
+        // signal is the last one's updated by the change of input: exact to rounding.)
+        for (got, want) in y.iter().zip([lin[0] + 2.0, lin[1] - 1.0, lin[2] + 0.6]) {
+            assert!((got - want).abs() < 1e-15, "{got} vs {want}");
+        }
+    }
+
+    #[test]
+    fn a_state_set_between_records_is_stepped_as_from_scratch() {
+        // The signals carried from one sample to the next must not outlive a new state.
+        let channel = || FeedbackChannel {
+            state_weights: vec![1.0, 0.0],
+            input_weights: vec![1e-6],
+            nonlinearity: Nonlinearity::PiecewiseLinear {
+                breakpoints: vec![-0.01, 0.0, 0.01],
+                slopes: vec![5e4, 0.0, 1e4, 3e4],
+                value_at_first: -100.0,
+            },
+            state_injection: vec![0.0, -1.0 / 200.0],
+            output_injection: vec![0.0],
+        };
+        let x0 = [0.02, -0.3];
+        let mut used = LurePlant::new(linear_bench(), vec![channel()]).unwrap();
+        simulate(&mut used, &drive(500), &mut || false).unwrap();
+        used.set_state(&x0).unwrap();
+        let mut fresh = LurePlant::new(linear_bench(), vec![channel()]).unwrap();
+        fresh.set_state(&x0).unwrap();
+        let u = drive(700);
+        assert_eq!(
+            simulate(&mut used, &u, &mut || false).unwrap(),
+            simulate(&mut fresh, &u, &mut || false).unwrap()
+        );
     }
 
     #[test]

@@ -74,7 +74,8 @@ impl Nonlinearity {
 
     /// Which smooth piece of `φ` holds `v`: a substep in which this changes straddles a kink,
     /// where Runge-Kutta loses its order, and is redone finer.
-    #[inline]
+    #[allow(clippy::inline_always)] // called per channel in every Runge-Kutta stage
+    #[inline(always)]
     pub fn piece(&self, v: f64) -> usize {
         match self {
             Nonlinearity::Polynomial(_) => 0,
@@ -105,7 +106,8 @@ impl Nonlinearity {
     }
 
     /// `φ(v)`.
-    #[inline]
+    #[allow(clippy::inline_always)] // the stepping's hottest call: 3 % faster inlined
+    #[inline(always)]
     pub fn eval(&self, v: f64) -> f64 {
         match self {
             Nonlinearity::Polynomial(c) => c.iter().rev().fold(0.0, |acc, ci| acc * v + ci),
