@@ -60,22 +60,65 @@ struct Csr {
 }
 
 impl Csr {
-    /// `a` `(n, n)` row-major, when fewer than half its entries are non-zero.
-    fn of(a: &[f64], n: usize) -> Option<Self> {
+    /// `a` `(rows, cols)` row-major, when fewer than half its entries are non-zero.
+    fn of(a: &[f64], cols: usize) -> Option<Self> {
         let mut m = Csr {
             starts: vec![0],
             columns: Vec::new(),
             values: Vec::new(),
         };
-        for row in a.chunks(n) {
+        for row in a.chunks(cols) {
             for (j, w) in row.iter().enumerate().filter(|(_, w)| **w != 0.0) {
                 m.columns.push(j);
                 m.values.push(*w);
             }
             m.starts.push(m.columns.len());
         }
-        (2 * m.values.len() < n * n).then_some(m)
+        (2 * m.values.len() < a.len()).then_some(m)
     }
+
+    /// The rows, each an iterator of `(column, value)`.
+    #[inline]
+    fn rows(&self) -> impl Iterator<Item = impl Iterator<Item = (&usize, &f64)>> {
+        self.starts.windows(2).map(|b| {
+            self.columns[b[0]..b[1]]
+                .iter()
+                .zip(&self.values[b[0]..b[1]])
+        })
+    }
+
+    /// `out = M x`.
+    #[inline]
+    fn mul(&self, x: &[f64], out: &mut [f64]) {
+        for (o, row) in out.iter_mut().zip(self.rows()) {
+            *o = row.map(|(j, w)| w * x[*j]).sum();
+        }
+    }
+
+    /// `out = M x + add`.
+    #[inline]
+    fn mul_add(&self, x: &[f64], add: &[f64], out: &mut [f64]) {
+        for ((o, b), row) in out.iter_mut().zip(add).zip(self.rows()) {
+            *o = row.map(|(j, w)| w * x[*j]).sum::<f64>() + b;
+        }
+    }
+
+    /// `out += M x`.
+    #[inline]
+    fn add_mul(&self, x: &[f64], out: &mut [f64]) {
+        for (o, row) in out.iter_mut().zip(self.rows()) {
+            *o += row.map(|(j, w)| w * x[*j]).sum::<f64>();
+        }
+    }
+}
+
+/// The input and output matrices as the stepping uses them: sparse when most of them is
+/// zero (a vehicle's outputs read a few states each), else the linear part's own.
+#[derive(Debug, Clone)]
+struct SparseIo {
+    b: Csr,
+    c: Csr,
+    d: Csr,
 }
 
 /// A channel as the stepping uses it. Consecutive channels that inject alike (a damper and
@@ -92,6 +135,14 @@ struct Compiled {
     injects_output: bool,
 }
 
+fn sparse_io(linear: &ContinuousStateSpace) -> Option<SparseIo> {
+    Some(SparseIo {
+        b: Csr::of(&linear.b, linear.n_inputs)?,
+        c: Csr::of(&linear.c, linear.n_states)?,
+        d: Csr::of(&linear.d, linear.n_inputs)?,
+    })
+}
+
 /// A [`ContinuousStateSpace`] closed through static nonlinear feedback channels.
 #[derive(Debug, Clone)]
 pub struct LurePlant {
@@ -99,6 +150,7 @@ pub struct LurePlant {
     compiled: Vec<Compiled>,
     /// A as a sparse matrix when most of it is zero (a mechanical model's is).
     sparse_a: Option<Csr>,
+    sparse_io: Option<SparseIo>,
     /// The channels whose nonlinearity has kinks.
     kinked: Vec<usize>,
     /// `b_c · u` for the sample being integrated, one per channel.
@@ -186,6 +238,7 @@ impl LurePlant {
             compiled,
             kinked,
             sparse_a: Csr::of(&linear.a, linear.n_states),
+            sparse_io: sparse_io(&linear),
             start: vec![0.0; linear.n_states],
             linear,
             vu: vec![0.0; c],
@@ -210,13 +263,7 @@ fn lure_derivative(
     dz: &mut [f64],
 ) {
     match sparse_a {
-        Some(m) => {
-            for (i, (d, b)) in dz.iter_mut().zip(bu).enumerate() {
-                let (lo, hi) = (m.starts[i], m.starts[i + 1]);
-                let row = m.columns[lo..hi].iter().zip(&m.values[lo..hi]);
-                *d = row.map(|(j, w)| w * z[*j]).sum::<f64>() + b;
-            }
-        }
+        Some(m) => m.mul_add(z, bu, dz),
         None => linear_derivative(a, bu, z, dz),
     }
     let mut phi = 0.0;
@@ -273,7 +320,14 @@ impl Plant for LurePlant {
         if !fresh {
             self.signals(&self.linear.x, &mut vb, &mut pb);
         }
-        self.linear.output(u, y);
+        let lin = &mut self.linear;
+        match &self.sparse_io {
+            Some(io) => {
+                io.c.mul(&lin.x, y);
+                io.d.add_mul(u, y);
+            }
+            None => lin.output(u, y),
+        }
         let mut phi = 0.0;
         for (ch, v_c) in self.compiled.iter().zip(&vb) {
             phi += ch.nonlinearity.eval(*v_c);
@@ -283,7 +337,10 @@ impl Plant for LurePlant {
             }
         }
         (self.v_before, self.before) = (vb, pb);
-        self.linear.hold(u);
+        match &self.sparse_io {
+            Some(io) => io.b.mul(u, &mut self.linear.bu),
+            None => self.linear.hold(u),
+        }
         for _ in 0..self.linear.substeps {
             self.substep(self.linear.h);
         }
@@ -524,6 +581,34 @@ mod tests {
             simulate(&mut used, &u, &mut || false).unwrap(),
             simulate(&mut fresh, &u, &mut || false).unwrap()
         );
+    }
+
+    #[test]
+    fn sparse_input_and_output_matrices_give_the_dense_plant() {
+        // Two masses on springs, mostly-zero B, C and D: stepped through the sparse rows.
+        let a = [
+            0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -300.0, 100.0, -2.0, 0.0, 100.0, -200.0, 0.0,
+            -3.0,
+        ];
+        let b = [0.0, 0.0, 0.0, 0.0, 0.01, 0.0, 0.0, 0.02];
+        let c = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 2.0, 0.0, 0.0];
+        let d = [0.0, 0.0, 0.0, 0.0, 0.0, 0.5];
+        let linear = || ContinuousStateSpace::new(&a, &b, &c, &d, 4, 2, 3, 1e-3, 2).unwrap();
+        let zero = FeedbackChannel {
+            state_weights: vec![1.0, -1.0, 0.0, 0.0],
+            input_weights: vec![0.0, 0.0],
+            nonlinearity: Nonlinearity::Polynomial(vec![0.0]),
+            state_injection: vec![0.0; 4],
+            output_injection: vec![0.0; 3],
+        };
+        let mut lure = LurePlant::new(linear(), vec![zero]).unwrap();
+        assert!(lure.sparse_io.is_some());
+        let u: Vec<f64> = drive(1_200).iter().map(|v| v * 1e-3).collect();
+        let got = simulate(&mut lure, &u, &mut || false).unwrap();
+        let want = simulate(&mut linear(), &u, &mut || false).unwrap();
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-12 * w.abs().max(1e-3), "{g} vs {w}");
+        }
     }
 
     #[test]
