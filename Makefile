@@ -49,6 +49,7 @@ bench: venv
 	$(PY) benches/python/lms_compare.py
 	$(PY) benches/python/methods_compare.py
 	$(PY) benches/python/acoustic_compare.py
+	$(PY) benches/python/stepping.py
 	$(PY) benches/python/scale.py
 	$(PY) benches/python/robustness.py
 	cargo bench -p dfid-benches
