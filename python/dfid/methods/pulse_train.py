@@ -284,7 +284,8 @@ class PTFxLMS:
         response : ndarray, shape (samples, n_outputs)
         error : ndarray, shape (samples, n_outputs)
         """
-        self.history.append({"mu": float(_started(self)[1].max())})
+        # With the per-line step, mu is its gain (1 until relaxed): the steps are per line.
+        self.history.append({"mu": float(_started(self)[1].max()), "step": self.rule})
         return self.pass_(drive, error)
 
     def relax(self, factor: float) -> None:
