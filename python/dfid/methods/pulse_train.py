@@ -224,7 +224,7 @@ class PTFxLMS:
         if self.rule == "line" and self._mu_given is None:
             self.mu = np.ones((self.model.n_outputs, self.model.n_inputs))
             adapted = d if mask is None else d[np.asarray(mask, bool)]
-            self.per_line = self._line_steps(d.shape[0], adapted * self.weights, fs)
+            self.per_line = self._line_steps(self.op, adapted * self.weights, fs)
         else:
             rule = "svd" if self.rule == "line" else self.rule
             self.mu = gradient_step(self.op, self._mu_given, self.safety, rule, self.fos)
@@ -239,15 +239,15 @@ class PTFxLMS:
                     self.mu = self.mu * (self.op.lambda_max() / self.op.lambda_max(edge))
         self.history = []
 
-    def _line_steps(self, samples: int, target: np.ndarray, fs: float) -> WindowedCirculant:
+    def _line_steps(self, op: ModelOperator, target: np.ndarray, fs: float) -> WindowedCirculant:
         """``safety · 2 / (σmax(Ĝ(f))² + floor)`` on the lines that carry the target's
         energy, the whole-band step ``safety · 2 / λmax`` on the others, as an operator on
         drives."""
         m = self.model.n_inputs
-        size = line_block(self.model.n_taps, samples)
-        g = symbol(self.weighted.taps, size)
+        size = line_block(self.model.n_taps, op.samples)
+        g = symbol(op.model.taps, size)
         largest = np.linalg.eigvalsh(np.einsum("fnm,fnk->fmk", g.conj(), g))[:, -1]
-        lam = self.op.lambda_max()
+        lam = op.lambda_max()
         step = np.full(largest.shape, self.safety * 2.0 / lam)
         carried = _target_lines(target, size, fs) >= LINE_TARGET_SHARE
         step[carried] = self.safety * 2.0 / (largest[carried] + LINE_FLOOR * lam)
