@@ -112,8 +112,8 @@ impl Csr {
     }
 }
 
-/// The input and output matrices as the stepping uses them: sparse when most of them is
-/// zero (a vehicle's outputs read a few states each), else the linear part's own.
+/// B, C and D by sparse rows, used when each is mostly zero (a vehicle's outputs read a few
+/// states each); otherwise the linear part's dense products are.
 #[derive(Debug, Clone)]
 struct SparseIo {
     b: Csr,
@@ -122,8 +122,8 @@ struct SparseIo {
 }
 
 /// A channel as the stepping uses it. Consecutive channels that inject alike (a damper and
-/// the bump stop beside it) add their φ first and inject the sum once: `injects` marks the
-/// last of such a run.
+/// the bump stop beside it) add their φ first and inject the sum once: `injects_state` and
+/// `injects_output` mark the last of such a run.
 #[derive(Debug, Clone)]
 struct Compiled {
     nonlinearity: Nonlinearity,
