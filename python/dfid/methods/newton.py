@@ -211,8 +211,10 @@ class NewtonILC:
         With ``rhs = Ĝᵀe`` and ``energy = ‖e‖²`` the solve is an inexact Newton step: it
         also stops once the model predicts the error ``J(x) = ‖e - Ĝx‖² + λ‖x‖²`` (computed
         from the CG vectors, ``J = ‖e‖² - rhsᵀx - xᵀr``) at ``cg_reduction`` times ``‖e‖²``,
-        or when ``J`` moved by less than 0.1 % over the last five iterations (the rest of
-        the error is beyond the model's reach), whichever comes first.
+        or when ``J`` moved by less than 1 % over the last three iterations (the rest of
+        the error is beyond the model's reach: on the 7-post car the last four iterations
+        of the 0.1 %-over-five rule changed the predicted error by under 0.01 dB and the rig's by
+        nothing), whichever comes first.
 
         Parameters
         ----------
@@ -250,7 +252,7 @@ class NewtonILC:
             predicted.append((energy - float(np.vdot(b, x)) - float(np.vdot(x, r))) / energy)
             if predicted[-1] <= self.cg_reduction:
                 return True
-            return len(predicted) > 5 and predicted[-6] - predicted[-1] <= 1e-3 * predicted[-1]
+            return len(predicted) > 3 and predicted[-4] - predicted[-1] <= 1e-2 * predicted[-1]
 
         while not done():
             ap = self._normal(p)
