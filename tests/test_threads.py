@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 from threadpoolctl import threadpool_info
 
 from dfid import threads
@@ -51,3 +53,20 @@ def test_a_replication_is_the_same_on_one_blas_thread_and_on_many(tmp_path):
         )
         digests.add(out.stdout.strip())
     assert len(digests) == 1
+
+
+def test_channels_map_in_order_on_the_cores_and_serially_under_a_cap(monkeypatch):
+    seen = []
+
+    def work(c):
+        seen.append(threading.current_thread().name)
+        return c * c
+
+    assert threads.map_channels(work, 7) == [c * c for c in range(7)]
+    if threads.cores() > 1:
+        assert any(name.startswith("dfid") for name in seen)
+    monkeypatch.setenv("DFID_THREADS", "1")
+    seen.clear()
+    assert threads.map_channels(work, 5) == [0, 1, 4, 9, 16]
+    assert set(seen) == {threading.current_thread().name}  # no pool under the cap
+    assert threads.map_channels(work, 0) == []
