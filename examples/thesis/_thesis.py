@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+import dfid
 from dfid import FirModel, benches, ident
 from dfid.benches import SPRING, spring_identification_drive
 
@@ -46,9 +47,11 @@ def lstsq_model(rig) -> FirModel:
 
 
 def through_inverse(inverse: FirModel, delay: int, target: np.ndarray) -> np.ndarray:
-    """The drive a delayed inverse makes of the target: ``(Ĝ⁻¹ * d)[k + Δ]``."""
-    padded = np.vstack([target, np.zeros((delay, target.shape[1]))])
-    return inverse.simulate(padded)[delay:]
+    """The drive a delayed inverse makes of the target from a zero drive: time ILC's first
+    update at gain 1, ``(Ĝ⁻¹ * d)[k + Δ]``."""
+    ilc = dfid.TimeILC(inverse, delay, gain=1.0)
+    ilc.start(target, inverse.fs)
+    return ilc.update(np.zeros((target.shape[0], inverse.n_outputs)), target, target)
 
 
 def reduction_db(response: np.ndarray, target: np.ndarray) -> float:

@@ -16,10 +16,11 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-import scipy.signal as sps
 from _thesis import NAMES, bench
 
 import dfid
+from dfid import ident
+from dfid.metrics import welch
 
 MU = {"linear": 4e9, "piecewise_linear": 4.6e9, "mild_cubic": 4.4e9, "harsh_cubic": 4.6e9}
 
@@ -45,14 +46,13 @@ def main() -> None:
     )
     fs, nperseg = rig.fs, 4096
     pairs = list(zip(played[:-1], played[1:], strict=True))
-    du = np.concatenate([b[0] - a[0] for a, b in pairs])[:, 0]
-    dy = np.concatenate([b[1] - a[1] for a, b in pairs])[:, 0]
-    f, puy = sps.csd(du, dy, fs, nperseg=nperseg)
-    _, puu = sps.welch(du, fs, nperseg=nperseg)
-    tangent = puy / puu
+    du = np.concatenate([b[0] - a[0] for a, b in pairs])
+    dy = np.concatenate([b[1] - a[1] for a, b in pairs])
+    tangent_frf = ident.h1(du, dy, fs, nperseg=nperseg)
+    f, tangent = tangent_frf.freqs, tangent_frf.H[:, 0, 0]
     model_frf = model.frf(f)[:, 0, 0]
-    _, pee = sps.welch(target[:, 0] - played[-1][1][:, 0], fs, nperseg=nperseg)
-    _, pdd = sps.welch(target[:, 0], fs, nperseg=nperseg)
+    pee = welch(target - played[-1][1], fs, nperseg)[1][:, 0]
+    pdd = welch(target, fs, nperseg)[1][:, 0]
     lag = np.degrees(np.angle(tangent * np.conj(model_frf)))
     wrong = np.abs(lag) > 90
     band = f <= 20

@@ -221,16 +221,15 @@ class PTFxLMS:
         self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
         self.op = ModelOperator(self.weighted, d.shape[0], wrap=self.wrap)
         self.per_line = None
+        adapted = d if mask is None else d[np.asarray(mask, bool)]  # the samples adapted
         if self.rule == "line" and self._mu_given is None:
             self.mu = np.ones((self.model.n_outputs, self.model.n_inputs))
-            adapted = d if mask is None else d[np.asarray(mask, bool)]
             self.per_line = self._line_steps(self.op, adapted * self.weights, fs)
         else:
             rule = "svd" if self.rule == "line" else self.rule
             self.mu = gradient_step(self.op, self._mu_given, self.safety, rule, self.fos)
         self.edge = None
         if self.band is not None and self.fast:
-            adapted = d if mask is None else d[np.asarray(mask, bool)]
             edge = target_band_edge(adapted, fs) if self.band == "target" else float(self.band)
             if edge < 0.45 * fs:
                 self.edge = edge
