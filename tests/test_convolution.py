@@ -139,3 +139,21 @@ def test_products_work_in_a_few_blocks_of_memory(samples):
     tracemalloc.stop()
     signals = y.nbytes + u.nbytes  # the output and the adjoint's output
     assert peak - signals < 64 << 20, f"{(peak - signals) / 2**20:.0f} MiB beyond the signals"
+
+
+def test_one_filter_for_every_channel_equals_scipy_and_the_diagonal_bank():
+    import scipy.signal
+
+    from dfid.exceptions import ShapeError
+
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal((5000, 4))
+    h = rng.standard_normal(45)
+    got = BlockFir(h[:, None, None], 22, x.shape[0])(x)
+    want = scipy.signal.oaconvolve(x, h[:, None], mode="same", axes=0)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    step = rng.uniform(0.1, 2.0, 257)
+    alike = WindowedCirculant(step[:, None, None], 512)(x)
+    np.testing.assert_array_equal(alike, WindowedCirculant(step[:, None, None] * np.eye(4), 512)(x))
+    with pytest.raises(ShapeError):
+        WindowedCirculant(step[:, None, None] * np.eye(4), 512)(x[:, :3])

@@ -138,3 +138,15 @@ def test_welch_equals_scipy(nperseg):
     f_ref, p_ref = signal.welch(x, 500.0, nperseg=nperseg, axis=0)
     np.testing.assert_allclose(f, f_ref)
     np.testing.assert_allclose(p, p_ref, rtol=1e-10, atol=1e-14 * p_ref.max())
+
+
+def test_welch_takes_any_layout_and_channel_count(monkeypatch):
+    from scipy import signal
+
+    x = np.random.default_rng(6).standard_normal((3000, 7))
+    want = signal.welch(x, 100.0, nperseg=256, axis=0)[1]
+    for view in (x, np.asfortranarray(x), x[:, ::2], x[:, 3:4]):
+        ref = signal.welch(view, 100.0, nperseg=256, axis=0)[1]
+        np.testing.assert_allclose(metrics.welch(view, 100.0, 256)[1], ref, rtol=1e-10)
+    monkeypatch.setenv("DFID_THREADS", "1")  # one group of channels: the same spectra
+    np.testing.assert_allclose(metrics.welch(x, 100.0, 256)[1], want, rtol=1e-10)

@@ -70,3 +70,95 @@ def test_channels_map_in_order_on_the_cores_and_serially_under_a_cap(monkeypatch
     assert threads.map_channels(work, 5) == [0, 1, 4, 9, 16]
     assert set(seen) == {threading.current_thread().name}  # no pool under the cap
     assert threads.map_channels(work, 0) == []
+
+
+def test_alongside_splits_the_cores_and_hands_over_the_result_or_the_error(monkeypatch):
+    monkeypatch.setenv("DFID_THREADS", "2")
+    if threads.cores() < 2:
+        return  # one core: the deferred order is tested below
+    seen = {}
+
+    def job(x):
+        seen["job"] = (threading.current_thread().name, threads.cores())
+        return x + 1
+
+    with threads.alongside(job, 41) as done:
+        seen["block"] = threads.cores()
+    assert done.result() == 42
+    assert seen["job"] == ("dfid-alongside", 1) and seen["block"] == 1
+    assert threads.cores() == 2  # the share ends with the block
+
+    def fails():
+        raise ValueError("from the job")
+
+    with threads.alongside(fails) as done:
+        pass
+    try:
+        done.result()
+    except ValueError as exc:
+        assert "from the job" in str(exc)
+    else:
+        raise AssertionError("the job's error was lost")
+
+
+def test_alongside_on_one_core_runs_the_block_first(monkeypatch):
+    monkeypatch.setenv("DFID_THREADS", "1")
+    order = []
+    with threads.alongside(lambda: order.append("job") or 7) as done:
+        order.append("block")
+    assert done.result() == 7 == done.result()
+    assert order == ["block", "job"]  # and only once
+
+
+def test_a_replication_is_the_same_with_its_bookkeeping_alongside_or_after(monkeypatch):
+    """The callback (a session's writes and scores) runs while the method updates: same
+    drives, same runs seen, read-only arrays in both orders."""
+    import numpy as np
+
+    import dfid
+    from dfid import benches, ident
+
+    rig = benches.mild_cubic()
+    spec = benches.BENCHES["mild_cubic"]
+    drive = spec.drive(rig, 4.0, 7)
+    model = ident.lstsq(drive, rig.run(drive), 200, fs=rig.fs, ridge=spec.ridge)
+    target = benches.lap_target(rig, 3)[:4000]
+    results = {}
+    seen = []
+
+    def callback(run, info):
+        assert not info["drive"].flags.writeable and not info["response"].flags.writeable
+        seen.append((run, info["accepted"]))
+
+    for count in ("1", "2"):
+        monkeypatch.setenv("DFID_THREADS", count)
+
+        for method in (dfid.PTFxLMS(model), dfid.NewtonILC(model)):
+            r = dfid.replicate(rig, target, method, 4, callback=callback)
+            results.setdefault(method.name, []).append((r.drive, r.nee_db, list(seen)))
+            seen.clear()
+    for a, b in results.values():
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+        assert a[2] == b[2] and len(a[2]) == 4
+
+
+def test_a_method_that_writes_into_the_run_it_is_given_is_refused():
+    import numpy as np
+    import pytest
+
+    import dfid
+    from dfid import benches, ident
+
+    rig = benches.linear()
+    drive = np.random.default_rng(0).standard_normal((2000, 1))
+    model = ident.lstsq(drive, rig.run(drive), 100, fs=rig.fs)
+
+    class Scribbler(dfid.PTFxLMS):
+        def update(self, drive, response, error):
+            error *= 0.5  # would change what the session records alongside
+            return super().update(drive, response, error)
+
+    target = rig.run(np.random.default_rng(1).standard_normal((2000, 1)))
+    with pytest.raises(ValueError, match="read-only"):
+        dfid.replicate(rig, target, Scribbler(model), 3)

@@ -18,7 +18,7 @@ use dfid_core::plant::{
     Plant as CorePlant,
 };
 use dfid_core::pulse_train::PulseTrainFxLms;
-use dfid_core::{lstsq, rainflow, slew, srs, Error};
+use dfid_core::{lstsq, rainflow, slew, srs, welch, Error};
 use numpy::{
     PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArray3, PyUntypedArrayMethods,
@@ -229,6 +229,25 @@ fn srs_peaks<'py>(
         PyArray1::from_vec(py, p.residual_positive),
         PyArray1::from_vec(py, p.residual_negative),
     ))
+}
+
+/// Summed segment periodograms of the channels `first..last` of `x (K, C)`:
+/// `(last - first, n / 2 + 1)` (see `dfid_core::welch::segment_power`).
+#[pyfunction]
+fn welch_power<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    window: PyReadonlyArray1<'py, f64>,
+    step: usize,
+    first: usize,
+    last: usize,
+) -> PyResult<Arr2<'py>> {
+    let channels = x.shape()[1];
+    let (xs, w) = (slice("x", &x)?, slice("window", &window)?);
+    let p = py
+        .detach(|| welch::segment_power(xs, channels, w, step, first, last))
+        .map_err(CoreError)?;
+    matrix(py, p, last - first, w.len() / 2 + 1)
 }
 
 /// `Σ n S^m` over the rainflow cycles of one channel `x (K,)`.
@@ -536,6 +555,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rainflow_count, m)?)?;
     m.add_function(wrap_pyfunction!(rainflow_damage, m)?)?;
     m.add_function(wrap_pyfunction!(srs_peaks, m)?)?;
+    m.add_function(wrap_pyfunction!(welch_power, m)?)?;
     m.add_function(wrap_pyfunction!(limit_rate, m)?)?;
     m.add_function(wrap_pyfunction!(fxlms_inverse, m)?)?;
     m.add_function(wrap_pyfunction!(pt_batch_pass, m)?)?;

@@ -44,7 +44,8 @@ class BlockFir:
     Parameters
     ----------
     kernel : ndarray, shape (L, n_out, n_in)
-        ``kernel[j]`` maps input channels to output channels at delay ``j - shift``.
+        ``kernel[j]`` maps input channels to output channels at delay ``j - shift``. A
+        ``(L, 1, 1)`` kernel filters every channel of any input alike.
     shift : int
         Samples of look-ahead, in ``[0, L)``.
     samples : int
@@ -86,28 +87,36 @@ class BlockFir:
         Parameters
         ----------
         x : ndarray, shape (samples, n_in)
+            Any number of channels for a ``(L, 1, 1)`` kernel (``n_out`` is then theirs).
         wrap : bool
             Periodic input (circular over the record).
         """
-        if x.ndim != 2 or x.shape[1] != self.n_in:
+        alike = self.n_in == self.n_out == 1
+        if x.ndim != 2 or (x.shape[1] != self.n_in and not alike):
             raise ShapeError(f"input must be (samples, {self.n_in}), got shape {x.shape}")
-        k = x.shape[0]
+        k, n_out = x.shape[0], (x.shape[1] if alike else self.n_out)
         if wrap and self.length > k:
             raise ShapeError(f"a {self.length}-tap filter does not fit a {k}-sample period")
         blocks = -(-k // self.step)
         freq = self.spectrum.shape[0]
-        group = max(1, _GROUP_BYTES // (16 * freq * max(self.n_in, self.n_out)))
-        y = np.empty((k, self.n_out))
+        group = max(1, _GROUP_BYTES // (16 * freq * max(x.shape[1], n_out)))
+        y = np.empty((k, n_out))
         workers = threads.fft_workers()
+        line = self.spectrum[None, :, :, 0]  # (1, F, 1): one filter for every channel
         with threads.blas_limit():
             for first in range(0, blocks, group):
                 count = min(group, blocks - first)
                 X = scipy.fft.rfft(self._segments(x, first, count, wrap), axis=1, workers=workers)
-                # Per line: (n_out, n_in) @ (n_in, count).
-                Y = self.spectrum @ X.transpose(1, 2, 0)
-                out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
-                # (size, n_out, count): the last `step` samples of each block are valid.
-                valid = out[self.length - 1 :].transpose(2, 0, 1).reshape(-1, self.n_out)
+                if alike:
+                    X *= line
+                    out = scipy.fft.irfft(X, n=self.size, axis=1, workers=workers)
+                    valid = out[:, self.length - 1 :].reshape(-1, n_out)
+                else:
+                    # Per line: (n_out, n_in) @ (n_in, count).
+                    Y = self.spectrum @ X.transpose(1, 2, 0)
+                    out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
+                    # (size, n_out, count): the last `step` samples of each block are valid.
+                    valid = out[self.length - 1 :].transpose(2, 0, 1).reshape(-1, n_out)
                 t0 = first * self.step
                 n = min(count * self.step, k - t0)
                 y[t0 : t0 + n] = valid[:n]
@@ -127,7 +136,8 @@ class WindowedCirculant:
     Parameters
     ----------
     spectrum : ndarray, shape (size // 2 + 1, M, M), complex
-        ``C(f)`` on the ``size``-point grid.
+        ``C(f)`` on the ``size``-point grid; ``(size // 2 + 1, 1, 1)`` is ``c(f) I`` for
+        any number of channels.
     size : int
         Block length, even.
     """
@@ -148,7 +158,8 @@ class WindowedCirculant:
         x : ndarray, shape (samples, M)
         """
         k, m = x.shape
-        if m != self.channels:
+        alike = self.channels == 1
+        if m != self.channels and not alike:
             raise ShapeError(f"input must be (samples, {self.channels}), got shape {x.shape}")
         hop = self.size // 2
         starts = np.arange(-hop, k, hop)
@@ -164,9 +175,13 @@ class WindowedCirculant:
                 inside = ((idx >= 0) & (idx < k))[..., None]
                 seg = np.where(inside, x[np.clip(idx, 0, k - 1)], 0.0) * win
                 X = scipy.fft.rfft(seg, axis=1, workers=workers)
-                Y = self.spectrum @ X.transpose(1, 2, 0)  # (F, M, count)
-                out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
-                out = out.transpose(2, 0, 1) * win
+                if alike:
+                    X *= self.spectrum[None, :, :, 0]
+                    out = scipy.fft.irfft(X, n=self.size, axis=1, workers=workers) * win
+                else:
+                    Y = self.spectrum @ X.transpose(1, 2, 0)  # (F, M, count)
+                    out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
+                    out = out.transpose(2, 0, 1) * win
                 for start, block in zip(s, out, strict=True):
                     y[start + self.size : start + 2 * self.size] += block
         return y[self.size : self.size + k]

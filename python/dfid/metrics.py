@@ -6,7 +6,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft
 from scipy import signal as sps
 
 from . import _core, threads
@@ -120,7 +119,7 @@ def default_nperseg(fs: float) -> int:
 def welch(x: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
     """Welch PSD per channel: Hann window, 50 % overlap, each segment's mean removed,
     one-sided density (what ``scipy.signal.welch(x, fs, nperseg=nperseg, axis=0)`` gives),
-    with the segments transformed in batches rather than one by one.
+    the periodograms summed in Rust, the channels split over the cores.
 
     Parameters
     ----------
@@ -136,20 +135,18 @@ def welch(x: np.ndarray, fs: float, nperseg: int) -> tuple[np.ndarray, np.ndarra
     psd : ndarray, shape (nperseg // 2 + 1, channels)
         Unit² per Hz.
     """
-    x = np.asarray(x, dtype=np.float64)
+    x = np.ascontiguousarray(x, dtype=np.float64)
     step = nperseg - nperseg // 2
     count = (x.shape[0] - nperseg) // step + 1
     window = sps.get_window("hann", nperseg)
     scale = 1.0 / (fs * np.sum(window**2))
-    segments = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=0)[::step]
-    total = np.zeros((nperseg // 2 + 1, x.shape[1]))
-    group = max(1, (16 << 20) // (8 * nperseg * x.shape[1]))
-    for first in range(0, count, group):
-        seg = segments[first : first + group]  # (group, channels, nperseg)
-        seg = (seg - seg.mean(axis=2, keepdims=True)) * window
-        spec = scipy.fft.rfft(seg, axis=2, workers=threads.fft_workers())
-        total += np.sum(spec.real**2 + spec.imag**2, axis=0).T
-    psd = total * scale / count
+    c = x.shape[1]
+    edges = np.linspace(0, c, min(threads.cores(), c) + 1).astype(int)
+    parts = threads.map_channels(
+        lambda g: _core.welch_power(x, window, step, int(edges[g]), int(edges[g + 1])),
+        len(edges) - 1,
+    )
+    psd = np.concatenate(parts).T * (scale / count)
     if nperseg % 2:
         psd[1:] *= 2
     else:

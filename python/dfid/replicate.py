@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
@@ -14,7 +15,7 @@ from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
 from .rig import Rig, checked_rig
-from .threads import one_blas_thread
+from .threads import alongside, one_blas_thread
 
 __all__ = [
     "ClipWarning",
@@ -274,9 +275,10 @@ def replicate(
         ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
         ``accepted``, ``clipped`` (the drive played is the clipped proposal), ``aborted``,
         ``level`` (of the ramp),
-        ``response_events`` (this run's, as in the result), ``drive``, ``response``.
-        Returning True stops the loop after this run
-        (status 3), e.g. on an operator's request.
+        ``response_events`` (this run's, as in the result), ``drive``, ``response`` (read-only
+        arrays). Returning True stops the loop after this run (status 3), e.g. on an
+        operator's request. It runs while the method computes the next drive (on a thread of
+        its own when there are two cores or more), so it must not change the method.
     progress : bool
         One line per run on stderr.
     stop : Criterion or callable, optional
@@ -416,6 +418,7 @@ def replicate(
             flag = "" if ok else "  (rejected)"
             print(f"[dfid] run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
         if callback is not None:
+            u, y = _read_only(u, y)
             info = {
                 "nee_db": nees[-1],
                 "accepted": ok,
@@ -436,23 +439,21 @@ def replicate(
             return stop.met(y, d, fs)
         return bool(stop(y, d, fs))
 
-    halted = report(0, True, u, y)
     met = stop_met(y)
     if aborted:
         status, message = 4, _abort_message(0, events)
+    # The run just played, reported (the callback: a session writes and scores it) while
+    # the method computes the next drive from it: both only read it.
+    pending: tuple | None = (0, True, u, y)
     for run in range(1, iterations + 1 if not aborted else 1):
-        if halted:
-            status, message = 3, f"stopped by the callback after run {run - 1}"
-            break
+        end = None
         if level == 1.0 and tol_db is not None and np.all(_last_accepted(nees, accepted) <= tol_db):
-            status, message = 0, f"reached {tol_db} dB NEE on every output"
-            break
-        if met:
-            status, message = 0, f"met the stop criterion ({stop})"
-            break
-        if run == iterations:
-            break
-        if levels[run] != level:
+            end = (0, f"reached {tol_db} dB NEE on every output")
+        elif met:
+            end = (0, f"met the stop criterion ({stop})")
+        elif run == iterations:
+            end = (status, message)
+        elif levels[run] != level:
             # A step up the ramp: the method and the acceptance test see the new level.
             level = float(levels[run])
             d = full if level == 1.0 else level * full
@@ -462,8 +463,21 @@ def replicate(
             e = d - y
             energy = error_energy(e)
             met = stop_met(y)
-        proposal = method.update(u, y, e if whole else e * keep)
-        proposal = as_signal(proposal, "drive", rig.n_inputs)
+        job = (
+            None
+            if end is not None
+            else (method.update, *_read_only(u, y, e if whole else e * keep))
+        )
+        with alongside(*job) if job else contextlib.nullcontext() as update:
+            halted = report(*pending) if pending is not None else False
+            pending = None
+        if halted:
+            status, message = 3, f"stopped by the callback after run {run - 1}"
+            break
+        if end is not None:
+            status, message = end
+            break
+        proposal = as_signal(update.result(), "drive", rig.n_inputs)
         if not np.isfinite(np.einsum("km,km->", proposal, proposal)):
             raise DivergenceError(
                 f"run {run}: the method proposed a drive of unbounded energy (peak "
@@ -493,7 +507,7 @@ def replicate(
         ok = not relax or energy_new <= (1.0 + relax_tol) * energy
         ok = ok and not aborted and run not in forced
         accepted.append(ok)
-        halted = report(run, ok, proposal, y_new)
+        pending = (run, ok, proposal, y_new)
         if ok:
             u, y, e, energy = proposal, y_new, e_new, energy_new
             rejected_in_a_row = 0
@@ -515,6 +529,8 @@ def replicate(
                     f"step shrunk {2**max_relaxations}x"
                 )
                 break
+    if pending is not None:
+        report(*pending)
     runs = len(nees)
     if status == 1 and tol_db is not None:
         warn_user(f"replicate: {message} before reaching {tol_db} dB", ConvergenceWarning)
@@ -534,6 +550,15 @@ def replicate(
         levels=levels[:runs].copy(),
         history=list(getattr(method, "history", [])),
     )
+
+
+def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Views of ``arrays`` that refuse writes: what a method updates from while the run is
+    reported alongside."""
+    views = tuple(a.view() for a in arrays)
+    for v in views:
+        v.flags.writeable = False
+    return views
 
 
 def _ramp(ramp: Sequence[float] | None, iterations: int) -> np.ndarray:

@@ -6,7 +6,9 @@ the cores and costs up to 14× on two cores, so BLAS runs on one thread inside e
 product (:func:`blas_limit`), and the batched FFTs, which split cleanly, use the cores
 (:func:`fft_workers`). The Rust core is single-threaded; per-channel Rust calls (SRS,
 rainflow) run on the cores side by side (:func:`map_channels`). ``DFID_THREADS`` caps all
-of them; a worker of a parallel sweep sets it to 1.
+of them; a worker of a parallel sweep sets it to 1. Two jobs that run side by side (a
+replication's bookkeeping and its method's update, :func:`alongside`) split the cores
+between them.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ _T = TypeVar("_T")
 
 __all__ = [
     "blas_limit",
+    "alongside",
     "cores",
     "fft_workers",
     "interruptible",
@@ -31,6 +34,7 @@ __all__ = [
 ]
 
 _controller = None
+_local = threading.local()
 
 
 def cores() -> int:
@@ -42,7 +46,88 @@ def cores() -> int:
     cap = os.environ.get("DFID_THREADS", "").strip()
     if cap.isdigit() and int(cap) > 0:
         n = min(n, int(cap))
+    share = getattr(_local, "share", None)
+    if share is not None:
+        n = min(n, share)
     return max(1, n)
+
+
+@contextlib.contextmanager
+def _sharing(n: int) -> Iterator[None]:
+    """Within the block, :func:`cores` on this thread is at most ``n``."""
+    before = getattr(_local, "share", None)
+    _local.share = n
+    try:
+        yield
+    finally:
+        _local.share = before
+
+
+class Background:
+    """The result of :func:`alongside`'s job: :meth:`result` waits for it."""
+
+    def __init__(self, fn: Callable[..., _T], args: tuple, share: int) -> None:
+        self._box: dict[str, object] = {}
+
+        def work() -> None:
+            with _sharing(share):
+                try:
+                    self._box["value"] = fn(*args)
+                except BaseException as exc:  # handed to the caller by result()
+                    self._box["error"] = exc
+
+        # A daemon: a caller interrupted meanwhile (Ctrl-C) abandons it rather than waits.
+        self._thread = threading.Thread(target=work, name="dfid-alongside", daemon=True)
+        self._thread.start()
+
+    def result(self):
+        """The job's return value (its exception is raised here)."""
+        while self._thread.is_alive():
+            self._thread.join(0.05)  # short joins: Ctrl-C still reaches the main thread
+        if "error" in self._box:
+            raise self._box["error"]  # type: ignore[misc]
+        return self._box["value"]
+
+
+class _Deferred:
+    """:func:`alongside`'s job when there is one core: it runs when asked for."""
+
+    def __init__(self, fn: Callable[..., _T], args: tuple) -> None:
+        self._call: tuple | None = (fn, args)
+        self._value: object = None
+
+    def result(self):
+        if self._call is not None:
+            fn, args = self._call
+            self._call = None
+            self._value = fn(*args)
+        return self._value
+
+
+@contextlib.contextmanager
+def alongside(fn: Callable[..., _T], *args: object) -> Iterator[Background | _Deferred]:
+    """Run ``fn(*args)`` on a thread of its own while the block runs on this one, the cores
+    split between them (each gets half, at least one), so that neither oversubscribes them.
+    The block's ``as`` value has ``result()``, which waits for ``fn`` and returns its value
+    (or raises its exception). With one core, ``fn`` runs only when ``result()`` is called:
+    the block first, as in sequential code.
+
+    ``fn`` must not touch what the block changes: they run at the same time.
+
+    Parameters
+    ----------
+    fn : callable
+    *args
+        Its arguments.
+    """
+    n = cores()
+    if n < 2:
+        yield _Deferred(fn, args)
+        return
+    share = max(1, n // 2)
+    job = Background(fn, args, share)
+    with _sharing(share):
+        yield job
 
 
 def fft_workers() -> int:

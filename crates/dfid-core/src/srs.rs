@@ -59,59 +59,106 @@ pub fn peaks(x: &[f64], fs: f64, freqs: &[f64], q: f64) -> Result<Peaks> {
     }
     let dt = 1.0 / fs;
     let n = freqs.len();
-    let coef: Vec<_> = freqs.iter().map(|&f| coefficients(f, q, dt)).collect();
-    let (mut y1, mut y2) = (vec![0.0; n], vec![0.0; n]);
+    let zeta = 0.5 / q;
+    // Free vibration: each oscillator's peaks over its first damped period after the input
+    // (the input continued by zeros).
+    let periods: Vec<usize> = freqs
+        .iter()
+        .map(|f| (fs / (f * (1.0 - zeta * zeta).sqrt())).ceil() as usize + 2)
+        .collect();
     let mut out = Peaks {
         primary_positive: vec![0.0; n],
         primary_negative: vec![0.0; n],
         residual_positive: vec![0.0; n],
         residual_negative: vec![0.0; n],
     };
-    let (mut x1, mut x2) = (0.0, 0.0);
-    for &x0 in x {
-        advance(&coef, [x0, x1, x2], &mut y1, &mut y2, |i, y| {
-            out.primary_positive[i] = out.primary_positive[i].max(y);
-            out.primary_negative[i] = out.primary_negative[i].min(y);
-        });
-        (x2, x1) = (x1, x0);
+    for first in (0..n).step_by(LANES) {
+        let lanes = LANES.min(n - first);
+        let mut bank = Lanes::default();
+        for (j, f) in freqs[first..first + lanes].iter().enumerate() {
+            bank.set(j, coefficients(*f, q, dt));
+        }
+        bank.run(x);
+        for j in 0..lanes {
+            out.primary_positive[first + j] = bank.hi[j];
+            out.primary_negative[first + j] = bank.lo[j];
+        }
+        let longest = periods[first..first + lanes]
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0);
+        let (hi, lo) = bank.residual(&periods[first..first + lanes], longest);
+        out.residual_positive[first..first + lanes].copy_from_slice(&hi[..lanes]);
+        out.residual_negative[first..first + lanes].copy_from_slice(&lo[..lanes]);
     }
-    // Free vibration: each oscillator's peaks over its first damped period after the input
-    // (the input continued by zeros), all stepped together for the longest period.
-    let zeta = 0.5 / q;
-    let periods: Vec<usize> = freqs
-        .iter()
-        .map(|f| (fs / (f * (1.0 - zeta * zeta).sqrt())).ceil() as usize + 2)
-        .collect();
-    let longest = periods.iter().copied().max().unwrap_or(0);
-    let (mut hi, mut lo) = (vec![0.0f64; n], vec![0.0f64; n]);
-    for k in 0..longest {
-        advance(&coef, [0.0, x1, x2], &mut y1, &mut y2, |i, y| {
-            if k < periods[i] {
-                hi[i] = hi[i].max(y);
-                lo[i] = lo[i].min(y);
-            }
-        });
-        (x2, x1) = (x1, 0.0);
-    }
-    out.residual_positive = hi;
-    out.residual_negative = lo;
     Ok(out)
 }
 
-/// One sample of every oscillator: inputs `[x[n], x[n-1], x[n-2]]`, `visit(i, y_i[n])`.
-#[inline]
-fn advance(
-    coef: &[(f64, f64, f64, f64, f64)],
-    [x0, x1, x2]: [f64; 3],
-    y1: &mut [f64],
-    y2: &mut [f64],
-    mut visit: impl FnMut(usize, f64),
-) {
-    for (i, ((&(b0, b1, b2, a1, a2), p1), p2)) in coef.iter().zip(y1).zip(y2).enumerate() {
-        let y = b0 * x0 + b1 * x1 + b2 * x2 - a1 * *p1 - a2 * *p2;
-        *p2 = *p1;
-        *p1 = y;
-        visit(i, y);
+/// Oscillators stepped side by side: independent recursions in fixed-width arrays, which
+/// the compiler keeps in vector registers (one pass over the record per `LANES`
+/// oscillators instead of a latency-bound chain each).
+const LANES: usize = 8;
+
+#[derive(Default)]
+struct Lanes {
+    b0: [f64; LANES],
+    b1: [f64; LANES],
+    b2: [f64; LANES],
+    a1: [f64; LANES],
+    a2: [f64; LANES],
+    y1: [f64; LANES],
+    y2: [f64; LANES],
+    x1: f64,
+    x2: f64,
+    hi: [f64; LANES],
+    lo: [f64; LANES],
+}
+
+impl Lanes {
+    fn set(&mut self, j: usize, (b0, b1, b2, a1, a2): (f64, f64, f64, f64, f64)) {
+        (self.b0[j], self.b1[j], self.b2[j], self.a1[j], self.a2[j]) = (b0, b1, b2, a1, a2);
+    }
+
+    /// One sample of every lane: `y[n] = b·x - a1 y[n-1] - a2 y[n-2]`.
+    #[inline]
+    fn step(&mut self, x0: f64) -> [f64; LANES] {
+        let mut y = [0.0; LANES];
+        for j in 0..LANES {
+            y[j] = self.b0[j] * x0 + self.b1[j] * self.x1 + self.b2[j] * self.x2
+                - self.a1[j] * self.y1[j]
+                - self.a2[j] * self.y2[j];
+        }
+        self.y2 = self.y1;
+        self.y1 = y;
+        (self.x2, self.x1) = (self.x1, x0);
+        y
+    }
+
+    /// The primary peaks over `x`, into `hi` and `lo`.
+    fn run(&mut self, x: &[f64]) {
+        for &x0 in x {
+            let y = self.step(x0);
+            for j in 0..LANES {
+                self.hi[j] = if y[j] > self.hi[j] { y[j] } else { self.hi[j] };
+                self.lo[j] = if y[j] < self.lo[j] { y[j] } else { self.lo[j] };
+            }
+        }
+    }
+
+    /// The residual peaks: lane `j` over its first `periods[j]` samples of zero input.
+    fn residual(&mut self, periods: &[usize], longest: usize) -> ([f64; LANES], [f64; LANES]) {
+        let (mut hi, mut lo) = ([0.0f64; LANES], [0.0f64; LANES]);
+        for k in 0..longest {
+            let y = self.step(0.0);
+            for (j, p) in periods.iter().enumerate() {
+                if k < *p {
+                    hi[j] = hi[j].max(y[j]);
+                    lo[j] = lo[j].min(y[j]);
+                }
+            }
+        }
+        (hi, lo)
     }
 }
 

@@ -4,11 +4,10 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
 from .. import _core
 from .._arrays import as_signal, positive_float, positive_int, unit_interval
-from ..convolution import WindowedCirculant
+from ..convolution import BlockFir, WindowedCirculant
 from ..exceptions import ParameterError, ShapeError
 from ..metrics import welch
 from ..models import FirModel
@@ -233,7 +232,8 @@ class PTFxLMS:
             edge = target_band_edge(adapted, fs) if self.band == "target" else float(self.band)
             if edge < 0.45 * fs:
                 self.edge = edge
-                self._lowpass = _zero_phase_lowpass(edge, fs, d.shape[0])
+                h = _zero_phase_lowpass(edge, fs, d.shape[0])
+                self._lowpass = BlockFir(h[:, None, None], h.size // 2, d.shape[0])
                 if self._mu_given is None and self.rule == "svd":
                     self.mu = self.mu * (self.op.lambda_max() / self.op.lambda_max(edge))
         self.history = []
@@ -242,7 +242,6 @@ class PTFxLMS:
         """``safety · 2 / (σmax(Ĝ(f))² + floor)`` on the lines that carry the target's
         energy, the whole-band step ``safety · 2 / λmax`` on the others, as an operator on
         drives."""
-        m = self.model.n_inputs
         size = line_block(self.model.n_taps, op.samples)
         g = symbol(op.model.taps, size)
         largest = np.linalg.eigvalsh(np.einsum("fnm,fnk->fmk", g.conj(), g))[:, -1]
@@ -250,7 +249,7 @@ class PTFxLMS:
         step = np.full(largest.shape, self.safety * 2.0 / lam)
         carried = _target_lines(target, size, fs) >= LINE_TARGET_SHARE
         step[carried] = self.safety * 2.0 / (largest[carried] + LINE_FLOOR * lam)
-        return WindowedCirculant(step[:, None, None] * np.eye(m), size)
+        return WindowedCirculant(step[:, None, None], size)
 
     def pass_(self, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
         """One pass: the drive updated by the error it produced.
@@ -268,7 +267,7 @@ class PTFxLMS:
             if self.per_line is not None:
                 step = self.per_line(step)
             if self.edge is not None:
-                step = scipy.signal.oaconvolve(step, self._lowpass[:, None], mode="same", axes=0)
+                step = self._lowpass(step)
             v = v + step
         else:
             v = _core.pt_batch_pass(self.weighted.taps, mu, v, error, self.wrap)
