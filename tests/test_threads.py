@@ -77,16 +77,19 @@ def test_alongside_splits_the_cores_and_hands_over_the_result_or_the_error(monke
     if threads.cores() < 2:
         return  # one core: the deferred order is tested below
     seen = {}
+    release = threading.Event()
 
     def job(x):
         seen["job"] = (threading.current_thread().name, threads.cores())
+        release.wait(10)
         return x + 1
 
     with threads.alongside(job, 41) as done:
         seen["block"] = threads.cores()
+        release.set()
     assert done.result() == 42
     assert seen["job"] == ("dfid-alongside", 1) and seen["block"] == 1
-    assert threads.cores() == 2  # the share ends with the block
+    assert threads.cores() == 2  # the share ends with the job
 
     def fails():
         raise ValueError("from the job")

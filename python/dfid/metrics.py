@@ -409,10 +409,13 @@ def srs(
         )
     if kind not in SRS_KINDS:
         raise ParameterError(f"kind must be one of {', '.join(SRS_KINDS)}, got {kind!r}")
-    out = np.empty((f.size, u.shape[1]))
-    peaks = threads.map_channels(
-        lambda c: _core.srs_peaks(np.ascontiguousarray(u[:, c]), fs, f, float(q)), u.shape[1]
-    )
+    return _srs_of_rows(_rows(u), fs, f, float(q), kind)
+
+
+def _srs_of_rows(rows: np.ndarray, fs: float, f: np.ndarray, q: float, kind: str) -> np.ndarray:
+    """:func:`srs` of the channels ``rows`` ``(channels, samples)``, checked."""
+    out = np.empty((f.size, rows.shape[0]))
+    peaks = threads.map_channels(lambda c: _core.srs_peaks(rows[c], fs, f, q), rows.shape[0])
     for c, (pp, pn, rp, rn) in enumerate(peaks):
         out[:, c] = {
             "maximax": np.maximum.reduce([pp, -pn, rp, -rn]),
@@ -422,6 +425,19 @@ def srs(
             "residual": np.maximum(rp, -rn),
         }[kind]
     return out
+
+
+def _rows(x: np.ndarray) -> np.ndarray:
+    """``x`` ``(samples, channels)`` as contiguous rows ``(channels, samples)``, copied a
+    cache's worth of samples at a time: one pass over the record, where a copy per column
+    reads all of it once per channel."""
+    if x.shape[1] == 1 or x.flags.f_contiguous:
+        return np.ascontiguousarray(x.T)
+    rows = np.empty((x.shape[1], x.shape[0]))
+    block = max(1, (1 << 19) // x.shape[1])
+    for s in range(0, x.shape[0], block):
+        rows[:, s : s + block] = x[s : s + block].T
+    return rows
 
 
 def default_srs_freqs(fs: float) -> np.ndarray:
@@ -676,12 +692,12 @@ def pseudo_damage(signal: object, exponent: float = 5.0) -> np.ndarray:
     ndarray, shape (channels,)
     """
     x = as_signal(signal, "signal")
-    m = positive_float(exponent, "exponent")
-    return np.array(
-        threads.map_channels(
-            lambda c: _core.rainflow_damage(np.ascontiguousarray(x[:, c]), m), x.shape[1]
-        )
-    )
+    return _damage_of_rows(_rows(x), positive_float(exponent, "exponent"))
+
+
+def _damage_of_rows(rows: np.ndarray, m: float) -> np.ndarray:
+    """:func:`pseudo_damage` of the channels ``rows`` ``(channels, samples)``."""
+    return np.array(threads.map_channels(lambda c: _core.rainflow_damage(rows[c], m), len(rows)))
 
 
 def pseudo_damage_ratio(response: object, target: object, exponent: float = 5.0) -> np.ndarray:
@@ -731,6 +747,9 @@ def summary(
     return TargetMetrics(target, fs, band=band, exponent=exponent).summary(response)
 
 
+_ERROR_BLOCK = 1 << 15  # samples of the error held at once while a run is scored
+
+
 class TargetMetrics:
     """The costly target side of :func:`summary`'s metrics, computed once: the target's
     Welch PSD, rainflow pseudo-damage, frame RMS and SRS. A campaign scores each run against
@@ -767,12 +786,13 @@ class TargetMetrics:
         self.nperseg = min(default_nperseg(self.fs), d.shape[0])
         self.freqs, self.psd = welch(d, self.fs, self.nperseg)
         _band(self.freqs, band)
-        self.damage = pseudo_damage(d, self.exponent)
+        rows = _rows(d)
+        self.damage = _damage_of_rows(rows, self.exponent)
         self.energy = np.einsum("kc,kc->c", d, d)
         self.frames = _frames(d.shape[0], self.fs, frame, 0.5)
         self.frame_rms = _frame_rms(d, *self.frames)
         self.srs_freqs = default_srs_freqs(self.fs)
-        self.srs = srs(d, self.fs, self.srs_freqs)
+        self.srs = _srs_of_rows(rows, self.fs, self.srs_freqs, 10.0, "maximax")
 
     def summary(self, response: object) -> dict[str, np.ndarray]:
         """:func:`summary` of ``response`` against this target.
@@ -782,7 +802,7 @@ class TargetMetrics:
         response : array_like, shape (samples, channels)
         """
         y = self._checked(response)
-        return self._summary(y, welch(y, self.fs, self.nperseg)[1])
+        return self._summary(y, welch(y, self.fs, self.nperseg)[1], _rows(y))
 
     def acceptance(self, response: object) -> dict[str, float]:
         """The global errors of MIL-STD-810H Method 527.2 Annex C against this target, each
@@ -795,7 +815,7 @@ class TargetMetrics:
         response : array_like, shape (samples, channels)
         """
         y = self._checked(response)
-        return self._acceptance(y, welch(y, self.fs, self.nperseg)[1])
+        return self._acceptance(y, welch(y, self.fs, self.nperseg)[1], _rows(y))
 
     def score(self, response: object) -> tuple[dict[str, np.ndarray], dict[str, float]]:
         """:meth:`summary` and :meth:`acceptance` together, the response's PSD computed once
@@ -806,8 +826,8 @@ class TargetMetrics:
         response : array_like, shape (samples, channels)
         """
         y = self._checked(response)
-        syy = welch(y, self.fs, self.nperseg)[1]
-        return self._summary(y, syy), self._acceptance(y, syy)
+        syy, rows = welch(y, self.fs, self.nperseg)[1], _rows(y)
+        return self._summary(y, syy, rows), self._acceptance(y, syy, rows)
 
     def _checked(self, response: object) -> np.ndarray:
         d = self.target
@@ -816,17 +836,20 @@ class TargetMetrics:
             raise ShapeError(f"response has {y.shape[0]} samples but target has {d.shape[0]}")
         return y
 
-    def _summary(self, y: np.ndarray, syy: np.ndarray) -> dict[str, np.ndarray]:
+    def _summary(self, y: np.ndarray, syy: np.ndarray, rows: np.ndarray) -> dict[str, np.ndarray]:
         d = self.target
-        e = d - y
         asd = _asd_error(self.freqs, syy, self.psd, self.band)
-        # One pass each for the error's and the response's energy (same sums as nee_db,
-        # rms_error and rms_ratio_db).
-        err = np.einsum("kc,kc->c", e, e)
+        # The error's energy and extremes block by block: no record-sized error array.
+        err, hi, lo = np.zeros(d.shape[1]), d[0] - y[0], d[0] - y[0]
+        for s in range(0, d.shape[0], _ERROR_BLOCK):
+            e = d[s : s + _ERROR_BLOCK] - y[s : s + _ERROR_BLOCK]
+            err += np.einsum("kc,kc->c", e, e)
+            np.maximum(hi, e.max(axis=0), out=hi)
+            np.minimum(lo, e.min(axis=0), out=lo)
         out = np.einsum("kc,kc->c", y, y)
         with np.errstate(divide="ignore", invalid="ignore"):
             spectral = 10 * np.log10(_spectral_nee(self.freqs, syy, self.psd, self.band))
-            damage = pseudo_damage(y, self.exponent) / self.damage
+            damage = _damage_of_rows(rows, self.exponent) / self.damage
             nee_ratio = err / self.energy
             nee_ratio[self.energy == 0] = np.where(err[self.energy == 0] == 0, 0.0, np.inf)
             level = 10 * np.log10(out / self.energy)
@@ -837,7 +860,7 @@ class TargetMetrics:
             "nee_db": nee_level,
             "spectral_nee_db": spectral,
             "rms_error": np.sqrt(err / d.shape[0]),
-            "peak_error": np.maximum(e.max(axis=0), -e.min(axis=0)),
+            "peak_error": np.maximum(hi, -lo),
             "rms_ratio_db": level,
             "trac": shape,
             "asd_max_db": asd.max_db,
@@ -845,7 +868,7 @@ class TargetMetrics:
             "pseudo_damage_ratio": damage,
         }
 
-    def _acceptance(self, y: np.ndarray, syy: np.ndarray) -> dict[str, float]:
+    def _acceptance(self, y: np.ndarray, syy: np.ndarray, rows: np.ndarray) -> dict[str, float]:
         keep = _band(self.freqs, self.band)
         return {
             "global_rms_db": GlobalError(
@@ -856,7 +879,11 @@ class TargetMetrics:
             ).worst,
             "global_srs_db": GlobalError(
                 self.srs_freqs,
-                _weighted_db(srs(y, self.fs, self.srs_freqs), self.srs, power=False),
+                _weighted_db(
+                    _srs_of_rows(rows, self.fs, self.srs_freqs, 10.0, "maximax"),
+                    self.srs,
+                    power=False,
+                ),
             ).worst,
         }
 

@@ -82,24 +82,28 @@ def _check_fits(method, rig: Rig) -> FirModel | None:
     return forward
 
 
-def _lag_of(response: np.ndarray, predicted: np.ndarray, fs: float) -> float | None:
-    """How many samples ``response`` lags ``predicted``, when a shift explains the miss.
+def _lag_of(response: np.ndarray, model: FirModel, drive: np.ndarray, fs: float) -> float | None:
+    """How many samples ``response`` lags ``model``'s prediction of it from ``drive``, when
+    a shift explains the miss.
 
     Compared on first differences (a low-frequency record's correlation peak is too broad to
-    place to a sample) over the stretch of at most 2^16 samples where the prediction is
-    largest. A lag counts only when the shifted records correlate (above 0.5) and the shift
-    cuts their mismatch ``1 - correlation`` tenfold: a DAQ latency does (the acoustic room's
-    from 1.03 to 0.0006), a linear model of a nonlinear rig, whose phase error can look like
-    a shift of a few samples, does not (the piecewise-linear bench's from 0.04 to 0.013).
+    place to a sample) over the stretch of at most 2^16 samples where the response is
+    largest, the only stretch predicted. A lag counts only when the shifted records
+    correlate (above 0.5) and the shift cuts their mismatch ``1 - correlation`` tenfold: a
+    DAQ latency does (the acoustic room's from 1.03 to 0.0006), a linear model of a
+    nonlinear rig, whose phase error can look like a shift of a few samples, does not (the
+    piecewise-linear bench's from 0.04 to 0.013).
     """
     from .alignment import align
 
     k = response.shape[0]
     span = min(k, 1 << 16)
-    centre = int(np.argmax(np.sum(predicted**2, axis=1)))
+    centre = int(np.argmax(np.einsum("kc,kc->k", response, response)))
     start = min(max(centre - span // 2, 0), k - span)
+    lead = min(start, model.n_taps - 1)  # the FIR's memory: the stretch's prediction is exact
+    predicted = model.simulate(drive[start - lead : start + span])[lead:]
     y = np.diff(response[start : start + span], axis=0)
-    p = np.diff(predicted[start : start + span], axis=0)
+    p = np.diff(predicted, axis=0)
     energy = float(np.sqrt(np.sum(y * y) * np.sum(p * p)))
     if energy == 0:
         return None
@@ -491,7 +495,7 @@ def replicate(
             raise DivergenceError(f"run {run}: the rig's response is not finite")
         if check_lag and forward is not None:
             check_lag = False  # the first run with a drive tells
-            lag = _lag_of(y_new, forward.simulate(proposal), fs)
+            lag = _lag_of(y_new, forward, proposal, fs)
             if lag is not None and abs(lag) > 1:
                 warn_user(
                     f"replicate: the rig's response lags the model's prediction by {lag:+.0f} "

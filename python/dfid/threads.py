@@ -34,7 +34,8 @@ __all__ = [
 ]
 
 _controller = None
-_local = threading.local()
+_alongside = [0]  # jobs of alongside() running now
+_alongside_lock = threading.Lock()
 
 
 def cores() -> int:
@@ -46,36 +47,27 @@ def cores() -> int:
     cap = os.environ.get("DFID_THREADS", "").strip()
     if cap.isdigit() and int(cap) > 0:
         n = min(n, int(cap))
-    share = getattr(_local, "share", None)
-    if share is not None:
-        n = min(n, share)
-    return max(1, n)
-
-
-@contextlib.contextmanager
-def _sharing(n: int) -> Iterator[None]:
-    """Within the block, :func:`cores` on this thread is at most ``n``."""
-    before = getattr(_local, "share", None)
-    _local.share = n
-    try:
-        yield
-    finally:
-        _local.share = before
+    # While alongside() runs a job, it and the thread that started it share the cores.
+    return max(1, n // (1 + _alongside[0]))
 
 
 class Background:
     """The result of :func:`alongside`'s job: :meth:`result` waits for it."""
 
-    def __init__(self, fn: Callable[..., _T], args: tuple, share: int) -> None:
+    def __init__(self, fn: Callable[..., _T], args: tuple) -> None:
         self._box: dict[str, object] = {}
 
         def work() -> None:
-            with _sharing(share):
-                try:
-                    self._box["value"] = fn(*args)
-                except BaseException as exc:  # handed to the caller by result()
-                    self._box["error"] = exc
+            try:
+                self._box["value"] = fn(*args)
+            except BaseException as exc:  # handed to the caller by result()
+                self._box["error"] = exc
+            finally:
+                with _alongside_lock:
+                    _alongside[0] -= 1
 
+        with _alongside_lock:
+            _alongside[0] += 1
         # A daemon: a caller interrupted meanwhile (Ctrl-C) abandons it rather than waits.
         self._thread = threading.Thread(target=work, name="dfid-alongside", daemon=True)
         self._thread.start()
@@ -107,7 +99,8 @@ class _Deferred:
 @contextlib.contextmanager
 def alongside(fn: Callable[..., _T], *args: object) -> Iterator[Background | _Deferred]:
     """Run ``fn(*args)`` on a thread of its own while the block runs on this one, the cores
-    split between them (each gets half, at least one), so that neither oversubscribes them.
+    split between them while both run (each gets half, at least one: :func:`cores`), so
+    that neither oversubscribes them; the block has them all again once ``fn`` is done.
     The block's ``as`` value has ``result()``, which waits for ``fn`` and returns its value
     (or raises its exception). With one core, ``fn`` runs only when ``result()`` is called:
     the block first, as in sequential code.
@@ -120,14 +113,10 @@ def alongside(fn: Callable[..., _T], *args: object) -> Iterator[Background | _De
     *args
         Its arguments.
     """
-    n = cores()
-    if n < 2:
+    if cores() < 2:
         yield _Deferred(fn, args)
         return
-    share = max(1, n // 2)
-    job = Background(fn, args, share)
-    with _sharing(share):
-        yield job
+    yield Background(fn, args)
 
 
 def fft_workers() -> int:

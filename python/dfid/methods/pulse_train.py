@@ -90,13 +90,13 @@ LINE_FLOOR = 1e-2
 LINE_TARGET_SHARE = 1e-4
 
 
-def _target_lines(target: np.ndarray, size: int, fs: float) -> np.ndarray:
-    """The target's power on the ``size // 2 + 1`` lines, summed over outputs, relative to
-    its largest line."""
+def _target_lines(target: np.ndarray, weights: np.ndarray, size: int, fs: float) -> np.ndarray:
+    """The power of the target, output ``i`` weighted by ``weights[i]``, on the
+    ``size // 2 + 1`` lines, summed over outputs, relative to its largest line."""
     if target.shape[0] >= size:
-        power = welch(target, fs, size)[1].sum(axis=1)
+        power = welch(target, fs, size)[1] @ weights**2
     else:
-        power = np.sum(np.abs(np.fft.rfft(target, n=size, axis=0)) ** 2, axis=1)
+        power = (np.abs(np.fft.rfft(target, n=size, axis=0)) ** 2) @ weights**2
     top = power.max()
     return power / top if top > 0 else np.ones_like(power)
 
@@ -220,10 +220,11 @@ class PTFxLMS:
         self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
         self.op = ModelOperator(self.weighted, d.shape[0], wrap=self.wrap)
         self.per_line = None
-        adapted = d if mask is None else d[np.asarray(mask, bool)]  # the samples adapted
+        mask = None if mask is None or np.all(mask) else np.asarray(mask, bool)
+        adapted = d if mask is None else d[mask]  # the samples adapted
         if self.rule == "line" and self._mu_given is None:
             self.mu = np.ones((self.model.n_outputs, self.model.n_inputs))
-            self.per_line = self._line_steps(self.op, adapted * self.weights, fs)
+            self.per_line = self._line_steps(self.op, adapted, fs)
         else:
             rule = "svd" if self.rule == "line" else self.rule
             self.mu = gradient_step(self.op, self._mu_given, self.safety, rule, self.fos)
@@ -247,7 +248,7 @@ class PTFxLMS:
         largest = np.linalg.eigvalsh(np.einsum("fnm,fnk->fmk", g.conj(), g))[:, -1]
         lam = op.lambda_max()
         step = np.full(largest.shape, self.safety * 2.0 / lam)
-        carried = _target_lines(target, size, fs) >= LINE_TARGET_SHARE
+        carried = _target_lines(target, self.weights, size, fs) >= LINE_TARGET_SHARE
         step[carried] = self.safety * 2.0 / (largest[carried] + LINE_FLOOR * lam)
         return WindowedCirculant(step[:, None, None], size)
 
