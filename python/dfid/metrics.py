@@ -288,25 +288,27 @@ def _frames(k: int, fs: float, frame: float, overlap: float) -> tuple[np.ndarray
     return np.arange(0, k - n + 1, hop), n
 
 
-def _framed_sums(x: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
-    """``Σ x`` over each frame, ``(frames, channels)``. Frames a whole number of hops long
-    (50 % overlap) add up sums over hops, each a contiguous reduction; others come from one
-    cumulative sum (a strided scan, several times slower on a long record)."""
+def _framed_sums(x: np.ndarray, starts: np.ndarray, n: int, *, squares: bool = False) -> np.ndarray:
+    """``Σ x`` (``Σ x²`` with ``squares``) over each frame, ``(frames, channels)``. Frames a
+    whole number of hops long (50 % overlap) add up sums over hops, each a contiguous
+    reduction of the record in place; others come from one cumulative sum (a strided scan,
+    several times slower on a long record)."""
     hop = int(starts[1] - starts[0]) if starts.size > 1 else n
     if starts[0] == 0 and n % hop == 0:
-        blocks = x[: (starts.size - 1) * hop + n].reshape(-1, hop, x.shape[1]).sum(axis=1)
+        hops = x[: (starts.size - 1) * hop + n].reshape(-1, hop, x.shape[1])
+        blocks = np.einsum("bhc,bhc->bc", hops, hops) if squares else hops.sum(axis=1)
         c = np.zeros((blocks.shape[0] + 1, x.shape[1]))
         np.cumsum(blocks, axis=0, out=c[1:])
         first = np.arange(starts.size)
         return c[first + n // hop] - c[first]
     c = np.zeros((x.shape[0] + 1, x.shape[1]))
-    np.cumsum(x, axis=0, out=c[1:])
+    np.cumsum(x * x if squares else x, axis=0, out=c[1:])
     return c[starts + n] - c[starts]
 
 
 def _frame_rms(x: np.ndarray, starts: np.ndarray, n: int) -> np.ndarray:
     """RMS of each frame, ``(frames, channels)``."""
-    return np.sqrt(_framed_sums(x * x, starts, n) / n)
+    return np.sqrt(_framed_sums(x, starts, n, squares=True) / n)
 
 
 def trac(

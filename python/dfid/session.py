@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from . import __version__, threads
 from ._arrays import as_signal
 from .exceptions import DfidError, SessionError
 from .io import TimeHistory, atomic_write, read_npz, write_npz
@@ -527,12 +527,18 @@ class Session:
         level = info.get("level", 1.0)
         scored = response if level == 1.0 else response / level
         name = f"runs/run-{run:04d}.npz"
-        atomic_write(self.path / name, lambda fh: np.savez(fh, drive=drive, response=response))
-        digest = _sha256(self.path / name)
-        scoring = self.__dict__.get("_scoring")
-        if scoring is None or scoring.target_given is not target or scoring.band != band:
-            scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
-        metrics, acceptance = scoring.score(scored)
+
+        def save() -> str:
+            atomic_write(self.path / name, lambda fh: np.savez(fh, drive=drive, response=response))
+            return _sha256(self.path / name)
+
+        # The file is written and hashed (disk and hashing) while the run is scored.
+        with threads.alongside(save) as saved:
+            scoring = self.__dict__.get("_scoring")
+            if scoring is None or scoring.target_given is not target or scoring.band != band:
+                scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
+            metrics, acceptance = scoring.score(scored)
+        digest = saved.result()
         self.runs.append(
             {
                 "run": run,
