@@ -184,6 +184,23 @@ def test_callback_sees_every_run(linear_setup):
     assert [s[0] for s in seen] == [0, 1, 2, 3]
 
 
+@pytest.mark.parametrize("at", [0, 1, 2])
+def test_a_callback_stop_takes_effect_before_the_next_update_and_ramp_step(linear_setup, at):
+    """The callback runs while the next drive is computed; its stop still ends the campaign
+    at that run, against that run's level, whether or not the ramp steps up next."""
+    rig, model, target, _ = linear_setup
+    r = dfid.replicate(
+        rig,
+        target,
+        dfid.PTFxLMS(model),
+        iterations=6,
+        ramp=[0.5, 0.5],
+        callback=lambda run, info: run == at,
+    )
+    assert r.status == 3 and r.runs == at + 1
+    np.testing.assert_allclose(r.error, r.levels[at] * target - r.response)
+
+
 def test_bad_arguments(linear_setup):
     rig, model, target, _ = linear_setup
     with pytest.raises(dfid.ShapeError):

@@ -415,7 +415,7 @@ def srs(
 
 
 def _srs_of_rows(rows: np.ndarray, fs: float, f: np.ndarray, q: float, kind: str) -> np.ndarray:
-    """:func:`srs` of the channels ``rows`` ``(channels, samples)``, checked."""
+    """:func:`srs` of the channels ``rows`` ``(channels, samples)`` (arguments checked)."""
     out = np.empty((f.size, rows.shape[0]))
     peaks = threads.map_channels(lambda c: _core.srs_peaks(rows[c], fs, f, q), rows.shape[0])
     for c, (pp, pn, rp, rn) in enumerate(peaks):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import sys
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
@@ -458,7 +457,13 @@ def replicate(
         elif run == iterations:
             end = (status, message)
         elif levels[run] != level:
-            # A step up the ramp: the method and the acceptance test see the new level.
+            # A step up the ramp: the method and the acceptance test see the new level, once
+            # the last run is reported (its callback may stop the campaign first).
+            halted = report(*pending) if pending is not None else False
+            pending = None
+            if halted:
+                status, message = 3, f"stopped by the callback after run {run - 1}"
+                break
             level = float(levels[run])
             d = full if level == 1.0 else level * full
             retarget = getattr(method, "retarget", None)
@@ -467,19 +472,16 @@ def replicate(
             e = d - y
             energy = error_energy(e)
             met = stop_met(y)
-        job = (
-            None
-            if end is not None
-            else (method.update, *_read_only(u, y, e if whole else e * keep))
-        )
-        with alongside(*job) if job else contextlib.nullcontext() as update:
+        if end is not None:
+            halted = report(*pending) if pending is not None else False
+            pending = None
+            status, message = (3, f"stopped by the callback after run {run - 1}") if halted else end
+            break
+        with alongside(method.update, *_read_only(u, y, e if whole else e * keep)) as update:
             halted = report(*pending) if pending is not None else False
             pending = None
         if halted:
             status, message = 3, f"stopped by the callback after run {run - 1}"
-            break
-        if end is not None:
-            status, message = end
             break
         proposal = as_signal(update.result(), "drive", rig.n_inputs)
         if not np.isfinite(np.einsum("km,km->", proposal, proposal)):

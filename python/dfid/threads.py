@@ -24,8 +24,8 @@ from typing import TypeVar
 _T = TypeVar("_T")
 
 __all__ = [
-    "blas_limit",
     "alongside",
+    "blas_limit",
     "cores",
     "fft_workers",
     "interruptible",
@@ -77,7 +77,7 @@ class Background:
         while self._thread.is_alive():
             self._thread.join(0.05)  # short joins: Ctrl-C still reaches the main thread
         if "error" in self._box:
-            raise self._box["error"]  # type: ignore[misc]
+            raise self._box["error"]
         return self._box["value"]
 
 
