@@ -20,6 +20,7 @@ __all__ = [
     "rainflow_count",
     "rainflow_damage",
     "srs_peaks",
+    "welch_power",
 ]
 
 _F = NDArray[np.float64]
