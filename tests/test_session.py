@@ -89,6 +89,24 @@ def test_a_session_holds_every_run_and_verifies_it(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_target_is_scored_once_alongside_the_methods_start(tmp_path, monkeypatch):
+    built = []
+    original = sessions.TargetMetrics
+
+    def counting(*args, **kwargs):
+        built.append(dfid.threads.cores())
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(sessions, "TargetMetrics", counting)
+    session, config, rig = start(write_config(tmp_path, 3), tmp_path / "s")
+    result = go_on(session, config, rig, 3)
+    assert result.runs == 3 and len(built) == 1
+    if dfid.threads.cores() > 1:
+        assert built == [max(1, dfid.threads.cores() // 2)]  # it shared the cores with start
+    # The method seen through the session behaves as the one given.
+    assert result.history and all("mu" in h for h in result.history)
+
+
 def test_resuming_reaches_the_same_drive_as_an_uninterrupted_run(tmp_path):
     cfg = write_config(tmp_path, 12)
     whole, config, rig = start(cfg, tmp_path / "whole")

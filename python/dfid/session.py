@@ -534,10 +534,7 @@ class Session:
 
         # The file is written and hashed (disk and hashing) while the run is scored.
         with threads.alongside(save) as saved:
-            scoring = self.__dict__.get("_scoring")
-            if scoring is None or scoring.target_given is not target or scoring.band != band:
-                scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
-            metrics, acceptance = scoring.score(scored)
+            metrics, acceptance = self.scoring(target, band).score(scored)
         digest = saved.result()
         self.runs.append(
             {
@@ -555,6 +552,20 @@ class Session:
             }
         )
         self._save_manifest()
+
+    def scoring(self, target: np.ndarray, band=None) -> TargetMetrics:
+        """The target's side of every run's metrics, computed once (and again only for
+        another target or band).
+
+        Parameters
+        ----------
+        target : ndarray, shape (samples, n_outputs)
+        band : (float, float), optional
+        """
+        scoring = self.__dict__.get("_scoring")
+        if scoring is None or scoring.target_given is not target or scoring.band != band:
+            scoring = self._scoring = TargetMetrics(target, self.fs, band=band)
+        return scoring
 
     def fail(self, reason: str, *, status: str = "failed") -> None:
         """Record that the campaign stopped on an error (resumable from its last run).
@@ -695,6 +706,23 @@ def stop_on_interrupt():
         signal.signal(signal.SIGINT, previous)
 
 
+class _ScoringAlongside:
+    """``method``, whose ``start`` builds the session's target metrics alongside itself:
+    the first run's scores then wait for neither."""
+
+    def __init__(self, method, prepare: Callable[[], object]) -> None:
+        self._method = method
+        self._prepare = prepare
+
+    def __getattr__(self, name: str):
+        return getattr(self._method, name)
+
+    def start(self, *args: object, **kwargs: object) -> None:
+        with threads.alongside(self._prepare) as prepared:
+            self._method.start(*args, **kwargs)
+        prepared.result()
+
+
 def run(
     session: Session,
     rig: Rig,
@@ -766,7 +794,9 @@ def run(
             result = replicate(
                 replay,
                 target.data,
-                method,
+                _ScoringAlongside(method, lambda: session.scoring(target.data))
+                if callable(getattr(method, "start", None))
+                else method,
                 iterations,
                 limits=limits,
                 clip=clip,
