@@ -334,7 +334,9 @@ def test_a_ramp_converges_to_the_same_nee_as_no_ramp(identification_drive, metho
     assert seen == list(ramped.levels)
     # Each ramp run is scored against its own level's target, which it approaches.
     assert np.all(ramped.nee_db[1:4, 0] < -10)
-    assert ramped.nee_db[-1, 0] == pytest.approx(plain.nee_db[-1, 0], abs=1.0)
+    # The ramp costs no accuracy (Newton's both end at the rounding floor, -127 and -140 dB).
+    assert ramped.nee_db[-1, 0] <= plain.nee_db[-1, 0] + 1.0
+    assert plain.nee_db[-1, 0] < (-100 if method == "newton" else -40)
 
 
 def test_ramp_levels_are_checked(linear_setup):

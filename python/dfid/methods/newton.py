@@ -11,6 +11,7 @@ from ..ident import lstsq_taps
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from .base import checked_model, input_scale, output_weights
+from .schedule import ScheduledCorrection
 
 __all__ = ["NewtonILC"]
 
@@ -39,6 +40,15 @@ class NewtonILC:
     identified model), so the Newton steps use the rig's average tangent along the target
     instead of the identification drive's linearization. Anderson acceleration and
     refinement are alternatives (a changing model breaks the secant history).
+
+    The refit is time-invariant, and the rig's tangent is not: a stiffening spring's moves
+    with the deflection along the run. With ``schedule`` > 0 the part of the last step's
+    response change that the refitted model still missed is fitted as a function of the
+    response level (:class:`dfid.methods.schedule.ScheduledCorrection`), and the next step
+    asks the model for the error less the miss that correction predicts. On the thesis's
+    nonlinear springs it turns the refit's linear rate into a few runs: runs to -50 dB on 20
+    lap targets per bench (median / worst) went from 4 / 4, 5 / 9 and 13 / > 20 to 3 / 4,
+    3.5 / 4 and 3 / 4 (piecewise, mild, harsh).
 
     A run whose error grew is rejected by the replication loop, which passes it to
     :meth:`rejected` and calls :meth:`relax`. With ``refine``, every rejected run refits the
@@ -78,7 +88,14 @@ class NewtonILC:
         Run-to-run differences used by each refit; the latest alone tracks the tangent best
         on the thesis benches.
     refine_ridge : float
-        Ridge of the correction fit, relative to the drive differences' energy.
+        Ridge of the correction fits, relative to their regressors' energy.
+    schedule : int
+        Highest Hermite order of the scheduled correction (see above; with ``refine``); 0
+        leaves the time-invariant refit alone.
+    schedule_taps : int, optional
+        Length of its filters; by default the model's, capped at 4000 taps in all
+        (``4000 // ((schedule + 1) n_outputs)``), which keeps its fit a few seconds at
+        durability size.
     output_weights : {"target", None} or array_like, shape (N,)
         Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`).
     full_error : bool
@@ -102,6 +119,8 @@ class NewtonILC:
         refine: bool = True,
         refine_runs: int = 1,
         refine_ridge: float = 1e-4,
+        schedule: int = 2,
+        schedule_taps: int | None = None,
         output_weights: str | np.ndarray | None = "target",
         full_error: bool = False,
     ) -> None:
@@ -120,6 +139,15 @@ class NewtonILC:
         self.refine = bool(refine)
         self.refine_runs = positive_int(refine_runs, "refine_runs")
         self.refine_ridge = positive_float(refine_ridge, "refine_ridge")
+        if schedule < 0:
+            raise ParameterError(f"schedule must be ≥ 0, got {schedule}")
+        self.schedule = int(schedule)
+        budget = 4000 // ((self.schedule + 1) * self.model.n_outputs)
+        self.schedule_taps = (
+            max(1, min(self.model.n_taps, budget))
+            if schedule_taps is None
+            else positive_int(schedule_taps, "schedule_taps")
+        )
         self.output_weights = output_weights
         if self.refine:
             self.memory = 0
@@ -155,6 +183,20 @@ class NewtonILC:
         self._runs: list[tuple[np.ndarray, np.ndarray]] = []
         self._overshoot: tuple[np.ndarray, np.ndarray] | None = None
         self._learned = False
+        weighted_target = d * self.weights
+        self._schedule = (
+            ScheduledCorrection(
+                weighted_target.mean(axis=0),
+                weighted_target.std(axis=0),
+                self.schedule,
+                self.schedule_taps,
+                self.refine_ridge,
+                self.model.fs,
+            )
+            if self.refine and self.schedule
+            else None
+        )
+        self._schedule_db: float | None = None
         self.history = []
 
     def _use(self, model: FirModel) -> None:
@@ -173,20 +215,26 @@ class NewtonILC:
             np.linalg.inv(normal + floor * np.eye(self.model.n_inputs)), size
         )
 
-    def _refit(self, pairs: list[tuple[np.ndarray, np.ndarray]] | None = None) -> None:
-        """Fit the model to run-to-run differences ``(Δu, Δy)`` (scaled and weighted): by
-        default those of the last accepted runs."""
-        if pairs is None:
-            pairs = [
-                (b[0] - a[0], b[1] - a[1]) for a, b in zip(self._runs, self._runs[1:], strict=False)
-            ][-self.refine_runs :]
-        if not pairs:
+    def _refit(self, steps: list[tuple[tuple, tuple]] | None = None) -> None:
+        """Fit the model, then the scheduled correction, to run-to-run steps between runs
+        ``(u, y)`` (scaled and weighted): by default those between the last accepted runs."""
+        if steps is None:
+            steps = list(zip(self._runs, self._runs[1:], strict=False))[-self.refine_runs :]
+        if not steps:
             return
-        du = np.concatenate([p[0] for p in pairs])
-        miss = np.concatenate([p[1] - self.op_base.apply(p[0]) for p in pairs])
-        q = self.model.n_taps
-        correction = lstsq_taps(du, miss, q, self.refine_ridge)
+        du = np.concatenate([b[0] - a[0] for a, b in steps])
+        dy = np.concatenate([b[1] - a[1] for a, b in steps])
+        miss = dy - self.op_base.apply(du)
+        correction = lstsq_taps(du, miss, self.model.n_taps, self.refine_ridge)
+        del miss
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
+        if self._schedule is not None:
+            self._schedule_db = self._schedule.fit(
+                [
+                    (0.5 * (a[1] + b[1]), b[1] - a[1], b[1] - a[1] - self.op.apply(b[0] - a[0]))
+                    for a, b in steps
+                ]
+            )
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
         out = self._precond(r)
@@ -289,10 +337,11 @@ class NewtonILC:
                 del self._runs[: -(self.refine_runs + 1)]
                 self._refit()
             elif self._overshoot is not None:
-                best = self._runs[-1]
-                self._refit([(self._overshoot[0] - best[0], self._overshoot[1] - best[1])])
+                self._refit([(self._runs[-1], self._overshoot)])
             self._overshoot = None
         weighted = error * self.weights
+        if self._schedule is not None:
+            weighted = self._schedule(response * self.weights, weighted)
         energy = float(np.vdot(weighted, weighted))
         rhs = self.op.adjoint(weighted)
         del weighted
@@ -328,6 +377,7 @@ class NewtonILC:
                 else float(10 * np.log10(max(predicted, 1e-300))),
                 "alpha": self.alpha,
                 "secants": used,
+                "schedule_db": self._schedule_db,
             }
         )
         return nxt * self.scale

@@ -1,0 +1,135 @@
+"""NewtonILC's scheduled correction: how the rig's tangent moves with the response level
+along a run, which a time-invariant model cannot follow."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..ident import lstsq_taps
+from ..models import FirModel
+
+__all__ = ["ScheduledCorrection"]
+
+#: At most this many samples of a run-to-run difference enter a fit (the stretch where the
+#: response moved most): enough for a few thousand taps, and a fit's memory stays bounded.
+FIT_SAMPLES = 1 << 18
+#: The correction is applied this many samples at a time (its basis is never record-sized).
+BLOCK = 1 << 16
+
+
+class ScheduledCorrection:
+    """The part of a run-to-run response change that the (refitted) model misses, as a
+    function of where the response is.
+
+    For a step from run a to run b, the miss ``m = Δy - Ĝ Δu`` is modelled as
+
+        ``m(t) ≈ Σ_j (H_j * (He_j(z(t)) Δy))(t)``,  ``j = 0 … order``,
+
+    with ``z`` the two runs' mean response, normalised per output by the target's mean and
+    standard deviation, ``He_j`` the probabilists' Hermite polynomials (``He_0 = 1``), and
+    ``H_j`` causal FIR filters from every output to every output, fitted by ridge least
+    squares. On a Lur'e plant whose nonlinearity is a function of a measured response
+    (``m ÿ + b ẏ + k y + φ(y) = F``), the tangent's deviation from a linear model is a
+    multiplication by ``φ'(y(t))`` inside a filter: ``order = 2`` is exact for a cubic
+    spring's, and a few terms follow a piecewise one.
+
+    The Newton step asks for the response change ``Δy = e``. The miss that change brings is
+    predicted at the schedule of the midpoint between the last response and the target,
+    ``y + e/2``, and :meth:`__call__` takes it off the error the model must make up:
+    ``Ĝ Δu = e - m̂(e)``.
+
+    Parameters
+    ----------
+    mean, std : ndarray, shape (n_outputs,)
+        The normalisation of the schedule ``z`` (the target's, in the space of ``y``).
+    order : int
+        Highest Hermite order, ≥ 1.
+    taps : int
+        Length of every ``H_j`` (samples).
+    ridge : float
+        Ridge of the fit, relative to the regressors' energy.
+    fs : float
+        Sample rate (Hz).
+    """
+
+    def __init__(
+        self, mean: np.ndarray, std: np.ndarray, order: int, taps: int, ridge: float, fs: float
+    ) -> None:
+        self.mean = np.asarray(mean, float)
+        self.std = np.where(np.asarray(std, float) > 0, std, 1.0)
+        self.order = int(order)
+        self.taps = int(taps)
+        self.ridge = float(ridge)
+        self.fs = float(fs)
+        self.filters: FirModel | None = None
+
+    def _basis(self, level: np.ndarray, change: np.ndarray) -> np.ndarray:
+        """``[He_0(z) Δy, He_1(z) Δy, …]``, shape ``(samples, (order + 1) n_outputs)``."""
+        z = (level - self.mean) / self.std
+        out = np.empty((z.shape[0], (self.order + 1) * z.shape[1]))
+        n = z.shape[1]
+        previous, current = np.ones_like(z), z
+        out[:, :n] = change
+        for j in range(1, self.order + 1):
+            np.multiply(current, change, out=out[:, j * n : (j + 1) * n])
+            previous, current = current, z * current - j * previous
+        return out
+
+    def fit(self, steps: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> float:
+        """Fit the filters to run-to-run steps.
+
+        Parameters
+        ----------
+        steps : list of (level, change, miss)
+            Per step, the two runs' mean response, the response change ``Δy`` and the miss
+            ``Δy - Ĝ Δu``, each ``(samples, n_outputs)``.
+
+        Returns
+        -------
+        float
+            The miss left after the fit, in dB of the miss (0: the fit explains nothing).
+        """
+        regressors, misses = [], []
+        for level, change, miss in steps:
+            window = _loudest(change, FIT_SAMPLES)
+            regressors.append(self._basis(level[window], change[window]))
+            misses.append(miss[window])
+        x = np.concatenate(regressors)
+        m = np.concatenate(misses)
+        del regressors, misses
+        taps = min(self.taps, x.shape[0] // 2)
+        self.filters = FirModel(lstsq_taps(x, m, taps, self.ridge), self.fs)
+        left = m - self.filters.simulate(x)
+        total = float(np.vdot(m, m))
+        if total == 0:
+            return 0.0
+        return 10 * float(np.log10(max(float(np.vdot(left, left)), 1e-300) / total))
+
+    def __call__(self, response: np.ndarray, error: np.ndarray) -> np.ndarray:
+        """``e - m̂(e)``: the error the model must make up for the response to change by
+        ``error`` (unchanged before the first :meth:`fit`).
+
+        Parameters
+        ----------
+        response, error : ndarray, shape (samples, n_outputs)
+        """
+        if self.filters is None:
+            return error
+        out = error.copy()
+        history = None
+        for start in range(0, error.shape[0], BLOCK):
+            rows = slice(start, start + BLOCK)
+            basis = self._basis(response[rows] + 0.5 * error[rows], error[rows])
+            miss, history = self.filters.simulate(basis, history, return_state=True)
+            out[rows] -= miss
+        return out
+
+
+def _loudest(change: np.ndarray, length: int) -> slice:
+    """The ``length`` consecutive samples where ``change`` carries most energy."""
+    k = change.shape[0]
+    if k <= length:
+        return slice(0, k)
+    energy = np.concatenate([[0.0], np.cumsum(np.einsum("kn,kn->k", change, change))])
+    start = int(np.argmax(energy[length:] - energy[:-length]))
+    return slice(start, start + length)

@@ -1,0 +1,104 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.signal
+
+import dfid
+from dfid import benches, ident
+from dfid.methods import schedule
+from dfid.methods.schedule import ScheduledCorrection
+
+from conftest import FS
+
+
+def _hermite(z: np.ndarray, order: int) -> list[np.ndarray]:
+    out = [np.ones_like(z), z, z**2 - 1, z**3 - 3 * z]
+    return out[: order + 1]
+
+
+def _literal_miss(filters: np.ndarray, z: np.ndarray, change: np.ndarray, order: int):
+    """``Σ_j H_j * (He_j(z) Δy)`` path by path with scipy's lfilter."""
+    n = change.shape[1]
+    out = np.zeros_like(change)
+    for j, he in enumerate(_hermite(z, order)):
+        x = he * change
+        for o in range(n):
+            for i in range(n):
+                out[:, o] += scipy.signal.lfilter(filters[o, j * n + i], [1.0], x[:, i])
+    return out
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+def test_the_fit_recovers_the_filters_and_the_correction_is_their_literal_sum(order):
+    rng = np.random.default_rng(order)
+    k, n, taps = 5000, 2, 6
+    mean, std = np.array([0.3, -1.0]), np.array([2.0, 0.5])
+    level = mean + std * rng.standard_normal((k, n))
+    change = rng.standard_normal((k, n))
+    truth = rng.standard_normal((n, (order + 1) * n, taps))
+    miss = _literal_miss(truth, (level - mean) / std, change, order)
+    fit = ScheduledCorrection(mean, std, order, taps, 1e-14, FS)
+    left_db = fit.fit([(level, change, miss)])
+    assert left_db < -150
+    np.testing.assert_allclose(fit.filters.taps, truth, rtol=0, atol=1e-9)
+    # Applied block by block over a record longer than a block, at the midpoint schedule.
+    long = schedule.BLOCK + 777
+    response = mean + std * rng.standard_normal((long, n))
+    error = rng.standard_normal((long, n))
+    expected = error - _literal_miss(truth, (response + error / 2 - mean) / std, error, order)
+    got = fit(response, error)
+    assert np.max(np.abs(got - expected)) <= 1e-9 * np.max(np.abs(expected))
+
+
+def test_nothing_is_corrected_before_a_fit():
+    fit = ScheduledCorrection(np.zeros(1), np.ones(1), 2, 4, 1e-4, FS)
+    error = np.arange(10.0)[:, None]
+    np.testing.assert_array_equal(fit(np.ones((10, 1)), error), error)
+
+
+def test_a_long_change_is_fitted_where_it_moved_most(monkeypatch):
+    monkeypatch.setattr(schedule, "FIT_SAMPLES", 1000)
+    change = np.zeros((10_000, 1))
+    change[6200:6900] = 1.0
+    window = schedule._loudest(change, 1000)
+    assert window.stop - window.start == 1000
+    assert window.start <= 6200 and window.stop >= 6900
+    assert schedule._loudest(change[:800], 1000) == slice(0, 800)
+
+
+def _runs_to(r: dfid.ReplicationResult, level: float) -> int | None:
+    reached = np.flatnonzero(np.max(r.nee_db, axis=1) <= level)
+    return int(reached[0]) if reached.size else None
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::dfid.ConvergenceWarning")
+@pytest.mark.parametrize("name", ["piecewise_linear", "mild_cubic", "harsh_cubic"])
+def test_the_schedule_reaches_minus_50_db_in_four_runs_where_the_refit_alone_cannot(
+    identification_drive, name
+):
+    rig = benches.BENCHES[name].make()
+    model = ident.lstsq(identification_drive, rig.run(identification_drive), 1000, fs=FS)
+    for seed in (1, 5):
+        target = benches.lap_target(rig, seed)
+        method = dfid.NewtonILC(model)
+        scheduled = dfid.replicate(rig, target, method, 5, tol_db=-50)
+        plain = dfid.replicate(rig, target, dfid.NewtonILC(model, schedule=0), 5, tol_db=-50)
+        runs = _runs_to(scheduled, -50)
+        assert runs is not None and runs <= 4
+        assert _runs_to(plain, -50) is None or _runs_to(plain, -50) > runs
+        # The first step has no run-to-run change to fit; every later fit explains the miss.
+        fits = [h["schedule_db"] for h in method.history]
+        assert fits[0] is None and all(f < -3 for f in fits[1:])
+
+
+def test_schedule_options_are_checked():
+    model = dfid.FirModel(np.ones((1, 1, 4)), FS)
+    with pytest.raises(dfid.ParameterError, match="schedule"):
+        dfid.NewtonILC(model, schedule=-1)
+    with pytest.raises(dfid.ParameterError, match="schedule_taps"):
+        dfid.NewtonILC(model, schedule_taps=0)
+    assert dfid.NewtonILC(model).schedule_taps == 4
+    wide = dfid.FirModel(np.ones((12, 7, 1000)), FS)
+    assert dfid.NewtonILC(wide).schedule_taps == 4000 // 36
