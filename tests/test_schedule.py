@@ -40,15 +40,34 @@ def test_the_fit_recovers_the_filters_and_the_correction_is_their_literal_sum(or
     miss = _literal_miss(truth, (level - mean) / std, change, order)
     fit = ScheduledCorrection(mean, std, order, taps, 1e-14, FS)
     left_db = fit.fit([(level, change, miss)])
-    assert left_db < -150
-    np.testing.assert_allclose(fit.filters.taps, truth, rtol=0, atol=1e-9)
+    # The cross-check is only as exact as a fit to half a stretch from rest (its first
+    # taps - 1 samples had a history).
+    assert left_db < -25 and fit.gain == pytest.approx(1, abs=1e-3)
+    np.testing.assert_allclose(fit.filters.taps, fit.gain * truth, rtol=0, atol=1e-9)
     # Applied block by block over a record longer than a block, at the midpoint schedule.
     long = schedule.BLOCK + 777
     response = mean + std * rng.standard_normal((long, n))
     error = rng.standard_normal((long, n))
-    expected = error - _literal_miss(truth, (response + error / 2 - mean) / std, error, order)
+    expected = error - _literal_miss(fit.gain * truth, (response + error / 2 - mean) / std, error, order)
     got = fit(response, error)
     assert np.max(np.abs(got - expected)) <= 1e-9 * np.max(np.abs(expected))
+
+
+def test_a_fit_that_does_not_carry_over_is_shrunk():
+    rng = np.random.default_rng(5)
+    k = 20_000
+    level = rng.standard_normal((k, 1))
+    change = rng.standard_normal((k, 1))
+    truth = rng.standard_normal((1, 3, 4))
+    signal = _literal_miss(truth, level, change, 2)
+    for noise, low, high in ((0.0, 0.999, 1.0), (1.0, 0.9, 1.0), (1e3, 0.0, 0.05)):
+        miss = signal + noise * np.std(signal) * rng.standard_normal((k, 1))
+        fit = ScheduledCorrection(np.zeros(1), np.ones(1), 2, 4, 1e-9, FS)
+        left_db = fit.fit([(level, change, miss)])
+        assert low <= fit.gain <= high
+        assert left_db <= 0
+    # Pure noise: what is left of the miss is all of it (within the 0.05 the gain allows).
+    assert left_db > -0.5
 
 
 def test_nothing_is_corrected_before_a_fit():

@@ -116,12 +116,15 @@ def _step(rig_name: str, k: int, step: str) -> dict:
     work = {}
 
     def campaign(method) -> float:
-        """Two runs through a session; the rig's own runs are not counted."""
+        """Three runs through a session, the rig's own runs not counted. Returns the first
+        iteration (the method's start, run 1's bookkeeping and the first update, until run 2
+        plays) and puts a later one in ``work["later"]`` (run 2's bookkeeping and an update
+        that refits the model from runs 1 and 2)."""
         with tempfile.TemporaryDirectory() as tmp:
             s = session.Session.create(
                 Path(tmp) / "s", rig=rig, target=dfid.io.TimeHistory(target, FS), model=model
             )
-            spent = [0.0]
+            runs: list[tuple[float, float]] = []
 
             class Timed:
                 def __init__(self, inner):
@@ -131,12 +134,13 @@ def _step(rig_name: str, k: int, step: str) -> dict:
                 def run(self, u):
                     t0 = time.perf_counter()
                     y = self.inner.run(u)
-                    spent[0] += time.perf_counter() - t0
+                    runs.append((t0, time.perf_counter()))
                     return y
 
             t0 = time.perf_counter()
-            session.run(s, Timed(rig), method, iterations=2, clip=True)
-            return time.perf_counter() - t0 - spent[0]
+            session.run(s, Timed(rig), method, iterations=3, clip=True)
+            work["later"] = runs[2][0] - runs[1][1]
+            return runs[1][0] - t0 - (runs[0][1] - runs[0][0])
 
     if step in ("pt update", "newton update"):
         method = dfid.PTFxLMS(model) if step == "pt update" else dfid.NewtonILC(model)
@@ -230,10 +234,17 @@ def main() -> None:
         for k in sizes:
             for s in steps:
                 table[s][k] = measure(rig_name, k, s)
+        rows = list(steps)
+        for s in steps:
+            if s.endswith("iteration"):
+                # The later iteration: its CPU time is not measured apart (the whole campaign's
+                # is shown), its peak RSS is the campaign's.
+                table[f"{s}, later"] = {k: {**r, "wall": r["later"]} for k, r in table[s].items()}
+                rows.insert(rows.index(s) + 1, f"{s}, later")
         print(f"\n{rig_name}: wall s (CPU s) / peak RSS MiB (signals MiB) / ratio to oaconvolve")
         header = "".join(f"{f'K = {k:,}':>38}" for k in sizes)
-        print(f"{'step':<18}{header}{'exponent':>10}")
-        for s in steps:
+        print(f"{'step':<25}{header}{'exponent':>10}")
+        for s in rows:
             cells = []
             for k in sizes:
                 r = table[s][k]
@@ -244,7 +255,7 @@ def main() -> None:
                 )
             walls = [table[s][k]["wall"] for k in sizes]
             exponent = np.polyfit(np.log(sizes), np.log(walls), 1)[0] if len(sizes) > 1 else 0
-            print(f"{s:<18}" + "".join(f"{c:>38}" for c in cells) + f"{exponent:10.2f}")
+            print(f"{s:<25}" + "".join(f"{c:>38}" for c in cells) + f"{exponent:10.2f}")
         for s in ("pt update", "newton update"):
             if s in table:
                 info = {k: table[s][k].get("history") for k in sizes}

@@ -48,7 +48,7 @@ class NewtonILC:
     asks the model for the error less the miss that correction predicts. On the thesis's
     nonlinear springs it turns the refit's linear rate into a few runs: runs to -50 dB on 20
     lap targets per bench (median / worst) went from 4 / 4, 5 / 9 and 13 / > 20 to 3 / 4,
-    3.5 / 4 and 3 / 4 (piecewise, mild, harsh).
+    4 / 4 and 3 / 4 (piecewise, mild, harsh).
 
     A run whose error grew is rejected by the replication loop, which passes it to
     :meth:`rejected` and calls :meth:`relax`. With ``refine``, every rejected run refits the

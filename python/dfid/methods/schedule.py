@@ -38,6 +38,12 @@ class ScheduledCorrection:
     ``y + e/2``, and :meth:`__call__` takes it off the error the model must make up:
     ``Ĝ Δu = e - m̂(e)``.
 
+    Where the miss does not follow the measured level (the 7-post car's tyres lift off and
+    its dampers switch with velocities it does not measure), a fit still explains some of
+    the step it was fitted to and little of the next. So each fit is cross-checked: a fit to
+    either half of the stretch predicts the other, and the filters are shrunk by the share
+    of those predictions that the miss bears out (:attr:`gain`, in [0, 1]).
+
     Parameters
     ----------
     mean, std : ndarray, shape (n_outputs,)
@@ -62,6 +68,7 @@ class ScheduledCorrection:
         self.ridge = float(ridge)
         self.fs = float(fs)
         self.filters: FirModel | None = None
+        self.gain = 0.0
 
     def _basis(self, level: np.ndarray, change: np.ndarray) -> np.ndarray:
         """``[He_0(z) Δy, He_1(z) Δy, …]``, shape ``(samples, (order + 1) n_outputs)``."""
@@ -87,7 +94,9 @@ class ScheduledCorrection:
         Returns
         -------
         float
-            The miss left after the fit, in dB of the miss (0: the fit explains nothing).
+            The miss a fit to one half of the steps leaves of the other's, after the
+            shrinkage, in dB of the miss (0: the correction explains nothing it was not
+            fitted to).
         """
         regressors, misses = [], []
         for level, change, miss in steps:
@@ -97,13 +106,29 @@ class ScheduledCorrection:
         x = np.concatenate(regressors)
         m = np.concatenate(misses)
         del regressors, misses
-        taps = min(self.taps, x.shape[0] // 2)
-        self.filters = FirModel(lstsq_taps(x, m, taps, self.ridge), self.fs)
-        left = m - self.filters.simulate(x)
+        half = x.shape[0] // 2
+        taps = min(self.taps, half // 2)
+        # Each half's fit predicts the other half: the least-squares multiple of those
+        # predictions that matches the miss is the share of a fit that carries over to a
+        # step it was not fitted to (about 1 on the thesis's springs, 0.1-0.8 on the 7-post
+        # car, whose tyres and dampers do not follow a measured level). The correction is
+        # the fit to the whole stretch, shrunk by that share.
+        along = power = 0.0
+        for fitted, tested, before in (
+            (slice(0, half), slice(half, None), x[half - taps + 1 : half]),
+            (slice(half, None), slice(0, half), None),
+        ):
+            taps_half = lstsq_taps(x[fitted], m[fitted], taps, self.ridge)
+            predicted = FirModel(taps_half, self.fs).simulate(x[tested], before)
+            along += float(np.vdot(m[tested], predicted))
+            power += float(np.vdot(predicted, predicted))
         total = float(np.vdot(m, m))
+        self.gain = float(np.clip(along / power, 0.0, 1.0)) if power > 0 else 0.0
+        self.filters = FirModel(self.gain * lstsq_taps(x, m, taps, self.ridge), self.fs)
         if total == 0:
             return 0.0
-        return 10 * float(np.log10(max(float(np.vdot(left, left)), 1e-300) / total))
+        left = total - 2 * self.gain * along + self.gain**2 * power
+        return 10 * float(np.log10(max(left / total, 1e-30)))
 
     def __call__(self, response: np.ndarray, error: np.ndarray) -> np.ndarray:
         """``e - m̂(e)``: the error the model must make up for the response to change by
