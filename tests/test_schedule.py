@@ -121,3 +121,20 @@ def test_schedule_options_are_checked():
     assert dfid.NewtonILC(model).schedule_taps == 4
     wide = dfid.FirModel(np.ones((12, 7, 1000)), FS)
     assert dfid.NewtonILC(wide).schedule_taps == 4000 // 36
+
+
+def test_a_step_is_taken_over_its_loudest_stretch_exactly(monkeypatch):
+    monkeypatch.setattr(schedule, "FIT_SAMPLES", 1000)
+    rng = np.random.default_rng(2)
+    model = dfid.FirModel(rng.standard_normal((2, 3, 40)), FS)
+    before = (rng.standard_normal((5000, 3)), rng.standard_normal((5000, 2)))
+    after = (rng.standard_normal((5000, 3)), before[1] + rng.standard_normal((5000, 2)))
+    after[1][3000:3400] *= 50  # where the response moved most
+    fit = ScheduledCorrection(np.zeros(2), np.ones(2), 2, 8, 1e-6, FS)
+    level, change, miss = fit.step(before, after, model)
+    rows = schedule._loudest(after[1] - before[1], 1000)
+    assert rows.start <= 3000 and rows.stop >= 3400 and change.shape == (1000, 2)
+    whole = after[1] - before[1] - model.simulate(after[0] - before[0])
+    np.testing.assert_allclose(miss, whole[rows], rtol=0, atol=1e-12 * np.abs(whole).max())
+    np.testing.assert_array_equal(change, (after[1] - before[1])[rows])
+    np.testing.assert_array_equal(level, 0.5 * (before[1] + after[1])[rows])

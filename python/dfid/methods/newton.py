@@ -202,6 +202,7 @@ class NewtonILC:
     def _use(self, model: FirModel) -> None:
         """Build the operator, λ and the preconditioner of ``model``."""
         k = self.mask.shape[0]
+        self._current = model
         self.op = ModelOperator(model, k)
         lam_max = self.op.lambda_max()
         self.lam = self.regularization * lam_max
@@ -226,15 +227,11 @@ class NewtonILC:
         dy = np.concatenate([b[1] - a[1] for a, b in steps])
         miss = dy - self.op_base.apply(du)
         correction = lstsq_taps(du, miss, self.model.n_taps, self.refine_ridge)
-        del miss
+        del miss, du, dy
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
         if self._schedule is not None:
-            self._schedule_db = self._schedule.fit(
-                [
-                    (0.5 * (a[1] + b[1]), b[1] - a[1], b[1] - a[1] - self.op.apply(b[0] - a[0]))
-                    for a, b in steps
-                ]
-            )
+            fitted = [self._schedule.step(a, b, self._current) for a, b in steps]
+            self._schedule_db = self._schedule.fit(fitted)
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
         out = self._precond(r)
@@ -341,7 +338,7 @@ class NewtonILC:
             self._overshoot = None
         weighted = error * self.weights
         if self._schedule is not None:
-            weighted = self._schedule(response * self.weights, weighted)
+            weighted = self._schedule(self._runs[-1][1], weighted)  # the run updated from
         energy = float(np.vdot(weighted, weighted))
         rhs = self.op.adjoint(weighted)
         del weighted

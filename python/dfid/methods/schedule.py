@@ -88,8 +88,8 @@ class ScheduledCorrection:
         Parameters
         ----------
         steps : list of (level, change, miss)
-            Per step, the two runs' mean response, the response change ``Δy`` and the miss
-            ``Δy - Ĝ Δu``, each ``(samples, n_outputs)``.
+            Per step (see :meth:`step`), the two runs' mean response, the response change
+            ``Δy`` and the miss ``Δy - Ĝ Δu``, each ``(samples, n_outputs)``.
 
         Returns
         -------
@@ -98,14 +98,8 @@ class ScheduledCorrection:
             shrinkage, in dB of the miss (0: the correction explains nothing it was not
             fitted to).
         """
-        regressors, misses = [], []
-        for level, change, miss in steps:
-            window = _loudest(change, FIT_SAMPLES)
-            regressors.append(self._basis(level[window], change[window]))
-            misses.append(miss[window])
-        x = np.concatenate(regressors)
-        m = np.concatenate(misses)
-        del regressors, misses
+        x = np.concatenate([self._basis(level, change) for level, change, _ in steps])
+        m = np.concatenate([miss for _, _, miss in steps])
         half = x.shape[0] // 2
         taps = min(self.taps, half // 2)
         # Each half's fit predicts the other half: the least-squares multiple of those
@@ -129,6 +123,33 @@ class ScheduledCorrection:
             return 0.0
         left = total - 2 * self.gain * along + self.gain**2 * power
         return 10 * float(np.log10(max(left / total, 1e-30)))
+
+    def step(
+        self, before: tuple[np.ndarray, np.ndarray], after: tuple[np.ndarray, np.ndarray], model
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`fit` takes of the step between two runs, over the ``FIT_SAMPLES``
+        where the response moved most.
+
+        Parameters
+        ----------
+        before, after : (ndarray, ndarray)
+            The runs' drive ``(samples, n_inputs)`` and response ``(samples, n_outputs)``.
+        model : FirModel
+            The model whose miss is fitted.
+
+        Returns
+        -------
+        level, change, miss : ndarray, shape (stretch, n_outputs)
+        """
+        change = after[1] - before[1]
+        rows = _loudest(change, FIT_SAMPLES)
+        change = np.ascontiguousarray(change[rows])
+        # The drive change from a model length before the stretch: the model's response
+        # over the stretch is then exact.
+        first = max(0, rows.start - model.n_taps + 1)
+        du = after[0][first : rows.stop] - before[0][first : rows.stop]
+        miss = change - model.simulate(du)[rows.start - first :]
+        return 0.5 * (before[1][rows] + after[1][rows]), change, miss
 
     def __call__(self, response: np.ndarray, error: np.ndarray) -> np.ndarray:
         """``e - m̂(e)``: the error the model must make up for the response to change by
