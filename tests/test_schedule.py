@@ -48,8 +48,11 @@ def test_the_fit_recovers_the_filters_and_the_correction_is_their_literal_sum(or
     long = schedule.BLOCK + 777
     response = mean + std * rng.standard_normal((long, n))
     error = rng.standard_normal((long, n))
-    expected = error - _literal_miss(fit.gain * truth, (response + error / 2 - mean) / std, error, order)
-    got = fit(response, error)
+    expected = error - _literal_miss(
+        fit.gain * truth, (response + error / 2 - mean) / std, error, order
+    )
+    got = error.copy()
+    fit.subtract(response, got)
     assert np.max(np.abs(got - expected)) <= 1e-9 * np.max(np.abs(expected))
 
 
@@ -73,7 +76,8 @@ def test_a_fit_that_does_not_carry_over_is_shrunk():
 def test_nothing_is_corrected_before_a_fit():
     fit = ScheduledCorrection(np.zeros(1), np.ones(1), 2, 4, 1e-4, FS)
     error = np.arange(10.0)[:, None]
-    np.testing.assert_array_equal(fit(np.ones((10, 1)), error), error)
+    fit.subtract(np.ones((10, 1)), error)
+    np.testing.assert_array_equal(error, np.arange(10.0)[:, None])
 
 
 def test_a_long_change_is_fitted_where_it_moved_most(monkeypatch):

@@ -224,10 +224,10 @@ class NewtonILC:
         if not steps:
             return
         du = np.concatenate([b[0] - a[0] for a, b in steps])
-        dy = np.concatenate([b[1] - a[1] for a, b in steps])
-        miss = dy - self.op_base.apply(du)
+        miss = self.op_base.apply(du)
+        np.subtract(np.concatenate([b[1] - a[1] for a, b in steps]), miss, out=miss)
         correction = lstsq_taps(du, miss, self.model.n_taps, self.refine_ridge)
-        del miss, du, dy
+        del miss, du
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
         if self._schedule is not None:
             fitted = [self._schedule.step(a, b, self._current) for a, b in steps]
@@ -338,7 +338,7 @@ class NewtonILC:
             self._overshoot = None
         weighted = error * self.weights
         if self._schedule is not None:
-            weighted = self._schedule(self._runs[-1][1], weighted)  # the run updated from
+            self._schedule.subtract(self._runs[-1][1], weighted)  # the run updated from
         energy = float(np.vdot(weighted, weighted))
         rhs = self.op.adjoint(weighted)
         del weighted

@@ -35,7 +35,7 @@ class ScheduledCorrection:
 
     The Newton step asks for the response change ``Δy = e``. The miss that change brings is
     predicted at the schedule of the midpoint between the last response and the target,
-    ``y + e/2``, and :meth:`__call__` takes it off the error the model must make up:
+    ``y + e/2``, and :meth:`subtract` takes it off the error the model must make up:
     ``Ĝ Δu = e - m̂(e)``.
 
     Where the miss does not follow the measured level (the 7-post car's tyres lift off and
@@ -151,24 +151,22 @@ class ScheduledCorrection:
         miss = change - model.simulate(du)[rows.start - first :]
         return 0.5 * (before[1][rows] + after[1][rows]), change, miss
 
-    def __call__(self, response: np.ndarray, error: np.ndarray) -> np.ndarray:
-        """``e - m̂(e)``: the error the model must make up for the response to change by
-        ``error`` (unchanged before the first :meth:`fit`).
+    def subtract(self, response: np.ndarray, error: np.ndarray) -> None:
+        """``e ← e - m̂(e)``, in place: the error the model must make up for the response to
+        change by ``error`` (unchanged before the first :meth:`fit`).
 
         Parameters
         ----------
         response, error : ndarray, shape (samples, n_outputs)
         """
         if self.filters is None:
-            return error
-        out = error.copy()
+            return
         history = None
         for start in range(0, error.shape[0], BLOCK):
             rows = slice(start, start + BLOCK)
             basis = self._basis(response[rows] + 0.5 * error[rows], error[rows])
             miss, history = self.filters.simulate(basis, history, return_state=True)
-            out[rows] -= miss
-        return out
+            error[rows] -= miss
 
 
 def _loudest(change: np.ndarray, length: int) -> slice:
