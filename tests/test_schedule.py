@@ -120,6 +120,8 @@ def test_schedule_options_are_checked():
     model = dfid.FirModel(np.ones((1, 1, 4)), FS)
     with pytest.raises(dfid.ParameterError, match="schedule"):
         dfid.NewtonILC(model, schedule=-1)
+    with pytest.raises(dfid.ParameterError, match="schedule must be a whole number"):
+        dfid.NewtonILC(model, schedule=1.5)
     with pytest.raises(dfid.ParameterError, match="schedule_taps"):
         dfid.NewtonILC(model, schedule_taps=0)
     assert dfid.NewtonILC(model).schedule_taps == 4

@@ -139,9 +139,7 @@ class NewtonILC:
         self.refine = bool(refine)
         self.refine_runs = positive_int(refine_runs, "refine_runs")
         self.refine_ridge = positive_float(refine_ridge, "refine_ridge")
-        if schedule < 0:
-            raise ParameterError(f"schedule must be ≥ 0, got {schedule}")
-        self.schedule = int(schedule)
+        self.schedule = 0 if schedule == 0 else positive_int(schedule, "schedule")
         budget = 4000 // ((self.schedule + 1) * self.model.n_outputs)
         self.schedule_taps = (
             max(1, min(self.model.n_taps, budget))

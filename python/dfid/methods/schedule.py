@@ -125,7 +125,10 @@ class ScheduledCorrection:
         return 10 * float(np.log10(max(left / total, 1e-30)))
 
     def step(
-        self, before: tuple[np.ndarray, np.ndarray], after: tuple[np.ndarray, np.ndarray], model
+        self,
+        before: tuple[np.ndarray, np.ndarray],
+        after: tuple[np.ndarray, np.ndarray],
+        model: FirModel,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What :meth:`fit` takes of the step between two runs, over the ``FIT_SAMPLES``
         where the response moved most.
