@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from .._arrays import as_signal, positive_float, positive_int
@@ -139,7 +141,9 @@ class NewtonILC:
         self.refine = bool(refine)
         self.refine_runs = positive_int(refine_runs, "refine_runs")
         self.refine_ridge = positive_float(refine_ridge, "refine_ridge")
-        self.schedule = 0 if schedule == 0 else positive_int(schedule, "schedule")
+        if isinstance(schedule, bool) or not isinstance(schedule, numbers.Integral) or schedule < 0:
+            raise ParameterError(f"schedule must be a whole number ≥ 0 (0: none), got {schedule!r}")
+        self.schedule = int(schedule)
         budget = 4000 // ((self.schedule + 1) * self.model.n_outputs)
         self.schedule_taps = (
             max(1, min(self.model.n_taps, budget))
