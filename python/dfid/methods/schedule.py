@@ -101,13 +101,13 @@ class ScheduledCorrection:
         x = np.concatenate([self._basis(level, change) for level, change, _ in steps])
         m = np.concatenate([miss for _, _, miss in steps])
         half = x.shape[0] // 2
-        taps = min(self.taps, half // 2)
+        taps = max(1, min(self.taps, half // 2))
         # Each half's fit predicts the other half: the least-squares multiple of those
         # predictions that matches the miss is the share of a fit that carries over to a
         # step it was not fitted to (0.8-1 on the thesis's cubic springs, 0.5-0.8 on the
         # piecewise one, 0.1-0.8 on the 7-post car, whose tyres and dampers do not follow a
-        # measured level). The correction is
-        # the fit to the whole stretch, shrunk by that share.
+        # measured level). The correction is the fit to the whole stretch, shrunk by that
+        # share.
         along = power = 0.0
         for fitted, tested, before in (
             (slice(0, half), slice(half, None), x[half - taps + 1 : half]),
