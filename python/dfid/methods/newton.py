@@ -143,14 +143,14 @@ class NewtonILC:
         self.refine_ridge = positive_float(refine_ridge, "refine_ridge")
         if isinstance(schedule, bool) or not isinstance(schedule, numbers.Integral) or schedule < 0:
             raise ParameterError(f"schedule must be a whole number ≥ 0 (0: none), got {schedule!r}")
-        self.schedule = int(schedule)
+        self.schedule: int = int(schedule)
         budget = 4000 // ((self.schedule + 1) * self.model.n_outputs)
-        self.schedule_taps = (
+        self.schedule_taps: int = (
             max(1, min(self.model.n_taps, budget))
             if schedule_taps is None
             else positive_int(schedule_taps, "schedule_taps")
         )
-        self.output_weights = output_weights
+        self.output_weights: str | np.ndarray | None = output_weights
         if self.refine:
             self.memory = 0
         self.history: list[dict] = []
