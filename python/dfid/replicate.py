@@ -448,6 +448,14 @@ def replicate(
     # The run just played, reported (the callback: a session writes and scores it) while
     # the method computes the next drive from it: both only read it.
     pending: tuple | None = (0, True, u, y)
+
+    def report_pending() -> bool:
+        """Report the run not yet reported; whether its callback stops the campaign."""
+        nonlocal pending
+        halted = report(*pending) if pending is not None else False
+        pending = None
+        return halted
+
     for run in range(1, iterations + 1 if not aborted else 1):
         end = None
         if level == 1.0 and tol_db is not None and np.all(_last_accepted(nees, accepted) <= tol_db):
@@ -459,9 +467,7 @@ def replicate(
         elif levels[run] != level:
             # A step up the ramp: the method and the acceptance test see the new level, once
             # the last run is reported (its callback may stop the campaign first).
-            halted = report(*pending) if pending is not None else False
-            pending = None
-            if halted:
+            if report_pending():
                 status, message = 3, f"stopped by the callback after run {run - 1}"
                 break
             level = float(levels[run])
@@ -473,13 +479,11 @@ def replicate(
             energy = error_energy(e)
             met = stop_met(y)
         if end is not None:
-            halted = report(*pending) if pending is not None else False
-            pending = None
+            halted = report_pending()
             status, message = (3, f"stopped by the callback after run {run - 1}") if halted else end
             break
         with alongside(method.update, *_read_only(u, y, e if whole else e * keep)) as update:
-            halted = report(*pending) if pending is not None else False
-            pending = None
+            halted = report_pending()
         if halted:
             status, message = 3, f"stopped by the callback after run {run - 1}"
             break
@@ -535,8 +539,7 @@ def replicate(
                     f"step shrunk {2**max_relaxations}x"
                 )
                 break
-    if pending is not None:
-        report(*pending)
+    report_pending()
     runs = len(nees)
     if status == 1 and tol_db is not None:
         warn_user(f"replicate: {message} before reaching {tol_db} dB", ConvergenceWarning)

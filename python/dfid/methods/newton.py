@@ -204,7 +204,6 @@ class NewtonILC:
     def _use(self, model: FirModel) -> None:
         """Build the operator, λ and the preconditioner of ``model``."""
         k = self.mask.shape[0]
-        self._current = model
         self.op = ModelOperator(model, k)
         lam_max = self.op.lambda_max()
         self.lam = self.regularization * lam_max
@@ -232,7 +231,7 @@ class NewtonILC:
         del miss, du
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
         if self._schedule is not None:
-            fitted = [self._schedule.step(a, b, self._current) for a, b in steps]
+            fitted = [self._schedule.step(a, b, self.op.model) for a, b in steps]
             self._schedule_db = self._schedule.fit(fitted)
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
