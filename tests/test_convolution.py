@@ -80,6 +80,33 @@ def test_literal_and_fast_pt_passes_agree_over_many_blocks(bank):
     assert np.abs(a - b).max() <= 1e-9 * np.abs(b - u).max()
 
 
+@pytest.mark.parametrize(
+    ("outputs", "inputs", "taps", "samples", "wrap"),
+    [
+        (3, 2, 40, 5000, False),
+        (3, 2, 40, 5000, True),
+        (2, 3, 50, 30, False),
+        (2, 2, 20, 45, True),
+        (2, 2, 30, 45, True),
+        (1, 1, 1, 100, False),
+    ],
+)
+def test_the_normal_operator_is_the_adjoint_of_the_response(outputs, inputs, taps, samples, wrap):
+    rng = np.random.default_rng(12)
+    model = FirModel(rng.standard_normal((outputs, inputs, taps)), FS)
+    op = ModelOperator(model, samples, wrap=wrap)
+    u = rng.standard_normal((samples, inputs))
+    periods = -(-taps // samples) + 1
+    if wrap:  # the steady response to the periodic drive, and that response continued
+        z = model.simulate(np.tile(u, (periods, 1)))[-samples:]
+        after = np.tile(z, (periods, 1))
+    else:  # the response from rest, zero past the record
+        z = model.simulate(u)
+        after = np.vstack([z, np.zeros((taps, outputs))])
+    literal = sum(after[j : j + samples] @ model.taps[:, :, j] for j in range(taps))
+    assert relative(op.normal(u), literal) < 1e-12
+
+
 def test_correlations_equal_direct_sums():
     rng = np.random.default_rng(7)
     a, b = rng.standard_normal((5000, 2)), rng.standard_normal((5000, 3))

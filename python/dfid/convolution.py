@@ -13,7 +13,7 @@ import scipy.fft
 from . import threads
 from .exceptions import ShapeError
 
-__all__ = ["BlockFir", "WindowedCirculant", "block_size", "correlations"]
+__all__ = ["BlockFir", "WindowedCirculant", "block_size", "correlations", "frames"]
 
 # Bytes of complex spectra one group of blocks may hold: a few L2 caches' worth.
 _GROUP_BYTES = 8 << 20
@@ -32,6 +32,37 @@ def block_size(length: int, samples: int) -> int:
     """
     whole = scipy.fft.next_fast_len(samples + length - 1, real=True)
     return min(max(1024, 1 << int(np.ceil(np.log2(8 * length)))), whole)
+
+
+def frames(x: np.ndarray, first: int, step: int, count: int, size: int, wrap: bool = False):
+    """``count`` windows of ``size`` samples of ``x`` ``(K, M)``, the i-th starting at
+    ``first + i step``, shape ``(count, size, M)``, with ``x`` zero outside ``[0, K)`` (or with
+    ``wrap`` periodic). Windows inside the record are a read-only view of it, no copy.
+
+    Parameters
+    ----------
+    x : ndarray, shape (samples, M)
+    first, step, count, size : int
+        Samples.
+    wrap : bool
+    """
+    k = x.shape[0]
+    last = first + (count - 1) * step + size
+    if first >= 0 and last <= k and x.flags.c_contiguous:
+        return np.lib.stride_tricks.as_strided(
+            x[first:],
+            shape=(count, size, x.shape[1]),
+            strides=(step * x.strides[0], *x.strides),
+            writeable=False,
+        )
+    idx = first + step * np.arange(count)[:, None] + np.arange(size)[None, :]
+    if wrap:
+        return x[idx % k]
+    inside = (idx >= 0) & (idx < k)
+    seg = x[np.clip(idx, 0, k - 1)]
+    if not inside.all():
+        seg[~inside] = 0.0
+    return seg
 
 
 class BlockFir:
@@ -67,20 +98,6 @@ class BlockFir:
             scipy.fft.rfft(kernel, n=self.size, axis=0, workers=threads.fft_workers())
         )
 
-    def _segments(self, x: np.ndarray, first: int, count: int, wrap: bool) -> np.ndarray:
-        """``count`` overlapping input segments ``(count, size, n_in)`` for the output blocks
-        starting at block ``first``."""
-        k = x.shape[0]
-        start = (first + np.arange(count)) * self.step + self.shift - (self.length - 1)
-        idx = start[:, None] + np.arange(self.size)[None, :]
-        if wrap:
-            return x[idx % k]
-        inside = (idx >= 0) & (idx < k)
-        seg = x[np.clip(idx, 0, k - 1)]
-        if not inside.all():
-            seg[~inside] = 0.0
-        return seg
-
     def __call__(self, x: np.ndarray, *, wrap: bool = False) -> np.ndarray:
         """Filter ``x`` ``(K, n_in)`` into ``(K, n_out)``.
 
@@ -106,7 +123,9 @@ class BlockFir:
         with threads.blas_limit():
             for first in range(0, blocks, group):
                 count = min(group, blocks - first)
-                X = scipy.fft.rfft(self._segments(x, first, count, wrap), axis=1, workers=workers)
+                start = first * self.step + self.shift - (self.length - 1)
+                seg = frames(x, start, self.step, count, self.size, wrap)
+                X = scipy.fft.rfft(seg, axis=1, workers=workers)
                 if alike:
                     X *= line
                     out = scipy.fft.irfft(X, n=self.size, axis=1, workers=workers)
@@ -162,29 +181,30 @@ class WindowedCirculant:
         if m != self.channels and not alike:
             raise ShapeError(f"input must be (samples, {self.channels}), got shape {x.shape}")
         hop = self.size // 2
-        starts = np.arange(-hop, k, hop)
+        blocks = -(-k // hop) + 1  # block b covers [(b - 1) hop, (b + 1) hop)
         freq = self.spectrum.shape[0]
         group = max(1, _GROUP_BYTES // (16 * freq * m))
-        y = np.zeros((k + 2 * self.size, m))  # room for the blocks that overhang the ends
+        # The output by hops, from hop -1: room for the blocks that overhang the ends.
+        y = np.zeros((blocks + 1, hop, m))
         workers = threads.fft_workers()
         win = self.window[None, :, None]
         with threads.blas_limit():
-            for first in range(0, starts.size, group):
-                s = starts[first : first + group]
-                idx = s[:, None] + np.arange(self.size)[None, :]
-                inside = ((idx >= 0) & (idx < k))[..., None]
-                seg = np.where(inside, x[np.clip(idx, 0, k - 1)], 0.0) * win
+            for first in range(0, blocks, group):
+                count = min(group, blocks - first)
+                seg = frames(x, (first - 1) * hop, hop, count, self.size) * win
                 X = scipy.fft.rfft(seg, axis=1, workers=workers)
+                del seg
                 if alike:
                     X *= self.spectrum[None, :, :, 0]
-                    out = scipy.fft.irfft(X, n=self.size, axis=1, workers=workers) * win
+                    out = scipy.fft.irfft(X, n=self.size, axis=1, workers=workers)
                 else:
                     Y = self.spectrum @ X.transpose(1, 2, 0)  # (F, M, count)
                     out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
-                    out = out.transpose(2, 0, 1) * win
-                for start, block in zip(s, out, strict=True):
-                    y[start + self.size : start + 2 * self.size] += block
-        return y[self.size : self.size + k]
+                    out = out.transpose(2, 0, 1)
+                out *= win
+                y[first : first + count] += out[:, :hop]
+                y[first + 1 : first + count + 1] += out[:, hop:]
+        return y.reshape(-1, m)[hop : hop + k]
 
 
 def correlations(

@@ -74,6 +74,7 @@ class ModelOperator:
             raise ShapeError(f"a {q}-tap model does not fit a {self.samples}-sample period")
         self._forward = BlockFir(model.taps.transpose(2, 0, 1), 0, self.samples)
         self._adjoints: dict[bytes, BlockFir] = {}
+        self._gram: BlockFir | None = None
         self._lambda_max: float | None = None
 
     @property
@@ -137,11 +138,43 @@ class ModelOperator:
     def normal(self, drive: object) -> np.ndarray:
         """``ĜᵀĜ u``, shape ``(samples, n_inputs)``.
 
+        One block filter by the model's autocorrelation ``R[d] = Σ_j ĝ[j]ᵀ ĝ[j - d]``
+        (``M × M`` per lag, ``|d| < Q``), which is ``Ĝᵀ`` of the response continued past the
+        record; the last ``Q - 1`` samples then lose what that continuation added. On the
+        7 × 12 car it takes half the time of :meth:`apply` then :meth:`adjoint`.
+
         Parameters
         ----------
         drive : array_like, shape (samples, n_inputs)
         """
-        return self.adjoint(self.apply(drive))
+        u = self._check(drive, "drive", self.n_inputs)
+        q = self.model.n_taps
+        if q == 1 or (self.wrap and 2 * q - 1 > self.samples):
+            return self.adjoint(self._forward(u, wrap=self.wrap))
+        if self._gram is None:
+            self._gram = BlockFir(self._autocorrelation(), q - 1, self.samples)
+        out = self._gram(u, wrap=self.wrap)
+        if not self.wrap:
+            tail = min(q - 1, self.samples)
+            # The response past the record, from the drive's last Q - 1 samples ...
+            v = np.zeros((tail + q - 1, self.n_inputs))
+            v[:tail] = u[self.samples - tail :]
+            z = self._forward(v)
+            z[:tail] = 0.0
+            # ... and what the adjoint took from it.
+            out[self.samples - tail :] -= self._adjoint(None)(z)[:tail]
+        return out
+
+    def _autocorrelation(self) -> np.ndarray:
+        """``R[Q - 1 - l]`` for ``l`` in ``[0, 2Q - 1)``, shape ``(2Q - 1, M, M)``: the kernel
+        of :meth:`normal` with ``Q - 1`` samples of look-ahead."""
+        q = self.model.n_taps
+        n = scipy.fft.next_fast_len(2 * q - 1, real=True)
+        g = scipy.fft.rfft(self.model.taps, n=n, axis=2)  # (N, M, F)
+        gram = np.einsum("nmf,nkf->fmk", g, g.conj())
+        r = scipy.fft.irfft(gram, n=n, axis=0)  # r[d mod n] = Σ_j ĝ[j]ᵀ ĝ[j - d]
+        lags = np.arange(q - 1, -q, -1)  # d = Q - 1 - l
+        return np.ascontiguousarray(r[lags % n])
 
     def lambda_max(self, fmax: float | None = None) -> float:
         """An upper bound of the largest eigenvalue of ``ĜᵀĜ`` (the squared largest singular
