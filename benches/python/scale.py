@@ -110,7 +110,8 @@ def _step(rig_name: str, k: int, step: str) -> dict:
     rig, model, drive, target, excite, ridge = make(rig_name, k)
     measured = rig.run(excite) if step in ("lstsq", "lms pass") else None
     # The run being corrected: the drive 20 % short of the target's (what an early run plays).
-    response = rig.run(0.8 * drive) if step != "rig run" else None
+    corrected = step not in ("rig run", "pt iteration", "newton iteration")  # not a campaign's
+    response = rig.run(0.8 * drive) if corrected else None
     error = target - response if response is not None else None
     rss_signals = (drive.nbytes + target.nbytes) / 2**20
     work = {}

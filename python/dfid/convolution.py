@@ -208,7 +208,7 @@ class WindowedCirculant:
 
 
 def correlations(
-    a: np.ndarray, b: np.ndarray, lags: int, *, block: int | None = None
+    a: np.ndarray | tuple[np.ndarray, ...], b: np.ndarray, lags: int, *, block: int | None = None
 ) -> np.ndarray:
     """``r[s, i, j] = Σ_t a[t, i] b[t - s, j]`` for ``s`` in ``[0, lags)``, both records zero
     outside ``[0, K)``: the lagged cross-correlations of every channel pair, accumulated
@@ -216,7 +216,9 @@ def correlations(
 
     Parameters
     ----------
-    a : ndarray, shape (samples, n_a)
+    a : ndarray, shape (samples, n_a), or a tuple of them
+        A tuple is taken as its records side by side (its channels in order), without a
+        copy of them all.
     b : ndarray, shape (samples, n_b)
     lags : int
     block : int, optional
@@ -226,27 +228,33 @@ def correlations(
     -------
     ndarray, shape (lags, n_a, n_b)
     """
-    k = a.shape[0]
-    if b.shape[0] != k:
-        raise ShapeError(f"the records have {k} and {b.shape[0]} samples")
+    parts = a if isinstance(a, tuple) else (a,)
+    k = b.shape[0]
+    if any(part.shape[0] != k for part in parts):
+        lengths = ", ".join(str(part.shape[0]) for part in (*parts, b))
+        raise ShapeError(f"the records have {lengths} samples")
     size = block_size(lags, k) if block is None else int(block)
     step = size - lags + 1
     blocks = -(-k // step)
     freq = size // 2 + 1
-    na, nb = a.shape[1], b.shape[1]
+    na, nb = sum(part.shape[1] for part in parts), b.shape[1]
     group = max(1, _GROUP_BYTES // (16 * freq * max(na, nb)))
     acc = np.zeros((freq, na, nb), complex)
     workers = threads.fft_workers()
     with threads.blas_limit():
         for first in range(0, blocks, group):
             count = min(group, blocks - first)
-            t0 = (first + np.arange(count)) * step
+            t0 = first * step
             # a over [t0, t0 + step), zero-padded; b over [t0 - lags + 1, t0 + step).
-            ia = t0[:, None] + np.arange(step)[None, :]
-            seg_a = np.where((ia < k)[..., None], a[np.minimum(ia, k - 1)], 0.0)
-            ib = t0[:, None] - (lags - 1) + np.arange(size)[None, :]
-            seg_b = np.where(((ib >= 0) & (ib < k))[..., None], b[np.clip(ib, 0, k - 1)], 0.0)
-            A = scipy.fft.rfft(seg_a, n=size, axis=1, workers=workers)
+            seg_a = [frames(part, t0, step, count, step) for part in parts]
+            A = scipy.fft.rfft(
+                seg_a[0] if len(seg_a) == 1 else np.concatenate(seg_a, axis=2),
+                n=size,
+                axis=1,
+                workers=workers,
+            )
+            del seg_a
+            seg_b = frames(b, t0 - (lags - 1), step, count, size)
             B = scipy.fft.rfft(seg_b, axis=1, workers=workers)
             # Σ over the group's blocks of conj(A[f, i]) B[f, j], per line.
             acc += np.conj(A.transpose(1, 2, 0)) @ B.transpose(1, 0, 2)

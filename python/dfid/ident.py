@@ -267,16 +267,30 @@ def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndar
             f"{taps} taps cannot be fitted from {u.shape[0]} samples; "
             "record more data or use fewer taps"
         )
+    return fit_lagged(lagged(u, y, taps), ridge)
+
+
+def lagged(u: np.ndarray, y: np.ndarray, taps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`fit_lagged` needs of the records: the drive's and the response's lagged
+    correlations with the drive, ``(taps, M, M)`` and ``(taps, N, M)``, and the drive's last
+    ``taps - 1`` samples. A few megabytes whatever the records' length: a caller may drop
+    the records before the (large) solve."""
     m = u.shape[1]
     check_memory(
         8 * ((m * taps) ** 2 + 4 * (m + y.shape[1]) * m * taps),
         f"a least-squares fit of {m} inputs x {taps} taps (its {m * taps}-square normal matrix)",
     )
-    corr = correlations(np.concatenate([u, y], axis=1), u, taps)
+    corr = correlations((u, y), u, taps)
     cxx = np.ascontiguousarray(corr[:, :m])
     cdx = np.ascontiguousarray(corr[:, m:])
-    tail = np.ascontiguousarray(u[u.shape[0] - (taps - 1) :])
-    return interruptible(_core.lstsq_fit_correlated, cxx, cdx, tail, ridge)
+    tail = u[u.shape[0] - (taps - 1) :].copy()  # not a view that keeps the record alive
+    return cxx, cdx, tail
+
+
+def fit_lagged(sums: tuple[np.ndarray, np.ndarray, np.ndarray], ridge: float) -> np.ndarray:
+    """The least-squares taps ``(N, M, Q)`` from :func:`lagged`'s sums (ridge relative to
+    each drive channel's energy)."""
+    return interruptible(_core.lstsq_fit_correlated, *sums, ridge)
 
 
 def _spectra(

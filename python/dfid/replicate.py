@@ -523,6 +523,7 @@ def replicate(
             rejected_in_a_row = 0
             met = stop_met(y)
         else:
+            del e_new  # a record's worth, not needed past here
             learn = getattr(method, "rejected", None)
             if learn is not None:
                 learn(proposal, y_new)

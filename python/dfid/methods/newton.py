@@ -9,7 +9,7 @@ import numpy as np
 from .._arrays import as_signal, positive_float, positive_int
 from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
-from ..ident import lstsq_taps
+from ..ident import fit_lagged, lagged
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from .base import checked_model, input_scale, output_weights
@@ -227,8 +227,9 @@ class NewtonILC:
         du = np.concatenate([b[0] - a[0] for a, b in steps])
         miss = self.op_base.apply(du)
         np.subtract(np.concatenate([b[1] - a[1] for a, b in steps]), miss, out=miss)
-        correction = lstsq_taps(du, miss, self.model.n_taps, self.refine_ridge)
-        del miss, du
+        sums = lagged(du, miss, self.model.n_taps)
+        del miss, du  # before the solve's (M Q)² normal matrix
+        correction = fit_lagged(sums, self.refine_ridge)
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
         if self._schedule is not None:
             fitted = [self._schedule.step(a, b, self.op.model) for a, b in steps]
@@ -334,6 +335,9 @@ class NewtonILC:
                 self._runs.append((drive.copy(), response * self.weights))
                 del self._runs[: -(self.refine_runs + 1)]
                 self._refit()
+                # The next refit's steps start from the runs kept here; the oldest has had
+                # its last: at durability size each run is a fifth of a gigabyte.
+                del self._runs[: -self.refine_runs]
             elif self._overshoot is not None:
                 self._refit([(self._runs[-1], self._overshoot)])
             self._overshoot = None
