@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 from threadpoolctl import threadpool_info
 
@@ -102,6 +103,28 @@ def test_alongside_splits_the_cores_and_hands_over_the_result_or_the_error(monke
         assert "from the job" in str(exc)
     else:
         raise AssertionError("the job's error was lost")
+
+
+def test_a_job_still_running_when_the_block_ends_has_all_the_cores(monkeypatch):
+    monkeypatch.setenv("DFID_THREADS", "2")
+    if threads.cores() < 2:
+        return
+    block_done, measured = threading.Event(), threading.Event()
+    seen = []
+
+    def job():
+        seen.append(threads.cores())
+        block_done.wait(10)
+        seen.append(threads.cores())
+        measured.set()
+
+    with threads.alongside(job) as done:
+        while not seen:
+            time.sleep(0.001)
+    block_done.set()
+    measured.wait(10)
+    done.result()
+    assert seen == [1, 2]
 
 
 def test_alongside_on_one_core_runs_the_block_first(monkeypatch):

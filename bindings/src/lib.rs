@@ -163,30 +163,37 @@ fn lms_step_bound(x: PyReadonlyArray2<'_, f64>, taps: usize) -> PyResult<f64> {
     Ok(lms::step_bound(slice("drive", &x)?, x.shape()[1], taps).map_err(CoreError)?)
 }
 
-/// Least-squares FIR fit: returns taps `(N, M, Q)`.
+/// Least-squares FIR fit, its factorization on `workers` threads: returns taps `(N, M, Q)`.
 #[pyfunction]
+#[pyo3(signature = (x, d, taps, ridge, workers = 1))]
 fn lstsq_fit<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f64>,
     d: PyReadonlyArray2<'py, f64>,
     taps: usize,
     ridge: f64,
+    workers: usize,
 ) -> PyResult<Arr3<'py>> {
     let (m, n) = (x.shape()[1], d.shape()[1]);
     let (xs, ds) = (slice("drive", &x)?, slice("response", &d)?);
-    let h = detached(py, |poll| lstsq::fit(xs, ds, m, n, taps, ridge, poll))?;
+    let h = detached(py, |poll| {
+        lstsq::fit(xs, ds, m, n, taps, ridge, workers, poll)
+    })?;
     PyArray1::from_vec(py, h).reshape([n, m, taps])
 }
 
 /// Least-squares FIR fit from lagged correlations `cxx (Q, M, M)`, `cdx (Q, N, M)` and the
-/// record's last `Q - 1` drive rows `tail (Q - 1, M)`: returns taps `(N, M, Q)`.
+/// record's last `Q - 1` drive rows `tail (Q - 1, M)`, its factorization on `workers`
+/// threads: returns taps `(N, M, Q)`.
 #[pyfunction]
+#[pyo3(signature = (cxx, cdx, tail, ridge, workers = 1))]
 fn lstsq_fit_correlated<'py>(
     py: Python<'py>,
     cxx: PyReadonlyArray3<'py, f64>,
     cdx: PyReadonlyArray3<'py, f64>,
     tail: PyReadonlyArray2<'py, f64>,
     ridge: f64,
+    workers: usize,
 ) -> PyResult<Arr3<'py>> {
     let (q, n, m) = (cdx.shape()[0], cdx.shape()[1], cdx.shape()[2]);
     let (cs, ds, ts) = (
@@ -195,7 +202,7 @@ fn lstsq_fit_correlated<'py>(
         slice("tail", &tail)?,
     );
     let h = detached(py, |poll| {
-        lstsq::fit_correlated(cs, ds, ts, m, n, q, ridge, poll)
+        lstsq::fit_correlated(cs, ds, ts, m, n, q, ridge, workers, poll)
     })?;
     PyArray1::from_vec(py, h).reshape([n, m, q])
 }

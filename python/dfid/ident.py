@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.signal
 
-from . import _core
+from . import _core, threads
 from ._arrays import (
     as_float_array,
     as_signal,
@@ -289,8 +289,9 @@ def lagged(u: np.ndarray, y: np.ndarray, taps: int) -> tuple[np.ndarray, np.ndar
 
 def fit_lagged(sums: tuple[np.ndarray, np.ndarray, np.ndarray], ridge: float) -> np.ndarray:
     """The least-squares taps ``(N, M, Q)`` from :func:`lagged`'s sums (ridge relative to
-    each drive channel's energy)."""
-    return interruptible(_core.lstsq_fit_correlated, *sums, ridge)
+    each drive channel's energy), factored on the cores (the taps do not depend on how
+    many)."""
+    return interruptible(_core.lstsq_fit_correlated, *sums, ridge, threads.cores())
 
 
 def _spectra(

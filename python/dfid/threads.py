@@ -56,6 +56,7 @@ class Background:
 
     def __init__(self, fn: Callable[..., _T], args: tuple) -> None:
         self._box: dict[str, object] = {}
+        self._sharing = True
 
         def work() -> None:
             try:
@@ -63,14 +64,20 @@ class Background:
             except BaseException as exc:  # handed to the caller by result()
                 self._box["error"] = exc
             finally:
-                with _alongside_lock:
-                    _alongside[0] -= 1
+                self.unshare()
 
         with _alongside_lock:
             _alongside[0] += 1
         # A daemon: a caller interrupted meanwhile (Ctrl-C) abandons it rather than waits.
         self._thread = threading.Thread(target=work, name="dfid-alongside", daemon=True)
         self._thread.start()
+
+    def unshare(self) -> None:
+        """The job or the block is done: the other has the cores to itself."""
+        with _alongside_lock:
+            if self._sharing:
+                self._sharing = False
+                _alongside[0] -= 1
 
     def result(self):
         """The job's return value (its exception is raised here)."""
@@ -100,7 +107,8 @@ class _Deferred:
 def alongside(fn: Callable[..., _T], *args: object) -> Iterator[Background | _Deferred]:
     """Run ``fn(*args)`` on a thread of its own while the block runs on this one, the cores
     split between them while both run (each gets half, at least one: :func:`cores`), so
-    that neither oversubscribes them; the block has them all again once ``fn`` is done.
+    that neither oversubscribes them; whichever is still running has them all once the
+    other is done.
     The block's ``as`` value has ``result()``, which waits for ``fn`` and returns its value
     (or raises its exception). With one core, ``fn`` runs only when ``result()`` is called:
     the block first, as in sequential code.
@@ -116,7 +124,11 @@ def alongside(fn: Callable[..., _T], *args: object) -> Iterator[Background | _De
     if cores() < 2:
         yield _Deferred(fn, args)
         return
-    yield Background(fn, args)
+    job = Background(fn, args)
+    try:
+        yield job
+    finally:
+        job.unshare()
 
 
 def fft_workers() -> int:

@@ -41,7 +41,7 @@ fn check_sizes(m: usize, n: usize, q: usize, ridge: f64) -> Result<()> {
 }
 
 /// Fit `(N, M, Q)` taps to drive `x` `(K, M)` and response `d` `(K, N)`, summing every
-/// correlation directly: `O(M (M + N) Q K)`.
+/// correlation directly: `O(M (M + N) Q K)`. The factorization runs on `workers` threads.
 pub fn fit(
     x: &[f64],
     d: &[f64],
@@ -49,6 +49,7 @@ pub fn fit(
     n: usize,
     q: usize,
     ridge: f64,
+    workers: usize,
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<Vec<f64>> {
     check_sizes(m, n, q, ridge)?;
@@ -84,12 +85,18 @@ pub fn fit(
         }
     }
     let tail = &x[(k - (q - 1)) * m..];
-    fit_correlated(&cxx, &cdx, tail, m, n, q, ridge, interrupt)
+    fit_correlated(&cxx, &cdx, tail, m, n, q, ridge, workers, interrupt)
 }
+
+/// Parts the factorization is split into, whatever the machine's cores or the `workers`
+/// that run them: the same fit gives the same taps bit for bit however many threads it ran
+/// on (a campaign's session replays its runs), and twice the speed on two.
+const SOLVE_THREADS: usize = 2;
 
 /// Fit `(N, M, Q)` taps from the lagged correlations of a record: `cxx` `(Q, M, M)` with
 /// `cxx[s, i, j] = Σ_t x_i[t] x_j[t - s]`, `cdx` `(Q, N, M)` with `cdx[s, o, i] = Σ_t d_o[t]
-/// x_i[t - s]`, and the record's last `Q - 1` drive rows `tail` `(Q - 1, M)`.
+/// x_i[t - s]`, and the record's last `Q - 1` drive rows `tail` `(Q - 1, M)`. The
+/// factorization runs on `workers` threads (the taps do not depend on how many).
 pub fn fit_correlated(
     cxx: &[f64],
     cdx: &[f64],
@@ -98,6 +105,7 @@ pub fn fit_correlated(
     n: usize,
     q: usize,
     ridge: f64,
+    workers: usize,
     interrupt: &mut dyn FnMut() -> bool,
 ) -> Result<Vec<f64>> {
     check_sizes(m, n, q, ridge)?;
@@ -168,24 +176,27 @@ pub fn fit_correlated(
                 .into(),
         )
     };
-    let params = Spec::<LltParams, f64>::default();
-    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(
-        size,
-        Par::Seq,
-        params,
-    ));
-    factor::cholesky_in_place(
-        r.rb_mut(),
-        LltRegularization::default(),
-        Par::Seq,
-        MemStack::new(&mut buf),
-        params,
-    )
-    .map_err(|_| singular())?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(workers.max(1))
+        .build()
+        .map_err(|e| Error::Parameter(format!("cannot start the solver's threads: {e}")))?;
+    let par = Par::rayon(SOLVE_THREADS);
+    pool.install(|| {
+        let params = Spec::<LltParams, f64>::default();
+        let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(size, par, params));
+        factor::cholesky_in_place(
+            r.rb_mut(),
+            LltRegularization::default(),
+            par,
+            MemStack::new(&mut buf),
+            params,
+        )
+        .map_err(|_| singular())
+    })?;
     if interrupt() {
         return Err(Error::Interrupted);
     }
-    solve::solve_in_place(r.rb(), p.as_mut(), Par::Seq, MemStack::new(&mut []));
+    pool.install(|| solve::solve_in_place(r.rb(), p.as_mut(), par, MemStack::new(&mut [])));
     let mut taps = vec![0.0; n * m * q];
     for o in 0..n {
         for i in 0..m {
@@ -219,7 +230,7 @@ mod tests {
             .apply(&x, None, &mut || false)
             .unwrap()
             .0;
-        let taps = fit(&x, &d, m, n, q, 0.0, &mut || false).unwrap();
+        let taps = fit(&x, &d, m, n, q, 0.0, 1, &mut || false).unwrap();
         for (a, b) in taps.iter().zip(&truth) {
             assert!((a - b).abs() < 1e-10, "{a} vs {b}");
         }
@@ -229,16 +240,16 @@ mod tests {
     fn a_drive_that_excites_nothing_is_refused() {
         let x = vec![0.0; 100];
         let d = noise(100, 1);
-        assert!(fit(&x, &d, 1, 1, 5, 0.0, &mut || false).is_err());
+        assert!(fit(&x, &d, 1, 1, 5, 0.0, 1, &mut || false).is_err());
         // Two identical inputs cannot be told apart without a ridge.
         let one = noise(300, 2);
         let x2: Vec<f64> = one.iter().flat_map(|v| [*v, *v]).collect();
         let d2 = noise(300, 5);
         assert!(matches!(
-            fit(&x2, &d2, 2, 1, 4, 0.0, &mut || false),
+            fit(&x2, &d2, 2, 1, 4, 0.0, 1, &mut || false),
             Err(Error::Singular(_))
         ));
-        assert!(fit(&x2, &d2, 2, 1, 4, 1e-6, &mut || false).is_ok());
+        assert!(fit(&x2, &d2, 2, 1, 4, 1e-6, 1, &mut || false).is_ok());
     }
 
     #[test]
@@ -248,8 +259,8 @@ mod tests {
         let x = noise(k * m, 6);
         let d = noise(k * n, 7);
         let scaled: Vec<f64> = x.chunks(m).flat_map(|row| [row[0] * 1e4, row[1]]).collect();
-        let a = fit(&x, &d, m, n, q, 1e-3, &mut || false).unwrap();
-        let b = fit(&scaled, &d, m, n, q, 1e-3, &mut || false).unwrap();
+        let a = fit(&x, &d, m, n, q, 1e-3, 1, &mut || false).unwrap();
+        let b = fit(&scaled, &d, m, n, q, 1e-3, 1, &mut || false).unwrap();
         for t in 0..q {
             assert!((a[t] - b[t] * 1e4).abs() < 1e-9 * a[t].abs().max(1e-12));
             assert!((a[q + t] - b[q + t]).abs() < 1e-9 * a[q + t].abs().max(1e-12));
