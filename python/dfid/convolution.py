@@ -7,6 +7,8 @@ megabytes whatever the length: never one whole-record spectrum per channel or pa
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.fft
 
@@ -32,6 +34,21 @@ def block_size(length: int, samples: int) -> int:
     """
     whole = scipy.fft.next_fast_len(samples + length - 1, real=True)
     return min(max(1024, 1 << int(np.ceil(np.log2(8 * length)))), whole)
+
+
+def _on_the_cores(run: Callable[[range, int], None], groups: range) -> None:
+    """``run(share, fft_workers)`` over contiguous shares of ``groups``, one per core (each
+    share's FFTs on one thread), or over all of them here when there is one core. Every
+    group is the same computation on any number of cores, so the result is too; BLAS is on
+    one thread throughout."""
+    n = min(threads.cores(), len(groups))
+    with threads.blas_limit():
+        if n <= 1:
+            run(groups, threads.fft_workers())
+            return
+        bounds = [len(groups) * i // n for i in range(n + 1)]
+        shares = [groups[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
+        threads.map_channels(lambda i: run(shares[i], 1), n)
 
 
 def frames(x: np.ndarray, first: int, step: int, count: int, size: int, wrap: bool = False):
@@ -118,10 +135,10 @@ class BlockFir:
         freq = self.spectrum.shape[0]
         group = max(1, _GROUP_BYTES // (16 * freq * max(x.shape[1], n_out)))
         y = np.empty((k, n_out))
-        workers = threads.fft_workers()
         line = self.spectrum[None, :, :, 0]  # (1, F, 1): one filter for every channel
-        with threads.blas_limit():
-            for first in range(0, blocks, group):
+
+        def run(firsts: range, workers: int) -> None:
+            for first in firsts:
                 count = min(group, blocks - first)
                 start = first * self.step + self.shift - (self.length - 1)
                 seg = frames(x, start, self.step, count, self.size, wrap)
@@ -139,6 +156,8 @@ class BlockFir:
                 t0 = first * self.step
                 n = min(count * self.step, k - t0)
                 y[t0 : t0 + n] = valid[:n]
+
+        _on_the_cores(run, range(0, blocks, group))
         return y
 
 
@@ -186,10 +205,13 @@ class WindowedCirculant:
         group = max(1, _GROUP_BYTES // (16 * freq * m))
         # The output by hops, from hop -1: room for the blocks that overhang the ends.
         y = np.zeros((blocks + 1, hop, m))
-        workers = threads.fft_workers()
+        # Where a share of the groups starts, its first hop (which the share before also
+        # adds to) is summed apart and added after: two terms, so in any order the same.
+        seams: dict[int, np.ndarray] = {}
         win = self.window[None, :, None]
-        with threads.blas_limit():
-            for first in range(0, blocks, group):
+
+        def run(firsts: range, workers: int) -> None:
+            for first in firsts:
                 count = min(group, blocks - first)
                 seg = frames(x, (first - 1) * hop, hop, count, self.size) * win
                 X = scipy.fft.rfft(seg, axis=1, workers=workers)
@@ -202,8 +224,16 @@ class WindowedCirculant:
                     out = scipy.fft.irfft(Y, n=self.size, axis=0, workers=workers)
                     out = out.transpose(2, 0, 1)
                 out *= win
-                y[first : first + count] += out[:, :hop]
+                if first == firsts.start and first > 0:
+                    seams[first] = out[0, :hop].copy()
+                    y[first + 1 : first + count] += out[1:, :hop]
+                else:
+                    y[first : first + count] += out[:, :hop]
                 y[first + 1 : first + count + 1] += out[:, hop:]
+
+        _on_the_cores(run, range(0, blocks, group))
+        for first, seam in seams.items():
+            y[first] += seam
         return y.reshape(-1, m)[hop : hop + k]
 
 
