@@ -184,3 +184,26 @@ def test_one_filter_for_every_channel_equals_scipy_and_the_diagonal_bank():
     np.testing.assert_array_equal(alike, WindowedCirculant(step[:, None, None] * np.eye(4), 512)(x))
     with pytest.raises(ShapeError):
         WindowedCirculant(step[:, None, None] * np.eye(4), 512)(x[:, :3])
+
+
+def test_products_are_the_same_on_one_core_and_on_two(monkeypatch):
+    import dfid.convolution
+
+    monkeypatch.setattr(dfid.convolution, "_GROUP_BYTES", 1 << 16)  # many groups of blocks
+    rng = np.random.default_rng(13)
+    model = FirModel(random_fir(rng, 3, 2, 60), FS)
+    u, e = rng.standard_normal((40_000, 2)), rng.standard_normal((40_000, 3))
+    size = 512
+    a = rng.standard_normal((size // 2 + 1, 2, 2)) + 1j * rng.standard_normal((size // 2 + 1, 2, 2))
+    spectrum = np.einsum("fij,fkj->fik", a, a.conj()) + np.eye(2)
+
+    def products():
+        op = ModelOperator(model, u.shape[0])
+        return op.apply(u), op.adjoint(e), op.normal(u), WindowedCirculant(spectrum, size)(u)
+
+    monkeypatch.setenv("DFID_THREADS", "1")
+    one = products()
+    monkeypatch.setenv("DFID_THREADS", "2")
+    two = products()
+    for a, b in zip(one, two, strict=True):
+        assert np.array_equal(a, b)
