@@ -105,6 +105,7 @@ def test_the_normal_operator_is_the_adjoint_of_the_response(outputs, inputs, tap
         after = np.vstack([z, np.zeros((taps, outputs))])
     literal = sum(after[j : j + samples] @ model.taps[:, :, j] for j in range(taps))
     assert relative(op.normal(u), literal) < 1e-12
+    assert relative(op.normal(u, 0.3), literal + 0.3 * u) < 1e-12
 
 
 def test_correlations_equal_direct_sums():

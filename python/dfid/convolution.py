@@ -17,8 +17,8 @@ from .exceptions import ShapeError
 
 __all__ = ["BlockFir", "WindowedCirculant", "block_size", "correlations", "frames"]
 
-# Bytes of complex spectra one group of blocks may hold: a few L2 caches' worth.
-_GROUP_BYTES = 8 << 20
+# Bytes of complex spectra one group of blocks may hold: a few L2 caches' worth, on each core.
+_GROUP_BYTES = 4 << 20
 
 
 def block_size(length: int, samples: int) -> int:

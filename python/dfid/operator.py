@@ -74,7 +74,7 @@ class ModelOperator:
             raise ShapeError(f"a {q}-tap model does not fit a {self.samples}-sample period")
         self._forward = BlockFir(model.taps.transpose(2, 0, 1), 0, self.samples)
         self._adjoints: dict[bytes, BlockFir] = {}
-        self._gram: BlockFir | None = None
+        self._gram: tuple[float, BlockFir] | None = None  # (shift, its block filter)
         self._lambda_max: float | None = None
 
     @property
@@ -135,8 +135,8 @@ class ModelOperator:
                 return self._adjoint(None)(e, wrap=self.wrap) * float(weights.flat[0])
         return self._adjoint(weights)(e, wrap=self.wrap)
 
-    def normal(self, drive: object) -> np.ndarray:
-        """``ĜᵀĜ u``, shape ``(samples, n_inputs)``.
+    def normal(self, drive: object, shift: float = 0.0) -> np.ndarray:
+        """``(ĜᵀĜ + shift I) u``, shape ``(samples, n_inputs)``.
 
         One block filter by the model's autocorrelation ``R[d] = Σ_j ĝ[j]ᵀ ĝ[j - d]``
         (``M × M`` per lag, ``|d| < Q``), which is ``Ĝᵀ`` of the response continued past the
@@ -146,14 +146,21 @@ class ModelOperator:
         Parameters
         ----------
         drive : array_like, shape (samples, n_inputs)
+        shift : float
+            Added on the diagonal (a ridge): in the kernel's zero lag, at no cost.
         """
         u = self._check(drive, "drive", self.n_inputs)
         q = self.model.n_taps
         if q == 1 or (self.wrap and 2 * q - 1 > self.samples):
-            return self.adjoint(self._forward(u, wrap=self.wrap))
-        if self._gram is None:
-            self._gram = BlockFir(self._autocorrelation(), q - 1, self.samples)
-        out = self._gram(u, wrap=self.wrap)
+            out = self.adjoint(self._forward(u, wrap=self.wrap))
+            if shift:
+                out += shift * u
+            return out
+        if self._gram is None or self._gram[0] != shift:
+            kernel = self._autocorrelation()
+            kernel[q - 1] += shift * np.eye(self.n_inputs)
+            self._gram = (shift, BlockFir(kernel, q - 1, self.samples))
+        out = self._gram[1](u, wrap=self.wrap)
         if not self.wrap:
             tail = min(q - 1, self.samples)
             # The response past the record, from the drive's last Q - 1 samples ...

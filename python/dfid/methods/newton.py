@@ -224,9 +224,15 @@ class NewtonILC:
             steps = list(zip(self._runs, self._runs[1:], strict=False))[-self.refine_runs :]
         if not steps:
             return
-        du = np.concatenate([b[0] - a[0] for a, b in steps])
+        k = steps[0][0][0].shape[0]
+        (a, b), *more = steps
+        du = b[0] - a[0] if not more else np.concatenate([b[0] - a[0] for a, b in steps])
         miss = self.op_base.apply(du)
-        np.subtract(np.concatenate([b[1] - a[1] for a, b in steps]), miss, out=miss)
+        for i, (a, b) in enumerate(steps):  # Δy - Ĝ Δu, in place: -(Ĝ Δu - y_b + y_a)
+            rows = miss[i * k : (i + 1) * k]
+            rows -= b[1]
+            rows += a[1]
+            np.negative(rows, out=rows)
         sums = lagged(du, miss, self.model.n_taps)
         del miss, du  # before the solve's (M Q)² normal matrix
         correction = fit_lagged(sums, self.refine_ridge)
@@ -242,11 +248,11 @@ class NewtonILC:
         return out
 
     def _normal(self, x: np.ndarray) -> np.ndarray:
-        if not self._whole:
-            x = x * self.mask[:, None]
+        if self._whole:
+            return self.op.normal(x, self.lam)
+        x = x * self.mask[:, None]
         out = self.op.normal(x)
-        if not self._whole:
-            out *= self.mask[:, None]
+        out *= self.mask[:, None]
         out += self.lam * x
         return out
 
