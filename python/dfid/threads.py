@@ -3,12 +3,15 @@
 dfid's products are many small BLAS calls (a few inputs by a few outputs per frequency line)
 between FFTs. An OpenBLAS pool that spins a thread per core on each of them oversubscribes
 the cores and costs up to 14× on two cores, so BLAS runs on one thread inside every dfid
-product (:func:`blas_limit`), and the batched FFTs, which split cleanly, use the cores
-(:func:`fft_workers`). The Rust core is single-threaded; per-channel Rust calls (SRS,
-rainflow) run on the cores side by side (:func:`map_channels`). ``DFID_THREADS`` caps all
-of them; a worker of a parallel sweep sets it to 1. Two jobs that run side by side (a
-replication's bookkeeping and its method's update, :func:`alongside`) split the cores
-between them.
+product (:func:`blas_limit`). The block products split their groups of blocks over the
+cores, and a batched FFT that runs alone uses them (:func:`fft_workers`). Per-channel Rust
+calls (SRS, rainflow) run on the cores side by side (:func:`map_channels`); the least-squares
+factorization runs on them in a fixed two-part split. ``DFID_THREADS`` caps all of them; a
+worker of a parallel sweep sets it to 1. Two jobs that run side by side (a replication's
+bookkeeping and its method's update, :func:`alongside`) split the cores between them.
+
+Every parallel product here gives the same result bit for bit on any number of cores: a
+session replays its runs whatever the thread count of the process that resumes it.
 """
 
 from __future__ import annotations
