@@ -144,3 +144,18 @@ def test_a_step_is_taken_over_its_loudest_stretch_exactly(monkeypatch):
     np.testing.assert_allclose(miss, whole[rows], rtol=0, atol=1e-12 * np.abs(whole).max())
     np.testing.assert_array_equal(change, (after[1] - before[1])[rows])
     np.testing.assert_array_equal(level, 0.5 * (before[1] + after[1])[rows])
+
+
+def test_an_output_that_did_not_move_gets_no_filters_and_no_error():
+    rng = np.random.default_rng(21)
+    k, n, taps, order = 5000, 2, 6, 2
+    mean, std = np.zeros(n), np.ones(n)
+    level = rng.standard_normal((k, n))
+    change = rng.standard_normal((k, n))
+    change[:, 1] = 0.0  # a channel the step left alone (or a dead sensor)
+    truth = rng.standard_normal((n, (order + 1) * n, taps))
+    truth[:, 1::n] = 0.0
+    miss = _literal_miss(truth, level, change, order)
+    fit = ScheduledCorrection(mean, std, order, taps, 1e-12, FS)
+    fit.fit([(level, change, miss)])
+    np.testing.assert_allclose(fit.filters.taps / fit.gain, truth, atol=1e-8)

@@ -260,14 +260,17 @@ def noise_fit(
     return (float(excess), float(freqs[dead][np.argmax(gain[dead])])) if excess > 10 else None
 
 
-def lstsq_taps(u: np.ndarray, y: np.ndarray, taps: int, ridge: float) -> np.ndarray:
-    """The taps ``(N, M, Q)`` of :func:`lstsq` for checked ``(K, M)`` and ``(K, N)`` arrays."""
+def lstsq_taps(
+    u: np.ndarray, y: np.ndarray, taps: int, ridge: float, *, silent: bool = False
+) -> np.ndarray:
+    """The taps ``(N, M, Q)`` of :func:`lstsq` for checked ``(K, M)`` and ``(K, N)`` arrays
+    (``silent``: see :func:`fit_lagged`)."""
     if taps > u.shape[0]:
         raise ShapeError(
             f"{taps} taps cannot be fitted from {u.shape[0]} samples; "
             "record more data or use fewer taps"
         )
-    return fit_lagged(lagged(u, y, taps), ridge)
+    return fit_lagged(lagged(u, y, taps), ridge, silent=silent)
 
 
 def lagged(u: np.ndarray, y: np.ndarray, taps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -287,11 +290,28 @@ def lagged(u: np.ndarray, y: np.ndarray, taps: int) -> tuple[np.ndarray, np.ndar
     return cxx, cdx, tail
 
 
-def fit_lagged(sums: tuple[np.ndarray, np.ndarray, np.ndarray], ridge: float) -> np.ndarray:
+def fit_lagged(
+    sums: tuple[np.ndarray, np.ndarray, np.ndarray], ridge: float, *, silent: bool = False
+) -> np.ndarray:
     """The least-squares taps ``(N, M, Q)`` from :func:`lagged`'s sums (ridge relative to
     each drive channel's energy), factored on the cores (the taps do not depend on how
-    many)."""
-    return interruptible(_core.lstsq_fit_correlated, *sums, ridge, threads.cores())
+    many). With ``silent``, a drive channel that is zero throughout gets zero taps (a fit
+    to run-to-run changes, where a channel may not have moved) instead of the
+    :class:`~dfid.exceptions.SingularError` an identification gives."""
+    cxx, cdx, tail = sums
+    live = cxx[0].diagonal() > 0
+    if not silent or live.all() or not live.any():
+        return interruptible(_core.lstsq_fit_correlated, cxx, cdx, tail, ridge, threads.cores())
+    taps = np.zeros((cdx.shape[1], cxx.shape[1], cxx.shape[0]))
+    taps[:, live] = fit_lagged(
+        (
+            np.ascontiguousarray(cxx[:, live][:, :, live]),
+            np.ascontiguousarray(cdx[:, :, live]),
+            np.ascontiguousarray(tail[:, live]),
+        ),
+        ridge,
+    )
+    return taps
 
 
 def _spectra(

@@ -235,7 +235,7 @@ class NewtonILC:
             np.negative(rows, out=rows)
         sums = lagged(du, miss, self.model.n_taps)
         del miss, du  # before the solve's (M Q)² normal matrix
-        correction = fit_lagged(sums, self.refine_ridge)
+        correction = fit_lagged(sums, self.refine_ridge, silent=True)
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
         if self._schedule is not None:
             fitted = [self._schedule.step(a, b, self.op.model) for a, b in steps]
