@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import ctypes
 import functools
 import os
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from typing import TypeVar
@@ -37,6 +39,23 @@ __all__ = [
 ]
 
 _controller = None
+
+
+def _one_heap() -> None:
+    """Make glibc's malloc serve every thread from the arenas it has (``M_ARENA_MAX`` = 1)
+    unless ``MALLOC_ARENA_MAX`` says otherwise. dfid's worker threads allocate a few
+    megabytes per group of blocks; an arena of their own keeps what they free, which at
+    durability size held 90 MB more at a campaign's peak, and costs no time to share."""
+    if "MALLOC_ARENA_MAX" in os.environ or not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None)
+        libc.mallopt(ctypes.c_int(-8), ctypes.c_int(1))  # M_ARENA_MAX
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
+_one_heap()
 _alongside = [0]  # jobs of alongside() running now
 _alongside_lock = threading.Lock()
 
