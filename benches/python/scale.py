@@ -244,7 +244,10 @@ def main() -> None:
                 rows.insert(rows.index(s) + 1, f"{s}, later")
         print(f"\n{rig_name}: wall s (CPU s) / peak RSS MiB (signals MiB) / ratio to oaconvolve")
         header = "".join(f"{f'K = {k:,}':>38}" for k in sizes)
-        print(f"{'step':<25}{header}{'exponent':>10}")
+        # The exponent over every size, and over all but the smallest: a 75 k record still
+        # fits the cache, and the steps that only stream the record through memory (clip,
+        # rainflow) run 3-4 times faster per sample there than on any larger one.
+        print(f"{'step':<25}{header}{'exponent':>10}{'w/o first':>10}")
         for s in rows:
             cells = []
             for k in sizes:
@@ -256,7 +259,10 @@ def main() -> None:
                 )
             walls = [table[s][k]["wall"] for k in sizes]
             exponent = np.polyfit(np.log(sizes), np.log(walls), 1)[0] if len(sizes) > 1 else 0
-            print(f"{s:<25}" + "".join(f"{c:>38}" for c in cells) + f"{exponent:10.2f}")
+            upper = np.polyfit(np.log(sizes[1:]), np.log(walls[1:]), 1)[0] if len(sizes) > 2 else 0
+            print(
+                f"{s:<25}" + "".join(f"{c:>38}" for c in cells) + f"{exponent:10.2f}{upper:10.2f}"
+            )
         for s in ("pt update", "newton update"):
             if s in table:
                 info = {k: table[s][k].get("history") for k in sizes}
