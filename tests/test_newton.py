@@ -139,3 +139,12 @@ def test_a_later_rejection_halves_the_step(setups):
     m.rejected(u + 2.0, target)
     m.relax(0.5)
     assert m.alpha == 0.5
+
+
+def test_a_refit_from_the_last_two_steps_runs_and_converges(setups):
+    # Each step's miss comes from its own record (the two were once one record too long for
+    # the operator: a ShapeError on the third run).
+    rig, model, target = setups["mild_cubic"]
+    r = dfid.replicate(rig, target, dfid.NewtonILC(model, refine_runs=2), iterations=6)
+    assert r.runs == 6
+    assert r.nee_db[r.accepted].min() <= -60

@@ -224,15 +224,16 @@ class NewtonILC:
             steps = list(zip(self._runs, self._runs[1:], strict=False))[-self.refine_runs :]
         if not steps:
             return
-        k = steps[0][0][0].shape[0]
-        (a, b), *more = steps
-        du = b[0] - a[0] if not more else np.concatenate([b[0] - a[0] for a, b in steps])
-        miss = self.op_base.apply(du)
-        for i, (a, b) in enumerate(steps):  # Δy - Ĝ Δu, in place: -(Ĝ Δu - y_b + y_a)
-            rows = miss[i * k : (i + 1) * k]
-            rows -= b[1]
-            rows += a[1]
-            np.negative(rows, out=rows)
+        changes, misses = [], []
+        for a, b in steps:  # each step's Δu and Δy - Ĝ Δu (in place: -(Ĝ Δu - y_b + y_a))
+            changes.append(b[0] - a[0])
+            misses.append(self.op_base.apply(changes[-1]))
+            misses[-1] -= b[1]
+            misses[-1] += a[1]
+            np.negative(misses[-1], out=misses[-1])
+        du = changes[0] if len(steps) == 1 else np.concatenate(changes)
+        miss = misses[0] if len(steps) == 1 else np.concatenate(misses)
+        del changes, misses
         sums = lagged(du, miss, self.model.n_taps)
         del miss, du  # before the solve's (M Q)² normal matrix
         correction = fit_lagged(sums, self.refine_ridge, silent=True)
