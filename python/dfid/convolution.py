@@ -15,7 +15,7 @@ import scipy.fft
 from . import threads
 from .exceptions import ShapeError
 
-__all__ = ["BlockFir", "WindowedCirculant", "block_size", "correlations", "frames"]
+__all__ = ["BlockFir", "WindowedCirculant", "block_size", "correlations"]
 
 # Bytes of complex spectra one group of blocks may hold: a few L2 caches' worth, on each core.
 _GROUP_BYTES = 4 << 20
@@ -51,7 +51,7 @@ def _on_the_cores(run: Callable[[range, int], None], groups: range) -> None:
         threads.map_channels(lambda i: run(shares[i], 1), n)
 
 
-def frames(x: np.ndarray, first: int, step: int, count: int, size: int, wrap: bool = False):
+def _frames(x: np.ndarray, first: int, step: int, count: int, size: int, wrap: bool = False):
     """``count`` windows of ``size`` samples of ``x`` ``(K, M)``, the i-th starting at
     ``first + i step``, shape ``(count, size, M)``, with ``x`` zero outside ``[0, K)`` (or with
     ``wrap`` periodic). Windows inside the record are a read-only view of it, no copy.
@@ -141,7 +141,7 @@ class BlockFir:
             for first in firsts:
                 count = min(group, blocks - first)
                 start = first * self.step + self.shift - (self.length - 1)
-                seg = frames(x, start, self.step, count, self.size, wrap)
+                seg = _frames(x, start, self.step, count, self.size, wrap)
                 X = scipy.fft.rfft(seg, axis=1, workers=workers)
                 if alike:
                     X *= line
@@ -213,7 +213,7 @@ class WindowedCirculant:
         def run(firsts: range, workers: int) -> None:
             for first in firsts:
                 count = min(group, blocks - first)
-                seg = frames(x, (first - 1) * hop, hop, count, self.size) * win
+                seg = _frames(x, (first - 1) * hop, hop, count, self.size) * win
                 X = scipy.fft.rfft(seg, axis=1, workers=workers)
                 del seg
                 if alike:
@@ -276,7 +276,7 @@ def correlations(
             count = min(group, blocks - first)
             t0 = first * step
             # a over [t0, t0 + step), zero-padded; b over [t0 - lags + 1, t0 + step).
-            seg_a = [frames(part, t0, step, count, step) for part in parts]
+            seg_a = [_frames(part, t0, step, count, step) for part in parts]
             A = scipy.fft.rfft(
                 seg_a[0] if len(seg_a) == 1 else np.concatenate(seg_a, axis=2),
                 n=size,
@@ -284,7 +284,7 @@ def correlations(
                 workers=workers,
             )
             del seg_a
-            seg_b = frames(b, t0 - (lags - 1), step, count, size)
+            seg_b = _frames(b, t0 - (lags - 1), step, count, size)
             B = scipy.fft.rfft(seg_b, axis=1, workers=workers)
             # Σ over the group's blocks of conj(A[f, i]) B[f, j], per line.
             acc += np.conj(A.transpose(1, 2, 0)) @ B.transpose(1, 0, 2)

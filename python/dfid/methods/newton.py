@@ -225,12 +225,10 @@ class NewtonILC:
         if not steps:
             return
         changes, misses = [], []
-        for a, b in steps:  # each step's Δu and Δy - Ĝ Δu (in place: -(Ĝ Δu - y_b + y_a))
+        for a, b in steps:  # each step's Δu and Δy - Ĝ Δu, over its own record
             changes.append(b[0] - a[0])
-            misses.append(self.op_base.apply(changes[-1]))
-            misses[-1] -= b[1]
-            misses[-1] += a[1]
-            np.negative(misses[-1], out=misses[-1])
+            misses.append(b[1] - a[1])
+            misses[-1] -= self.op_base.apply(changes[-1])
         du = changes[0] if len(steps) == 1 else np.concatenate(changes)
         miss = misses[0] if len(steps) == 1 else np.concatenate(misses)
         del changes, misses
