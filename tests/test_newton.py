@@ -148,3 +148,91 @@ def test_a_refit_from_the_last_two_steps_runs_and_converges(setups):
     r = dfid.replicate(rig, target, dfid.NewtonILC(model, refine_runs=2), iterations=6)
     assert r.runs == 6
     assert r.nee_db[r.accepted].min() <= -60
+
+
+def _dense(taps: np.ndarray, k: int) -> np.ndarray:
+    """The block-Toeplitz matrix of an FIR model over k samples from rest, (k N, k M)."""
+    n, m, q = taps.shape
+    g = np.zeros((k, n, k, m))
+    for t in range(k):
+        for j in range(min(q, t + 1)):
+            g[t, :, t - j, :] = taps[:, :, j]
+    return g.reshape(k * n, k * m)
+
+
+def _plain_newton(model, target, regularization, penalize):
+    """Gauss-Newton without refits or secants, each step solved to round-off, started."""
+    m = dfid.NewtonILC(
+        model,
+        refine=False,
+        memory=0,
+        regularization=regularization,
+        cg_tol=1e-13,
+        cg_reduction=0,
+        penalize=penalize,
+    )
+    m.start(target, FS)
+    return m
+
+
+@pytest.mark.parametrize("penalize", ["drive", "step"])
+def test_a_newton_step_is_the_literal_regularized_least_squares_step(penalize):
+    rng = np.random.default_rng(8)
+    k = 120
+    model = dfid.FirModel(rng.standard_normal((2, 2, 6)) * [[[1.0]], [[30.0]]], FS)
+    target = model.simulate(rng.standard_normal((k, 2)) * [1.0, 0.01])
+    m = _plain_newton(model, target, 1e-3, penalize)
+    u = rng.standard_normal((k, 2)) * 0.01
+    y = model.simulate(u)
+    g = _dense(m.weighted.taps, k)
+    v = (u / m.scale).ravel()
+    rhs = g.T @ ((target - y) * m.weights).ravel()
+    if penalize == "drive":
+        rhs -= m.lam * v
+    step = np.linalg.solve(g.T @ g + m.lam * np.eye(2 * k), rhs)
+    literal = (v + step).reshape(k, 2) * m.scale
+    got = m.update(u, y, target - y)
+    np.testing.assert_allclose(got, literal, rtol=0, atol=1e-9 * np.abs(literal).max())
+
+
+def test_the_drive_penalty_converges_to_the_regularized_inverse_and_stays():
+    rng = np.random.default_rng(9)
+    k = 100
+    model = dfid.FirModel(rng.standard_normal((1, 2, 5)), FS)
+    target = model.simulate(rng.standard_normal((k, 2)))
+    m = _plain_newton(model, target, 1e-2, "drive")
+    g = _dense(m.weighted.taps, k)
+    v = np.linalg.solve(g.T @ g + m.lam * np.eye(2 * k), g.T @ (target * m.weights).ravel())
+    fixed = v.reshape(k, 2) * m.scale
+    u = np.zeros((k, 2))
+    for _ in range(2):  # one step from rest reaches it; the next stays
+        y = model.simulate(u)
+        u = m.update(u, y, target - y)
+        np.testing.assert_allclose(u, fixed, rtol=0, atol=1e-9 * np.abs(fixed).max())
+    # The point of the penalty: the drive does not wander in what the rig does not see.
+    # Two drives that differ by a null component give the same next drive.
+    null = np.linalg.svd(g)[2][-1].reshape(k, 2) * m.scale  # a direction the rig barely sees
+    shifted = fixed + null
+    y = model.simulate(shifted)
+    pulled = m.update(shifted, y, target - y)
+    assert np.linalg.norm((pulled - fixed) / m.scale) < 0.1 * np.linalg.norm(null / m.scale)
+
+
+def test_the_schedule_is_fitted_to_the_last_two_steps(setups, monkeypatch):
+    from dfid.methods import schedule
+
+    rig, model, target = setups["mild_cubic"]
+    seen = []
+    fit = schedule.ScheduledCorrection.fit
+
+    def spy(self, steps):
+        seen.append([change.copy() for _, change, _ in steps])
+        return fit(self, steps)
+
+    monkeypatch.setattr(schedule.ScheduledCorrection, "fit", spy)
+    method = dfid.NewtonILC(model, schedule_runs=2)
+    r = dfid.replicate(rig, target, method, iterations=4, progress=False)
+    assert [len(s) for s in seen] == [1, 2, 2][: len(seen)] and len(seen) >= 2
+    assert all(r.accepted)
+    for before, after in zip(seen, seen[1:], strict=False):  # each keeps the latest of the last
+        np.testing.assert_array_equal(after[0], before[-1])

@@ -137,7 +137,7 @@ def test_a_step_is_taken_over_its_loudest_stretch_exactly(monkeypatch):
     after = (rng.standard_normal((5000, 3)), before[1] + rng.standard_normal((5000, 2)))
     after[1][3000:3400] *= 50  # where the response moved most
     fit = ScheduledCorrection(np.zeros(2), np.ones(2), 2, 8, 1e-6, FS)
-    level, change, miss = fit.step(before, after, model)
+    level, change, miss = fit.step(fit.stretch(before, after, model.n_taps - 1), model)
     rows = schedule._loudest(after[1] - before[1], 1000)
     assert rows.start <= 3000 and rows.stop >= 3400 and change.shape == (1000, 2)
     whole = after[1] - before[1] - model.simulate(after[0] - before[0])

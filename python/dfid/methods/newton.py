@@ -13,7 +13,7 @@ from ..ident import fit_lagged, lagged
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from .base import checked_model, input_scale, output_weights
-from .schedule import ScheduledCorrection
+from .schedule import ScheduledCorrection, Stretch
 
 __all__ = ["NewtonILC"]
 
@@ -98,6 +98,27 @@ class NewtonILC:
         Length of its filters; by default the model's, capped at 4000 taps in all
         (``4000 // ((schedule + 1) n_outputs)``), which keeps its fit a few seconds at
         durability size.
+    schedule_runs : int
+        Run-to-run steps its fit takes: each refit adds the step it was fitted to (a
+        rejected run's overshoot among them), and the last ``schedule_runs`` are kept (the
+        loudest ``FIT_SAMPLES`` of each). The latest alone tracks the harsh cubic's tangent
+        best (-50 dB in 3 runs on its lap targets 1 and 5, against 4 and 5 with two); on the
+        7-post rough-road target, with ``penalize="drive"`` and ``regularization=1e-5``, two
+        steps end where one does (-35.8 dB after 10 runs, against -36.0).
+    penalize : {"step", "drive"}
+        What λ holds back. ``"step"`` (the classic norm-optimal ILC): each step ``x``
+        minimises ``‖e - Ĝx‖² + λ‖x‖²``, and the runs converge to the exact inverse where
+        the model is exact. ``"drive"``: ``‖e - Ĝx‖² + λ‖u + x‖²``, the error the model
+        predicts and the energy of the whole next drive, so that what the rig barely
+        transmits cannot pile up from run to run until the drive runs into the actuators'
+        stroke and rate. On the 7-post rough-road target the four pans drifted together
+        below 0.1 Hz, which no output sees, until one reached its stroke; with ``"drive"``
+        and ``regularization=1e-5`` the worst channel ends at -36.0 dB after 10 runs, against
+        -27.1 dB at the defaults. Its fixed point is the regularized inverse
+        ``(ĜᵀĜ + λI)⁻¹ Ĝᵀ d``, which leaves a frequency where the model's gain is ``g`` at
+        ``λ / (g² + λ)`` of the target: on the quarter car's road load that floor is
+        -19 dB at λ = 1e-5 and -32 dB at 1e-6 (with ``"step"``: -36 and -52 dB after 5
+        runs), which is why it is not the default.
     output_weights : {"target", None} or array_like, shape (N,)
         Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`).
     full_error : bool
@@ -123,6 +144,8 @@ class NewtonILC:
         refine_ridge: float = 1e-4,
         schedule: int = 2,
         schedule_taps: int | None = None,
+        schedule_runs: int = 1,
+        penalize: str = "step",
         output_weights: str | np.ndarray | None = "target",
         full_error: bool = False,
     ) -> None:
@@ -150,6 +173,10 @@ class NewtonILC:
             if schedule_taps is None
             else positive_int(schedule_taps, "schedule_taps")
         )
+        self.schedule_runs: int = positive_int(schedule_runs, "schedule_runs")
+        if penalize not in ("drive", "step"):
+            raise ParameterError(f'penalize must be "drive" or "step", got {penalize!r}')
+        self.penalize: str = penalize
         self.output_weights: str | np.ndarray | None = output_weights
         if self.refine:
             self.memory = 0
@@ -199,6 +226,7 @@ class NewtonILC:
             else None
         )
         self._schedule_db: float | None = None
+        self._stretches: list[Stretch] = []
         self.history = []
 
     def _use(self, model: FirModel) -> None:
@@ -237,7 +265,10 @@ class NewtonILC:
         correction = fit_lagged(sums, self.refine_ridge, silent=True)
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
         if self._schedule is not None:
-            fitted = [self._schedule.step(a, b, self.op.model) for a, b in steps]
+            a, b = steps[-1]  # the step this refit adds; the earlier ones are kept
+            self._stretches.append(self._schedule.stretch(a, b, self.model.n_taps - 1))
+            del self._stretches[: -self.schedule_runs]
+            fitted = [self._schedule.step(s, self.op.model) for s in self._stretches]
             self._schedule_db = self._schedule.fit(fitted)
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
@@ -256,13 +287,14 @@ class NewtonILC:
         return out
 
     def solve(
-        self, rhs: np.ndarray, energy: float | None = None
+        self, rhs: np.ndarray, energy: float | None = None, drive: np.ndarray | None = None
     ) -> tuple[np.ndarray, int, float, float | None]:
         """Preconditioned CG for ``(ĜᵀĜ + λI) x = rhs`` over the adapted samples.
 
-        With ``rhs = Ĝᵀe`` and ``energy = ‖e‖²`` the solve is an inexact Newton step: it
-        also stops once the model predicts the error ``J(x) = ‖e - Ĝx‖² + λ‖x‖²`` (computed
-        from the CG vectors, ``J = ‖e‖² - rhsᵀx - xᵀr``) at ``cg_reduction`` times ``‖e‖²``,
+        With ``rhs = Ĝᵀe`` (or ``Ĝᵀe - λu`` and the ``drive`` u) and ``energy = ‖e‖²`` the
+        solve is an inexact Newton step: it also stops once the model predicts the error
+        ``J(x) = ‖e - Ĝx‖² + λ‖x‖²`` (computed from the CG vectors,
+        ``J = ‖e‖² - rhsᵀx - xᵀr - 2λuᵀx``) at ``cg_reduction`` times ``‖e‖²``,
         or when ``J`` moved by less than 1 % over the last three iterations (the rest of
         the error is beyond the model's reach: on the 7-post car the last four iterations
         of the 0.1 %-over-five rule changed the predicted error by under 0.01 dB and the rig's by
@@ -273,6 +305,8 @@ class NewtonILC:
         rhs : ndarray, shape (samples, n_inputs)
         energy : float, optional
             ``‖e‖²`` of the error behind ``rhs``.
+        drive : ndarray, shape (samples, n_inputs), optional
+            The drive ``u`` whose energy ``rhs`` penalizes (see ``penalize``).
 
         Returns
         -------
@@ -299,9 +333,12 @@ class NewtonILC:
         def done() -> bool:
             if res <= self.cg_tol or it >= self.cg_maxiter:
                 return True
-            if energy is None or energy <= 0:
+            if energy is None or energy <= 0 or self.cg_reduction == 0:
                 return False
-            predicted.append((energy - float(np.vdot(b, x)) - float(np.vdot(x, r))) / energy)
+            left = energy - float(np.vdot(b, x)) - float(np.vdot(x, r))
+            if drive is not None:
+                left -= 2 * self.lam * float(np.vdot(drive, x))
+            predicted.append(left / energy)
             if predicted[-1] <= self.cg_reduction:
                 return True
             return len(predicted) > 3 and predicted[-4] - predicted[-1] <= 1e-2 * predicted[-1]
@@ -352,8 +389,12 @@ class NewtonILC:
         energy = float(np.vdot(weighted, weighted))
         rhs = self.op.adjoint(weighted)
         del weighted
-        step, iterations, residual, predicted = self.solve(rhs, energy)
-        del rhs
+        held = None
+        if self.penalize == "drive":  # λ‖u + x‖²: (ĜᵀĜ + λI) x = Ĝᵀe - λu
+            held = drive if self._whole else drive * self.mask[:, None]
+            rhs -= self.lam * held
+        step, iterations, residual, predicted = self.solve(rhs, energy, held)
+        del rhs, held
         f = step
         f *= self.alpha  # the fixed-point residual g(u) - u
         used = 0

@@ -3,18 +3,32 @@ along a run, which a time-invariant model cannot follow."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..ident import lstsq_taps
 from ..models import FirModel
 
-__all__ = ["ScheduledCorrection"]
+__all__ = ["ScheduledCorrection", "Stretch"]
 
 #: At most this many samples of a run-to-run difference enter a fit (the stretch where the
 #: response moved most): enough for a few thousand taps, and a fit's memory stays bounded.
 FIT_SAMPLES = 1 << 18
 #: The correction is applied this many samples at a time (its basis is never record-sized).
 BLOCK = 1 << 16
+
+
+class Stretch(NamedTuple):
+    """The part of a run-to-run step a fit uses (see :meth:`ScheduledCorrection.stretch`)."""
+
+    #: The two runs' mean response over the stretch, ``(stretch, n_outputs)``.
+    level: np.ndarray
+    #: Their response change ``Δy`` over it, ``(stretch, n_outputs)``.
+    change: np.ndarray
+    #: Their drive change from ``lead`` samples before it, ``(lead + stretch, n_inputs)``.
+    drive_change: np.ndarray
+    lead: int
 
 
 class ScheduledCorrection:
@@ -127,35 +141,46 @@ class ScheduledCorrection:
         left = total - 2 * self.gain * along + self.gain**2 * power
         return 10 * float(np.log10(max(left / total, 1e-30)))
 
-    def step(
-        self,
-        before: tuple[np.ndarray, np.ndarray],
-        after: tuple[np.ndarray, np.ndarray],
-        model: FirModel,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """What :meth:`fit` takes of the step between two runs, over the ``FIT_SAMPLES``
-        where the response moved most.
+    def stretch(
+        self, before: tuple[np.ndarray, np.ndarray], after: tuple[np.ndarray, np.ndarray], lead: int
+    ) -> Stretch:
+        """What a step between two runs leaves for :meth:`step`: the ``FIT_SAMPLES`` where the
+        response moved most, with the drive change from ``lead`` samples before them.
 
         Parameters
         ----------
         before, after : (ndarray, ndarray)
             The runs' drive ``(samples, n_inputs)`` and response ``(samples, n_outputs)``.
+        lead : int
+            Samples of drive change kept before the stretch: a model with ``lead + 1``
+            taps then simulates the stretch exactly.
+        """
+        change = after[1] - before[1]
+        rows = _loudest(change, FIT_SAMPLES)
+        first = max(0, rows.start - lead)
+        return Stretch(
+            0.5 * (before[1][rows] + after[1][rows]),
+            np.ascontiguousarray(change[rows]),
+            after[0][first : rows.stop] - before[0][first : rows.stop],
+            rows.start - first,
+        )
+
+    def step(self, stretch: Stretch, model: FirModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What :meth:`fit` takes of a step: its level, response change and the miss
+        ``Δy - Ĝ Δu`` of ``model`` over the stretch (see :meth:`stretch`).
+
+        Parameters
+        ----------
+        stretch : Stretch
         model : FirModel
-            The model whose miss is fitted.
+            The model whose miss is fitted, at most ``stretch.lead + 1`` taps long.
 
         Returns
         -------
         level, change, miss : ndarray, shape (stretch, n_outputs)
         """
-        change = after[1] - before[1]
-        rows = _loudest(change, FIT_SAMPLES)
-        change = np.ascontiguousarray(change[rows])
-        # The drive change from a model length before the stretch: the model's response
-        # over the stretch is then exact.
-        first = max(0, rows.start - model.n_taps + 1)
-        du = after[0][first : rows.stop] - before[0][first : rows.stop]
-        miss = change - model.simulate(du)[rows.start - first :]
-        return 0.5 * (before[1][rows] + after[1][rows]), change, miss
+        miss = stretch.change - model.simulate(stretch.drive_change)[stretch.lead :]
+        return stretch.level, stretch.change, miss
 
     def subtract(self, response: np.ndarray, error: np.ndarray) -> None:
         """``e ← e - m̂(e)``, in place: the error the model must make up for the response to
