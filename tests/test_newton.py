@@ -234,5 +234,6 @@ def test_the_schedule_is_fitted_to_the_last_two_steps(setups, monkeypatch):
     r = dfid.replicate(rig, target, method, iterations=4, progress=False)
     assert [len(s) for s in seen] == [1, 2, 2][: len(seen)] and len(seen) >= 2
     assert all(r.accepted)
+    assert len(method._stretches) == 1  # only what the next fit reuses is held
     for before, after in zip(seen, seen[1:], strict=False):  # each keeps the latest of the last
         np.testing.assert_array_equal(after[0], before[-1])

@@ -265,11 +265,12 @@ class NewtonILC:
         correction = fit_lagged(sums, self.refine_ridge, silent=True)
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
         if self._schedule is not None:
-            a, b = steps[-1]  # the step this refit adds; the earlier ones are kept
+            a, b = steps[-1]  # the step this refit adds to those kept from the last
             self._stretches.append(self._schedule.stretch(a, b, self.model.n_taps - 1))
-            del self._stretches[: -self.schedule_runs]
             fitted = [self._schedule.step(s, self.op.model) for s in self._stretches]
             self._schedule_db = self._schedule.fit(fitted)
+            # Only what the next fit reuses stays: at durability size a stretch is 65 MB.
+            del self._stretches[: len(self._stretches) - (self.schedule_runs - 1)]
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
         out = self._precond(r)
