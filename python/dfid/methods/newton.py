@@ -102,9 +102,10 @@ class NewtonILC:
         Run-to-run steps its fit takes: each refit adds the step it was fitted to (a
         rejected run's overshoot among them), and the last ``schedule_runs`` are kept (the
         loudest ``FIT_SAMPLES`` of each). The latest alone tracks the harsh cubic's tangent
-        best (-50 dB in 3 runs on its lap targets 1 and 5, against 4 and 5 with two); on the
-        7-post rough-road target, with ``penalize="drive"`` and ``regularization=1e-5``, two
-        steps end where one does (-35.8 dB after 10 runs, against -36.0).
+        best (-50 dB in 3 runs on its lap targets 1 and 5, against 4 and 5 with two, with
+        the step penalized); on the 7-post rough-road target, with ``penalize="drive"`` and
+        ``regularization=1e-5``, two steps end where one does (-35.8 dB after 10 runs,
+        against -36.0).
     penalize : {"step", "drive"}
         What λ holds back. ``"step"`` (the classic norm-optimal ILC): each step ``x``
         minimises ``‖e - Ĝx‖² + λ‖x‖²``, and the runs converge to the exact inverse where
