@@ -160,7 +160,7 @@ def _dense(taps: np.ndarray, k: int) -> np.ndarray:
     return g.reshape(k * n, k * m)
 
 
-def _plain_newton(model, target, regularization, penalize):
+def _plain_newton(model, target, regularization, penalize, mask=None):
     """Gauss-Newton without refits or secants, each step solved to round-off, started."""
     m = dfid.NewtonILC(
         model,
@@ -171,7 +171,7 @@ def _plain_newton(model, target, regularization, penalize):
         cg_reduction=0,
         penalize=penalize,
     )
-    m.start(target, FS)
+    m.start(target, FS, mask)
     return m
 
 
@@ -237,3 +237,25 @@ def test_the_schedule_is_fitted_to_the_last_two_steps(setups, monkeypatch):
     assert len(method._stretches) == 1  # only what the next fit reuses is held
     for before, after in zip(seen, seen[1:], strict=False):  # each keeps the latest of the last
         np.testing.assert_array_equal(after[0], before[-1])
+
+
+def test_the_drive_penalty_inside_time_slices_is_the_literal_masked_step():
+    rng = np.random.default_rng(1)
+    k = 120
+    model = dfid.FirModel(rng.standard_normal((2, 2, 6)), FS)
+    target = model.simulate(rng.standard_normal((k, 2)))
+    mask = np.zeros(k, bool)
+    mask[30:90] = True
+    m = _plain_newton(model, target, 1e-3, "drive", mask)
+    u = rng.standard_normal((k, 2)) * 0.1
+    y = model.simulate(u)
+    e = (target - y) * mask[:, None]
+    got = m.update(u, y, e)
+    # Only the in-slice drive moves, and only it is penalized.
+    cols = np.repeat(mask, 2)
+    g = _dense(m.weighted.taps, k)[:, cols]
+    v = (u / m.scale).ravel()
+    rhs = g.T @ (e * m.weights).ravel() - m.lam * v[cols]
+    v[cols] += np.linalg.solve(g.T @ g + m.lam * np.eye(cols.sum()), rhs)
+    literal = v.reshape(k, 2) * m.scale
+    np.testing.assert_allclose(got, literal, rtol=0, atol=1e-9 * np.abs(literal).max())

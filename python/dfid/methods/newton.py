@@ -392,11 +392,11 @@ class NewtonILC:
         rhs = self.op.adjoint(weighted)
         del weighted
         held = None
-        if self.penalize == "drive":  # λ‖u + x‖²: (ĜᵀĜ + λI) x = Ĝᵀe - λu
-            held = drive if self._whole else drive * self.mask[:, None]
+        if self.penalize == "drive":  # λ‖u + x‖²: (ĜᵀĜ + λI) x = Ĝᵀe - λu (solve masks it)
+            held = drive
             rhs -= self.lam * held
         step, iterations, residual, predicted = self.solve(rhs, energy, held)
-        del rhs, held
+        del rhs
         f = step
         f *= self.alpha  # the fixed-point residual g(u) - u
         used = 0
