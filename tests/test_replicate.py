@@ -85,20 +85,6 @@ def test_an_initial_drive_over_the_limits_is_refused_unless_clip_is_true(linear_
         dfid.replicate(rig, target, dfid.NewtonILC(model), 2, clip="always")
 
 
-def test_the_rate_limit_equals_the_sample_by_sample_clip():
-    rng = np.random.default_rng(4)
-    u = rng.standard_normal((3000, 2)).cumsum(axis=0)
-    limits = dfid.DriveLimits(max_rate=[200.0, 500.0])
-    got = limits.clip(u, 1000.0)
-    limits.check(got, 1000.0)  # rounded, the clipped steps still pass
-    want = u.copy()
-    step = np.array([0.2, 0.5]) * (1 - 1e-9)
-    for k in range(1, len(want)):
-        want[k] = np.clip(want[k], want[k - 1] - step, want[k - 1] + step)
-    np.testing.assert_array_equal(got, want)
-    assert np.abs(np.diff(got, axis=0)).max(axis=0) == pytest.approx(step)
-
-
 def test_rig_limits_are_used_when_none_are_given(linear_setup):
     rig, model, target, _ = linear_setup
     spy = SpyRig(rig)

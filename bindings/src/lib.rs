@@ -266,17 +266,20 @@ fn rainflow_damage(py: Python<'_>, x: PyReadonlyArray1<'_, f64>, exponent: f64) 
         .map_err(CoreError)?)
 }
 
-/// The drive `u (K, C)` rate-limited to `steps (C,)` per sample.
+/// The drive nearest to `u (K, C)` within `lo (C,) ≤ u ≤ hi (C,)` and `|Δu| ≤ steps (C,)`.
 #[pyfunction]
-fn limit_rate<'py>(
+fn nearest_within<'py>(
     py: Python<'py>,
     u: PyReadonlyArray2<'py, f64>,
+    lo: PyReadonlyArray1<'py, f64>,
+    hi: PyReadonlyArray1<'py, f64>,
     steps: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr2<'py>> {
     let (k, c) = (u.shape()[0], u.shape()[1]);
     let mut v = slice("drive", &u)?.to_vec();
+    let (lo, hi) = (slice("lo", &lo)?, slice("hi", &hi)?);
     let ss = slice("steps", &steps)?;
-    py.detach(|| slew::limit_rate(&mut v, ss))
+    py.detach(|| slew::nearest_within(&mut v, lo, hi, ss))
         .map_err(CoreError)?;
     matrix(py, v, k, c)
 }
@@ -563,7 +566,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rainflow_damage, m)?)?;
     m.add_function(wrap_pyfunction!(srs_peaks, m)?)?;
     m.add_function(wrap_pyfunction!(welch_power, m)?)?;
-    m.add_function(wrap_pyfunction!(limit_rate, m)?)?;
+    m.add_function(wrap_pyfunction!(nearest_within, m)?)?;
     m.add_function(wrap_pyfunction!(fxlms_inverse, m)?)?;
     m.add_function(wrap_pyfunction!(pt_batch_pass, m)?)?;
     m.add_function(wrap_pyfunction!(pt_online_pass, m)?)?;

@@ -177,30 +177,41 @@ class DriveLimits:
         return margin * np.maximum(np.min(bounds, axis=0), 0.0)
 
     def clip(self, drive: object, fs: float) -> np.ndarray:
-        """The nearest drive within the limits: amplitudes clipped, then each step limited to
-        the rate, then the channel scaled down to its RMS limit (scaling keeps the others).
+        """The nearest drive within the limits.
+
+        Per channel, the least-squares nearest drive within the amplitude and rate limits
+        (an exact projection: samples that break no limit and are not next to one that does
+        are kept as they are; a stretch that breaks one is replaced by the nearest one that
+        does not, which shares the change out on both sides), then scaled down to the RMS
+        limit if it is over it.
 
         Parameters
         ----------
         drive : array_like, shape (samples, channels)
         fs : float
+            Hz, for the rate limit.
 
         Returns
         -------
         ndarray, shape (samples, channels)
         """
-        u = as_signal(drive, "drive").copy()
+        u = as_signal(drive, "drive")
         fs = positive_float(fs, "fs")
         c = u.shape[1]
         lo, hi = self._limit("min", c), self._limit("max", c)
         rate, rms = self._limit("max_rate", c), self._limit("max_rms", c)
-        if lo is not None or hi is not None:
-            u = np.clip(u, -np.inf if lo is None else lo, np.inf if hi is None else hi)
-        if rate is not None:
+        if lo is not None or hi is not None or rate is not None:
             # A hair inside the rate, so that the clipped steps, rounded, still pass check().
-            steps = np.broadcast_to(np.asarray(rate, float) / fs * (1 - 1e-9), (c,))
-            steps = np.ascontiguousarray(steps)
-            u = _core.limit_rate(u, steps)
+            steps = np.inf if rate is None else np.asarray(rate, float) / fs * (1 - 1e-9)
+            u = _core.nearest_within(
+                np.ascontiguousarray(u),
+                *(
+                    np.ascontiguousarray(np.broadcast_to(np.asarray(b, float), (c,)))
+                    for b in (-np.inf if lo is None else lo, np.inf if hi is None else hi, steps)
+                ),
+            )
+        else:
+            u = u.copy()
         if rms is not None:
             now = np.sqrt(np.mean(u**2, axis=0))
             scale = np.where(now > rms, rms / np.where(now > 0, now, 1.0), 1.0)

@@ -3,9 +3,9 @@
 //! Pure Rust, no Python: FIR banks with streaming state ([`fir`]), LMS identification
 //! ([`lms`]), least-squares FIR fits ([`lstsq`]), the simulated plants of the thesis test
 //! benches ([`plant`]), the eigensystem realization algorithm ([`era`]), rainflow counting
-//! ([`rainflow`]), shock response spectra ([`srs`]), Welch spectra ([`welch`]) and drive
-//! rate limiting ([`slew`]). Arrays are flat row-major slices; a time series is
-//! `(K samples, channels)`.
+//! ([`rainflow`]), shock response spectra ([`srs`]), Welch spectra ([`welch`]) and the
+//! nearest drive within amplitude and rate limits ([`slew`]). Arrays are flat row-major
+//! slices; a time series is `(K samples, channels)`.
 
 pub mod era;
 pub mod error;

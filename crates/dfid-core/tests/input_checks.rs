@@ -112,7 +112,8 @@ proptest! {
         let _ = rainflow::pseudo_damage(&x, 5.0);
         let mut u = values(len * channels, bad);
         let steps = vec![step; channels];
-        let limited = slew::limit_rate(&mut u, &steps);
+        let bounds = (vec![-1.0; channels], vec![1.0; channels]);
+        let limited = slew::nearest_within(&mut u, &bounds.0, &bounds.1, &steps);
         if bad.is_none() && len > 0 && step > 0.0 {
             prop_assert!(limited.is_ok());
         }
