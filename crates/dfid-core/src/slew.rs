@@ -329,10 +329,10 @@ mod tests {
     fn a_peak_over_the_stroke_within_the_rate_is_only_cut() {
         // A triangle 0, 1, ..., 6, ..., 0 with hi = 4 and steps ≤ 1: clamping alone is the
         // nearest, as the clamped triangle is within the rate.
-        let mut u: Vec<f64> = (0..13).map(|k| 6.0 - (k as f64 - 6.0).abs()).collect();
+        let mut u: Vec<f64> = (0..13).map(|k| 6.0 - (f64::from(k) - 6.0).abs()).collect();
         nearest_within(&mut u, &[-10.0], &[4.0], &[1.0]).unwrap();
         let expect: Vec<f64> = (0..13)
-            .map(|k| (6.0 - (k as f64 - 6.0).abs()).min(4.0))
+            .map(|k| (6.0 - (f64::from(k) - 6.0).abs()).min(4.0))
             .collect();
         assert_eq!(u, expect);
     }
