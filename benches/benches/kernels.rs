@@ -8,6 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use dfid_core::fir::FirBank;
 use dfid_core::lms::{self, Options, Variant};
 use dfid_core::plant::{self, ContinuousStateSpace, FeedbackChannel, LurePlant, Nonlinearity};
+use dfid_core::slew;
 
 const K: usize = 25_000;
 const Q: usize = 1_000;
@@ -107,5 +108,39 @@ fn plant_stepping(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, lms_pass, fir_apply, plant_stepping);
+/// The nearest drive within the limits: a random walk over the stroke and the rate in a few
+/// percent of its samples (the clip's usual case), and white noise over both everywhere.
+fn nearest_within(c: &mut Criterion) {
+    let k = 1_200_000;
+    let walk: Vec<f64> = noise(k, 5)
+        .into_iter()
+        .scan(0.0, |s, v| {
+            *s = 0.999 * *s + 0.01 * v;
+            Some(*s)
+        })
+        .collect();
+    let mut g = c.benchmark_group("nearest_within");
+    g.throughput(Throughput::Elements(k as u64)); // samples
+    g.sample_size(10);
+    for (name, x, hi, step) in [
+        ("walk K=1.2M, sparse violations", walk, 0.15, 0.0048),
+        (
+            "noise K=1.2M, violations everywhere",
+            noise(k, 6),
+            0.2,
+            1e-4,
+        ),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut u = x.clone();
+                slew::nearest_within(black_box(&mut u), &[-hi], &[hi], &[step]).unwrap();
+                u
+            });
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, lms_pass, fir_apply, plant_stepping, nearest_within);
 criterion_main!(benches);

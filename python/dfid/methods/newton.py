@@ -19,7 +19,7 @@ __all__ = ["NewtonILC"]
 
 
 class NewtonILC:
-    """Gauss-Newton ILC: ``u ← u + α (ĜᵀĜ + λI)⁻¹ Ĝᵀ e``, accelerated across runs.
+    """Gauss-Newton ILC: ``u ← u + α (ĜᵀĜ + λI)⁻¹ (Ĝᵀ e - λu)``, accelerated across runs.
 
     The normal equations are solved matrix-free by conjugate gradients on the model's
     Toeplitz operator (block FFT products), preconditioned by its circulant approximation
@@ -50,7 +50,8 @@ class NewtonILC:
     asks the model for the error less the miss that correction predicts. On the thesis's
     nonlinear springs it turns the refit's linear rate into a few runs: runs to -50 dB on 20
     lap targets per bench (median / worst) went from 4 / 4, 5 / 9 and 13 / > 20 to 3 / 4,
-    4 / 4 and 3 / 4 (piecewise, mild, harsh).
+    4 / 4 and 3 / 4 (piecewise, mild, harsh; 3 / 4, 4 / 5 and 3 / 4 with the drive
+    penalized, the default since).
 
     A run whose error grew is rejected by the replication loop, which passes it to
     :meth:`rejected` and calls :meth:`relax`. With ``refine``, every rejected run refits the
@@ -67,8 +68,8 @@ class NewtonILC:
     alpha : float
         Step on the Gauss-Newton direction, in (0, 1].
     regularization : float
-        λ relative to λmax(ĜᵀĜ): suppresses the frequencies the model barely transmits
-        (where its inverse would amplify noise and model error).
+        λ relative to λmax(ĜᵀĜ): holds back what the model barely transmits (where its
+        inverse would amplify noise and model error; see ``penalize``).
     memory : int
         Runs kept for Anderson acceleration; 0 is plain Gauss-Newton.
     cg_tol : float
@@ -103,23 +104,23 @@ class NewtonILC:
         rejected run's overshoot among them), and the last ``schedule_runs`` are kept (the
         loudest ``FIT_SAMPLES`` of each). The latest alone tracks the harsh cubic's tangent
         best (-50 dB in 3 runs on its lap targets 1 and 5, against 4 and 5 with two, with
-        the step penalized); on the 7-post rough-road target, with ``penalize="drive"`` and
-        ``regularization=1e-5``, two steps end where one does (-35.8 dB after 10 runs,
-        against -36.0).
-    penalize : {"step", "drive"}
-        What λ holds back. ``"step"`` (the classic norm-optimal ILC): each step ``x``
-        minimises ``‖e - Ĝx‖² + λ‖x‖²``, and the runs converge to the exact inverse where
-        the model is exact. ``"drive"``: ``‖e - Ĝx‖² + λ‖u + x‖²``, the error the model
-        predicts and the energy of the whole next drive, so that what the rig barely
-        transmits cannot pile up from run to run until the drive runs into the actuators'
-        stroke and rate. On the 7-post rough-road target the four pans drifted together
-        below 0.1 Hz, which no output sees, until one reached its stroke; with ``"drive"``
-        and ``regularization=1e-5`` the worst channel ends at -36.0 dB after 10 runs, against
-        -27.1 dB at the defaults. Its fixed point is the regularized inverse
-        ``(ĜᵀĜ + λI)⁻¹ Ĝᵀ d``, which leaves a frequency where the model's gain is ``g`` at
-        ``λ / (g² + λ)`` of the target: on the quarter car's road load that floor is
-        -19 dB at λ = 1e-5 and -32 dB at 1e-6 (with ``"step"``: -36 and -52 dB after 5
-        runs), which is why it is not the default.
+        the step penalized); on the 7-post rough-road target two end below one (-34.4 dB
+        after 10 runs, against -37.5, both with the step penalized at λ = 1e-6).
+    penalize : {"drive", "step"}
+        What λ holds back. ``"drive"`` (the default): each step ``x`` minimises
+        ``‖e - Ĝx‖² + λ‖u + x‖²``, the error the model predicts and the energy of the whole
+        next drive, so that what the rig barely transmits cannot pile up from run to run
+        until the drive runs into the actuators' stroke and rate. Its fixed point is the
+        regularized inverse ``(ĜᵀĜ + λI)⁻¹ Ĝᵀ d``, which leaves a frequency where the
+        model's gain is ``g`` at ``λ / (g² + λ)`` of the target: hence the small default λ.
+        ``"step"`` (the classic norm-optimal ILC): ``‖e - Ĝx‖² + λ‖x‖²``, and the runs
+        converge to the exact inverse where the model is exact, but nothing pulls back a
+        drive that wanders where no output sees it. On the 7-post rough-road target the
+        four pans drifted together below 0.1 Hz with ``"step"`` until one reached its
+        stroke. Worst channel on that target after 10 runs (``"drive"`` / ``"step"``):
+        -39.7, -40.3, -40.2, -40.5, -39.5 dB at λ = 3e-8, 1e-7, 3e-7, 1e-6, 1e-5 / -25.5 and
+        -37.5 dB at λ = 1e-7 and 1e-6. On the quarter car's road load the floor shows after
+        5 runs: -49.5 dB at λ = 1e-7 and -32.6 at 1e-6 (``"step"``: -60.2 and -52.2).
     output_weights : {"target", None} or array_like, shape (N,)
         Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`).
     full_error : bool
@@ -135,7 +136,7 @@ class NewtonILC:
         model: FirModel,
         *,
         alpha: float = 1.0,
-        regularization: float = 1e-6,
+        regularization: float = 1e-7,
         memory: int = 5,
         cg_tol: float = 1e-8,
         cg_reduction: float = 1e-8,
@@ -146,7 +147,7 @@ class NewtonILC:
         schedule: int = 2,
         schedule_taps: int | None = None,
         schedule_runs: int = 1,
-        penalize: str = "step",
+        penalize: str = "drive",
         output_weights: str | np.ndarray | None = "target",
         full_error: bool = False,
     ) -> None:
