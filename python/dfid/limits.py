@@ -180,10 +180,10 @@ class DriveLimits:
         """The nearest drive within the limits.
 
         Per channel, the least-squares nearest drive within the amplitude and rate limits
-        (an exact projection: samples that break no limit and are not next to one that does
-        are kept as they are; a stretch that breaks one is replaced by the nearest one that
-        does not, which shares the change out on both sides), then scaled down to the RMS
-        limit if it is over it.
+        (an exact projection: a stretch that breaks one is replaced by the nearest one that
+        does not, the change shared out on both sides as far as it must reach, and the
+        samples beyond are kept as they are), then scaled down to the RMS limit if it is
+        over it.
 
         Parameters
         ----------
