@@ -21,6 +21,23 @@ def test_blas_runs_on_one_thread_inside_and_is_restored(monkeypatch):
     assert blas_threads() == before
 
 
+def test_a_failing_block_waits_for_its_job_before_the_error_goes_on(monkeypatch):
+    monkeypatch.setattr(threads, "cores", lambda: 2)
+    done = []
+
+    def job():
+        time.sleep(0.3)
+        done.append(True)
+
+    try:
+        with threads.alongside(job):
+            raise OSError("disk full")
+    except OSError:
+        assert done == [True]  # nothing of the failed block's job runs on past it
+    else:
+        raise AssertionError("the block's error was lost")
+
+
 def test_dfid_threads_caps_the_cores(monkeypatch):
     monkeypatch.setenv("DFID_THREADS", "1")
     assert threads.cores() == 1 == threads.fft_workers()

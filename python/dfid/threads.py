@@ -101,10 +101,14 @@ class Background:
                 self._sharing = False
                 _alongside[0] -= 1
 
+    def wait(self) -> None:
+        """Wait for the job to end, in short joins: Ctrl-C still reaches the main thread."""
+        while self._thread.is_alive():
+            self._thread.join(0.05)
+
     def result(self):
         """The job's return value (its exception is raised here)."""
-        while self._thread.is_alive():
-            self._thread.join(0.05)  # short joins: Ctrl-C still reaches the main thread
+        self.wait()
         if "error" in self._box:
             raise self._box["error"]
         return self._box["value"]
@@ -132,8 +136,9 @@ def alongside(fn: Callable[..., _T], *args: object) -> Iterator[Background | _De
     that neither oversubscribes them; whichever is still running has them all once the
     other is done.
     The block's ``as`` value has ``result()``, which waits for ``fn`` and returns its value
-    (or raises its exception). With one core, ``fn`` runs only when ``result()`` is called:
-    the block first, as in sequential code.
+    (or raises its exception). If the block raises, ``fn`` is waited for before the
+    exception goes on (Ctrl-C abandons it). With one core, ``fn`` runs only when
+    ``result()`` is called: the block first, as in sequential code.
 
     ``fn`` must not touch what the block changes: they run at the same time.
 
@@ -149,6 +154,14 @@ def alongside(fn: Callable[..., _T], *args: object) -> Iterator[Background | _De
     job = Background(fn, args)
     try:
         yield job
+    except Exception:
+        # The block failed (a full disk): its job ends before the error goes on. A job
+        # left running into what the caller does next (a resume) held threadpoolctl's
+        # control of OpenBLAS, so the next campaign's one-thread limit did nothing and its
+        # conjugate gradients summed on two threads: the replay parted by rounding.
+        job.unshare()
+        job.wait()
+        raise
     finally:
         job.unshare()
 
