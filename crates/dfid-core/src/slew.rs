@@ -12,7 +12,7 @@ const MARGIN: usize = 16;
 /// `lo[c] ≤ u[k, c] ≤ hi[c]` and `|u[k, c] - u[k - 1, c]| ≤ steps[c]`.
 ///
 /// Bounds may be infinite (no limit). Samples away from any violation are kept as they are;
-/// around each violation the projection is exact (see [`project`]), solved on a stretch that
+/// around each violation the projection is exact (`Projection::project`), solved on a stretch that
 /// grows until the samples outside it need no change.
 pub fn nearest_within(u: &mut [f64], lo: &[f64], hi: &[f64], steps: &[f64]) -> Result<()> {
     let c = steps.len();
