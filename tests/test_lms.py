@@ -60,8 +60,8 @@ def test_the_default_step_is_stable_on_a_band_limited_mimo_drive():
     x = signals.white_pink_noise(20, 1000, f1=20, f2=200, channels=2, seed=1)
     y = rig.run(x)
     with pytest.raises(DivergenceError):
-        ident.lms(x, y, 30, fs=1000, passes=3, normalized=False)
-    model = ident.lms(x, y, 30, fs=1000, passes=3)
+        ident.lms(x, y, 30, fs=1000, passes=3, normalized=False, safety=0.5)
+    model = ident.lms(x, y, 30, fs=1000, passes=5)
     assert np.all(model.nee(x, y) < 1e-2)
     for seed, band in ((10, (1.0, 20.0)), (11, (5.0, 150.0))):
         rig = benches.random_mimo(3, 2, 6, seed=seed)
@@ -87,7 +87,10 @@ def bench_fits(identification_drive):
         rig = make()
         y = rig.run(identification_drive)
         fits[name] = (
-            ident.lms(identification_drive, y, 1000, fs=FS, passes=30, safety=0.1),
+            # The thesis's plain LMS at 0.1 of the eq 2.28 bound (Fig 3.8).
+            ident.lms(
+                identification_drive, y, 1000, fs=FS, passes=30, safety=0.1, normalized=False
+            ),
             ident.lstsq(identification_drive, y, 1000, fs=FS),
         )
     return fits
@@ -152,3 +155,64 @@ def test_pass_by_pass_with_progress_gives_the_same_taps():
     with pytest.raises(dfid.ShapeError, match="initial"):
         ident.lms(u, y, 10, fs=100.0, initial=whole)
     assert dfid.progress.ProgressBar(3, enabled=False).enabled is False
+
+
+def _thesis_drive(seed: int) -> np.ndarray:
+    """The thesis's identification drive: white-pink force about -3.5 kN (1.7 kN RMS),
+    tapered in from zero."""
+    x = signals.white_pink_noise(25.0, FS, rms=1700.0, seed=seed) - 3500.0
+    return signals.taper(x, FS, 0.5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", benches.SPRING)
+def test_the_default_fits_the_thesis_drive_as_well_as_the_thesis_plain_lms(name):
+    # Issue 26: an absolute regularizer of 1e-12 let the taper's first samples throw the
+    # weights; the default must match plain LMS at 0.1 of the eq 2.28 bound on a held-out
+    # drive, with the same passes, on every bench.
+    rig = BENCHES[name]()
+    drive, held = _thesis_drive(1), _thesis_drive(2)
+    y, y_held = rig.run(drive), rig.run(held)
+    for passes in (1, 5):
+        default = ident.lms(drive, y, 1000, fs=FS, passes=passes, score_passes=False)
+        plain = ident.lms(
+            drive, y, 1000, fs=FS, passes=passes, safety=0.1, normalized=False, score_passes=False
+        )
+        assert default.nee(held, y_held)[0] <= plain.nee(held, y_held)[0] * 10**0.1, passes
+
+
+def test_a_noisy_tapered_drive_with_an_offset_does_not_throw_the_weights():
+    # The README's rig script: the mild cubic at 20 dB SNR, a drive about -5 kN tapered from
+    # zero. The textbook regularizer left the model at +39.8 dB on the service target.
+    rig = benches.mild_cubic().with_noise(20.0, seed=0)
+    drive = signals.taper(signals.white_pink_noise(25.0, FS, rms=3000.0, seed=1) - 5000.0, FS, 0.5)
+    y = rig.run(drive)
+    target, truth = benches.service_target(rig, return_drive=True)
+    absolute = 1e-12 / (1000 * np.mean(drive**2))  # the old regularizer, 1e-12 N²
+    textbook = ident.lms(drive, y, 1000, fs=FS, passes=20, eps=absolute, check=False)
+    assert 10 * np.log10(textbook.nee(truth, target)[0]) > 10  # the defect, still there
+    with pytest.warns(ident.LmsFitWarning, match="least-squares"):
+        ident.lms(drive, y, 1000, fs=FS, passes=20, eps=absolute)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ident.LmsFitWarning)
+        model = ident.lms(drive, y, 1000, fs=FS, passes=20)
+    exact = ident.lstsq(drive, y, 1000, fs=FS, ridge=1e-9)
+    lms_db = 10 * np.log10(model.nee(truth, target)[0])
+    assert lms_db < -8
+    assert lms_db < 10 * np.log10(exact.nee(truth, target)[0]) + 6
+
+
+def test_the_normalized_step_is_invariant_to_the_drive_s_scale():
+    # The regularizer is relative to the drive's window energy: a drive in kN or in N, or
+    # tapered in from zero, takes the same steps (an absolute one made a 1e-6-scaled drive
+    # plain LMS at a huge step).
+    rng = np.random.default_rng(8)
+    truth = FirModel(random_fir(rng, 2, 1, 40), FS)
+    x = signals.taper(rng.standard_normal((5000, 1)) + 2.0, FS, 0.5)
+    y = truth.simulate(x) + 1e-3 * rng.standard_normal((5000, 2))
+    a = ident.lms(x, y, 40, fs=FS, passes=2)
+    for c in (1e-6, 1e3):
+        b = ident.lms(c * x, y, 40, fs=FS, passes=2)
+        np.testing.assert_allclose(b.taps * c, a.taps, rtol=1e-9, atol=1e-12 * np.abs(a.taps).max())

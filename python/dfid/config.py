@@ -295,7 +295,7 @@ class Config:
                 taps,
                 fs=rig.fs,
                 passes=spec.get("passes", 20),
-                safety=spec.get("safety", 0.5),
+                safety=spec.get("safety", ident.LMS_SAFETY),
                 progress=progress,
             )
 

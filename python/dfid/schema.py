@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import acoustic, methods
+from . import acoustic, ident, methods
 from .benches import BENCHES
 from .exceptions import ParameterError, ShapeError
 from .limits import ResponseLimits
@@ -192,8 +192,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "passes": Key("int", "LMS passes over the identification record.", 20, check=_at_least(1)),
         "safety": Key(
             "float",
-            "LMS step as a fraction of its stability bound (eq 2.28), in (0, 1].",
-            0.5,
+            "LMS step as a fraction of its stability bound (normalized LMS), in (0, 1].",
+            ident.LMS_SAFETY,
             check=_unit,
         ),
         "compare": Key(
