@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.dfid-installed
 RUST := Cargo.toml Cargo.lock $(shell find crates bindings -name '*.rs' -o -name Cargo.toml)
 
-.PHONY: venv system-deps demo test test-quick bench
+.PHONY: venv system-deps demo test test-quick bench acceptance
 
 # The real-audio tests' system packages (a private PulseAudio server, PortAudio and ALSA's
 # PulseAudio plugin), from the distribution: installed when this runs as root or with sudo;
@@ -44,6 +44,11 @@ test: venv system-deps
 test-quick: venv
 	cargo test --release
 	$(VENV)/bin/pytest -m "not slow"
+
+# The matrix of randomised targets on every bench that defaults are chosen on (median and
+# worst); about an hour on 2 cores. CI runs --quick.
+acceptance: venv
+	$(PY) benches/python/acceptance.py --json acceptance.json
 
 bench: venv
 	$(PY) benches/python/lms_compare.py

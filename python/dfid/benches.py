@@ -537,7 +537,7 @@ BENCHES: dict[str, Bench] = {
     ),
     "seven_post": Bench(
         seven_post,
-        "independent 0.5-40 Hz noise on the seven actuators at 30 % of their limits",
+        "independent 0.02-40 Hz noise on the seven actuators at 30 % of their limits",
         lambda rig, seconds, seed: seven_post_identification_drive(seconds, seed),
         120.0,
         # Band-limited to 40 Hz: the taps above it need a real ridge.

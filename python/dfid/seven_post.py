@@ -228,13 +228,26 @@ def seven_post(*, substeps: int = 1) -> SimulatedRig:
     )
 
 
+#: The identification drive's band, Hz.
+IDENTIFICATION_BAND = (0.02, 40.0)
+
+
 def identification_drive(
     seconds: float, seed: int | np.random.Generator | None = 0, *, level: float = 0.3
 ) -> np.ndarray:
-    """Independent band-limited noise on all seven actuators, ``(samples, 7)``: 0.5-40 Hz,
+    """Independent band-limited noise on all seven actuators, ``(samples, 7)``: 0.02-40 Hz,
     each channel at ``level`` of its stroke or rate limit (whichever binds first), faded in
     and out over 1 s, so the whole operating range of the road load is excited without
     approaching the rig's limits.
+
+    The band reaches down to 0.02 Hz because a road load's aero and inertial loads (the
+    downforce, the pitch and roll of braking and cornering) put a quarter of the suspension
+    travel's energy below 0.1 Hz, where a model identified from 0.5 Hz up only guesses.
+    From such a model the first Newton step overshot: on the 10 road loads of the
+    acceptance matrix (``benches/python/acceptance.py --benches seven_post``) it was
+    accepted on 5, and the worst channel ended at -34.8 / -14.6 dB (median / worst) after
+    10 updates; identified from 0.02 Hz, the first step is accepted on all 10 and the
+    worst channel ends at -37.2 / -27.4 dB (-74.5 / -71.9 dB on the noise-free rig).
 
     Parameters
     ----------
@@ -249,7 +262,7 @@ def identification_drive(
     """
     rng = rng_from(seed)
     n = int(round(positive_float(seconds, "seconds") * FS))
-    sos = scipy.signal.butter(4, [0.5, 40.0], "bandpass", fs=FS, output="sos")
+    sos = scipy.signal.butter(4, IDENTIFICATION_BAND, "bandpass", fs=FS, output="sos")
     x = scipy.signal.sosfiltfilt(sos, rng.standard_normal((n, 7)), axis=0)
     x = taper(x, FS, min(1.0, seconds / 10))
     peak = np.abs(x).max(axis=0) / np.asarray(LIMITS.max)
