@@ -5,9 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from dfid import cli, config, methods, schema
+from dfid import cli, config, ident, methods, schema
 
 GOOD = """
 [rig]
@@ -244,3 +245,24 @@ def test_a_noise_floor_before_identification_warns_on_a_weak_drive(tmp_path, cap
     err = capsys.readouterr().err
     assert "dfid: warning: the identification drive stands less than 30 dB above the" in err
     assert "noise floor on y0 (" in err
+
+
+def test_an_auto_ridge_is_chosen_from_the_identification_record(tmp_path):
+    path = _write(
+        tmp_path / "auto.toml", GOOD.replace("seconds = 6.0", 'seconds = 6.0\nridge = "auto"')
+    )
+    c = config.load(path)
+    rig = c.rig()
+    model = c.model(rig)
+    drive, response = c.identification
+    ridge, chosen = ident.select_ridge(drive, response, 200, fs=rig.fs)
+    assert np.array_equal(model.taps, chosen.taps)
+    with pytest.raises(
+        schema.ConfigError, match=r'\[model\] ridge: must be a number ≥ 0 or "auto"'
+    ):
+        config.load(
+            _write(
+                tmp_path / "bad.toml",
+                GOOD.replace("seconds = 6.0", 'seconds = 6.0\nridge = "best"'),
+            )
+        )

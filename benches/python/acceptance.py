@@ -34,7 +34,7 @@ The distributions (case ``i`` of a bench draws from ``numpy.random.default_rng([
 
     python benches/python/acceptance.py [--suite methods lms] [--benches ...]
         [--methods newton pt] [--targets 10] [--runs 5 10 20] [--seconds 180]
-        [--option newton.regularization=1e-6] [--jobs 2] [--json FILE] [--quick]
+        [--option newton.regularization=1e-6] [--ridge auto] [--jobs 2] [--json FILE] [--quick]
 
 ``make acceptance`` runs the full matrix; CI runs ``--quick`` (two short targets per bench).
 """
@@ -123,13 +123,15 @@ def target_of(case: Case, clean) -> np.ndarray:
     return clean.run(drive)
 
 
-def identify(case: Case, rig):
-    """The least-squares model from the bench's own identification drive."""
+def identify(case: Case, rig, ridge: float | str | None = None):
+    """The least-squares model from the bench's own identification drive, at the bench's
+    ridge unless given one."""
     from dfid import benches, ident
 
     spec = benches.BENCHES[case.bench]
     drive = spec.drive(rig, spec.seconds, case.ident_seed)
-    return ident.lstsq(drive, rig.run(drive), spec.taps, fs=rig.fs, ridge=spec.ridge)
+    chosen = spec.ridge if ridge is None else ridge
+    return ident.lstsq(drive, rig.run(drive), spec.taps, fs=rig.fs, ridge=chosen)
 
 
 class TimedRig:
@@ -157,13 +159,13 @@ def campaign(job: tuple) -> dict:
     import dfid
     from dfid import methods
 
-    case, method, options, updates = job
+    case, method, options, updates, ridge = job
     warnings.simplefilter("ignore")  # the table is the point here, not the warnings
     with threadpool_limits(1):
         clean = make_rig(case)
         rig = clean if case.snr is None else clean.with_noise(case.snr, seed=case.index)
         target = target_of(case, clean)
-        model = identify(case, rig)
+        model = identify(case, rig, ridge)
         timed = TimedRig(rig)
         t0 = time.perf_counter()
         result = dfid.replicate(
@@ -295,6 +297,11 @@ def main() -> None:
         metavar="METHOD.KEY=VALUE",
         help="a method option instead of its default, e.g. newton.regularization=1e-6",
     )
+    parser.add_argument(
+        "--ridge",
+        type=lambda v: v if v == "auto" else float(v),
+        help="the identification's ridge instead of the bench's (a number or \"auto\")",
+    )
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--json", help="write every case's row to this file")
     parser.add_argument(
@@ -310,7 +317,8 @@ def main() -> None:
         key, _, value = text.partition("=")
         m, _, name = key.partition(".")
         chosen.setdefault(m, []).append((name, tomllib.loads(f"v = {value}")["v"]))
-    print(f"options: {'; '.join(args.option) or 'the defaults'}")
+    ridge = "" if args.ridge is None else f"; identification ridge {args.ridge}"
+    print(f"options: {'; '.join(args.option) or 'the defaults'}{ridge}")
     rows: dict[str, list] = {}
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         if "methods" in args.suite:
@@ -320,6 +328,7 @@ def main() -> None:
                     m,
                     tuple(chosen[m]),
                     max(args.pt_runs if m == "pt" else args.runs),
+                    args.ridge,
                 )
                 for b in args.benches
                 for i in range(args.first, args.first + args.targets)

@@ -5,7 +5,7 @@ has no ``invfreqz``)."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +29,8 @@ from .threads import interruptible
 
 __all__ = [
     "ESTIMATORS",
+    "RIDGES",
+    "dead_band_excess",
     "era",
     "fit_tf",
     "frf",
@@ -43,6 +45,7 @@ __all__ = [
     "uncovered",
     "lstsq",
     "noise_fit",
+    "select_ridge",
 ]
 
 
@@ -262,7 +265,9 @@ def _lms(
     return FirModel(weights, fs, np.vstack(frozens) if frozens else None, np.vstack(priors))
 
 
-def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float = 0.0) -> FirModel:
+def lstsq(
+    drive: object, response: object, taps: int, *, fs: float, ridge: float | str = 0.0
+) -> FirModel:
     """Least-squares FIR fit: the taps that minimise the output error over the whole record
     (inputs zero before the first sample), from the exact normal equations.
 
@@ -278,9 +283,10 @@ def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float
     response : array_like, shape (samples, n_outputs)
     taps : int
     fs : float
-    ridge : float
+    ridge : float or "auto"
         Tikhonov term, relative to the mean input energy, for drives that do not excite
-        every direction (0: none).
+        every direction (0: none). ``"auto"``: the smallest of :data:`RIDGES` whose model
+        does not fit noise where the drive had no energy (:func:`select_ridge`).
 
     Returns
     -------
@@ -300,21 +306,93 @@ def lstsq(drive: object, response: object, taps: int, *, fs: float, ridge: float
     u, y = _pair(drive, response)
     taps = positive_int(taps, "taps")
     fs = positive_float(fs, "fs")
+    if isinstance(ridge, str):
+        if ridge != "auto":
+            raise ParameterError(f'ridge must be a number ≥ 0 or "auto", got {ridge!r}')
+        return select_ridge(u, y, taps, fs=fs)[1]
     ridge = positive_float(ridge, "ridge", allow_zero=True)
-    model = FirModel(lstsq_taps(u, y, taps, ridge), fs)
+    sums = lagged(u, y, taps)
+    model = FirModel(fit_lagged(sums, ridge), fs)
     found = noise_fit(model, u)
     if found is not None:
         excess, where = found
+        better, _ = _smallest_clean_ridge(sums, u, fs, (r for r in RIDGES if r > ridge))
+        hint = (
+            f'ridge="auto" chooses {better:g} here ([model] ridge in a campaign)'
+            if better is not None
+            else "a drive that covers the band fits less noise"
+        )
         warn_user(
             f"the model's largest gain, {excess:.0f} dB above its peak where the drive had "
             f"energy, lies at {where:.0f} Hz, where the drive had none (below -60 dB): it "
-            "fits noise (or what too few taps leave over) there, not the rig. A step sized "
-            "over the whole band will be too "
-            "small (PTFxLMS's default band='target' sizes it in the target's band); a ridge "
-            "or a drive that covers the band fits less noise",
+            "fits noise (or what too few taps leave over) there, not the rig, and an "
+            f"inverse of it drives the rig there; {hint}",
             NoiseFitWarning,
         )
     return model
+
+
+#: The ridges ``lstsq(ridge="auto")`` tries, smallest first, relative to the mean input
+#: energy.
+RIDGES = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+
+
+def select_ridge(
+    drive: object, response: object, taps: int, *, fs: float
+) -> tuple[float, FirModel]:
+    """The smallest of :data:`RIDGES` whose least-squares model's gain, where the drive had
+    no energy (below -60 dB of its peak PSD), stays below its largest gain where it had:
+    there the record says nothing of the rig, and a larger gain is noise (or a nonlinear
+    rig's distortion) fitted, which an inverse of the model would drive the rig with.
+
+    On the quarter car at 50 dB SNR the bench's 1e-9 left that gain 24 dB above the band's
+    and Newton ILC stalled at -11 and -18 dB on two lap targets; 1e-7 (4.6 dB above) at -36
+    and -38 dB; 1e-6, the choice here (1.8 dB below), -41 and -43 dB in 3 runs. A noise-free
+    linear bench keeps 1e-9. Costs one factorization of the ``(M Q)²`` normal matrix per
+    ridge tried.
+
+    Parameters
+    ----------
+    drive : array_like, shape (samples, n_inputs)
+    response : array_like, shape (samples, n_outputs)
+    taps : int
+    fs : float
+
+    Returns
+    -------
+    ridge : float
+        The largest of :data:`RIDGES` when none passes.
+    model : FirModel
+        Its fit.
+    """
+    u, y = _pair(drive, response)
+    taps = positive_int(taps, "taps")
+    fs = positive_float(fs, "fs")
+    sums = lagged(u, y, taps)
+    ridge, model = _smallest_clean_ridge(sums, u, fs, RIDGES)
+    if ridge is None or model is None:
+        ridge = RIDGES[-1]
+        model = FirModel(fit_lagged(sums, ridge), fs)
+    return float(ridge), model
+
+
+def _smallest_clean_ridge(
+    sums: tuple[np.ndarray, np.ndarray, np.ndarray],
+    u: np.ndarray,
+    fs: float,
+    ridges: Iterable[float],
+) -> tuple[float | None, FirModel | None]:
+    """The first of ``ridges`` whose fit to ``sums`` has no dead-band gain above its
+    live-band peak, and that fit; (None, None) if none."""
+    for r in ridges:
+        try:
+            model = FirModel(fit_lagged(sums, r), fs)
+        except SingularError:
+            continue
+        excess = dead_band_excess(model, u)
+        if excess is None or excess[0] <= 0:
+            return r, model
+    return None, None
 
 
 class NoiseFitWarning(UserWarning):
@@ -345,6 +423,23 @@ def noise_fit(
     (float, float) or None
         The excess in dB and the frequency (Hz) of the out-of-band peak, or None.
     """
+    found = dead_band_excess(model, drive, floor_db)
+    return found if found is not None and found[0] > 10 else None
+
+
+def dead_band_excess(
+    model: FirModel, drive: np.ndarray, floor_db: float = -60.0
+) -> tuple[float, float] | None:
+    """How far (dB) ``model``'s largest gain where ``drive``'s PSD is below ``floor_db`` of
+    its peak lies above its largest gain where it is not, and at what frequency (Hz); None
+    when the drive covers every line or none.
+
+    Parameters
+    ----------
+    model : FirModel
+    drive : ndarray, shape (samples, n_inputs)
+    floor_db : float
+    """
     from .metrics import welch
     from .operator import symbol
 
@@ -357,8 +452,8 @@ def noise_fit(
     dead = level < 10 ** (floor_db / 10) * level.max()
     if not dead.any() or dead.all():
         return None
-    excess = 10 * np.log10(gain[dead].max() / max(gain[~dead].max(), 1e-300))
-    return (float(excess), float(freqs[dead][np.argmax(gain[dead])])) if excess > 10 else None
+    excess = 10 * np.log10(max(gain[dead].max(), 1e-300) / max(gain[~dead].max(), 1e-300))
+    return float(excess), float(freqs[dead][np.argmax(gain[dead])])
 
 
 def lstsq_taps(
@@ -366,11 +461,6 @@ def lstsq_taps(
 ) -> np.ndarray:
     """The taps ``(N, M, Q)`` of :func:`lstsq` for checked ``(K, M)`` and ``(K, N)`` arrays
     (``silent``: see :func:`fit_lagged`)."""
-    if taps > u.shape[0]:
-        raise ShapeError(
-            f"{taps} taps cannot be fitted from {u.shape[0]} samples; "
-            "record more data or use fewer taps"
-        )
     return fit_lagged(lagged(u, y, taps), ridge, silent=silent)
 
 
@@ -379,6 +469,11 @@ def lagged(u: np.ndarray, y: np.ndarray, taps: int) -> tuple[np.ndarray, np.ndar
     correlations with the drive, ``(taps, M, M)`` and ``(taps, N, M)``, and the drive's last
     ``taps - 1`` samples. A few megabytes whatever the records' length: a caller may drop
     the records before the (large) solve."""
+    if taps > u.shape[0]:
+        raise ShapeError(
+            f"{taps} taps cannot be fitted from {u.shape[0]} samples; "
+            "record more data or use fewer taps"
+        )
     m = u.shape[1]
     check_memory(
         8 * ((m * taps) ** 2 + 4 * (m + y.shape[1]) * m * taps),

@@ -203,10 +203,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
             choices=("lstsq", "lms"),
         ),
         "ridge": Key(
-            "float",
-            "Least-squares ridge relative to the drive's energy.",
+            "ridge",
+            "Least-squares ridge relative to the drive's energy; `\"auto\"`: the smallest "
+            "that keeps the model's gain where the drive had no energy below its gain where "
+            "it had (`dfid.ident.select_ridge`), for a noisy rig.",
             "the bench's (1e-9)",
-            check=_at_least(0),
+            check=lambda v: None if v == "auto" else _at_least(0)(v),
         ),
     },
     "method": {
@@ -362,6 +364,10 @@ def _type_error(kind: str, v) -> str | None:
         if not _number(v):
             return f"must be a number, got {v!r}"
         return None if math.isfinite(v) else f"must be finite, got {v}"
+    if kind == "ridge":
+        if v == "auto":
+            return None
+        return _type_error("float", v) and f'must be a number ≥ 0 or "auto", got {v!r}'
     if kind == "snr":
         if not _number(v) or math.isnan(v) or v == -math.inf:
             return f"must be a number (dB) or inf, got {v!r}"
@@ -667,6 +673,7 @@ _KIND_WORDS = {
     "strs": "list of str",
     "switch": "bool, or str",
     "snr": "number, or inf",
+    "ridge": 'number, or "auto"',
     "interval": "[low, high]",
     "intervals": "list of [start, end]",
 }
