@@ -91,12 +91,14 @@ def lms(
     ``2 μ e[k] x[k] / (eps E + ‖x[k]‖²)`` (normalized, with ``E = Q Σ_m mean(u_m²)`` the
     drive's mean window energy), shrunk by ``1 - 2 μ leakage`` (leaky).
 
-    The defaults (normalized, ``safety`` 0.1, ``eps`` 1) were chosen on the worst case of a
-    matrix of 16 random SISO cases (the four spring benches; drives about 0, -3.5 and -5 kN
-    at 1.7 and 3 kN RMS, tapered from zero; no noise and 60 to 20 dB SNR): on a held-out
-    drive they are within 0.8 dB of the thesis's plain LMS at 0.1 of the eq 2.28 bound
-    after 1, 5 and 20 passes, and never diverge (``benches/python/acceptance.py --suite
-    lms``). With the textbook regularizer (an absolute ``eps`` of 1e-12), a drive tapered
+    The defaults (normalized, ``safety`` 0.1, ``eps`` 1) were chosen on the worst case of
+    random SISO cases (the four spring benches; drives about 0, -3.5 and -5 kN at 1.7 and
+    3 kN RMS, tapered from zero; no noise to 20 dB SNR), against the thesis's plain LMS at
+    0.1 of the eq 2.28 bound with the same passes, on a held-out drive
+    (``benches/python/acceptance.py --suite lms``, 40 cases): never a divergence; better
+    by 2-4 dB in the median after 1, 5 and 20 passes; on every case without noise or at
+    60 dB SNR no worse by more than 0.2 dB; at 40 and 30 dB SNR at most 2.4 dB worse (one
+    case). With the textbook regularizer (an absolute ``eps`` of 1e-12), a drive tapered
     in from zero divides the measurement noise of its first samples by ``‖x‖² ≈ 0``: the
     weights were thrown 50-85 dB off on the noisy cases.
 
