@@ -87,10 +87,11 @@ def test_the_default_step_is_per_line_on_mimo_models_only(mimo):
     model = mimo[0]
     siso = FirModel(model.taps[:1, :1], FS)
     assert dfid.PTFxLMS(siso).rule == "svd"  # the thesis's kind of step
-    assert dfid.PTFxLMS(model).rule == "line"
+    assert dfid.PTFxLMS(model).rule == "gram"
     assert dfid.PTFxLMS(model, fast=False).rule == "svd"  # the literal loop's
-    with pytest.raises(ParameterError, match="per-line step needs the FFT pass"):
-        dfid.PTFxLMS(model, step="line", fast=False)
+    for rule in ("line", "gram"):
+        with pytest.raises(ParameterError, match="per-line step 'line|gram' needs the FFT"):
+            dfid.PTFxLMS(model, step=rule, fast=False)
     with pytest.raises(ParameterError, match="step must be"):
         dfid.PTFxLMS(model, step="per-line")
 
@@ -138,11 +139,35 @@ def test_the_per_line_step_reaches_the_lines_the_largest_one_starved():
     truth = signals.white_pink_noise(100.0, rig.fs, f1=0.5, f2=100.0, channels=6, seed=6)
     target = rig.run(truth)
     worst = {}
-    for rule in ("svd", "line"):
+    for rule in ("svd", "line", "gram"):
         r = dfid.replicate(rig, target, dfid.PTFxLMS(model, step=rule), iterations=31)
-        assert r.accepted.all()
-        worst[rule] = r.nee_db[-1].max()
+        # The gram step is a damped Gauss-Newton step per line: it overshot once here.
+        assert np.count_nonzero(~r.accepted) <= (1 if rule == "gram" else 0), rule
+        worst[rule] = r.nee_db[r.accepted][-1].max()
     assert worst["svd"] > -10 and worst["line"] < -25, worst
+    assert worst["gram"] < worst["line"] - 10, worst  # within a line too
+
+
+def test_the_gram_step_is_the_inverse_gram_matrix_of_each_line():
+    # One tap: the same gain matrix G on every line, so the windowed circulant is the
+    # constant matrix safety · 2 (GᵀG + floor λmax I)⁻¹ on the plain gradient Gᵀe.
+    taps = np.zeros((3, 2, 8))
+    g = np.random.default_rng(7).standard_normal((3, 2))
+    taps[:, :, 1] = g
+    model = FirModel(taps, FS)
+    rng = np.random.default_rng(8)
+    drive, error = rng.standard_normal((5000, 2)), rng.standard_normal((5000, 3))
+    target = np.ones((5000, 3))
+    gram = dfid.PTFxLMS(model, step="gram", band="whole", output_weights=None, scale_inputs=False)
+    gram.start(target, FS)
+    plain = dfid.PTFxLMS(model, 1.0, band="whole", output_weights=None, scale_inputs=False)
+    plain.start(target, FS)
+    gradient = plain.pass_(drive, error) - drive
+    lam = gram.op.lambda_max()
+    p = 0.5 * 2 * np.linalg.inv(g.T @ g + LINE_FLOOR * lam * np.eye(2))
+    np.testing.assert_allclose(
+        gram.pass_(drive, error) - drive, gradient @ p.T, rtol=1e-9, atol=1e-12
+    )
 
 
 @pytest.fixture(scope="module")

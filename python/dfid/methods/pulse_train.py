@@ -119,7 +119,7 @@ class PTFxLMS:
         The fraction of the stability limit the default step takes, in (0, 1]: of
         ``2 / λmax(ĜᵀĜ)`` with ``step="svd"``, of ``2 / σmax(Ĝ(f))²`` on each line with
         ``step="line"``.
-    step : {"auto", "svd", "line", "eq6.1"}
+    step : {"auto", "svd", "line", "gram", "eq6.1"}
         The default step rule. ``"svd"``: one step from the model's largest singular value,
         ``safety · 2 / λmax(ĜᵀĜ)`` (see :func:`dfid.methods.base.gradient_step`), the
         thesis's kind of step. ``"line"``: a step per frequency line,
@@ -127,10 +127,14 @@ class PTFxLMS:
         whole-band step elsewhere), applied to each gradient as a windowed
         block circulant (:class:`dfid.convolution.WindowedCirculant`, symmetric positive
         definite, so still a descent direction): the lines where the model is weak are no
-        longer starved by the one where it is strongest. ``"auto"`` (the default) is
-        ``"line"`` on a MIMO model and ``"svd"`` on a SISO one (and with ``fast=False``,
-        whose literal loop takes one step per path). The thesis's eq 6.1
-        (``"eq6.1"``) is available but fragile.
+        longer starved by the one where it is strongest. ``"gram"``: a matrix per line,
+        ``safety · 2 (Ĝ(f)ᴴĜ(f) + 10⁻² λmax I)⁻¹``, so that within a line the directions the
+        model transmits weakly are no longer starved by the strongest either: each pass is
+        then a damped Gauss-Newton step line by line, a departure from the thesis's
+        gradient (still a descent direction). ``"auto"`` (the default) is ``"gram"`` on a
+        MIMO model and ``"svd"`` on a SISO one (and with ``fast=False``, whose literal loop
+        takes one step per path). The thesis's eq 6.1 (``"eq6.1"``) is available but
+        fragile.
     fos : float
         Factor of safety of eq 6.1.
     wrap : bool
@@ -186,13 +190,15 @@ class PTFxLMS:
         self.edge: float | None = None
         self.scale_inputs = bool(scale_inputs)
         self.safety = unit_interval(safety, "safety")
-        if step not in ("auto", "svd", "line", "eq6.1"):
-            raise ParameterError(f"step must be 'auto', 'svd', 'line' or 'eq6.1', got {step!r}")
+        if step not in ("auto", "svd", "line", "gram", "eq6.1"):
+            raise ParameterError(
+                f"step must be 'auto', 'svd', 'line', 'gram' or 'eq6.1', got {step!r}"
+            )
         mimo = self.model.n_inputs > 1 or self.model.n_outputs > 1
         if step == "auto":
-            step = "line" if mimo and fast else "svd"
-        if step == "line" and not fast:
-            raise ParameterError("the per-line step needs the FFT pass (fast=True)")
+            step = "gram" if mimo and fast else "svd"
+        if step in ("line", "gram") and not fast:
+            raise ParameterError(f"the per-line step {step!r} needs the FFT pass (fast=True)")
         self.rule = step
         self.fos = fos
         self.wrap = bool(wrap)
@@ -222,11 +228,11 @@ class PTFxLMS:
         self.per_line = None
         mask = None if mask is None or np.all(mask) else np.asarray(mask, bool)
         adapted = d if mask is None else d[mask]  # the samples adapted
-        if self.rule == "line" and self._mu_given is None:
+        if self.rule in ("line", "gram") and self._mu_given is None:
             self.mu = np.ones((self.model.n_outputs, self.model.n_inputs))
             self.per_line = self._line_steps(self.op, adapted, fs)
         else:
-            rule = "svd" if self.rule == "line" else self.rule
+            rule = "svd" if self.rule in ("line", "gram") else self.rule
             self.mu = gradient_step(self.op, self._mu_given, self.safety, rule, self.fos)
         self.edge = None
         if self.band is not None and self.fast:
@@ -245,10 +251,18 @@ class PTFxLMS:
         drives."""
         size = line_block(self.model.n_taps, op.samples)
         g = symbol(op.model.taps, size)
-        largest = np.linalg.eigvalsh(np.einsum("fnm,fnk->fmk", g.conj(), g))[:, -1]
+        gram = np.einsum("fnm,fnk->fmk", g.conj(), g)
         lam = op.lambda_max()
-        step = np.full(largest.shape, self.safety * 2.0 / lam)
         carried = _target_lines(target, self.weights, size, fs) >= LINE_TARGET_SHARE
+        if self.rule == "gram":
+            eye = np.eye(gram.shape[1])
+            steps = np.broadcast_to(self.safety * 2.0 / lam * eye, gram.shape).astype(complex)
+            steps[carried] = (
+                self.safety * 2.0 * np.linalg.inv(gram[carried] + LINE_FLOOR * lam * eye)
+            )
+            return WindowedCirculant(steps, size)
+        largest = np.linalg.eigvalsh(gram)[:, -1]
+        step = np.full(largest.shape, self.safety * 2.0 / lam)
         step[carried] = self.safety * 2.0 / (largest[carried] + LINE_FLOOR * lam)
         return WindowedCirculant(step[:, None, None], size)
 
