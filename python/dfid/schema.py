@@ -204,7 +204,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
         "ridge": Key(
             "ridge",
-            "Least-squares ridge relative to the drive's energy; `\"auto\"`: the smallest "
+            'Least-squares ridge relative to the drive\'s energy; `"auto"`: the smallest '
             "that keeps the model's gain where the drive had no energy below its gain where "
             "it had (`dfid.ident.select_ridge`), for a noisy rig.",
             "the bench's (1e-9)",
