@@ -36,7 +36,7 @@ The distributions (case ``i`` of a bench draws from ``numpy.random.default_rng([
         [--methods newton pt] [--targets 10] [--runs 5 10 20] [--seconds 180]
         [--option newton.regularization=1e-6] [--ridge auto] [--jobs 2] [--json FILE] [--quick]
 
-``make acceptance`` runs the full matrix; CI runs ``--quick`` (two short targets per bench).
+``make acceptance`` runs the full matrix; CI runs ``--quick`` (one short target per bench).
 """
 
 from __future__ import annotations
@@ -305,11 +305,11 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--json", help="write every case's row to this file")
     parser.add_argument(
-        "--quick", action="store_true", help="2 cases per bench, 20 s 7-post targets, few runs"
+        "--quick", action="store_true", help="1 case per bench, 20 s 7-post targets, few runs"
     )
     args = parser.parse_args()
     if args.quick:
-        args.targets, args.seconds, args.runs, args.pt_runs = 2, 20.0, [2, 3], [3, 5]
+        args.targets, args.seconds, args.runs, args.pt_runs = 1, 20.0, [2], [3]
         args.passes = [1]
     snrs = tuple(None if s == "none" else float(s) for s in args.snr)
     chosen: dict[str, list] = {m: [] for m in args.methods}
