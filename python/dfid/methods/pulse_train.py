@@ -118,7 +118,7 @@ class PTFxLMS:
     safety : float
         The fraction of the stability limit the default step takes, in (0, 1]: of
         ``2 / λmax(ĜᵀĜ)`` with ``step="svd"``, of ``2 / σmax(Ĝ(f))²`` on each line with
-        ``step="line"``.
+        ``step="line"``, of twice the Gauss-Newton step on each line with ``step="gram"``.
     step : {"auto", "svd", "line", "gram", "eq6.1"}
         The default step rule. ``"svd"``: one step from the model's largest singular value,
         ``safety · 2 / λmax(ĜᵀĜ)`` (see :func:`dfid.methods.base.gradient_step`), the
