@@ -9,9 +9,9 @@ Suites:
   run for the largest of ``--runs`` updates. Printed per bench and method, median and worst
   over the targets: the worst channel's NEE after each of ``--runs`` updates (the last
   accepted run's), the first update's outcome (its worst-channel NEE, and on how many targets
-  it was accepted), the runs rejected, and the computing time per update (rig time left
-  out). On a noisy rig the error is measured through the noise; ``clean`` is the final
-  drive's worst NEE on the noise-free rig.
+  it was accepted), the runs rejected and clipped to the limits, and the computing time
+  per update (rig time left out). On a noisy rig the error is measured through the noise;
+  ``clean`` is the final drive's worst NEE on the noise-free rig.
 - ``lms``: ``ident.lms`` at its defaults against the thesis's plain LMS at 0.1 of the eq
   2.28 bound, with the same passes, on a held-out drive (worst over the cases of the
   difference, and each one's median and worst NEE).
@@ -186,6 +186,7 @@ def campaign(job: tuple) -> dict:
         "first": float(worst[1]) if worst.size > 1 else None,
         "first_accepted": bool(result.accepted[1]) if worst.size > 1 else None,
         "rejected": int(np.count_nonzero(~result.accepted)),
+        "clipped": len(result.clipped),
         "seconds_per_update": computing / max(1, result.runs - 1),
         "clean": floor,
         "status": int(result.status),
@@ -236,9 +237,9 @@ def report_methods(results: list[dict], runs: list[int]) -> None:
     print(f"\n{results[0]['method']}: worst channel's NEE, median / worst over the cases")
     print(
         f"| bench | SNR (dB) | cases | {heads} | first update (dB) | first accepted | rejected "
-        "| clean (dB) | s per update, median |"
+        "| clipped | clean (dB) | s per update, median |"
     )
-    print("|---|---|---|" + "---|" * (len(runs) + 5))
+    print("|---|---|---|" + "---|" * (len(runs) + 6))
 
     def group(r: dict) -> tuple[str, str]:
         snr = r["case"]["snr"]
@@ -257,6 +258,7 @@ def report_methods(results: list[dict], runs: list[int]) -> None:
             f"| {bench} | {snr} | {len(rows)} | {at} | "
             f"{_median_worst(first) if first else '-'} | {accepted}/{len(rows)} | "
             f"{_median_worst([r['rejected'] for r in rows], '{:.0f}')} | "
+            f"{_median_worst([r['clipped'] for r in rows], '{:.0f}')} | "
             f"{_median_worst([r['clean'] for r in rows])} | "
             f"{np.median([r['seconds_per_update'] for r in rows]):.2f} |"
         )

@@ -5,7 +5,7 @@ has no ``invfreqz``)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -318,7 +318,7 @@ def lstsq(
     found = noise_fit(model, u)
     if found is not None:
         excess, where = found
-        better, _ = _smallest_clean_ridge(sums, u, fs, (r for r in RIDGES if r > ridge))
+        better, _ = _smallest_clean_ridge(sums, u, fs, [r for r in RIDGES if r > ridge])
         hint = (
             f'ridge="auto" chooses {better:g} here ([model] ridge in a campaign)'
             if better is not None
@@ -351,7 +351,7 @@ def select_ridge(
     and Newton ILC stalled at -11 and -18 dB on two lap targets; 1e-7 (4.6 dB above) at -36
     and -38 dB; 1e-6, the choice here (1.8 dB below), -41 and -43 dB in 3 runs. A noise-free
     linear bench keeps 1e-9. Costs one factorization of the ``(M Q)²`` normal matrix per
-    ridge tried.
+    ridge tried, 3 or 4 of them (a bisection).
 
     Parameters
     ----------
@@ -382,19 +382,26 @@ def _smallest_clean_ridge(
     sums: tuple[np.ndarray, np.ndarray, np.ndarray],
     u: np.ndarray,
     fs: float,
-    ridges: Iterable[float],
+    ridges: Sequence[float],
 ) -> tuple[float | None, FirModel | None]:
-    """The first of ``ridges`` whose fit to ``sums`` has no dead-band gain above its
-    live-band peak, and that fit; (None, None) if none."""
-    for r in ridges:
+    """The smallest of ``ridges`` (ascending) whose fit to ``sums`` has no dead-band gain
+    above its live-band peak, and that fit; (None, None) if none. A larger ridge only
+    lowers the dead band's gain, so the search bisects: 3-4 fits of the 8 ridges."""
+    lo, hi = 0, len(ridges)  # every ridge below lo fails; ridges[hi] passes (hi < len)
+    found: tuple[float | None, FirModel | None] = (None, None)
+    while lo < hi:
+        mid = (lo + hi) // 2
         try:
-            model = FirModel(fit_lagged(sums, r), fs)
+            model = FirModel(fit_lagged(sums, ridges[mid]), fs)
         except SingularError:
+            lo = mid + 1
             continue
         excess = dead_band_excess(model, u)
         if excess is None or excess[0] <= 0:
-            return r, model
-    return None, None
+            found, hi = (ridges[mid], model), mid
+        else:
+            lo = mid + 1
+    return found
 
 
 class NoiseFitWarning(UserWarning):
