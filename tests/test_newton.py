@@ -259,3 +259,76 @@ def test_the_drive_penalty_inside_time_slices_is_the_literal_masked_step():
     v[cols] += np.linalg.solve(g.T @ g + m.lam * np.eye(cols.sum()), rhs)
     literal = v.reshape(k, 2) * m.scale
     np.testing.assert_allclose(got, literal, rtol=0, atol=1e-9 * np.abs(literal).max())
+
+
+def _over_the_limits():
+    """A 2 x 2 FIR model, a target it can reach, and amplitude limits the exact drive breaks
+    on a few samples."""
+    rng = np.random.default_rng(12)
+    k = 120
+    model = dfid.FirModel(rng.standard_normal((2, 2, 6)), FS)
+    drive = rng.standard_normal((k, 2))
+    peak = np.abs(drive).max(axis=0)
+    limits = dfid.DriveLimits(min=list(-0.8 * peak), max=list(0.8 * peak))
+    return model, model.simulate(drive), limits
+
+
+def test_a_drive_over_the_limits_is_planned_within_them_by_the_literal_masked_solve(
+    monkeypatch,
+):
+    from dfid.methods import newton
+
+    monkeypatch.setattr(newton, "PLAN_PASSES", 1)
+    model, target, limits = _over_the_limits()
+    k = target.shape[0]
+    free_step = _plain_newton(model, target, 1e-3, "step")
+    proposal = free_step.update(np.zeros((k, 2)), np.zeros_like(target), target)
+    assert limits.violations(proposal, FS)
+    m = _plain_newton(model, target, 1e-3, "step")
+    m.bound(limits)
+    got = m.update(np.zeros((k, 2)), np.zeros_like(target), target)
+    # Literal: clip, then (G_fᵀ G_f + λI) x = G_fᵀ G r over the samples the clip left free,
+    # r what it removed, and the sum clipped again.
+    clipped = limits.clip(proposal, FS)
+    free = (clipped == proposal).ravel()
+    g = _dense(m.weighted.taps, k)
+    removed = ((proposal - clipped) / m.scale).ravel()
+    gf = g[:, free]
+    back = np.zeros(2 * k)
+    back[free] = np.linalg.solve(gf.T @ gf + m.lam * np.eye(free.sum()), gf.T @ (g @ removed))
+    literal = limits.clip(clipped + back.reshape(k, 2) * m.scale, FS)
+    np.testing.assert_allclose(got, literal, rtol=0, atol=1e-9 * np.abs(literal).max())
+    assert not limits.violations(got, FS)
+
+    def predicted(u):  # the weighted error the model predicts after playing u
+        return np.linalg.norm((target - model.simulate(u)) * m.weights)
+
+    assert predicted(got) < 0.9 * predicted(clipped)
+    assert m.history[-1]["limits_db"] == pytest.approx(
+        20 * np.log10(predicted(got) / predicted(clipped))
+    )
+    monkeypatch.undo()  # more passes plan no worse
+    more = _plain_newton(model, target, 1e-3, "step")
+    more.bound(limits)
+    planned = more.update(np.zeros((k, 2)), np.zeros_like(target), target)
+    assert not limits.violations(planned, FS)
+    assert predicted(planned) <= predicted(got) * (1 + 1e-12)
+
+
+@pytest.mark.filterwarnings("ignore:replicate. run 1's drive was clipped")
+def test_planning_within_the_limits_beats_the_loops_clip():
+    model, target, limits = _over_the_limits()
+    rig = dfid.ModelRig(model, limits=limits)
+    results = {
+        plan: dfid.replicate(
+            rig,
+            target,
+            dfid.NewtonILC(model, refine=False, plan_limits=plan),
+            iterations=4,
+            progress=False,
+        )
+        for plan in (True, False)
+    }
+    assert results[True].clipped == [] and results[False].clipped
+    planned, clipped = (results[p].nee_db[results[p].accepted].max(axis=1).min() for p in results)
+    assert planned < clipped - 1.0

@@ -247,7 +247,9 @@ def replicate(
         drive, not the method's. On a nonlinear rig a Newton or gradient step can ask the
         actuators for more than the target needs on its way there (the 7-post's aero
         loaders, asked for rate where the model mispredicts). ``True`` clips every drive;
-        ``False`` raises :class:`~dfid.exceptions.DriveLimitError` for any.
+        ``False`` raises :class:`~dfid.exceptions.DriveLimitError` for any. Unless
+        ``False``, a method with a ``bound`` hook is told the limits, to plan its drives
+        within them (:class:`~dfid.NewtonILC`'s ``plan_limits``).
     response_limits : ResponseLimits, optional
         Levels every measured response is checked against. Over a warning level: recorded
         in ``response_events`` (the first warns, ``ResponseWarning``). Over an abort level:
@@ -392,6 +394,9 @@ def replicate(
     full, level = d, float(levels[0])
     if level != 1.0:
         d = level * full
+    bound = getattr(method, "bound", None)
+    if callable(bound):  # clip=False asks for a proposal over the limits to raise
+        bound(limits if clip is not False else None)
     method.start(d, fs, mask)
     u, y = play(u, 0)
     aborted = screen(0, y)

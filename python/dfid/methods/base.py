@@ -24,9 +24,11 @@ class Method(Protocol):
     loop restores the drive outside the adapted samples); ``relax`` scales the
     method's step after a rejected run; ``history`` lists one dict of diagnostics per update.
     A method may also define ``rejected(drive, response)``: the loop passes it each rejected
-    run's drive and response, before ``relax``, to learn from; and ``retarget(target)``,
+    run's drive and response, before ``relax``, to learn from; ``retarget(target)``,
     which a level ramp calls when the target steps up (a method that keeps only the errors it
-    is given needs none).
+    is given needs none); and ``bound(limits)``, called before ``start`` with the
+    :class:`~dfid.DriveLimits` (or None) the loop will play its drives within, to plan them
+    inside.
     """
 
     name: str

@@ -10,12 +10,16 @@ from .._arrays import as_signal, positive_float, positive_int
 from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
 from ..ident import fit_lagged, lagged
+from ..limits import DriveLimits
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from .base import checked_model, input_scale, output_weights
 from .schedule import ScheduledCorrection, Stretch
 
 __all__ = ["NewtonILC"]
+
+#: Solves at most per update that :meth:`NewtonILC.bound`'s planning adds.
+PLAN_PASSES = 3
 
 
 class NewtonILC:
@@ -127,6 +131,11 @@ class NewtonILC:
         With time slices, minimise the error over the whole record (the drive still changes
         only inside the slices) instead of the in-slice error alone, so a correction cannot
         buy in-slice accuracy with error just after a slice.
+    plan_limits : bool
+        Plan each drive within the drive limits the replication loop plays it within (see
+        :meth:`bound`): a proposal over them is clipped, and a second solve over the
+        samples the clip left free makes up what the model predicts the clip cost; without,
+        the loop clips the proposal and that part of the step is lost.
     """
 
     name = "Newton ILC"
@@ -150,9 +159,12 @@ class NewtonILC:
         penalize: str = "drive",
         output_weights: str | np.ndarray | None = "target",
         full_error: bool = False,
+        plan_limits: bool = True,
     ) -> None:
         self.model = checked_model(model)
         self.full_error = bool(full_error)
+        self.plan_limits = bool(plan_limits)
+        self._limits: DriveLimits | None = None
         self.alpha = positive_float(alpha, "alpha")
         if self.alpha > 1:
             raise ParameterError(f"alpha must be in (0, 1], got {alpha}")
@@ -197,7 +209,7 @@ class NewtonILC:
         d = as_signal(target, "target", self.model.n_outputs)
         k = d.shape[0]
         self.mask = np.ones(k, bool) if mask is None else np.asarray(mask, bool)
-        self._whole = bool(self.mask.all())
+        self._support: np.ndarray | None = None if self.mask.all() else self.mask[:, None]
         # Everything runs in weighted output space (W e, W y) and scaled input space
         # (u = s v): the model becomes W Ĝ S, with each input's column of unit energy, so that
         # λ (relative to λmax) regularizes every actuator alike whatever its unit.
@@ -276,21 +288,25 @@ class NewtonILC:
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
         out = self._precond(r)
-        if not self._whole:
-            out *= self.mask[:, None]
+        if self._support is not None:
+            out *= self._support
         return out
 
     def _normal(self, x: np.ndarray) -> np.ndarray:
-        if self._whole:
+        if self._support is None:
             return self.op.normal(x, self.lam)
-        x = x * self.mask[:, None]
+        x = x * self._support
         out = self.op.normal(x)
-        out *= self.mask[:, None]
+        out *= self._support
         out += self.lam * x
         return out
 
     def solve(
-        self, rhs: np.ndarray, energy: float | None = None, drive: np.ndarray | None = None
+        self,
+        rhs: np.ndarray,
+        energy: float | None = None,
+        drive: np.ndarray | None = None,
+        support: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int, float, float | None]:
         """Preconditioned CG for ``(ĜᵀĜ + λI) x = rhs`` over the adapted samples.
 
@@ -310,6 +326,9 @@ class NewtonILC:
             ``‖e‖²`` of the error behind ``rhs``.
         drive : ndarray, shape (samples, n_inputs), optional
             The drive ``u`` whose energy ``rhs`` penalizes (see ``penalize``).
+        support : ndarray of bool, shape (samples, n_inputs), optional
+            The samples of each input the solve may change (within the adapted ones); by
+            default all of them.
 
         Returns
         -------
@@ -320,7 +339,14 @@ class NewtonILC:
         predicted : float or None
             ``J(x) / ‖e‖²``, the error the model predicts after the step (with ``energy``).
         """
-        b = rhs if self._whole else rhs * self.mask[:, None]
+        if support is not None:
+            outer = self._support
+            self._support = support if outer is None else support & outer
+            try:
+                return self.solve(rhs, energy, drive)
+            finally:
+                self._support = outer
+        b = rhs if self._support is None else rhs * self._support
         norm_b = np.linalg.norm(b)
         if norm_b == 0:
             return np.zeros_like(b), 0, 0.0, None if energy is None else 1.0
@@ -391,7 +417,9 @@ class NewtonILC:
             self._schedule.subtract(self._runs[-1][1], weighted)  # the run updated from
         energy = float(np.vdot(weighted, weighted))
         rhs = self.op.adjoint(weighted)
-        del weighted
+        planning = self.plan_limits and self._limits is not None
+        if not planning:
+            del weighted
         held = None
         if self.penalize == "drive":  # λ‖u + x‖²: (ĜᵀĜ + λI) x = Ĝᵀe - λu (solve masks it)
             held = drive
@@ -431,7 +459,64 @@ class NewtonILC:
                 "schedule_db": self._schedule_db,
             }
         )
-        return nxt * self.scale
+        out = nxt * self.scale
+        del nxt
+        self.history[-1]["limits_db"] = None
+        if planning:
+            out = self._within(out, drive, weighted)
+        return out
+
+    def bound(self, limits: DriveLimits | None) -> None:
+        """The limits the drives will be played within (the replication loop's), for
+        ``plan_limits``; None: none.
+
+        Parameters
+        ----------
+        limits : DriveLimits or None
+        """
+        self._limits = limits
+
+    def _within(self, proposal: np.ndarray, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
+        """``proposal`` brought within the limits with the error the model predicts kept
+        low. Clipped (the nearest drive within them), then a solve over the samples the clip
+        left free gives back what it can of the response the clip took away (``‖Ĝr - Ĝx‖² +
+        λ‖x‖²`` for the removed part ``r``, ``x`` zero where clipped), and the sum is clipped
+        again, up to :data:`PLAN_PASSES` times; the drive of these whose predicted error
+        ``‖e - Ĝ(w - u)‖`` is least is played. ``drive`` is the scaled drive ``u`` updated
+        from, ``error`` its weighted error ``e``."""
+        limits, fs = self._limits, self.model.fs
+        if limits is None or not limits.violations(proposal, fs):
+            return proposal
+
+        def predicted(w: np.ndarray) -> float:
+            left = error - self.op.apply(w / self.scale - drive)
+            return float(np.vdot(left, left))
+
+        wanted, candidate = proposal, limits.clip(proposal, fs)
+        best, least = candidate, predicted(candidate)
+        clip_only = least
+        free = np.ones(proposal.shape, bool)
+        for _ in range(PLAN_PASSES):
+            free &= candidate == wanted
+            lost = self.op.apply((wanted - candidate) / self.scale)
+            energy = float(np.vdot(lost, lost))
+            if not free.any() or energy == 0:
+                break
+            back, iterations, _, _ = self.solve(self.op.adjoint(lost), energy, support=free)
+            del lost
+            self.history[-1]["cg_iterations"] += iterations
+            back *= self.scale
+            wanted = back
+            wanted += candidate
+            candidate = limits.clip(wanted, fs)
+            now = predicted(candidate)
+            if now < least:
+                best, least = candidate, now
+            if not limits.violations(wanted, fs):
+                break
+        # The plan's predicted error energy against the clipped proposal's (dB).
+        self.history[-1]["limits_db"] = float(10 * np.log10(max(least, 1e-300) / clip_only))
+        return best
 
     def _anderson(self, f: np.ndarray) -> np.ndarray:
         """``(ΔU + ΔF) γ`` with ``γ = argmin ‖f - ΔF γ‖`` over the secant history, from the
