@@ -293,8 +293,8 @@ def test_a_seven_post_campaign_from_a_file(tmp_path):
 def test_a_warning_at_the_command_line_is_one_line(tmp_path, capsys):
     (tmp_path / "c.toml").write_text(
         '[rig]\nbench = "linear"\nsnr_db = 30.0\n[target]\nservice = true\n'
-        '[model]\ntaps = 1000\n[method]\nname = "pt"\n[run]\niterations = 2\n'
-    )
+        '[model]\ntaps = 1000\nridge = 1e-9\n[method]\nname = "pt"\n[run]\niterations = 2\n'
+    )  # a fixed tiny ridge on a noisy rig: the fit fits noise ("auto", the default, would not)
     assert cli.main(["replicate", str(tmp_path / "c.toml"), "-q"]) == 0
     lines = [
         line

@@ -248,15 +248,26 @@ def test_a_noise_floor_before_identification_warns_on_a_weak_drive(tmp_path, cap
 
 
 def test_an_auto_ridge_is_chosen_from_the_identification_record(tmp_path):
-    path = _write(
-        tmp_path / "auto.toml", GOOD.replace("seconds = 6.0", 'seconds = 6.0\nridge = "auto"')
+    for name, text in (
+        ("auto.toml", GOOD.replace("seconds = 6.0", 'seconds = 6.0\nridge = "auto"')),
+        ("default.toml", GOOD),  # the default
+    ):
+        c = config.load(_write(tmp_path / name, text))
+        rig = c.rig()
+        model = c.model(rig)
+        drive, response = c.identification
+        ridge, chosen = ident.select_ridge(drive, response, 200, fs=rig.fs)
+        assert np.array_equal(model.taps, chosen.taps)
+    fixed = config.load(
+        _write(
+            tmp_path / "fixed.toml", GOOD.replace("seconds = 6.0", "seconds = 6.0\nridge = 1e-3")
+        )
     )
-    c = config.load(path)
-    rig = c.rig()
-    model = c.model(rig)
-    drive, response = c.identification
-    ridge, chosen = ident.select_ridge(drive, response, 200, fs=rig.fs)
-    assert np.array_equal(model.taps, chosen.taps)
+    rig = fixed.rig()
+    model = fixed.model(rig)
+    drive, response = fixed.identification
+    literal = ident.lstsq(drive, response, 200, fs=rig.fs, ridge=1e-3)
+    assert np.array_equal(model.taps, literal.taps) and ridge != 1e-3
     with pytest.raises(
         schema.ConfigError, match=r'\[model\] ridge: must be a number ≥ 0 or "auto"'
     ):

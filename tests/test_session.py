@@ -31,6 +31,7 @@ service = true
 identify = "lstsq"
 taps = 400
 seconds = 10.0
+ridge = 1e-9                    # with "auto" PT may reach the noise floor and stop early
 
 [method]
 name = "pt"

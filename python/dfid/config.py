@@ -269,14 +269,12 @@ class Config:
             paths = acoustic.identify_paths(rig, taps=taps, method=how, seconds=seconds)
             self.identification = (paths.drive, paths.response)
             return paths.model
-        ridge = 1e-9
         if "drive" in spec:
             drive = read_history(self.path(spec["drive"])).data
         else:
             bench = BENCHES[kind["bench"]]
             seconds = float(spec.get("seconds", bench.seconds))
             drive = bench.drive(rig, seconds, spec.get("seed", 7))
-            ridge = bench.ridge
         floor = None
         if "noise_floor" in spec:
             floor = ident.noise_floor(rig, spec["noise_floor"])
@@ -287,8 +285,8 @@ class Config:
 
         def identify(how: str) -> FirModel:
             if how == "lstsq":
-                r = spec.get("ridge", ridge)
-                return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=r)
+                ridge = spec.get("ridge", ident.CAMPAIGN_RIDGE)
+                return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=ridge)
             return ident.lms(
                 drive,
                 response,

@@ -334,6 +334,11 @@ def lstsq(
     return model
 
 
+#: A campaign's least-squares ridge (``[model] ridge``): chosen from the record, since a
+#: campaign's rig may be noisy (see :func:`select_ridge`: on the quarter car at 50 dB SNR
+#: the bench's 1e-9 left Newton ILC at -11 and -18 dB, "auto" reached -41 and -43).
+CAMPAIGN_RIDGE = "auto"
+
 #: The ridges ``lstsq(ridge="auto")`` tries, smallest first, relative to the mean input
 #: energy.
 RIDGES = (1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2)

@@ -206,8 +206,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
             "ridge",
             'Least-squares ridge relative to the drive\'s energy; `"auto"`: the smallest '
             "that keeps the model's gain where the drive had no energy below its gain where "
-            "it had (`dfid.ident.select_ridge`), for a noisy rig.",
-            "the bench's (1e-9)",
+            "it had (`dfid.ident.select_ridge`): a noise-free rig keeps the least, a noisy one "
+            "gets what its noise needs.",
+            ident.CAMPAIGN_RIDGE,
             check=lambda v: None if v == "auto" else _at_least(0)(v),
         ),
     },
@@ -630,7 +631,9 @@ def markdown() -> str:
             if spec.choices:
                 kind += ": " + ", ".join(f"`{c}`" for c in spec.choices)
             default = (
-                "" if spec.default is None else _show(spec.default, spec.kind in ("str", "switch"))
+                ""
+                if spec.default is None
+                else _show(spec.default, spec.kind in ("str", "switch", "ridge"))
             )
             lines.append(f"| `{key}` | {kind} | {default} | {spec.doc} |")
         lines.append("")
