@@ -10,7 +10,7 @@ import stat
 
 import pytest
 
-from dfid import cli
+from dfid import DriveLimits, cli
 from dfid.session import Session
 
 BASE = """
@@ -183,8 +183,20 @@ def test_session_files_and_exports_are_readable_by_others(tmp_path):
 
 @pytest.mark.slow
 def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
-    text = BASE.format(iterations=3) + "[limits]\nmin = -1000.0\nmax = 30000.0\nclip = true\n"
-    path = _campaign(tmp_path, text)
+    limits = "[limits]\nmin = -1000.0\nmax = 30000.0\nclip = true\n"
+    planned = tmp_path / "planned"
+    planned.mkdir()
+    path = _campaign(planned, BASE.format(iterations=3) + limits)
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    assert "runs clipped" not in capsys.readouterr().out  # Newton plans within the limits
+    session = Session.open(planned / "camp-session")
+    runs = session.runs
+    assert [r["clipped"] for r in runs] == [False, False, False]
+    for i in range(len(runs)):
+        DriveLimits(min=-1000.0, max=30000.0).check(session.load_run(i)["drive"], 1000.0)
+    unplanned = 'name = "newton"\nplan_limits = false\n'
+    text = BASE.format(iterations=3).replace('name = "newton"\n', unplanned)
+    path = _campaign(tmp_path, text + limits)
     assert cli.main(["replicate", str(path), "-q"]) == 0
     assert "runs clipped to the limits" in capsys.readouterr().out
     folder = tmp_path / "camp-session"

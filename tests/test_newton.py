@@ -304,9 +304,10 @@ def test_a_drive_over_the_limits_is_planned_within_them_by_the_literal_masked_so
         return np.linalg.norm((target - model.simulate(u)) * m.weights)
 
     assert predicted(got) < 0.9 * predicted(clipped)
-    assert m.history[-1]["limits_db"] == pytest.approx(
-        20 * np.log10(predicted(got) / predicted(clipped))
-    )
+    for key, u in (("clip_db", clipped), ("limits_db", got)):
+        assert m.history[-1][key] == pytest.approx(
+            20 * np.log10(predicted(u) / predicted(proposal))
+        )
     monkeypatch.undo()  # more passes plan no worse
     more = _plain_newton(model, target, 1e-3, "step")
     more.bound(limits)

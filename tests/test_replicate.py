@@ -322,8 +322,10 @@ def test_a_ramp_converges_to_the_same_nee_as_no_ramp(identification_drive, metho
     assert seen == list(ramped.levels)
     # Each ramp run is scored against its own level's target, which it approaches.
     assert np.all(ramped.nee_db[1:4, 0] < -10)
-    # The ramp costs no accuracy (Newton's both end at the rounding floor, -127 and -140 dB).
-    assert ramped.nee_db[-1, 0] <= plain.nee_db[-1, 0] + 1.0
+    # The ramp costs no accuracy: within 1 dB, or both at the rounding floor (Newton's end
+    # near -125 dB, where the last digits differ).
+    floor = -110.0 if method == "newton" else -np.inf
+    assert ramped.nee_db[-1, 0] <= max(plain.nee_db[-1, 0] + 1.0, floor)
     assert plain.nee_db[-1, 0] < (-100 if method == "newton" else -40)
 
 

@@ -18,8 +18,10 @@ from .schedule import ScheduledCorrection, Stretch
 
 __all__ = ["NewtonILC"]
 
-#: Solves at most per update that :meth:`NewtonILC.bound`'s planning adds.
-PLAN_PASSES = 3
+#: Solves per update that planning within the limits adds at most (``plan_limits``). On
+#: the 7-post's road loads a second and third changed neither the predicted nor the measured
+#: error, at 1.8x the computing of one.
+PLAN_PASSES = 1
 
 
 class NewtonILC:
@@ -73,7 +75,12 @@ class NewtonILC:
         Step on the Gauss-Newton direction, in (0, 1].
     regularization : float
         λ relative to λmax(ĜᵀĜ): holds back what the model barely transmits (where its
-        inverse would amplify noise and model error; see ``penalize``).
+        inverse would amplify noise and model error; see ``penalize``). The default, 1e-8,
+        is the acceptance matrix's worst-case choice (``benches/python/acceptance.py``):
+        at 1e-7 its floor held the quarter car's lap targets at -42.6 / -38.5 dB without
+        noise (median / worst; 1e-8: -61.5 dB, 1e-9: -71 dB), and at 1e-9 a 7-post road
+        load at 30 dB SNR ended at -15.7 dB, the noise inverted where the model is weak
+        (1e-8: -27.9 dB, 1e-7: -27.5 dB, the floor -30).
     memory : int
         Runs kept for Anderson acceleration; 0 is plain Gauss-Newton.
     cg_tol : float
@@ -145,7 +152,7 @@ class NewtonILC:
         model: FirModel,
         *,
         alpha: float = 1.0,
-        regularization: float = 1e-7,
+        regularization: float = 1e-8,
         memory: int = 5,
         cg_tol: float = 1e-8,
         cg_reduction: float = 1e-8,
@@ -461,7 +468,7 @@ class NewtonILC:
         )
         out = nxt * self.scale
         del nxt
-        self.history[-1]["limits_db"] = None
+        self.history[-1].update(clip_db=None, limits_db=None, plan_iterations=0)
         if planning:
             out = self._within(out, drive, weighted)
         return out
@@ -494,8 +501,9 @@ class NewtonILC:
 
         wanted, candidate = proposal, limits.clip(proposal, fs)
         best, least = candidate, predicted(candidate)
-        clip_only = least
+        clip_only, unbounded = least, predicted(proposal)
         free = np.ones(proposal.shape, bool)
+        spent = 0
         for _ in range(PLAN_PASSES):
             free &= candidate == wanted
             lost = self.op.apply((wanted - candidate) / self.scale)
@@ -504,7 +512,7 @@ class NewtonILC:
                 break
             back, iterations, _, _ = self.solve(self.op.adjoint(lost), energy, support=free)
             del lost
-            self.history[-1]["cg_iterations"] += iterations
+            spent += iterations
             back *= self.scale
             wanted = back
             wanted += candidate
@@ -514,8 +522,12 @@ class NewtonILC:
                 best, least = candidate, now
             if not limits.violations(wanted, fs):
                 break
-        # The plan's predicted error energy against the clipped proposal's (dB).
-        self.history[-1]["limits_db"] = float(10 * np.log10(max(least, 1e-300) / clip_only))
+        # Predicted error energy against the unbounded proposal's (dB): the clip's, the plan's.
+        self.history[-1].update(
+            clip_db=float(10 * np.log10(clip_only / max(unbounded, 1e-300))),
+            limits_db=float(10 * np.log10(least / max(unbounded, 1e-300))),
+            plan_iterations=spent,
+        )
         return best
 
     def _anderson(self, f: np.ndarray) -> np.ndarray:
