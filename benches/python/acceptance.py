@@ -29,6 +29,12 @@ The distributions (case ``i`` of a bench draws from ``numpy.random.default_rng([
   on one case in four.
 - ``random_mimo``: a 6 x 6 random stable minimum-phase plant of order 8 (its seed drawn),
   band-limited noise drives (:func:`dfid.benches.lap_target`).
+- ``acoustic_room``: the simulated room of chapter 7 (:class:`dfid.daq.AcousticRoom`, its
+  noise, latency and clock drift seeded per case), 2 x 2, identified by ``identify_paths``
+  and replicated by ``measured_in_the_loop`` (the documented workflow); targets are the
+  room's response to band-limited noise on both speakers (a band from 150-400 Hz to
+  1500-3500 Hz, 8.3 s). Scored by the worst microphone's spectral NEE; the room's own
+  noise only.
 - Every case: the identification drive's seed drawn from 0-9999; the measurement noise at
   none, 60, 40 and 30 dB SNR in turn (``--snr``).
 
@@ -53,8 +59,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 SISO = ("linear", "piecewise_linear", "mild_cubic", "harsh_cubic")
-BENCHES = (*SISO, "quarter_car", "seven_post", "random_mimo")
+BENCHES = (*SISO, "quarter_car", "seven_post", "random_mimo", "acoustic_room")
 SNRS = (None, 60.0, 40.0, 30.0)
+ACOUSTIC_SECONDS = 100_000 / 12_000  # the room's target length (s)
 
 
 @dataclass(frozen=True)
@@ -68,14 +75,15 @@ class Case:
     target_seed: int
     reversed: bool
     road: tuple | None = None  # seven_post: (classes, speed, coherence, seconds)
-    plant_seed: int | None = None  # random_mimo
+    plant_seed: int | None = None  # random_mimo; acoustic_room: the room's noise and latency
+    band: tuple | None = None  # acoustic_room: the target's band (Hz)
 
 
 def draw(bench: str, index: int, snrs: tuple, seconds: float) -> Case:
     """Case ``index`` of ``bench``, drawn from its documented distribution."""
     rng = np.random.default_rng([BENCHES.index(bench), index])
     ident_seed, target_seed = (int(s) for s in rng.integers(0, 10_000, 2))
-    road = plant = None
+    road = plant = band = None
     if bench == "seven_post":
         first = int(rng.integers(0, 4))
         lo = float(rng.uniform(5, 25))
@@ -85,23 +93,29 @@ def draw(bench: str, index: int, snrs: tuple, seconds: float) -> Case:
             float(rng.uniform(0.1, 0.9)),
             seconds,
         )
-    if bench == "random_mimo":
+    if bench in ("random_mimo", "acoustic_room"):
         plant = int(rng.integers(0, 10_000))
+    if bench == "acoustic_room":
+        band = (float(rng.uniform(150, 400)), float(rng.uniform(1500, 3500)))
     return Case(
         bench,
         index,
-        snrs[index % len(snrs)],
+        None if bench == "acoustic_room" else snrs[index % len(snrs)],  # the room's own noise
         ident_seed,
         target_seed,
         bool(rng.uniform() < 0.25),
         road,
         plant,
+        band,
     )
 
 
 def make_rig(case: Case):
     from dfid import benches
+    from dfid.daq import AcousticRoom
 
+    if case.bench == "acoustic_room":
+        return AcousticRoom(seed=case.plant_seed)
     if case.bench == "random_mimo":
         return benches.random_mimo(6, 6, 8, seed=case.plant_seed)
     return benches.BENCHES[case.bench].make()
@@ -116,11 +130,25 @@ def target_of(case: Case, clean) -> np.ndarray:
         drive = seven_post.road_load(
             seconds, case.target_seed, speed=speed, classes=classes, coherence=coherence
         )
+    elif case.band is not None:
+        drive = band_noise(clean.fs, case.band, case.target_seed)
     else:
         _, drive = benches.lap_target(clean, case.target_seed, return_drive=True)
     if case.reversed:
         drive = np.ascontiguousarray(drive[::-1])
     return clean.run(drive)
+
+
+def band_noise(fs: float, band: tuple, seed: int, seconds: float = ACOUSTIC_SECONDS) -> np.ndarray:
+    """Two speakers' band-limited noise at half full scale, faded in and out (50 ms)."""
+    import scipy.signal
+
+    from dfid import signals
+
+    sos = scipy.signal.butter(4, band, "bandpass", fs=fs, output="sos")
+    rng = np.random.default_rng(seed)
+    x = scipy.signal.sosfiltfilt(sos, rng.standard_normal((int(seconds * fs), 2)), axis=0)
+    return signals.taper(x * 0.5 / np.abs(x).max(axis=0), fs, 0.05)
 
 
 def identify(case: Case, rig, ridge: float | str | None = None):
@@ -161,6 +189,8 @@ def campaign(job: tuple) -> dict:
 
     case, method, options, updates, ridge = job
     warnings.simplefilter("ignore")  # the table is the point here, not the warnings
+    if case.bench == "acoustic_room":
+        return room_campaign(job)
     with threadpool_limits(1):
         clean = make_rig(case)
         rig = clean if case.snr is None else clean.with_noise(case.snr, seed=case.index)
@@ -189,6 +219,48 @@ def campaign(job: tuple) -> dict:
         "clipped": len(result.clipped),
         "seconds_per_update": computing / max(1, result.runs - 1),
         "clean": floor,
+        "status": int(result.status),
+    }
+
+
+def room_campaign(job: tuple) -> dict:
+    """One acoustic-room case: the documented chapter-7 workflow (``identify_paths``, then
+    ``measured_in_the_loop``), scored by the worst microphone's spectral NEE; the time per
+    update includes the room's simulation."""
+    from threadpoolctl import threadpool_limits
+
+    from dfid import acoustic, methods
+
+    case, method, options, updates, _ = job
+    with threadpool_limits(1):
+        room = make_rig(case)
+        paths = acoustic.identify_paths(room)
+        target = target_of(case, room)
+        t0 = time.perf_counter()
+        loop = acoustic.measured_in_the_loop(
+            room,
+            paths.model,
+            target,
+            methods.build(method, paths.model, **dict(options)),
+            updates + 1,
+        )
+        seconds = time.perf_counter() - t0
+    result = loop.replication
+    scores = iter(loop.spectral_nee_db.max(axis=1))  # one per accepted run
+    held: list[float] = []
+    for ok in result.accepted:
+        held.append(float(next(scores)) if ok else held[-1])
+    held += [held[-1]] * (updates + 1 - len(held))
+    return {
+        "case": asdict(case),
+        "method": method,
+        "held": held,
+        "first": held[1],
+        "first_accepted": bool(result.accepted[1]) if result.runs > 1 else None,
+        "rejected": int(np.count_nonzero(~result.accepted)),
+        "clipped": len(result.clipped),
+        "seconds_per_update": seconds / max(1, result.runs - 1),
+        "clean": held[-1],
         "status": int(result.status),
     }
 
