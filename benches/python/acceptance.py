@@ -319,8 +319,11 @@ def report_methods(results: list[dict], runs: list[int]) -> None:
 
     grouped = [(r, group(r)) for r in results]
     grouped += [(r, (r["case"]["bench"], "all")) for r in results]
-    order = ["none", *(f"{s:g}" for s in SNRS if s is not None), "all"]
-    keys = sorted({k for _, k in grouped}, key=lambda k: (BENCHES.index(k[0]), order.index(k[1])))
+
+    def rank(snr: str) -> float:  # none first, then the noisier, "all" last
+        return -np.inf if snr == "none" else np.inf if snr == "all" else -float(snr)
+
+    keys = sorted({k for _, k in grouped}, key=lambda k: (BENCHES.index(k[0]), rank(k[1])))
     for bench, snr in keys:
         rows = [r for r, k in grouped if k == (bench, snr)]
         at = " | ".join(_median_worst([r["held"][n] for r in rows]) for n in runs)
