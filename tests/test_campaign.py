@@ -186,7 +186,8 @@ def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
     limits = "[limits]\nmin = -1000.0\nmax = 30000.0\nclip = true\n"
     planned = tmp_path / "planned"
     planned.mkdir()
-    path = _campaign(planned, BASE.format(iterations=3) + limits)
+    plan = 'name = "newton"\nplan_limits = true\n'
+    path = _campaign(planned, BASE.format(iterations=3).replace('name = "newton"\n', plan) + limits)
     assert cli.main(["replicate", str(path), "-q"]) == 0
     assert "runs clipped" not in capsys.readouterr().out  # Newton plans within the limits
     session = Session.open(planned / "camp-session")
@@ -194,9 +195,7 @@ def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
     assert [r["clipped"] for r in runs] == [False, False, False]
     for i in range(len(runs)):
         DriveLimits(min=-1000.0, max=30000.0).check(session.load_run(i)["drive"], 1000.0)
-    unplanned = 'name = "newton"\nplan_limits = false\n'
-    text = BASE.format(iterations=3).replace('name = "newton"\n', unplanned)
-    path = _campaign(tmp_path, text + limits)
+    path = _campaign(tmp_path, BASE.format(iterations=3) + limits)  # the default: the loop clips
     assert cli.main(["replicate", str(path), "-q"]) == 0
     assert "runs clipped to the limits" in capsys.readouterr().out
     folder = tmp_path / "camp-session"

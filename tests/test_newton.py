@@ -161,9 +161,11 @@ def _dense(taps: np.ndarray, k: int) -> np.ndarray:
 
 
 def _plain_newton(model, target, regularization, penalize, mask=None):
-    """Gauss-Newton without refits or secants, each step solved to round-off, started."""
+    """Gauss-Newton without refits or secants, each step solved to round-off, started (and
+    planning within the limits its ``bound`` is given)."""
     m = dfid.NewtonILC(
         model,
+        plan_limits=True,
         refine=False,
         memory=0,
         regularization=regularization,

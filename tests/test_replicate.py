@@ -58,9 +58,7 @@ def test_proposals_are_clipped_by_default_with_one_warning(linear_setup):
     spy = SpyRig(rig)
     limits = DriveLimits(min=0.8 * truth.min(), max_rate=2e6)
     with pytest.warns(dfid.ClipWarning, match="run 1's drive was clipped.*min") as caught:
-        r = dfid.replicate(
-            spy, target, dfid.NewtonILC(model, plan_limits=False), iterations=4, limits=limits
-        )
+        r = dfid.replicate(spy, target, dfid.NewtonILC(model), iterations=4, limits=limits)
     assert len(caught) == 1
     assert r.clipped == [1, 2, 3]
     for u in spy.played:

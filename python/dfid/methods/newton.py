@@ -142,7 +142,12 @@ class NewtonILC:
         Plan each drive within the drive limits the replication loop plays it within (see
         :meth:`bound`): a proposal over them is clipped, and a second solve over the
         samples the clip left free makes up what the model predicts the clip cost; without,
-        the loop clips the proposal and that part of the step is lost.
+        the loop clips the proposal and that part of the step is lost. Off by default: on
+        the acceptance matrix's 7-post road loads (8 cases, 10 runs) it gave back 2-4 dB of
+        the 5-34 dB of predicted error the clip costs, but the measured worst channel ended
+        at -35.0 / -24.9 dB (median / worst) against -36.7 / -27.4 unplanned at λ = 1e-7
+        (the worst case alone, both at 1e-8: -24.9 planned, -27.9 not), at 1.6 times the
+        computing per update.
     """
 
     name = "Newton ILC"
@@ -166,7 +171,7 @@ class NewtonILC:
         penalize: str = "drive",
         output_weights: str | np.ndarray | None = "target",
         full_error: bool = False,
-        plan_limits: bool = True,
+        plan_limits: bool = False,
     ) -> None:
         self.model = checked_model(model)
         self.full_error = bool(full_error)
