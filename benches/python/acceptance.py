@@ -5,7 +5,8 @@ Defaults are chosen on the matrix's worst case, never on one target.
 Suites:
 
 - ``methods``: per bench and method, a campaign as a user gets it (a least-squares model
-  from the bench's own identification drive, the method at its defaults or at ``--option``),
+  from the bench's own identification drive at a campaign's ridge, ``"auto"``, or at
+  ``--ridge``; the method at its defaults or at ``--option``),
   run for the largest of ``--runs`` updates. Printed per bench and method, median and worst
   over the targets: the worst channel's NEE after each of ``--runs`` updates (the last
   accepted run's), the first update's outcome (its worst-channel NEE, and on how many targets
@@ -152,13 +153,13 @@ def band_noise(fs: float, band: tuple, seed: int, seconds: float = ACOUSTIC_SECO
 
 
 def identify(case: Case, rig, ridge: float | str | None = None):
-    """The least-squares model from the bench's own identification drive, at the bench's
-    ridge unless given one."""
+    """The least-squares model from the bench's own identification drive, at a campaign's
+    ridge (:data:`dfid.ident.CAMPAIGN_RIDGE`) unless given one."""
     from dfid import benches, ident
 
     spec = benches.BENCHES[case.bench]
     drive = spec.drive(rig, spec.seconds, case.ident_seed)
-    chosen = spec.ridge if ridge is None else ridge
+    chosen = ident.CAMPAIGN_RIDGE if ridge is None else ridge
     return ident.lstsq(drive, rig.run(drive), spec.taps, fs=rig.fs, ridge=chosen)
 
 
@@ -377,7 +378,7 @@ def main() -> None:
     parser.add_argument(
         "--ridge",
         type=lambda v: v if v == "auto" else float(v),
-        help="the identification's ridge instead of the bench's (a number or \"auto\")",
+        help="the identification's ridge instead of a campaign's (a number or \"auto\")",
     )
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--json", help="write every case's row to this file")
