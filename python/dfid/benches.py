@@ -495,7 +495,9 @@ class Bench:
     seconds : float
         The identification drive's default length (s).
     ridge : float
-        The least-squares fit's relative ridge for this bench's drive.
+        A fixed least-squares ridge (relative) that suits this bench's drive without noise,
+        for scripts; a campaign chooses its own from the record (``[model] ridge``,
+        ``"auto"``).
     service : bool
         Whether :func:`service_target` has a target for it.
     taps : int

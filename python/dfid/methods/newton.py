@@ -19,8 +19,8 @@ from .schedule import ScheduledCorrection, Stretch
 __all__ = ["NewtonILC"]
 
 #: Solves per update that planning within the limits adds at most (``plan_limits``). On
-#: the 7-post's road loads a second and third changed neither the predicted nor the measured
-#: error, at 1.8x the computing of one.
+#: two 60 s 7-post road loads a second and third changed neither the predicted nor the
+#: measured error, at 1.4 times the computing per update of one.
 PLAN_PASSES = 1
 
 
@@ -527,12 +527,11 @@ class NewtonILC:
                 best, least = candidate, now
             if not limits.violations(wanted, fs):
                 break
-        # Predicted error energy against the unbounded proposal's (dB): the clip's, the plan's.
-        self.history[-1].update(
-            clip_db=float(10 * np.log10(clip_only / max(unbounded, 1e-300))),
-            limits_db=float(10 * np.log10(least / max(unbounded, 1e-300))),
-            plan_iterations=spent,
-        )
+
+        def db(energy: float) -> float:  # against the unbounded proposal's predicted error
+            return float(10 * np.log10(max(energy, 1e-300) / max(unbounded, 1e-300)))
+
+        self.history[-1].update(clip_db=db(clip_only), limits_db=db(least), plan_iterations=spent)
         return best
 
     def _anderson(self, f: np.ndarray) -> np.ndarray:
