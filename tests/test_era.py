@@ -81,9 +81,14 @@ def test_ctrl_c_interrupts_a_large_realization_at_once():
     start = time.perf_counter()
     ident.era(h, fs=1000.0, rows=700, cols=700, order=10)
     whole = time.perf_counter() - start
-    threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
-    start = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        ident.era(h, fs=1000.0, rows=700, cols=700, order=10)
-    assert time.perf_counter() - start < 0.1 + 0.5 * whole
+    # Python's own Ctrl-C handler, whatever an earlier test left installed.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+        start = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            ident.era(h, fs=1000.0, rows=700, cols=700, order=10)
+        assert time.perf_counter() - start < 0.1 + 0.5 * whole
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert ident.era(h[:, :, :200], fs=1000.0, order=4).order == 4  # still usable after
