@@ -6,7 +6,7 @@ import scipy.signal
 
 import dfid
 from dfid import benches, ident
-from dfid.methods import schedule
+from dfid.methods import newton, schedule
 from dfid.methods.schedule import ScheduledCorrection
 
 from conftest import FS
@@ -159,3 +159,61 @@ def test_an_output_that_did_not_move_gets_no_filters_and_no_error():
     fit = ScheduledCorrection(mean, std, order, taps, 1e-12, FS)
     fit.fit([(level, change, miss)])
     np.testing.assert_allclose(fit.filters.taps / fit.gain, truth, atol=1e-8)
+
+
+class _Swaying:
+    """A linear rig whose gain sways in time: a tangent no measured level follows."""
+
+    n_inputs = n_outputs = 2
+    fs = FS
+
+    def __init__(self, plant: dfid.FirModel) -> None:
+        self.plant = plant
+
+    def run(self, drive: np.ndarray) -> np.ndarray:
+        t = np.arange(drive.shape[0]) / FS
+        return self.plant.simulate(drive) * (1 + 0.3 * np.sin(2 * np.pi * 1.7 * t))[:, None]
+
+
+def _swaying_case() -> tuple[dfid.FirModel, _Swaying, np.ndarray]:
+    """The rig's plant (an exact model but for the sway), the rig and a reachable target."""
+    rng = np.random.default_rng(3)
+    taps = np.zeros((2, 2, 40))
+    taps[:, :, :8] = rng.standard_normal((2, 2, 8)) * np.exp(-np.arange(8) / 3)
+    plant = dfid.FirModel(taps, FS)
+    rig = _Swaying(plant)
+    drive = np.column_stack([np.sin(np.arange(4000) * f) for f in (0.013, 0.031)])
+    return plant, rig, rig.run(drive + 0.3 * np.roll(drive, 200, axis=0))
+
+
+@pytest.mark.filterwarnings("ignore::dfid.ConvergenceWarning")
+def test_a_correction_that_explains_nothing_twice_in_a_row_is_dropped(monkeypatch):
+    plant, rig, target = _swaying_case()
+    # Idle means above SCHEDULE_IDLE_DB: one idle fit between useful ones resets the count.
+    idle = newton.SCHEDULE_IDLE_DB / 2
+    script = iter([-3.0, idle, -0.5, idle, idle])
+    calls = []
+
+    def scripted(self, steps):
+        calls.append(len(steps))
+        return next(script)
+
+    monkeypatch.setattr(schedule.ScheduledCorrection, "fit", scripted)
+    monkeypatch.setattr(schedule.ScheduledCorrection, "subtract", lambda self, y, e: None)
+    method = dfid.NewtonILC(plant)
+    dfid.replicate(rig, target, method, 9)
+    fits = [h["schedule_db"] for h in method.history]
+    assert newton.SCHEDULE_PATIENCE == 2
+    assert fits[:6] == [None, -3.0, idle, -0.5, idle, idle]
+    assert len(fits) > 6 and all(f is None for f in fits[6:])
+    assert len(calls) == 5  # never fitted again
+
+
+@pytest.mark.filterwarnings("ignore::dfid.ConvergenceWarning")
+def test_on_a_swaying_rig_the_correction_ends_dropped():
+    plant, rig, target = _swaying_case()
+    method = dfid.NewtonILC(plant)
+    result = dfid.replicate(rig, target, method, 8)
+    fits = [h["schedule_db"] for h in method.history]
+    assert fits[-1] is None and any(f is not None for f in fits)
+    assert result.nee_db.max(axis=1)[-1] < -60

@@ -22,6 +22,13 @@ __all__ = ["NewtonILC"]
 #: two 60 s 7-post road loads a second and third changed neither the predicted nor the
 #: measured error, at 1.4 times the computing per update of one.
 PLAN_PASSES = 1
+#: The scheduled correction is dropped for the rest of a campaign once this many of its fits
+#: in a row each explained less than :data:`SCHEDULE_IDLE_DB` of the miss they were
+#: cross-checked on: on the 7-post car (whose tyres and dampers do not follow a measured
+#: level) every fit explained nothing, and fitting it took up to a third of an update.
+SCHEDULE_PATIENCE = 2
+#: dB of the miss (see :meth:`dfid.methods.schedule.ScheduledCorrection.fit`).
+SCHEDULE_IDLE_DB = -0.1
 
 
 class NewtonILC:
@@ -105,7 +112,10 @@ class NewtonILC:
         Ridge of the correction fits, relative to their regressors' energy.
     schedule : int
         Highest Hermite order of the scheduled correction (see above; with ``refine``); 0
-        leaves the time-invariant refit alone.
+        leaves the time-invariant refit alone. A campaign drops the correction once two
+        fits in a row explained nothing (``history``'s ``schedule_db`` above -0.1 dB; None
+        after; ``dfid.methods.newton.SCHEDULE_PATIENCE`` and ``SCHEDULE_IDLE_DB``): on the
+        7-post car it never did, and its fit took up to a third of an update.
     schedule_taps : int, optional
         Length of its filters; by default the model's, capped at 4000 taps in all
         (``4000 // ((schedule + 1) n_outputs)``), which keeps its fit a few seconds at
@@ -252,6 +262,7 @@ class NewtonILC:
             else None
         )
         self._schedule_db: float | None = None
+        self._idle_fits = 0
         self._stretches: list[Stretch] = []
         self.history = []
 
@@ -290,13 +301,19 @@ class NewtonILC:
         del miss, du  # before the solve's (M Q)² normal matrix
         correction = fit_lagged(sums, self.refine_ridge, silent=True)
         self._use(FirModel(self.weighted.taps + correction, self.model.fs))
-        if self._schedule is not None:
-            a, b = steps[-1]  # the step this refit adds to those kept from the last
-            self._stretches.append(self._schedule.stretch(a, b, self.model.n_taps - 1))
-            fitted = [self._schedule.step(s, self.op.model) for s in self._stretches]
-            self._schedule_db = self._schedule.fit(fitted)
-            # Only what the next fit reuses stays: at durability size a stretch is 65 MB.
-            del self._stretches[: len(self._stretches) - (self.schedule_runs - 1)]
+        if self._schedule is None:
+            self._schedule_db = None
+            return
+        a, b = steps[-1]  # the step this refit adds to those kept from the last
+        self._stretches.append(self._schedule.stretch(a, b, self.model.n_taps - 1))
+        fitted = [self._schedule.step(s, self.op.model) for s in self._stretches]
+        self._schedule_db = self._schedule.fit(fitted)
+        # Only what the next fit reuses stays: at durability size a stretch is 65 MB.
+        del self._stretches[: len(self._stretches) - (self.schedule_runs - 1)]
+        self._idle_fits = self._idle_fits + 1 if self._schedule_db > SCHEDULE_IDLE_DB else 0
+        if self._idle_fits >= SCHEDULE_PATIENCE:
+            self._schedule = None
+            self._stretches.clear()
 
     def _apply_precond(self, r: np.ndarray) -> np.ndarray:
         out = self._precond(r)
