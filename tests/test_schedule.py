@@ -189,7 +189,8 @@ def _swaying_case() -> tuple[dfid.FirModel, _Swaying, np.ndarray]:
 @pytest.mark.filterwarnings("ignore::dfid.ConvergenceWarning")
 def test_a_correction_that_explains_nothing_twice_in_a_row_is_dropped(monkeypatch):
     plant, rig, target = _swaying_case()
-    # Idle means above SCHEDULE_IDLE_DB: one idle fit between useful ones resets the count.
+    # An idle fit explains less than SCHEDULE_IDLE_DB; a useful one between idle ones
+    # starts the count again.
     idle = newton.SCHEDULE_IDLE_DB / 2
     script = iter([-3.0, idle, -0.5, idle, idle])
     calls = []
