@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+import dfid
 from dfid import DriveLimitError, benches
 from dfid import seven_post as sp
 
@@ -137,3 +138,16 @@ def test_the_service_target_is_exact_within_the_limits(rig):
     assert 40 < lag < 300
     # Load transfer: the aero loaders carry braking/cornering moments of kN size.
     assert 500 < np.abs(drive[:, 4:]).max() < 8e3
+
+
+def test_the_identification_drive_peaks_at_its_level_of_the_binding_limit():
+    drive = sp.identification_drive(20.0, seed=3)
+    peak = np.abs(drive).max(axis=0) / np.asarray(sp.LIMITS.max)
+    rate = np.abs(np.diff(drive, axis=0)).max(axis=0) * sp.FS / np.asarray(sp.LIMITS.max_rate)
+    np.testing.assert_allclose(np.maximum(peak, rate), sp.IDENTIFICATION_LEVEL, rtol=1e-12)
+    half = sp.identification_drive(20.0, seed=3, level=sp.IDENTIFICATION_LEVEL / 2)
+    np.testing.assert_allclose(half, drive / 2, rtol=1e-12, atol=1e-15)
+    sp.LIMITS.check(drive, sp.FS)
+    for level in (1.0, 0.0, -0.5):
+        with pytest.raises(dfid.ParameterError, match="level"):
+            sp.identification_drive(5.0, seed=3, level=level)

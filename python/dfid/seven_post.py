@@ -31,6 +31,7 @@ import numpy as np
 import scipy.signal
 
 from ._arrays import positive_float, rng_from
+from .exceptions import ParameterError
 from .limits import DriveLimits
 from .plants import FeedbackChannel, PiecewiseLinear, Plant
 from .rig import SimulatedRig
@@ -230,15 +231,27 @@ def seven_post(*, substeps: int = 1) -> SimulatedRig:
 
 #: The identification drive's band, Hz.
 IDENTIFICATION_BAND = (0.02, 40.0)
+#: The identification drive's peak, as a fraction of the rig's stroke or rate limit: a road
+#: load uses up to 0.9 of them (:func:`road_load`), and the car's dampers, bump stops and
+#: tyres make a model identified at a lower level the tangent of a milder car. Chosen on the
+#: acceptance matrix's 10 road loads (``benches/python/acceptance.py --benches seven_post``),
+#: worst channel after 10 Newton updates, median / worst: -36.2 / -27.9 dB at 0.3 (the level
+#: before), -39.7 / -28.1 at 0.7 and -40.4 / -24.5 at 0.85; the worst cases are the 30 dB
+#: SNR ones at their floor, but for one rough road at 0.85 (-24.5, against -35.6 at 0.3 and
+#: 0.7).
+IDENTIFICATION_LEVEL = 0.7
 
 
 def identification_drive(
-    seconds: float, seed: int | np.random.Generator | None = 0, *, level: float = 0.3
+    seconds: float,
+    seed: int | np.random.Generator | None = 0,
+    *,
+    level: float = IDENTIFICATION_LEVEL,
 ) -> np.ndarray:
     """Independent band-limited noise on all seven actuators, ``(samples, 7)``: 0.02-40 Hz,
     each channel at ``level`` of its stroke or rate limit (whichever binds first), faded in
-    and out over 1 s, so the whole operating range of the road load is excited without
-    approaching the rig's limits.
+    and out over 1 s, so the whole operating range of the road load is excited, within the
+    rig's limits (:data:`IDENTIFICATION_LEVEL`).
 
     The band reaches down to 0.02 Hz because a road load's aero and inertial loads (the
     downforce, the pitch and roll of braking and cornering) put a quarter of the suspension
@@ -260,6 +273,9 @@ def identification_drive(
     -------
     ndarray, shape (samples, 7)
     """
+    level = positive_float(level, "level")
+    if level >= 1:
+        raise ParameterError(f"level must be below 1 (a fraction of the limits), got {level}")
     rng = rng_from(seed)
     n = int(round(positive_float(seconds, "seconds") * FS))
     sos = scipy.signal.butter(4, IDENTIFICATION_BAND, "bandpass", fs=FS, output="sos")
