@@ -23,8 +23,8 @@ from ._arrays import positive_float, positive_int, rng_from
 from .exceptions import ParameterError
 from .plants import FeedbackChannel, PiecewiseLinear, Plant, Polynomial
 from .rig import Rig, SimulatedRig, checked_rig
+from .seven_post import IDENTIFICATION_LEVEL, road_load, seven_post
 from .seven_post import identification_drive as seven_post_identification_drive
-from .seven_post import road_load, seven_post
 from .signals import iso8608_road, taper, white_pink_noise
 
 __all__ = [
@@ -539,7 +539,8 @@ BENCHES: dict[str, Bench] = {
     ),
     "seven_post": Bench(
         seven_post,
-        "independent 0.02-40 Hz noise on the seven actuators at 30 % of their limits",
+        "independent 0.02-40 Hz noise on the seven actuators at "
+        f"{IDENTIFICATION_LEVEL * 100:.0f} % of their limits",
         lambda rig, seconds, seed: seven_post_identification_drive(seconds, seed),
         120.0,
         # Band-limited to 40 Hz: the taps above it need a real ridge.
