@@ -11,6 +11,9 @@ import stat
 import pytest
 
 from dfid import DriveLimits, cli
+from dfid.campaign import start
+from dfid.config import load
+from dfid.schema import ConfigError
 from dfid.session import Session
 
 BASE = """
@@ -182,12 +185,26 @@ def test_session_files_and_exports_are_readable_by_others(tmp_path):
 
 
 @pytest.mark.slow
+def _identification_within(folder, limits: DriveLimits) -> str:
+    """``[model] drive``: the linear bench's identification drive clipped to ``limits``, so
+    that identification keeps them too."""
+    from dfid import benches, io
+
+    rig = benches.BENCHES["linear"].make()
+    drive = limits.clip(benches.BENCHES["linear"].drive(rig, 6.0, 7), rig.fs)
+    io.write(folder / "ident.npz", io.TimeHistory(drive, rig.fs))
+    return 'drive = "ident.npz"\n'
+
+
 def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
     limits = "[limits]\nmin = -1000.0\nmax = 30000.0\nclip = true\n"
+    within = _identification_within(tmp_path, DriveLimits(min=-1000.0, max=30000.0))
     planned = tmp_path / "planned"
     planned.mkdir()
+    _identification_within(planned, DriveLimits(min=-1000.0, max=30000.0))
     plan = 'name = "newton"\nplan_limits = true\n'
-    path = _campaign(planned, BASE.format(iterations=3).replace('name = "newton"\n', plan) + limits)
+    base = BASE.format(iterations=3).replace("seconds = 6.0\n", within)
+    path = _campaign(planned, base.replace('name = "newton"\n', plan) + limits)
     assert cli.main(["replicate", str(path), "-q"]) == 0
     assert "runs clipped" not in capsys.readouterr().out  # Newton plans within the limits
     session = Session.open(planned / "camp-session")
@@ -195,7 +212,7 @@ def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
     assert [r["clipped"] for r in runs] == [False, False, False]
     for i in range(len(runs)):
         DriveLimits(min=-1000.0, max=30000.0).check(session.load_run(i)["drive"], 1000.0)
-    path = _campaign(tmp_path, BASE.format(iterations=3) + limits)  # the default: the loop clips
+    path = _campaign(tmp_path, base + limits)  # the default: the loop clips
     assert cli.main(["replicate", str(path), "-q"]) == 0
     assert "runs clipped to the limits" in capsys.readouterr().out
     folder = tmp_path / "camp-session"
@@ -295,3 +312,68 @@ def test_a_ramped_campaign_records_its_levels_and_resumes_bit_for_bit(tmp_path):
             straight.load_run(a["run"])["drive"], resumed.load_run(b["run"])["drive"]
         )
     assert resumed.exportable_run() == 4
+
+
+def _spy_runs(monkeypatch) -> list[int]:
+    """Count every drive any simulated rig plays."""
+    from dfid.rig import SimulatedRig
+
+    played: list[int] = []
+    run = SimulatedRig.run
+
+    def spy(self, drive):
+        played.append(len(drive))
+        return run(self, drive)
+
+    monkeypatch.setattr(SimulatedRig, "run", spy)
+    return played
+
+
+def test_an_identification_drive_over_the_campaigns_limits_is_never_played(
+    tmp_path, monkeypatch, capsys
+):
+    played = _spy_runs(monkeypatch)
+    cfg = tmp_path / "qc.toml"
+    cfg.write_text(
+        '[rig]\nbench = "quarter_car"\n[target]\nlap = true\n[model]\ntaps = 200\n'
+        "seconds = 6.0\n[limits]\nmin = [-1000.0, -0.005]\nmax = [1000.0, 0.005]\n"
+        "max_rate = [1e5, 1.0]\n[run]\niterations = 2\n"
+    )
+    assert cli.main(["replicate", str(cfg), "-q"]) != 0
+    err = capsys.readouterr().err
+    assert "quarter_car bench's identification drive exceeds [limits] limits" in err
+    assert "not played" in err and "qc.toml" in err
+    assert len(played) == 1  # the lap target was recorded, and nothing else played
+    assert not (tmp_path / "qc-session").exists()
+
+
+def test_an_identification_file_over_the_rigs_own_limits_is_never_played(tmp_path, monkeypatch):
+    import numpy as np
+
+    from dfid import DriveLimitError, benches, io
+
+    played = _spy_runs(monkeypatch)
+    drive = np.zeros((3000, 7))
+    drive[1000, 4] = -15.7e3  # an aero loader past the rig's -8 kN
+    io.write(tmp_path / "ident.csv", io.TimeHistory(drive, 1000.0))
+    cfg = tmp_path / "car.toml"
+    cfg.write_text(
+        '[rig]\nbench = "seven_post"\n[target]\nservice = true\n'
+        '[model]\ntaps = 50\ndrive = "ident.csv"\n'
+    )
+    with pytest.raises(DriveLimitError, match=r"\[model\] drive ident.csv exceeds the rig's"):
+        start(load(cfg), tmp_path / "s")
+    assert len(played) == 1 and 3000 not in played  # the service target only
+    assert benches.seven_post().limits.violations(drive, 1000.0)
+
+
+def test_a_limits_list_of_the_wrong_length_is_found_before_the_rig_plays(tmp_path, monkeypatch):
+    played = _spy_runs(monkeypatch)
+    cfg = tmp_path / "qc.toml"
+    cfg.write_text(
+        '[rig]\nbench = "quarter_car"\n[target]\nlap = true\n[model]\ntaps = 200\n'
+        "[limits]\nmax = [1e4, 0.1, 0.1]\n"
+    )
+    with pytest.raises(ConfigError, match=r"qc.toml: \[limits\]: max has 3 values.*2 inputs"):
+        start(load(cfg), tmp_path / "s")
+    assert played == []

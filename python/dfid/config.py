@@ -60,7 +60,7 @@ import numpy as np
 
 from . import acoustic, methods
 from .benches import BENCHES, lap_target, service_target
-from .exceptions import ParameterError
+from .exceptions import DriveLimitError, ParameterError, ShapeError
 from .io import TimeHistory
 from .io import read as read_history
 from .limits import DriveLimits, ResponseLimits
@@ -271,10 +271,13 @@ class Config:
             return paths.model
         if "drive" in spec:
             drive = read_history(self.path(spec["drive"])).data
+            what = f"[model] drive {spec['drive']}"
         else:
             bench = BENCHES[kind["bench"]]
             seconds = float(spec.get("seconds", bench.seconds))
             drive = bench.drive(rig, seconds, spec.get("seed", 7))
+            what = f"the {kind['bench']} bench's identification drive"
+        self._check_drive(rig, drive, what)
         floor = None
         if "noise_floor" in spec:
             floor = ident.noise_floor(rig, spec["noise_floor"])
@@ -315,6 +318,38 @@ class Config:
             return methods.build(name, model, **spec)
         except ParameterError as exc:
             raise self._error("method", "", str(exc)) from None
+
+    def drive_limits(self, rig: Rig) -> list[tuple[str, DriveLimits]]:
+        """Every set of limits a drive played on ``rig`` must keep, each with whose it is:
+        the rig's own (its ``limits``) and ``[limits]``, whose lists are checked against the
+        rig's inputs.
+
+        Parameters
+        ----------
+        rig : Rig
+        """
+        configured, _ = self.limits()
+        if configured is not None:
+            try:
+                configured.violations(np.zeros((1, rig.n_inputs)), rig.fs)
+            except ShapeError as exc:
+                raise self._error(
+                    "limits", "", f"{exc}: the rig has {rig.n_inputs} inputs"
+                ) from None
+        owned = [("the rig's", getattr(rig, "limits", None)), ("[limits]", configured)]
+        return [(whose, limits) for whose, limits in owned if limits is not None]
+
+    def _check_drive(self, rig: Rig, drive: np.ndarray, what: str) -> None:
+        """Raise :class:`DriveLimitError` before ``drive`` is played if it breaks any of
+        :meth:`drive_limits`."""
+        for whose, limits in self.drive_limits(rig):
+            found = limits.violations(drive, rig.fs)
+            if found:
+                raise DriveLimitError(
+                    f"{self.source}: {what} exceeds {whose} limits and was not played: "
+                    + "; ".join(str(v) for v in found)
+                    + " (give [model] drive, a file within them)"
+                )
 
     def limits(self) -> tuple[DriveLimits | None, bool]:
         """``[limits]`` as DriveLimits (None if absent) and whether to clip."""
