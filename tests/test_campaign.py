@@ -339,7 +339,7 @@ def test_an_identification_drive_over_the_campaigns_limits_is_never_played(
         "seconds = 6.0\n[limits]\nmin = [-1000.0, -0.005]\nmax = [1000.0, 0.005]\n"
         "max_rate = [1e5, 1.0]\n[run]\niterations = 2\n"
     )
-    assert cli.main(["replicate", str(cfg), "-q"]) != 0
+    assert cli.main(["replicate", str(cfg), "-q"]) == 2
     err = capsys.readouterr().err
     assert "quarter_car bench's identification drive exceeds [limits] limits" in err
     assert "not played" in err and "qc.toml" in err
