@@ -342,7 +342,7 @@ def test_an_identification_drive_over_the_campaigns_limits_is_never_played(
     assert cli.main(["replicate", str(cfg), "-q"]) == 2
     err = capsys.readouterr().err
     assert "quarter_car bench's identification drive exceeds [limits] limits" in err
-    assert "not played" in err and "qc.toml" in err
+    assert "not played" in err and "qc.toml" in err and "give [model] drive" in err
     assert len(played) == 1  # the lap target was recorded, and nothing else played
     assert not (tmp_path / "qc-session").exists()
 
@@ -361,7 +361,9 @@ def test_an_identification_file_over_the_rigs_own_limits_is_never_played(tmp_pat
         '[rig]\nbench = "seven_post"\n[target]\nservice = true\n'
         '[model]\ntaps = 50\ndrive = "ident.csv"\n'
     )
-    with pytest.raises(DriveLimitError, match=r"\[model\] drive ident.csv exceeds the rig's"):
+    with pytest.raises(
+        DriveLimitError, match=r"\[model\] drive ident.csv exceeds the rig.s.*bring the file within"
+    ):
         start(load(cfg), tmp_path / "s")
     assert len(played) == 1 and 3000 not in played  # the service target only
     assert benches.seven_post().limits.violations(drive, 1000.0)

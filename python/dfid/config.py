@@ -271,13 +271,14 @@ class Config:
             return paths.model
         if "drive" in spec:
             drive = read_history(self.path(spec["drive"])).data
-            what = f"[model] drive {spec['drive']}"
+            what, fix = f"[model] drive {spec['drive']}", "bring the file within them"
         else:
             bench = BENCHES[kind["bench"]]
             seconds = float(spec.get("seconds", bench.seconds))
             drive = bench.drive(rig, seconds, spec.get("seed", 7))
             what = f"the {kind['bench']} bench's identification drive"
-        self._check_drive(rig, drive, what)
+            fix = "give [model] drive, a file within them"
+        self._check_drive(rig, drive, what, fix)
         floor = None
         if "noise_floor" in spec:
             floor = ident.noise_floor(rig, spec["noise_floor"])
@@ -339,16 +340,16 @@ class Config:
         owned = [("the rig's", getattr(rig, "limits", None)), ("[limits]", configured)]
         return [(whose, limits) for whose, limits in owned if limits is not None]
 
-    def _check_drive(self, rig: Rig, drive: np.ndarray, what: str) -> None:
-        """Raise :class:`DriveLimitError` before ``drive`` is played if it breaks any of
-        :meth:`drive_limits`."""
+    def _check_drive(self, rig: Rig, drive: np.ndarray, what: str, fix: str) -> None:
+        """Raise :class:`DriveLimitError` before ``drive`` (``what``) is played if it breaks
+        any of :meth:`drive_limits`; ``fix`` says what to do."""
         for whose, limits in self.drive_limits(rig):
             found = limits.violations(drive, rig.fs)
             if found:
                 raise DriveLimitError(
                     f"{self.source}: {what} exceeds {whose} limits and was not played: "
                     + "; ".join(str(v) for v in found)
-                    + " (give [model] drive, a file within them)"
+                    + f" ({fix})"
                 )
 
     def limits(self) -> tuple[DriveLimits | None, bool]:
