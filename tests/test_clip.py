@@ -96,3 +96,11 @@ def test_a_rate_far_below_the_signals_ends_near_its_mean_and_passes():
     got = limits.clip(y, FS)
     limits.check(got, FS)
     assert abs(got.mean() - y.mean()) < 0.05
+
+
+def test_check_channels_takes_one_value_or_one_per_channel():
+    limits = dfid.DriveLimits(min=[-1.0, -2.0], max=3.0, max_rate=[5.0, 6.0])
+    limits.check_channels(2)
+    with pytest.raises(dfid.ShapeError, match="min has 2 values but the drive has 3 channels"):
+        limits.check_channels(3)
+    dfid.DriveLimits(max=3.0).check_channels(7)

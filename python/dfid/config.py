@@ -332,7 +332,7 @@ class Config:
         configured, _ = self.limits()
         if configured is not None:
             try:
-                configured.violations(np.zeros((1, rig.n_inputs)), rig.fs)
+                configured.check_channels(rig.n_inputs)
             except ShapeError as exc:
                 raise self._error(
                     "limits", "", f"{exc}: the rig has {rig.n_inputs} inputs"

@@ -92,6 +92,17 @@ class DriveLimits:
                 raise ParameterError(f"{k} must be positive")
         object.__setattr__(self, "_arrays", arrays)
 
+    def check_channels(self, channels: int) -> None:
+        """Raise :class:`~dfid.exceptions.ShapeError` unless every list holds one value or
+        one per channel of a ``channels``-input drive.
+
+        Parameters
+        ----------
+        channels : int
+        """
+        for name in self._arrays:
+            self._limit(name, channels)
+
     def _limit(self, name: str, channels: int) -> np.ndarray | None:
         arr = self._arrays[name]
         if arr is None:
