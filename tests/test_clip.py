@@ -104,3 +104,15 @@ def test_check_channels_takes_one_value_or_one_per_channel():
     with pytest.raises(dfid.ShapeError, match="min has 2 values but the drive has 3 channels"):
         limits.check_channels(3)
     dfid.DriveLimits(max=3.0).check_channels(7)
+
+
+def test_a_drive_clipped_to_the_rms_limit_passes_its_check():
+    """Scaled to the RMS limit exactly, half of these drives rounded a hair above it and the
+    clipped drive was refused."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        limits = dfid.DriveLimits(max_rms=rng.uniform(0.1, 1.0))
+        drive = rng.uniform(1, 100) * rng.standard_normal((int(rng.integers(2, 300)), 2))
+        got = limits.clip(drive, FS)
+        limits.check(got, FS)
+        np.testing.assert_allclose(np.sqrt(np.mean(got**2, axis=0)), limits.max_rms, rtol=1e-8)

@@ -11,7 +11,7 @@ from . import _core
 from ._arrays import as_signal, positive_float
 from .exceptions import DriveLimitError, ParameterError, ShapeError
 
-__all__ = ["DriveLimits", "ResponseLimits", "ResponseViolation", "Violation"]
+__all__ = ["DriveLimits", "ResponseLimits", "ResponseViolation", "Violation", "intersect"]
 
 
 @dataclass(frozen=True)
@@ -225,9 +225,61 @@ class DriveLimits:
             u = u.copy()
         if rms is not None:
             now = np.sqrt(np.mean(u**2, axis=0))
-            scale = np.where(now > rms, rms / np.where(now > 0, now, 1.0), 1.0)
+            # A hair inside too: scaled to the limit exactly, the RMS can round above it.
+            inside = np.asarray(rms, float) * (1 - 1e-9)
+            scale = np.where(now > rms, inside / np.where(now > 0, now, 1.0), 1.0)
             u = u * scale
         return u
+
+
+def intersect(*sets: DriveLimits | None, channels: int) -> DriveLimits | None:
+    """The one set of limits a drive must keep to keep every one of ``sets``: per channel
+    the highest ``min``, the lowest ``max``, ``max_rate`` and ``max_rms``.
+
+    The rig's own limits, a campaign's ``[limits]`` and a call's ``limits=`` are joined
+    with it, so that whichever is tighter on a channel holds there.
+
+    Parameters
+    ----------
+    *sets : DriveLimits or None
+        None (no limits) is left out.
+    channels : int
+        The drive's channel count; every list must hold one value or one per channel.
+
+    Returns
+    -------
+    DriveLimits or None
+        None when every set is None; the set itself when only one is given.
+
+    Raises
+    ------
+    ShapeError
+        A list has another length.
+    ParameterError
+        The sets leave no room on a channel (one's ``max`` below another's ``min``).
+    """
+    given = [s for s in sets if s is not None]
+    for s in given:
+        if not isinstance(s, DriveLimits):
+            raise ParameterError(f"limits must be dfid.DriveLimits, got {type(s).__name__}")
+        s.check_channels(channels)
+    if len(given) <= 1:
+        return given[0] if given else None
+    joined: dict[str, object] = {}
+    for name, pick in (("min", np.max), ("max", np.min), ("max_rate", np.min), ("max_rms", np.min)):
+        arrays = [a for a in (s._limit(name, channels) for s in given) if a is not None]
+        joined[name] = None if not arrays else pick(np.vstack(arrays), axis=0)
+    lo, hi = joined["min"], joined["max"]
+    if lo is not None and hi is not None:
+        empty = np.flatnonzero(np.asarray(lo) > np.asarray(hi))
+        if empty.size:
+            ch = int(empty[0])
+            raise ParameterError(
+                f"the limits leave no room on channel {ch}: one set's min "
+                f"{float(np.asarray(lo)[ch]):.6g} is above another's max "
+                f"{float(np.asarray(hi)[ch]):.6g}"
+            )
+    return DriveLimits(**joined)
 
 
 @dataclass(frozen=True)

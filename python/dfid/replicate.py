@@ -10,7 +10,7 @@ import numpy as np
 
 from ._arrays import as_signal, positive_float, positive_int, warn_user
 from .exceptions import DivergenceError, ParameterError, ShapeError
-from .limits import DriveLimits, ResponseLimits
+from .limits import DriveLimits, ResponseLimits, intersect
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
 from .rig import Rig, checked_rig
@@ -238,8 +238,10 @@ def replicate(
     tol_db : float, optional
         Stop once every output's NEE is at or below this (dB).
     limits : DriveLimits, optional
-        Default: the rig's ``limits`` attribute, if it has one. No drive that breaks them is
-        passed to ``rig.run``.
+        Limits of this call, joined with the rig's own (its ``limits`` attribute, if it has
+        one) by :func:`dfid.limits.intersect`: a drive keeps both, whichever is tighter on
+        a channel, so a looser set here never widens the rig's. No drive that breaks them
+        is passed to ``rig.run``; ``clip`` clips to the joined set.
     clip : {"updates", True, False}
         What to do with a drive that breaks the limits. ``"updates"`` (the default): clip
         the method's proposals to them (the run is recorded in ``clipped``, and the first
@@ -337,7 +339,7 @@ def replicate(
     u = np.zeros((k, rig.n_inputs)) if drive is None else as_signal(drive, "drive", rig.n_inputs)
     if u.shape[0] != k:
         raise ShapeError(f"drive has {u.shape[0]} samples but target has {k}")
-    limits = getattr(rig, "limits", None) if limits is None else limits
+    limits = intersect(getattr(rig, "limits", None), limits, channels=rig.n_inputs)
     forward = _check_fits(method, rig)
     check_lag = forward is not None and not getattr(rig, "aligned", False)
     mask = slice_mask(slices, k, fs)

@@ -221,7 +221,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
     },
     "limits": {
-        "min": Key("floats", "Lowest drive, in the drive's unit (per channel or for all).", "none"),
+        "min": Key(
+            "floats",
+            "Lowest drive, in the drive's unit (per channel or for all). The rig's own "
+            "limits hold as well: a drive keeps both, whichever is tighter on a channel.",
+            "none",
+        ),
         "max": Key("floats", "Highest drive.", "none"),
         "max_rate": Key("floats", "Largest slew rate (unit/s).", "none", check=_positive),
         "max_rms": Key("floats", "Largest RMS over the record.", "none", check=_positive),
