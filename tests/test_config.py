@@ -277,3 +277,28 @@ def test_an_auto_ridge_is_chosen_from_the_identification_record(tmp_path):
                 GOOD.replace("seconds = 6.0", 'seconds = 6.0\nridge = "best"'),
             )
         )
+
+
+def test_a_noisy_bench_without_a_seed_measures_the_documented_seed_0s_noise(tmp_path):
+    """``[rig] seed`` is documented as 0: two rigs built from the same TOML measure the same
+    noise (a resumed campaign replays the noise it measured)."""
+    text = '[rig]\nbench = "linear"\nsnr_db = 30.0\n[target]\nservice = true\n'
+    path = _write(tmp_path / "noisy.toml", text)
+    drive = np.random.default_rng(3).standard_normal((2000, 1))
+    first, second = (config.load(path).rig().run(drive) for _ in range(2))
+    np.testing.assert_array_equal(first, second)
+    seeded = _write(tmp_path / "seeded.toml", text.replace("snr_db", "seed = 0\nsnr_db"))
+    np.testing.assert_array_equal(config.load(seeded).rig().run(drive), first)
+
+
+def test_a_model_file_at_another_rate_is_refused_before_the_session_exists(tmp_path):
+    from dfid import benches
+
+    rig = benches.linear()
+    np.savez(tmp_path / "m.npz", taps=np.ones((1, 1, 8)), fs=2 * rig.fs)
+    path = _write(
+        tmp_path / "m.toml",
+        '[rig]\nbench = "linear"\n[target]\nservice = true\n[model]\nfile = "m.npz"\n',
+    )
+    assert cli.main(["replicate", str(path), "-q"]) == 2
+    assert not (tmp_path / "m-session").exists()

@@ -199,3 +199,97 @@ def test_an_unexpected_failure_is_one_line(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.startswith("dfid: error: RuntimeError: something no one expected")
     assert err.count("\n") == 1
+
+
+def test_an_unlisted_target_or_model_is_never_read(tmp_path):
+    folder = campaign(tmp_path, 2)
+    secret = tmp_path / "secret.npz"
+    np.savez(secret, taps=np.ones((1, 1, 4)), fs=1000.0)
+    for name in ("model.npz", "target.npz"):
+        (folder / name).unlink()
+        (folder / name).symlink_to(secret)
+        edit_manifest(folder, lambda m, name=name: m["files"].pop(name))
+        with pytest.raises(SessionError, match=f"{name} is not listed"):
+            getattr(Session.open(folder), name.removesuffix(".npz"))()
+
+
+def test_a_symlinked_model_is_refused_even_when_listed(tmp_path):
+    folder = campaign(tmp_path, 2)
+    outside = tmp_path / "model.npz"
+    (folder / "model.npz").rename(outside)
+    (folder / "model.npz").symlink_to(outside)
+    with pytest.raises(SessionError, match="symbolic link"):
+        Session.open(folder)
+
+
+def test_a_run_file_claiming_more_than_it_holds_is_a_session_error(tmp_path, capsys):
+    """A header claiming 10¹⁰ samples, its SHA-256 updated: refused before anything is
+    reserved (it was a MemoryError)."""
+    folder = campaign(tmp_path, 2)
+    run = folder / "runs" / "run-0001.npz"
+    fake = tmp_path / "fake.npy"
+    with fake.open("wb") as fh:
+        np.lib.format.write_array_header_1_0(
+            fh, {"descr": "<f8", "fortran_order": False, "shape": (10**10, 1)}
+        )
+        fh.write(b"\0" * 64)
+    import zipfile
+
+    with zipfile.ZipFile(run, "w") as z:
+        z.write(fake, "drive.npy")
+        z.write(fake, "response.npy")
+    digest = sessions._sha256(run)
+    edit_manifest(folder, lambda m: m["runs"][1].update(sha256=digest))
+    with pytest.raises(SessionError, match="claims"):
+        Session.open(folder).load_run(1)
+    capsys.readouterr()
+    assert cli.main(["export", str(folder)]) == 2
+    assert "claims" in capsys.readouterr().err
+
+
+def test_comparisons_name_only_folders_of_the_session(tmp_path):
+    folder = campaign(tmp_path, 2)
+    other = campaign(tmp_path / "other", 2) if (tmp_path / "other").mkdir() is None else None
+    for name in ("../other/camp-session", str(other), ".."):
+        edit_manifest(folder, lambda m, name=name: m.update(comparisons={"x": name}))
+        with pytest.raises(SessionError, match="not a folder of the session"):
+            Session.open(folder).comparisons()
+    (folder / "linked").symlink_to(other)
+    edit_manifest(folder, lambda m: m.update(comparisons={"x": "linked"}))
+    with pytest.raises(SessionError, match="symbolic link"):
+        Session.open(folder).comparisons()
+
+
+def test_a_symlinked_lock_creates_nothing_where_it_points(tmp_path, capsys):
+    folder = campaign(tmp_path, 2)
+    target = tmp_path / "created-by-dfid"
+    (folder / ".lock").unlink(missing_ok=True)
+    (folder / ".lock").symlink_to(target)
+    capsys.readouterr()
+    assert cli.main(["resume", str(folder), "-q", "--iterations", "3"]) == 2
+    assert "symbolic link" in capsys.readouterr().err
+    assert not target.exists()
+
+
+@pytest.mark.filterwarnings("ignore::dfid.replicate.ClipWarning")
+def test_a_resume_that_waited_for_the_lock_plays_within_the_limits_set_meanwhile(tmp_path):
+    """A resume read the session, another amended its [limits] and ran: the first must not
+    play drives within the limits it read before the lock (it played 9.05 over 8.55)."""
+    folder = campaign(tmp_path, 3)
+    waiting = Session.open(folder)  # read before the other process amends
+    config = configs.load(tmp_path / "camp.toml")
+    # Runs 0-2 peak at 2.15 upwards; left alone, runs 3-7 reach 19 to 1312.
+    peak = 3 * max(float(waiting.load_run(r)["drive"].max()) for r in range(3))
+    tight = tmp_path / "tight.toml"
+    tight.write_text(BASE.format(iterations=4) + f"[limits]\nmax = {peak}\n")
+    assert cli.main(["resume", str(folder), "-q", "--config", str(tight)]) == 0
+    with pytest.raises(SessionError, match="amended by another process"):
+        sessions.run(waiting, config.rig(), config.method(waiting.model()), iterations=8)
+    # Whatever limits a caller passes, the session's own hold.
+    fresh = Session.open(folder)
+    rig = config.rig()
+    played: list[float] = []
+    real = rig.run
+    rig.run = lambda u: played.append(float(u.max())) or real(u)
+    result = sessions.run(fresh, rig, config.method(fresh.model()), iterations=8, limits=None)
+    assert result.clipped and len(played) == 4 and max(played) <= peak

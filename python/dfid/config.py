@@ -60,8 +60,8 @@ import numpy as np
 
 from . import acoustic, methods
 from .benches import BENCHES, lap_target, service_target
-from .exceptions import DriveLimitError, ParameterError, ShapeError
-from .io import TimeHistory
+from .exceptions import DriveLimitError, FileFormatError, ParameterError, ShapeError
+from .io import TimeHistory, read_arrays
 from .io import read as read_history
 from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion
@@ -153,7 +153,7 @@ class Config:
             except (TypeError, ParameterError) as exc:
                 raise self._error("rig", "options", str(exc)) from None
             if "snr_db" in spec and math.isfinite(spec["snr_db"]):
-                rig = rig.with_noise(float(spec["snr_db"]), seed=spec.get("seed"))
+                rig = rig.with_noise(float(spec["snr_db"]), seed=spec.get("seed", 0))
             return rig
         if "acoustic" in spec:
             from .daq import AcousticRoom
@@ -252,8 +252,17 @@ class Config:
 
         spec, kind = self._table("model"), self._table("rig")
         if "file" in spec:
-            with np.load(self.path(spec["file"]), allow_pickle=False) as z:
+            try:
+                z = read_arrays(self.path(spec["file"]), ("taps", "fs"))
                 model = FirModel(z["taps"], float(z["fs"]))
+            except (FileFormatError, ParameterError, ShapeError) as exc:
+                raise self._error("model", "file", str(exc)) from None
+            if not np.isclose(model.fs, rig.fs, rtol=1e-9):
+                raise self._error(
+                    "model",
+                    "file",
+                    f"the model is sampled at {model.fs:g} Hz, the rig at {rig.fs:g}",
+                )
             if (model.n_outputs, model.n_inputs) != (rig.n_outputs, rig.n_inputs):
                 raise self._error(
                     "model",

@@ -25,7 +25,7 @@ import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, TypeVar
 
 import numpy as np
 
@@ -44,6 +44,7 @@ __all__ = [
     "atomic_write",
     "read",
     "read_csv",
+    "read_arrays",
     "read_npz",
     "read_rpc3",
     "read_wav",
@@ -150,7 +151,10 @@ def atomic_write(path: str | os.PathLike, payload: bytes | Callable[[BinaryIO], 
         os.close(dirfd)
 
 
-def format_errors(reader: Callable[..., TimeHistory]) -> Callable[..., TimeHistory]:
+_Read = TypeVar("_Read")
+
+
+def format_errors(reader: Callable[..., _Read]) -> Callable[..., _Read]:
     """Make every failure of ``reader`` on a malformed file a :class:`FileFormatError`
     naming the file: a reader that meets bytes it cannot parse raises whatever the
     underlying parser raises (``BadZipFile``, ``EOFError``, ``UnicodeDecodeError``,
@@ -175,8 +179,6 @@ def format_errors(reader: Callable[..., TimeHistory]) -> Callable[..., TimeHisto
 
     return read
 
-
-# --- RPC III -------------------------------------------------------------------------------
 
 # --- RPC III -------------------------------------------------------------------------------
 
@@ -583,6 +585,36 @@ def read_npz(path: str | os.PathLike) -> TimeHistory:
     names = z["names"].tolist() if "names" in z else ()
     units = z["units"].tolist() if "units" in z else ()
     return TimeHistory(z["data"], float(z["fs"]), names, units)
+
+
+@format_errors
+def read_arrays(
+    path: str | os.PathLike, keys: Sequence[str], *, optional: Sequence[str] = ()
+) -> dict[str, np.ndarray]:
+    """The arrays ``keys`` of an NPZ archive, every one of them, and those of ``optional``
+    it holds, read as :func:`load_npz` reads (bounded, never unpickled): what a session, a
+    model file or a run file holds.
+
+    Parameters
+    ----------
+    path : path
+    keys : sequence of str
+    optional : sequence of str
+
+    Returns
+    -------
+    dict of str to ndarray
+
+    Raises
+    ------
+    FileFormatError
+        The file is no NPZ, claims more than it holds, or lacks one of ``keys``.
+    """
+    z = load_npz(path, [*keys, *optional])
+    missing = [k for k in keys if k not in z]
+    if missing:
+        raise FileFormatError(f"{path}: the NPZ lacks {missing}")
+    return z
 
 
 #: The most a compressed NPZ member may expand over its compressed size (real signals

@@ -39,9 +39,9 @@ import numpy as np
 
 from . import __version__, threads
 from ._arrays import as_signal
-from .exceptions import DfidError, SessionError
-from .io import TimeHistory, atomic_write, read_npz, write_npz
-from .limits import DriveLimits, ResponseLimits
+from .exceptions import DfidError, FileFormatError, SessionError
+from .io import TimeHistory, atomic_write, read_arrays, read_npz, write_npz
+from .limits import DriveLimits, ResponseLimits, intersect
 from .metrics import Criterion, TargetMetrics
 from .models import FirModel
 from .replicate import ReplicationResult, replicate
@@ -111,6 +111,23 @@ def _jsonable(value):
     if isinstance(value, (np.integer, np.bool_)):
         return value.item()
     return value
+
+
+def open_lock(path: Path) -> int:
+    """A descriptor of the lock file ``path``, created if missing, never through a
+    symbolic link (that would create a file wherever a folder someone sent points).
+
+    Raises
+    ------
+    SessionError
+        ``path`` is a symbolic link.
+    """
+    try:
+        return os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+    except OSError:
+        if path.is_symlink():
+            raise SessionError(f"{path} is a symbolic link; dfid never follows one") from None
+        raise
 
 
 def _try_lock(fd: int) -> bool:
@@ -338,7 +355,7 @@ class Session:
         SessionError
             Another process holds the lock.
         """
-        fd = os.open(self.path / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+        fd = open_lock(self.path / ".lock")
         try:
             if not _try_lock(fd):
                 raise SessionError(f"another process is running the session {self.path}")
@@ -399,37 +416,56 @@ class Session:
     def fs(self) -> float:
         return float(self.manifest["fs"])
 
+    def _listed(self, name: str) -> Path:
+        """``name`` as a file the manifest lists (and :meth:`open` checked), of this folder."""
+        listed = set(self.manifest["files"]) | {r["file"] for r in self.runs}
+        if name not in listed:
+            raise SessionError(f"{self.path}: {name} is not listed in its manifest")
+        return self._inside(name)
+
+    def _arrays(
+        self, name: str, keys: tuple[str, ...], optional: tuple[str, ...] = ()
+    ) -> dict[str, np.ndarray]:
+        """The arrays ``keys`` (and those of ``optional`` it holds) of the listed NPZ file
+        ``name``, read bounded, never unpickled."""
+        try:
+            return read_arrays(self._listed(name), keys, optional=optional)
+        except FileFormatError as exc:
+            raise SessionError(f"{self.path}: damaged: {exc}") from None
+
     def target(self) -> TimeHistory:
         """The target."""
-        return read_npz(self.path / "target.npz")
+        try:
+            return read_npz(self._listed("target.npz"))
+        except FileFormatError as exc:
+            raise SessionError(f"{self.path}: damaged: {exc}") from None
 
     def model(self) -> FirModel:
         """The FIR model."""
-        with np.load(self.path / "model.npz", allow_pickle=False) as z:
-            return FirModel(z["taps"], float(z["fs"]))
+        z = self._arrays("model.npz", ("taps", "fs"))
+        return FirModel(z["taps"], float(z["fs"]))
 
     def target_drive(self) -> np.ndarray | None:
         """The drive that makes the target exactly, when the session knows it."""
         if "target_drive.npz" not in self.manifest["files"]:
             return None
-        with np.load(self.path / "target_drive.npz", allow_pickle=False) as z:
-            return z["drive"]
+        return self._arrays("target_drive.npz", ("drive",))["drive"]
 
     def compared(self) -> dict[str, FirModel]:
         """The models identified beside the session's model, by label."""
         out = {}
         for label, name in self.manifest.get("compared", {}).items():
-            with np.load(self._inside(name), allow_pickle=False) as z:
-                histories = {k: z[k] for k in ("nee_history", "prior_nee_history") if k in z}
-                out[label] = FirModel(z["taps"], float(z["fs"]), **histories)
+            z = self._arrays(name, ("taps", "fs"), ("nee_history", "prior_nee_history"))
+            fs = float(z.pop("fs"))
+            out[label] = FirModel(z.pop("taps"), fs, **z)
         return out
 
     def identification(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The identification drive and response, when the session keeps them."""
         if "identification.npz" not in self.manifest["files"]:
             return None
-        with np.load(self.path / "identification.npz", allow_pickle=False) as z:
-            return z["drive"], z["response"]
+        z = self._arrays("identification.npz", ("drive", "response"))
+        return z["drive"], z["response"]
 
     def load_run(self, index: int, *, error: bool = True) -> dict[str, np.ndarray]:
         """``drive``, ``response`` and ``error`` (target minus response) of run ``index``.
@@ -441,8 +477,7 @@ class Session:
             Also derive the error (reads the target); a replay needs only the record.
         """
         rec = self.runs[index]
-        with np.load(self._inside(rec["file"]), allow_pickle=False) as z:
-            run = {k: z[k] for k in ("drive", "response")}
+        run = self._arrays(rec["file"], ("drive", "response"))
         if error:
             run["error"] = self.target().data - run["response"]
         return run
@@ -596,8 +631,23 @@ class Session:
 
     def comparisons(self) -> dict[str, Session]:
         """The sessions listed by :meth:`add_comparison`, opened, by label."""
-        listed = self.manifest.get("comparisons", {})
-        return {label: Session.open(self.path / folder) for label, folder in listed.items()}
+        out = {}
+        for label, folder in self.manifest.get("comparisons", {}).items():
+            path = self.path / str(folder)
+            # A folder of this one, named plainly: a session someone sent names nothing else.
+            if (
+                not isinstance(folder, str)
+                or Path(folder).name != folder
+                or folder in ("", ".", "..")
+            ):
+                raise SessionError(
+                    f"{self.path}: comparison {label!r} names {folder!r}, "
+                    "not a folder of the session"
+                )
+            if path.is_symlink():
+                raise SessionError(f"{path} is a symbolic link; a session never holds one")
+            out[label] = Session.open(path)
+        return out
 
     def amend(self, record: dict, config: dict, text: str, config_dir: os.PathLike) -> None:
         """Replace the configuration for the runs to come, recording the change.
@@ -768,9 +818,17 @@ def run(
     ReplicationResult
     """
     ramp = options.pop("ramp", None)
+    amended = session.manifest.get("amendments", [])
     with session.writing():
         # Everything from the manifest is read under the lock (writing() reads it afresh):
         # a run another process recorded meanwhile is replayed, never deleted or redone.
+        if session.manifest.get("amendments", []) != amended:
+            raise SessionError(
+                f"{session.path} was amended by another process while this one waited "
+                "(its [limits] or budget may have changed): run dfid resume again"
+            )
+        # The limits the session holds now are kept whatever the caller passed.
+        limits = intersect(limits, *session.limits(), channels=rig.n_inputs)
         target = session.target()
         recorded = len(session.runs)
         replay = ReplayRig(rig, session)

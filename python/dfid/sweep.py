@@ -836,9 +836,9 @@ def run(
 @contextmanager
 def _holding(out: Path) -> Iterator[None]:
     """One ``dfid sweep`` at a time in a folder (an ``flock``, dropped if the process dies)."""
-    from .session import _try_lock
+    from .session import _try_lock, open_lock
 
-    fd = os.open(out / ".sweep.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    fd = open_lock(out / ".sweep.lock")
     try:
         if not _try_lock(fd):
             raise SweepError(f"another dfid sweep is running in {out}")
