@@ -35,6 +35,7 @@ from .exceptions import (
     ShapeError,
     SingularError,
 )
+from .gate import MeasurementGate
 from .limits import DriveLimits, ResponseLimits
 from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
 from .models import FirModel, Frf, StateSpace, TransferFunction
@@ -65,6 +66,7 @@ __all__ = [
     "FreqILC",
     "LagWarning",
     "Frf",
+    "MeasurementGate",
     "ModelRig",
     "NewtonILC",
     "NonFiniteError",
@@ -88,6 +90,7 @@ __all__ = [
     "convergence",
     "daq",
     "exceptions",
+    "gate",
     "ident",
     "inverse",
     "io",

@@ -29,7 +29,7 @@ __all__ = ["AMENDABLE", "amend", "go", "resume_config", "start"]
 
 #: The tables ``dfid resume --config`` may change: the budget, the stop criteria, the limits.
 #: (A raised abort level is how a campaign goes on after an abort.)
-AMENDABLE = ("run", "stop", "limits", "response_limits")
+AMENDABLE = ("run", "stop", "limits", "response_limits", "gate")
 
 
 def start(
@@ -183,6 +183,7 @@ def go(
                 limits=limits,
                 clip=clip,
                 response_limits=config.response_limits(),
+                gate=config.gate(),
                 stop=config.criterion(),
                 on_run=on_run,
                 stop_requested=stop_requested,

@@ -61,6 +61,7 @@ import numpy as np
 from . import acoustic, methods
 from .benches import BENCHES, lap_target, service_target
 from .exceptions import DriveLimitError, FileFormatError, ParameterError, ShapeError
+from .gate import MeasurementGate
 from .io import TimeHistory, read_arrays
 from .io import read as read_history
 from .limits import DriveLimits, ResponseLimits
@@ -291,7 +292,11 @@ class Config:
         floor = None
         if "noise_floor" in spec:
             floor = ident.noise_floor(rig, spec["noise_floor"])
-        response = rig.run(drive)
+        gate = self.gate()
+        if gate is None:
+            response = rig.run(drive)
+        else:
+            response, _ = gate.acquire(rig, drive, what="the identification")
         self.identification = (drive, response)
         if floor is not None:
             self.noise_snr_db = floor.check(response, names=rig.output_names)
@@ -369,6 +374,17 @@ class Config:
             return (DriveLimits(**spec) if spec else None), clip
         except ParameterError as exc:
             raise self._error("limits", "", str(exc)) from None
+
+    def gate(self) -> MeasurementGate | None:
+        """``[gate]`` as the MeasurementGate every measurement passes, or None (``check =
+        false``)."""
+        spec = dict(self._table("gate"))
+        if not spec.pop("check", True):
+            return None
+        try:
+            return MeasurementGate(**spec)
+        except ParameterError as exc:
+            raise self._error("gate", "", str(exc)) from None
 
     def response_limits(self) -> ResponseLimits | None:
         """``[response_limits]`` as ResponseLimits, or None."""

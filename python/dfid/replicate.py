@@ -10,6 +10,7 @@ import numpy as np
 
 from ._arrays import as_signal, positive_float, positive_int, warn_user
 from .exceptions import DivergenceError, ParameterError, ShapeError
+from .gate import DEFAULT_GATE, MeasurementGate, lag_of
 from .limits import DriveLimits, ResponseLimits, intersect
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
@@ -81,38 +82,6 @@ def _check_fits(method, rig: Rig) -> FirModel | None:
     return forward
 
 
-def _lag_of(response: np.ndarray, model: FirModel, drive: np.ndarray, fs: float) -> float | None:
-    """How many samples ``response`` lags ``model``'s prediction of it from ``drive``, when
-    a shift explains the miss.
-
-    Compared on first differences (a low-frequency record's correlation peak is too broad to
-    place to a sample) over the stretch of at most 2^16 samples where the response is
-    largest, the only stretch predicted. A lag counts only when the shifted records
-    correlate (above 0.5) and the shift cuts their mismatch ``1 - correlation`` tenfold: a
-    DAQ latency does (the acoustic room's from 1.03 to 0.0006), a linear model of a
-    nonlinear rig, whose phase error can look like a shift of a few samples, does not (the
-    piecewise-linear bench's from 0.04 to 0.013).
-    """
-    from .alignment import align
-
-    k = response.shape[0]
-    span = min(k, 1 << 16)
-    centre = int(np.argmax(np.einsum("kc,kc->k", response, response)))
-    start = min(max(centre - span // 2, 0), k - span)
-    lead = min(start, model.n_taps - 1)  # the FIR's memory: the stretch's prediction is exact
-    predicted = model.simulate(drive[start - lead : start + span])[lead:]
-    y = np.diff(response[start : start + span], axis=0)
-    p = np.diff(predicted, axis=0)
-    energy = float(np.sqrt(np.sum(y * y) * np.sum(p * p)))
-    if energy == 0:
-        return None
-    limit = min(0.25 * span, 0.1 * fs) / fs
-    found = align(y, p, fs=fs, max_lag=limit, fractional=False)
-    at_zero = float(np.sum(y * p)) / energy
-    decisive = found.correlation > 0.5 and (1 - at_zero) > 10 * (1 - found.correlation)
-    return found.lag if decisive else None
-
-
 @dataclass
 class ReplicationResult:
     """What a replication produced (scipy ``OptimizeResult`` vocabulary).
@@ -148,6 +117,9 @@ class ReplicationResult:
         is against that scaled target.
     history : list of dict
         What the method reported for each update (e.g. simulation passes used).
+    gate_events : list of dict
+        One per run whose measurement failed the gate at least once and was acquired
+        again: ``run``, ``retries``, ``failed`` (what each failed acquisition found).
     """
 
     drive: np.ndarray
@@ -164,6 +136,7 @@ class ReplicationResult:
     response_events: list[dict] = field(default_factory=list)
     levels: np.ndarray = field(default_factory=lambda: np.ones(0))
     history: list[dict] = field(default_factory=list)
+    gate_events: list[dict] = field(default_factory=list)
 
     @property
     def success(self) -> bool:
@@ -210,6 +183,7 @@ def replicate(
     limits: DriveLimits | None = None,
     clip: bool | str = "updates",
     response_limits: ResponseLimits | None = None,
+    gate: MeasurementGate | None = DEFAULT_GATE,
     reject: Collection[int] = (),
     ramp: Sequence[float] | None = None,
     slices: Sequence[tuple[float, float]] | None = None,
@@ -257,6 +231,12 @@ def replicate(
         in ``response_events`` (the first warns, ``ResponseWarning``). Over an abort level:
         the run is rejected (the method learns from it and shrinks its step) and the loop
         stops with status 4.
+    gate : MeasurementGate, optional
+        The checks every measurement passes before the method sees it (non-finite, dead
+        or dropped-out channels, a converter at full scale, a latency that jumped from the
+        first run's, a gain off from the model's prediction), and how often a failed one is
+        acquired again before :class:`~dfid.exceptions.DaqError`. None: no checks. A
+        replayed run (a resumed session's) is not checked again.
     reject : collection of int
         Runs to treat as rejected whatever they measured, without checking their response
         limits: a resumed session's aborted runs, so that its replay takes the decisions the
@@ -281,8 +261,8 @@ def replicate(
     callback : callable, optional
         ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
         ``accepted``, ``clipped`` (the drive played is the clipped proposal), ``aborted``,
-        ``level`` (of the ramp),
-        ``response_events`` (this run's, as in the result), ``drive``, ``response`` (read-only
+        ``level`` (of the ramp), ``response_events`` (this run's, as in the result),
+        ``gate`` (this run's gate event, or None), ``drive``, ``response`` (read-only
         arrays). Returning True stops the loop after this run (status 3), e.g. on an
         operator's request. It runs while the method computes the next drive (on a thread of
         its own when there are two cores or more), so it must not change the method.
@@ -303,7 +283,9 @@ def replicate(
         The initial drive broke the limits (unless ``clip=True``), a proposal did with
         ``clip=False``, or clipping cannot satisfy a limit (``max_rms``).
     DivergenceError
-        The rig's response was not finite.
+        The rig's response was not finite (with ``gate=None``; the gate refuses it).
+    DaqError
+        A measurement failed the gate on every acquisition.
     ParameterError, ShapeError
         The method's model (or inverse) has another sample rate or other channels than
         the rig.
@@ -348,6 +330,10 @@ def replicate(
     if clip not in ("updates", True, False):
         raise ParameterError(f'clip must be "updates", True or False, got {clip!r}')
     clipped: list[int] = []
+    gate_events: list[dict] = []
+    if gate is not None and not isinstance(gate, MeasurementGate):
+        raise ParameterError("gate must be a dfid.MeasurementGate or None")
+    last: list[tuple | None] = [None]  # the last measurement passed: drive, response
 
     def play(u: np.ndarray, run: int) -> tuple[np.ndarray, np.ndarray]:
         if limits is not None and limits.violations(u, fs):
@@ -363,7 +349,16 @@ def replicate(
                     ClipWarning,
                 )
             clipped.append(run)
-        y = as_signal(rig.run(u), "response", rig.n_outputs)
+        if gate is None or getattr(rig, "replaying", False):
+            y = as_signal(rig.run(u), "response", rig.n_outputs)
+        else:
+            y, record = gate.acquire(rig, u, model=forward, last=last[0], what=f"run {run}")
+            if record["retries"]:
+                gate_events.append(
+                    {"run": run, "retries": record["retries"], "failed": record["failed"]}
+                )
+        if np.any(u) and y.shape == (k, rig.n_outputs):
+            last[0] = (u, y)
         if y.shape[0] != k:
             raise ShapeError(f"the rig returned {y.shape[0]} samples for a {k}-sample drive")
         return u, y
@@ -436,6 +431,7 @@ def replicate(
                 "aborted": aborted,
                 "level": float(levels[run]),
                 "response_events": [ev for ev in events if ev["run"] == run],
+                "gate": next((ev for ev in gate_events if ev["run"] == run), None),
                 "drive": u,
                 "response": y,
             }
@@ -508,7 +504,7 @@ def replicate(
             raise DivergenceError(f"run {run}: the rig's response is not finite")
         if check_lag and forward is not None:
             check_lag = False  # the first run with a drive tells
-            lag = _lag_of(y_new, forward, proposal, fs)
+            lag = lag_of(y_new, forward, proposal, fs)
             if lag is not None and abs(lag) > 1:
                 warn_user(
                     f"replicate: the rig's response lags the model's prediction by {lag:+.0f} "
@@ -564,6 +560,7 @@ def replicate(
         relaxations=relaxations,
         clipped=clipped,
         response_events=events,
+        gate_events=gate_events,
         levels=levels[:runs].copy(),
         history=list(getattr(method, "history", [])),
     )

@@ -18,6 +18,7 @@ import numpy as np
 from . import acoustic, ident, methods
 from .benches import BENCHES
 from .exceptions import ParameterError, ShapeError
+from .gate import DEFAULT_GATE
 from .limits import ResponseLimits
 
 __all__ = ["SCHEMA", "ConfigError", "Key", "markdown", "validate"]
@@ -258,6 +259,45 @@ SCHEMA: dict[str, dict[str, Key]] = {
         ),
         "abort_rms": Key(
             "floats", "Largest response RMS before the campaign aborts.", "none", check=_positive
+        ),
+    },
+    "gate": {
+        "check": Key(
+            "bool",
+            "Check every measurement before it is used (identification and every run): "
+            "non-finite values, dead or dropped-out channels, a converter at full scale, a "
+            "latency that jumped, a gain off from the model's prediction.",
+            True,
+        ),
+        "retries": Key(
+            "int",
+            "Acquisitions made again after one fails, before the campaign fails (DaqError).",
+            DEFAULT_GATE.retries,
+            check=_at_least(0),
+        ),
+        "dropout": Key(
+            "float",
+            "Shortest flat stretch that counts as a dropout (s).",
+            DEFAULT_GATE.dropout,
+            check=_positive,
+        ),
+        "lag": Key(
+            "float",
+            "Largest change of the latency from the first run's (s).",
+            DEFAULT_GATE.lag,
+            check=_positive,
+        ),
+        "gain_db": Key(
+            "float",
+            "Largest gain of a measurement off the model's prediction (dB).",
+            DEFAULT_GATE.gain_db,
+            check=_positive,
+        ),
+        "full_scale": Key(
+            "floats",
+            "The converter's full scale per output (or for all), in the response's unit.",
+            "the rig's `full_scale`",
+            check=_positive,
         ),
     },
     "run": {
@@ -515,7 +555,7 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
         if not isinstance(value, dict):
             raise ConfigError(source, table, "", "must be a table")
     t = {name: raw.get(name, {}) for name in SCHEMA}
-    for table in ("rig", "target", "model", "limits", "response_limits", "run", "stop"):
+    for table in ("rig", "target", "model", "limits", "response_limits", "gate", "run", "stop"):
         _check_keys(source, table, t[table], SCHEMA[table])
     _check_method(source, t["method"])
 

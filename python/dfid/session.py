@@ -581,6 +581,7 @@ class Session:
                 "aborted": bool(info.get("aborted", False)),
                 "level": float(level),
                 **({"retries": info["retries"]} if "retries" in info else {}),
+                **({"gate": _jsonable(info["gate"])} if info.get("gate") else {}),
                 "response_events": _jsonable(info.get("response_events", [])),
                 "metrics": _jsonable(metrics),
                 "acceptance": _jsonable(acceptance),
@@ -706,6 +707,12 @@ class ReplayRig(StandIn):
         self.last_retries: int | None = None  # a DAQ's re-acquisitions of the last run
         super().__init__(rig)
 
+    @property
+    def replaying(self) -> bool:
+        """Whether the next run returns a recorded response (one that passed the
+        measurement gate when it was measured: it is not checked, nor acquired, again)."""
+        return self.played < len(self.session.runs)
+
     def run(self, drive: object) -> np.ndarray:
         """The recorded response while there is one, else the rig's.
 
@@ -726,7 +733,9 @@ class ReplayRig(StandIn):
                 )
             return rec["response"]
         if hasattr(self.rig, "acquisitions"):
-            self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i
+            # Each run is one acquisition, and each the gate made again one more.
+            again = sum(r.get("gate", {}).get("retries", 0) for r in self.session.runs[:i])
+            self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i + again
         y = self.rig.run(u)
         self.last_retries = getattr(self.rig, "last_retries", None)
         return y

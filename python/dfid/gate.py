@@ -1,0 +1,522 @@
+"""The measurement gate: the checks every acquisition passes before a method, an
+identification or a session sees it, and the re-acquisition of one that fails them.
+
+A broken measurement (a sound card returning silence, a transducer cable that drops out, a
+converter stuck at full scale, a DAQ whose latency jumped, a channel wired through the wrong
+gain) looks like data. Replicating against it teaches a method garbage and plays the
+garbage's drive on the rig. Each check is cheap next to a rig run, and each is documented
+with what it catches in the user's guide (section "Measurements you can trust").
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ._arrays import as_signal
+from .exceptions import DaqError, ParameterError
+
+if TYPE_CHECKING:
+    from .models import FirModel
+    from .rig import Rig
+
+__all__ = ["DEFAULT_GATE", "Finding", "MeasurementGate", "gains_of", "lag_of", "shift_of"]
+
+#: A stretch is expected to move when the reference's steps (the model's prediction's, or
+#: the drive's) average at least this fraction of their average over the record there.
+QUIET = 0.01
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One way a measurement failed the gate.
+
+    Attributes
+    ----------
+    channel : int or None
+        The output channel (None: the record as a whole).
+    check : {"non-finite", "dead", "dropout", "full-scale", "latency", "gain"}
+    detail : str
+    """
+
+    channel: int | None
+    check: str
+    detail: str
+
+    def __str__(self) -> str:
+        where = "" if self.channel is None else f"channel {self.channel}: "
+        return f"{where}{self.check}: {self.detail}"
+
+
+def lag_of(response: np.ndarray, model: FirModel, drive: np.ndarray, fs: float) -> float | None:
+    """How many samples ``response`` lags ``model``'s prediction of it from ``drive``, when
+    a shift explains the miss.
+
+    Compared on first differences (a low-frequency record's correlation peak is too broad to
+    place to a sample) over the stretch of at most 2^16 samples where the response is
+    largest, the only stretch predicted. A lag counts only when the shifted records
+    correlate (above 0.5) and the shift cuts their mismatch ``1 - correlation`` tenfold: a
+    DAQ latency does (the acoustic room's from 1.03 to 0.0006), a linear model of a
+    nonlinear rig, whose phase error can look like a shift of a few samples, does not (the
+    piecewise-linear bench's from 0.04 to 0.013).
+
+    Parameters
+    ----------
+    response : ndarray, shape (samples, n_outputs)
+    model : FirModel
+    drive : ndarray, shape (samples, n_inputs)
+    fs : float
+        Hz.
+
+    Returns
+    -------
+    float or None
+        Samples (positive: the response comes later), or None when no shift explains it.
+    """
+    from .alignment import align
+
+    k = response.shape[0]
+    span = min(k, 1 << 16)
+    centre = int(np.argmax(np.einsum("kc,kc->k", response, response)))
+    start = min(max(centre - span // 2, 0), k - span)
+    lead = min(start, model.n_taps - 1)  # the FIR's memory: the stretch's prediction is exact
+    predicted = model.simulate(drive[start - lead : start + span])[lead:]
+    y = np.diff(response[start : start + span], axis=0)
+    p = np.diff(predicted, axis=0)
+    energy = float(np.sqrt(np.sum(y * y) * np.sum(p * p)))
+    if energy == 0:
+        return None
+    limit = min(0.25 * span, 0.1 * fs) / fs
+    found = align(y, p, fs=fs, max_lag=limit, fractional=False)
+    at_zero = float(np.sum(y * p)) / energy
+    decisive = found.correlation > 0.5 and (1 - at_zero) > 10 * (1 - found.correlation)
+    return found.lag if decisive else None
+
+
+#: The least correlation of the measurement's steps with the prediction's at which their
+#: shift is placed (below it, noise or a model this unlike the rig places nothing).
+SHIFT_CORRELATION = 0.05
+
+#: A shift counts when it cuts the mismatch ``1 - correlation`` of the steps this many times
+#: (chosen on benches/python/gate_faults.py: at 1.1 the mild cubic's healthy runs are
+#: flagged, at 1.6 a 10 ms jump on a lap target's low-frequency response is missed).
+SHIFT_CUT = 1.3
+
+#: The largest share of the prediction from the last run that the change of drive may
+#: have for the shift to be placed: a large change's response is the model's guess.
+SHIFT_SHARE = 0.25
+
+#: The fraction of the predicted steps' energy below the frequency the steps are smoothed
+#: to (their median frequency: healthy shifts within ±1 sample on the spring benches).
+STEP_BAND = 0.5
+
+
+def shift_of(
+    response: np.ndarray, prediction: np.ndarray, fs: float, band: np.ndarray | None = None
+) -> float | None:
+    """How many samples ``response`` is shifted from ``prediction``: the integer shift
+    (within 0.1 s) at which their steps correlate best, over the stretch of at most 2^16
+    samples where the response is largest.
+
+    On steps (first differences averaged over half a period of their median frequency), the
+    shift is placed to a sample even for a low-frequency record, and the noise above that
+    band is left out.
+
+    Parameters
+    ----------
+    response, prediction : ndarray, shape (samples, n_outputs)
+    fs : float
+        Hz.
+    band : ndarray, shape (samples, n_outputs), optional
+        A noise-free record whose steps set the band (default ``prediction``; a prediction
+        from a noisy measurement needs the model's own).
+
+    Returns
+    -------
+    float or None
+        None when the steps correlate below :data:`SHIFT_CORRELATION` at every shift.
+    """
+    from .alignment import align
+
+    k = response.shape[0]
+    span = min(k, 1 << 16)
+    if span < 8:
+        return None
+    centre = int(np.argmax(np.einsum("kc,kc->k", response, response)))
+    start = min(max(centre - span // 2, 0), k - span)
+    p = prediction[start : start + span]
+    if not (np.any(np.diff(response[start : start + span], axis=0)) and np.any(np.diff(p, axis=0))):
+        return None
+    # Steps averaged over half a period of the frequency below which 90 % of the predicted
+    # steps' energy lies: the band they carry, without the noise above it.
+    clean = p if band is None else band[start : start + span]
+    power = np.einsum("fc,fc->f", *(2 * [np.abs(np.fft.rfft(np.diff(clean, axis=0), axis=0))]))
+    edge = int(np.searchsorted(np.cumsum(power), STEP_BAND * power.sum()))
+    width = max(1, int(round(span / (2 * max(edge, 1)))))
+    y, p = (_steps(x, width) for x in (response[start : start + span], p))
+    found = align(y, p, fs=fs, max_lag=min(0.25 * span, 0.1 * fs) / fs, fractional=False)
+    at_zero = float(np.sum(y * p) / np.sqrt(np.sum(y * y) * np.sum(p * p)))
+    if found.correlation < SHIFT_CORRELATION:
+        return None
+    if found.lag != 0 and (1 - at_zero) < SHIFT_CUT * (1 - found.correlation):
+        return 0.0  # the shift explains too little of the miss: the model's, not a latency
+    return float(found.lag)
+
+
+def _steps(x: np.ndarray, width: int) -> np.ndarray:
+    """First differences of ``x`` averaged over ``width`` samples (``x[k + width] - x[k]``,
+    over ``width``): a band-pass for placing a shift."""
+    return (x[width:] - x[:-width]) / width
+
+
+def _runs(same: np.ndarray, shortest: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` of the runs of True in ``same`` at least ``shortest`` long."""
+    edges = np.flatnonzero(np.diff(np.r_[0, same.astype(np.int8), 0]))
+    starts, stops = edges[::2], edges[1::2]
+    keep = stops - starts >= shortest
+    return list(zip(starts[keep].tolist(), stops[keep].tolist(), strict=True))
+
+
+def _number(value: object, name: str, *, low: float = 0.0, integer: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+    if not np.isfinite(float(value)) or float(value) < low:
+        raise ParameterError(f"{name} must be finite and at least {low:g}, got {value!r}")
+    if integer and float(value) != round(float(value)):
+        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    return float(value)
+
+
+def gains_of(response: np.ndarray, prediction: np.ndarray, tolerance: float) -> np.ndarray:
+    """Per channel, the least-squares gain of ``response`` on ``prediction`` (unbiased by
+    noise that is independent of the drive), or NaN where it is not known to better than
+    ``tolerance`` (a fraction: its standard error, from the residual, above a third of it)
+    or the prediction is zero.
+
+    Parameters
+    ----------
+    response, prediction : ndarray, shape (samples, n_outputs)
+    tolerance : float
+
+    Returns
+    -------
+    ndarray, shape (n_outputs,)
+    """
+    pp = np.einsum("kc,kc->c", prediction, prediction)
+    yp = np.einsum("kc,kc->c", response, prediction)
+    out = np.full(pp.shape, np.nan)
+    for ch in np.flatnonzero(pp > 0):
+        gain = yp[ch] / pp[ch]
+        residual = response[:, ch] - gain * prediction[:, ch]
+        error = np.sqrt(np.mean(residual**2) / pp[ch])
+        if error <= tolerance / 3 * abs(gain):
+            out[ch] = gain
+    return out
+
+
+@dataclass(frozen=True)
+class MeasurementGate:
+    """The checks every acquisition passes before it is used, and how often a failed one is
+    acquired again.
+
+    Each check is per output channel. The reference is the response expected of the drive
+    when a model is known (the replication loop's, :meth:`predict`: the last measurement
+    plus the model's response to the change of drive), else the drive (an
+    identification's). The model's own prediction of a nonlinear rig misses its gain by dB
+    and its phase by samples, differently at each drive level; the prediction of a change
+    from the last run does not, so it tells a fault from the rig.
+
+    - **non-finite**: a NaN or infinity anywhere.
+    - **dead**: a channel that never changes (an all-zero record, a disconnected input)
+      while the reference moves.
+    - **dropout**: at least ``dropout`` seconds of one repeated value (exact zeros from a
+      sound card, a held sample from a DAQ) where the reference moves (its steps there
+      average at least 1 % of their average over the record); a flat start shorter than
+      half the record is the rig's latency or rest, not a dropout.
+    - **full-scale**: two samples in a row at the converter's full scale (``full_scale``,
+      default the rig's ``full_scale`` attribute), a clipped or railed converter.
+    - **latency**: the measurement is shifted from the prediction from the last run
+      (:func:`shift_of`) by more than ``lag`` seconds (at least one sample): a DAQ's
+      latency jumped.
+    - **gain**: its least-squares gain on that prediction (:func:`gains_of`) is off by
+      more than ``gain_db``: a sensor's sensitivity or a DAQ range changed.
+
+    Parameters
+    ----------
+    retries : int
+        Acquisitions made again after one fails, before :class:`~dfid.exceptions.DaqError`.
+    dropout : float
+        Seconds; the shortest flat stretch that counts (at least 4 samples).
+    lag : float
+        Seconds.
+    gain_db : float
+        dB.
+    full_scale : float or array_like, optional
+        Per output channel or for all, in the response's unit.
+    """
+
+    retries: int = 2
+    dropout: float = 0.01
+    lag: float = 0.004
+    gain_db: float = 4.0
+    full_scale: object = None
+
+    def __post_init__(self) -> None:
+        _number(self.retries, "retries", integer=True)
+        for name in ("dropout", "lag", "gain_db"):
+            if not _number(getattr(self, name), name) > 0:
+                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if self.full_scale is not None:
+            try:
+                top = np.atleast_1d(np.asarray(self.full_scale, dtype=float))
+            except (TypeError, ValueError):
+                top = np.array([np.nan])
+            if top.ndim != 1 or not np.all(np.isfinite(top) & (top > 0)):
+                raise ParameterError(f"full_scale must be positive numbers, got {self.full_scale}")
+
+    def inspect(
+        self,
+        drive: np.ndarray,
+        response: np.ndarray,
+        fs: float,
+        *,
+        prediction: np.ndarray | None = None,
+        local: tuple[np.ndarray, np.ndarray] | None = None,
+        full_scale: object = None,
+    ) -> list[Finding]:
+        """Every check ``response`` fails.
+
+        Parameters
+        ----------
+        drive : ndarray, shape (samples, n_inputs)
+            What was played.
+        response : ndarray, shape (samples, n_outputs)
+            What was measured.
+        fs : float
+            Hz.
+        prediction : ndarray, shape (samples, n_outputs), optional
+            The model's prediction of the response from ``drive``.
+        local : (ndarray, ndarray), optional
+            :meth:`predict`'s prediction from the last measurement and the model's
+            response to the change of drive in it: the shift and gain are checked against
+            it (a model's own prediction of a nonlinear rig misses both by more than a
+            fault would).
+        full_scale : float or array_like, optional
+            The converter's full scale, when ``full_scale`` is not set on the gate.
+
+        Returns
+        -------
+        list of Finding
+        """
+        y = np.asarray(response, dtype=float)
+        k, c = y.shape
+        bad = ~np.isfinite(y)
+        if bad.any():
+            col = int(np.flatnonzero(bad.any(axis=0))[0])
+            first = int(np.flatnonzero(bad[:, col])[0])
+            return [
+                Finding(col, "non-finite", f"{int(bad[:, col].sum())} samples, from sample {first}")
+            ]
+        found = self._flat(drive, y, fs, prediction)
+        scale = self.full_scale if self.full_scale is not None else full_scale
+        if scale is not None:
+            top = np.broadcast_to(np.asarray(scale, dtype=float), (c,)) * (1 - 1e-4)
+            railed = np.abs(y) >= top
+            for ch in np.flatnonzero((railed[1:] & railed[:-1]).any(axis=0)):
+                found.append(
+                    Finding(
+                        int(ch),
+                        "full-scale",
+                        f"{int(railed[:, ch].sum())} samples at the converter's full scale "
+                        f"{top[ch] / (1 - 1e-4):.6g}",
+                    )
+                )
+        if prediction is not None and local is not None:
+            found += self._changes(y, local[0], np.asarray(prediction, float), local[1], fs)
+        return found
+
+    def _flat(
+        self, drive: np.ndarray, y: np.ndarray, fs: float, prediction: np.ndarray | None
+    ) -> list[Finding]:
+        """The dead and dropped-out channels."""
+        k, c = y.shape
+        # How much the response is expected to move at each sample: the prediction's steps,
+        # or without a model the drive's (a held drive holds a static rig's response too).
+        if prediction is not None:
+            motion = np.abs(np.diff(np.asarray(prediction, dtype=float), axis=0))
+            what = "the model predicts it moves"
+        else:
+            steps = np.abs(np.diff(np.asarray(drive, dtype=float), axis=0)).max(axis=1)
+            motion = np.repeat(steps[:, None], c, axis=1)
+            what = "the drive moves"
+        typical = motion.mean(axis=0) if k > 1 else np.zeros(c)
+        shortest = max(4, int(round(self.dropout * fs)))
+        found = []
+        for ch in range(c):
+            if typical[ch] == 0:
+                continue  # nothing expected to move: a still response is right
+            x = y[:, ch]
+            if np.all(x == x[0]):
+                found.append(Finding(ch, "dead", f"every sample is {x[0]:.6g} while {what}"))
+                continue
+            for a, b in _runs(x[1:] == x[:-1], shortest - 1):
+                # Equal neighbours a..b-1: samples a..b hold one value, steps a..b-1 are 0.
+                if a == 0 and b < k // 2:
+                    continue  # the rig's latency, or its rest before the response arrives
+                if motion[a:b, ch].mean() >= QUIET * typical[ch]:
+                    found.append(
+                        Finding(
+                            ch,
+                            "dropout",
+                            f"{b - a + 1} samples of {x[a]:.6g} from sample {a} "
+                            f"({a / fs:.3f} s) while {what}",
+                        )
+                    )
+                    break
+        return found
+
+    def _changes(
+        self, y: np.ndarray, local: np.ndarray, clean: np.ndarray, change: np.ndarray, fs: float
+    ) -> list[Finding]:
+        """A shift or a gain of the measurement against the prediction from the last one.
+
+        The model may miss the change of drive's response by up to 2x (what an iteration
+        tolerates): the gain's band is widened by the change's share of the prediction, and
+        the shift is placed only while the change is at most :data:`SHIFT_SHARE` of it.
+        """
+        found = []
+        share = np.sqrt(
+            np.einsum("kc,kc->c", change, change)
+            / np.maximum(np.einsum("kc,kc->c", local, local), 1e-300)
+        )
+        tolerance = max(1.0, self.lag * fs)
+        # A latency moves the record against both the prediction from the last run and the
+        # last measurement itself; a model's error moves one of them (a poor model's response
+        # to the change looks shifted, and so does a changed drive's response).
+        if share.max() <= SHIFT_SHARE:
+            lags = [shift_of(y, ref, fs, band=clean) for ref in (local, local - change)]
+            if all(lag is not None and abs(lag) > tolerance for lag in lags):
+                if abs(lags[0] - lags[1]) <= tolerance:  # type: ignore[operator]
+                    found.append(
+                        Finding(
+                            None,
+                            "latency",
+                            f"the response is shifted {lags[0]:+.0f} samples from the last "
+                            f"run's (tolerance {tolerance:.0f})",
+                        )
+                    )
+        bound = 10 ** (self.gain_db / 20)
+        gains = gains_of(y, local, 1 - 1 / bound)
+        low, high = 1 / bound - share, bound + share
+        for ch in np.flatnonzero(np.isfinite(gains) & ((gains < low) | (gains > high))):
+            told = f"{20 * np.log10(gains[ch]):+.1f} dB" if gains[ch] > 0 else "sign-flipped"
+            found.append(
+                Finding(
+                    int(ch),
+                    "gain",
+                    f"its gain moved {told} from the last run's (tolerance ±{self.gain_db:g} "
+                    f"dB, wider by {100 * share[ch]:.0f} % for the change of drive)",
+                )
+            )
+        return found
+
+    @staticmethod
+    def predict(
+        model: FirModel, drive: np.ndarray, last: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+        """The responses expected of ``drive``: the model's, and the last measurement plus
+        the model's response to the change of drive (a linear model of a nonlinear rig
+        predicts a change well, the whole response less so).
+
+        Parameters
+        ----------
+        model : FirModel
+        drive : ndarray, shape (samples, n_inputs)
+        last : (ndarray, ndarray), optional
+            The drive and response of the last measurement that passed.
+
+        Returns
+        -------
+        prediction : ndarray, shape (samples, n_outputs)
+        local : (ndarray, ndarray), or None
+            The prediction from the last measurement and the change in it, both
+            ``(samples, n_outputs)``; None without ``last`` (or when its drive was zero).
+        """
+        prediction = model.simulate(drive)
+        if last is None or not np.any(last[0]) or last[0].shape != drive.shape:
+            return prediction, None
+        change = model.simulate(drive - last[0])
+        return prediction, (last[1] + change, change)
+
+    def acquire(
+        self,
+        rig: Rig,
+        drive: np.ndarray,
+        *,
+        model: FirModel | None = None,
+        last: tuple[np.ndarray, np.ndarray] | None = None,
+        what: str = "the run",
+    ) -> tuple[np.ndarray, dict]:
+        """``rig.run(drive)``, acquired again while the response fails a check.
+
+        Parameters
+        ----------
+        rig : Rig
+        drive : ndarray, shape (samples, n_inputs)
+        model : FirModel, optional
+            The model that predicts the response (see :meth:`predict`).
+        last : (ndarray, ndarray), optional
+            The drive and response of the last measurement that passed: with a model, the
+            shift and gain are checked against the prediction from it.
+        what : str
+            For the message.
+
+        Returns
+        -------
+        response : ndarray, shape (samples, n_outputs)
+        record : dict
+            ``retries`` (acquisitions made again) and ``failed`` (what each failed one
+            found).
+
+        Raises
+        ------
+        DaqError
+            Every acquisition failed; the message names the channel and the check.
+        """
+        fs = float(rig.fs)
+        prediction, local = (None, None) if model is None else self.predict(model, drive, last)
+        failed: list[list[str]] = []
+        for attempt in range(int(self.retries) + 1):
+            y = as_signal(rig.run(drive), "response", rig.n_outputs)
+            if y.shape[0] != drive.shape[0]:
+                return y, {"retries": attempt, "failed": failed}  # the caller refuses it
+            findings = self.inspect(
+                drive,
+                y,
+                fs,
+                prediction=prediction,
+                local=local,
+                full_scale=getattr(rig, "full_scale", None),
+            )
+            if not findings:
+                return y, {"retries": attempt, "failed": failed}
+            failed.append([str(f) for f in findings])
+        names = list(getattr(rig, "output_names", ()))
+        first = findings[0]
+        channel = (
+            f" ({names[first.channel]})"
+            if first.channel is not None and first.channel < len(names)
+            else ""
+        )
+        raise DaqError(
+            f"{what}'s measurement failed the gate {len(failed)} times, last: {first}{channel}"
+            + (f"; and {len(findings) - 1} more" if len(findings) > 1 else "")
+            + ". Check the rig's sensors and DAQ; the thresholds are dfid.MeasurementGate's"
+        )
+
+
+#: The gate :func:`dfid.replicate`, campaigns and identifications use unless told otherwise.
+DEFAULT_GATE = MeasurementGate()
