@@ -122,6 +122,61 @@ def test_mdf_is_what_asammdf_reads_and_writes(tmp_path, history):
     np.testing.assert_array_equal(got.data[:, 0], np.cos(t))
 
 
+def test_a_rich_mdf_file_of_asammdf_reads_through_the_link_check(tmp_path):
+    """Several groups, conversions, comments, attachments and a file history: the link walk
+    that refuses loops refuses none of these."""
+    asammdf = pytest.importorskip("asammdf")
+    t = np.arange(500) / 100.0
+    mdf = asammdf.MDF(version="4.10")
+    for k in range(3):
+        mdf.append(
+            [
+                asammdf.Signal(
+                    np.arange(500) * (k + 1),
+                    t,
+                    name=f"raw{k}",
+                    unit="count",
+                    comment=f"channel {k}",
+                    conversion={"a": 0.5, "b": 1.0},
+                ),
+                asammdf.Signal(np.sin(t + k), t, name=f"wave{k}", unit="m"),
+            ],
+            comment=f"group {k}",
+        )
+    mdf.attach(b"calibration sheet", file_name="cal.txt", comment="calibration")
+    path = tmp_path / "rich.mf4"
+    mdf.save(path, overwrite=True)
+    mdf.close()
+    got = io.read(path)
+    assert got.names == ("raw0", "wave0") and got.fs == pytest.approx(100.0)
+    np.testing.assert_allclose(got.data[:, 0], 0.5 * np.arange(500) + 1.0)
+
+
+@pytest.mark.parametrize("offset,told", [(24, "loop"), (32, "")])
+def test_an_mdf_block_linking_to_itself_is_refused_at_once(tmp_path, history, offset, told):
+    """The repro of the issue: a file-history block whose next link (offset 24) is itself
+    made asammdf read forever, its memory growing about 10 MB/s. A comment link to itself
+    (offset 32) is no list: asammdf reads it as a comment and the data as they are."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("asammdf")
+    path = tmp_path / "loop.mf4"
+    io.write(path, history)
+    raw = bytearray(path.read_bytes())
+    block = raw.find(b"##FH")
+    raw[block + offset : block + offset + 8] = block.to_bytes(8, "little")
+    path.write_bytes(bytes(raw))
+    code = (
+        f"from dfid import io\ntry:\n    print(io.read({str(path)!r}).data.shape)\n"
+        "except io.FileFormatError as e:\n    print(e)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    ).stdout
+    assert told in out and ("loop" in out or "(1001, 3)" in out)
+
+
 def test_netcdf_reads_rattlesnakes_stream_layout_and_writes_it(tmp_path, history):
     legacy = pytest.importorskip("h5netcdf.legacyapi")
     theirs = tmp_path / "stream.nc"

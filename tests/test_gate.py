@@ -223,3 +223,39 @@ def test_a_campaign_on_a_silent_rig_fails_before_identifying_from_nothing(tmp_pa
     assert not (tmp_path / "c-session").exists()
     (tmp_path / "c.toml").write_text(CAMPAIGN + "[gate]\ncheck = false\n")
     assert cli.main(["replicate", str(tmp_path / "c.toml"), "-q"]) != 0  # the model is zero
+
+
+FAULTY_RIG = """
+from dfid import benches, faults
+
+
+def make():
+    return faults.FaultyRig(benches.linear().with_noise(40.0, seed=1), "dropout", faulty=0.4,
+                            seed=5)
+"""
+
+
+def test_a_campaign_records_and_reports_what_the_gate_measured_again(tmp_path):
+    from dfid import io
+    from dfid.session import Session
+
+    (tmp_path / "faultyrig.py").write_text(FAULTY_RIG)
+    rig = benches.linear()
+    io.write(
+        tmp_path / "drive.npz", io.TimeHistory(benches.spring_identification_drive(6.0), rig.fs)
+    )
+    io.write(tmp_path / "target.npz", io.TimeHistory(benches.service_target(rig)[:6000], rig.fs))
+    (tmp_path / "c.toml").write_text(
+        CAMPAIGN.replace("silentrig", "faultyrig").replace("iterations = 3", "iterations = 6")
+        + "[gate]\nretries = 4\n"
+    )
+    assert cli.main(["replicate", str(tmp_path / "c.toml"), "-q"]) == 0
+    session = Session.open(tmp_path / "c-session")
+    again = [r for r in session.runs if r.get("gate")]
+    assert again and all("dropout" in r["gate"]["failed"][0][0] for r in again)
+    for r in range(len(session.runs)):
+        run = session.load_run(r)
+        assert DEFAULT_GATE.inspect(run["drive"], run["response"], rig.fs) == []
+    assert cli.main(["report", str(session.path)]) == 0
+    summary = (session.path / "report" / "summary.md").read_text()
+    assert "measured again after failing the measurement gate" in summary

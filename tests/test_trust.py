@@ -293,3 +293,49 @@ def test_a_resume_that_waited_for_the_lock_plays_within_the_limits_set_meanwhile
     rig.run = lambda u: played.append(float(u.max())) or real(u)
     result = sessions.run(fresh, rig, config.method(fresh.model()), iterations=8, limits=None)
     assert result.clipped and len(played) == 4 and max(played) <= peak
+
+
+def test_export_refuses_a_run_file_changed_after_it_was_measured(tmp_path, capsys):
+    """A run file multiplied by 100, its SHA-256 updated in the manifest, with no limits to
+    catch it (it was exported, peak 789,720 instead of 7,897)."""
+    folder = campaign(tmp_path, 3)
+    best = Session.open(folder).exportable_run()
+    name = folder / "runs" / f"run-{best:04d}.npz"
+    for scaled in ("drive", "both"):
+        with np.load(name) as z:
+            run = {k: z[k] for k in z.files}
+        original = {k: v.copy() for k, v in run.items()}
+        run["drive"] = run["drive"] * 100
+        if scaled == "both":
+            run["response"] = run["response"] * 100
+        np.savez(name, **run)
+        digest = sessions._sha256(name)
+        edit_manifest(folder, lambda m, d=digest: m["runs"][best].update(sha256=d))
+        capsys.readouterr()
+        assert cli.main(["export", str(folder)]) == 2
+        assert "changed after it was measured" in capsys.readouterr().err
+        assert not (folder / "drive.drv").exists()
+        np.savez(name, **original)
+        digest = sessions._sha256(name)
+        edit_manifest(folder, lambda m, d=digest: m["runs"][best].update(sha256=d))
+    assert cli.main(["export", str(folder)]) == 0
+
+
+def test_export_refuses_a_run_that_did_not_replicate_unless_forced(tmp_path, capsys):
+    from dfid import io
+
+    folder = campaign(tmp_path, 2)
+    session = Session.open(folder)
+    assert session.verify_run(1) < -10  # a run that replicated: exported as it is
+    # A target a hundred times beyond the actuator's ±20 kN: the best run stays near 0 dB.
+    far = tmp_path / "far"
+    far.mkdir()
+    target = session.target()
+    io.write(far / "target.npz", io.TimeHistory(100 * target.data, target.fs))
+    text = BASE.replace("service = true", 'file = "target.npz"').format(iterations=2)
+    (far / "camp.toml").write_text(text + "[limits]\nmin = -20000.0\nmax = 20000.0\n")
+    assert cli.main(["replicate", str(far / "camp.toml"), "-q"]) == 0
+    capsys.readouterr()
+    assert cli.main(["export", str(far / "camp-session")]) == 2
+    assert "did not replicate the target" in capsys.readouterr().err
+    assert cli.main(["export", str(far / "camp-session"), "--force"]) == 0

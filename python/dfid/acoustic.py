@@ -24,6 +24,7 @@ from . import ident
 from ._arrays import as_signal, positive_float, positive_int
 from .alignment import align
 from .exceptions import ParameterError
+from .gate import DEFAULT_GATE, MeasurementGate
 from .limits import DriveLimits
 from .metrics import nee_db, spectral_nee_db
 from .models import FirModel, Frf
@@ -173,6 +174,7 @@ def identify_paths(
     safety: float = 0.005,
     ridge: float = 1e-6,
     nperseg: int = 2048,
+    gate: MeasurementGate | None = DEFAULT_GATE,
 ) -> PathIdentification:
     """Identify every speaker-to-microphone path, one speaker at a time (thesis D.1).
 
@@ -212,6 +214,8 @@ def identify_paths(
         above ``f1`` unexcited, which makes the exact normal equations singular.
     nperseg : int
         Welch segment length of the H1 check.
+    gate : MeasurementGate, optional
+        The checks the recording passes (:class:`dfid.MeasurementGate`; None: none).
 
     Returns
     -------
@@ -243,7 +247,10 @@ def identify_paths(
         blocks.append(slice(i * block, (i + 1) * block))
     if limits is not None:
         limits.check(drive, fs)
-    response = as_signal(rig.run(drive), "response", n)
+    if gate is None:
+        response = as_signal(rig.run(drive), "response", n)
+    else:
+        response, _ = gate.acquire(rig, drive, what="the path identification")
     h = np.zeros((n, m, taps))
     fit_nee = np.zeros((n, m))
     frfs = []

@@ -182,6 +182,11 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The worst NEE (dB) above which a run did not replicate its target: ``dfid export``
+#: refuses its drive unless told ``--force``.
+EXPORT_NEE_DB = -10.0
+
+
 def _export(args: argparse.Namespace) -> int:
     from . import io
     from .exceptions import DriveLimitError
@@ -190,6 +195,15 @@ def _export(args: argparse.Namespace) -> int:
     session = Session.open(args.session)
     run = session.exportable_run() if args.run is None else args.run
     drive = session.drive(run)
+    worst = session.verify_run(run)
+    if worst > EXPORT_NEE_DB and not args.force:
+        from .exceptions import SessionError
+
+        raise SessionError(
+            f"run {run} did not replicate the target (worst NEE {worst:.1f} dB, above "
+            f"{EXPORT_NEE_DB:g} dB): its drive was not exported. Pass --force to export it "
+            "all the same"
+        )
     for limits in session.limits():  # nothing over the rig's limits leaves dfid either
         broken = limits.violations(drive.data, drive.fs)
         if broken:
@@ -311,6 +325,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     exp.add_argument("--out", help="file (default: SESSION/drive.<ext>)")
     exp.add_argument("--run", type=int, help="which run (default: the last accepted after run 0)")
+    exp.add_argument(
+        "--force",
+        action="store_true",
+        help=f"export a run whose worst NEE is above {EXPORT_NEE_DB:g} dB (it did not replicate)",
+    )
     exp.set_defaults(func=_export)
 
     args = parser.parse_args(argv)

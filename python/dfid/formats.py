@@ -287,6 +287,69 @@ def write_mdf(path: str | os.PathLike, history: TimeHistory) -> None:
         mdf.close()
 
 
+#: An MDF4 block's header: its id (``##XX``), length and link count.
+_MDF4_HEADER = struct.Struct("<4s4xQQ")
+
+
+def _check_mdf4_links(path: str | os.PathLike) -> None:
+    """Refuse an MDF4 file whose block links point outside it, or whose linked lists go
+    round in a loop, before asammdf follows them (a file-history list whose next block was
+    itself made it read forever, its memory growing).
+
+    Every block reachable from the header block is read once. A block's first link is its
+    list's next block (or its first child, which starts a chain that ends all the same):
+    following first links must never come back. MDF 3 files (no ``##`` blocks) are left to
+    asammdf.
+    """
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+        if len(head) < 64 or not head.startswith(b"MDF") or head[8:9] != b"4":
+            return
+        size = os.fstat(fh.fileno()).st_size
+
+        def links(address: int) -> tuple[int, ...]:
+            fh.seek(address)
+            raw = fh.read(_MDF4_HEADER.size)
+            if len(raw) < _MDF4_HEADER.size or not raw.startswith(b"##"):
+                raise FileFormatError(f"{path}: no MDF4 block at byte {address}")
+            _, length, count = _MDF4_HEADER.unpack(raw)
+            if length < 24 + 8 * count or address + length > size:
+                raise FileFormatError(f"{path}: the block at byte {address} overruns the file")
+            found = struct.unpack(f"<{count}Q", fh.read(8 * count))
+            for link in found:
+                if link and not 64 <= link < size:
+                    raise FileFormatError(
+                        f"{path}: the block at byte {address} links to byte {link}, "
+                        "outside the file"
+                    )
+            return found
+
+        first: dict[int, int] = {}
+        todo = [64]
+        while todo:
+            address = todo.pop()
+            if address in first:
+                continue
+            found = links(address)
+            first[address] = found[0] if found else 0
+            todo += [link for link in found if link and link not in first]
+    # Each block has at most one first link: a chain that comes back is a loop.
+    ends: set[int] = {0}
+    for start in first:
+        chain: list[int] = []
+        seen: set[int] = set()
+        at = start
+        while at not in ends:
+            if at in seen:
+                raise FileFormatError(
+                    f"{path}: the blocks' links go round in a loop through byte {at}"
+                )
+            seen.add(at)
+            chain.append(at)
+            at = first[at]
+        ends.update(chain)
+
+
 @format_errors
 def read_mdf(path: str | os.PathLike, *, group: int | None = None) -> TimeHistory:
     """The channels of one MDF data group (the first with samples unless ``group``),
@@ -302,6 +365,7 @@ def read_mdf(path: str | os.PathLike, *, group: int | None = None) -> TimeHistor
     TimeHistory
     """
     asammdf = _library("asammdf", "asammdf")
+    _check_mdf4_links(path)
     try:
         mdf = asammdf.MDF(str(path))
     except Exception as exc:

@@ -25,9 +25,17 @@ if TYPE_CHECKING:
 
 __all__ = ["DEFAULT_GATE", "Finding", "MeasurementGate", "gains_of", "lag_of", "shift_of"]
 
-#: A stretch is expected to move when the reference's steps (the model's prediction's, or
-#: the drive's) average at least this fraction of their average over the record there.
+#: A stretch is expected to move when the prediction's steps average at least this fraction
+#: of their average over the record there.
 QUIET = 0.01
+
+#: A flat end of the record shorter than this (s) is a latency that grew, not a dropout
+#: (the alignment's and the shift's window).
+LATE = 0.1
+
+#: Without a model, when the drive's do: a response lags its drive, so the silence after a
+#: drive's pause (a loopback's exact zeros) runs on into its next burst by the latency.
+DRIVE_QUIET = 0.5
 
 
 @dataclass(frozen=True)
@@ -234,15 +242,18 @@ class MeasurementGate:
       while the reference moves.
     - **dropout**: at least ``dropout`` seconds of one repeated value (exact zeros from a
       sound card, a held sample from a DAQ) where the reference moves (its steps there
-      average at least 1 % of their average over the record); a flat start shorter than
-      half the record is the rig's latency or rest, not a dropout.
+      average at least 1 % of their average over the record, 50 % for a drive, which the
+      response lags); a flat start shorter than half the record, or end shorter than 0.1 s,
+      is the rig's latency or rest, not a dropout. Without a model, a rig of several inputs
+      is checked only for dead channels: which input reaches which output is not known.
     - **full-scale**: two samples in a row at the converter's full scale (``full_scale``,
       default the rig's ``full_scale`` attribute), a clipped or railed converter.
     - **latency**: the measurement is shifted from the prediction from the last run
       (:func:`shift_of`) by more than ``lag`` seconds (at least one sample): a DAQ's
       latency jumped.
     - **gain**: its least-squares gain on that prediction (:func:`gains_of`) is off by
-      more than ``gain_db``: a sensor's sensitivity or a DAQ range changed.
+      more than ``gain_db``, and its gain on the model's own prediction is off the same way
+      by more than half of it: a sensor's sensitivity or a DAQ range changed.
 
     Parameters
     ----------
@@ -347,12 +358,16 @@ class MeasurementGate:
         # or without a model the drive's (a held drive holds a static rig's response too).
         if prediction is not None:
             motion = np.abs(np.diff(np.asarray(prediction, dtype=float), axis=0))
-            what = "the model predicts it moves"
+            what, quiet = "the model predicts it moves", QUIET
         else:
             steps = np.abs(np.diff(np.asarray(drive, dtype=float), axis=0)).max(axis=1)
             motion = np.repeat(steps[:, None], c, axis=1)
-            what = "the drive moves"
+            what, quiet = "the drive moves", DRIVE_QUIET
         typical = motion.mean(axis=0) if k > 1 else np.zeros(c)
+        if prediction is None and drive.shape[1] > 1:
+            # Which inputs reach which output is not known without a model: an output the
+            # moving input does not reach may be still (a loopback's silence).
+            typical = np.where(np.all(y == y[:1], axis=0), typical, 0.0)
         shortest = max(4, int(round(self.dropout * fs)))
         found = []
         for ch in range(c):
@@ -366,7 +381,9 @@ class MeasurementGate:
                 # Equal neighbours a..b-1: samples a..b hold one value, steps a..b-1 are 0.
                 if a == 0 and b < k // 2:
                     continue  # the rig's latency, or its rest before the response arrives
-                if motion[a:b, ch].mean() >= QUIET * typical[ch]:
+                if b == k - 1 and b - a < LATE * fs:
+                    continue  # a record cut short by a latency longer than the model's
+                if motion[a:b, ch].mean() >= quiet * typical[ch]:
                     found.append(
                         Finding(
                             ch,
@@ -411,7 +428,15 @@ class MeasurementGate:
         bound = 10 ** (self.gain_db / 20)
         gains = gains_of(y, local, 1 - 1 / bound)
         low, high = 1 / bound - share, bound + share
-        for ch in np.flatnonzero(np.isfinite(gains) & ((gains < low) | (gains > high))):
+        # A sensor's gain moves the record against the model's own prediction too, the same
+        # way; a change the model cannot see (a drive's content outside the band it was
+        # identified in, which the rig plays all the same) moves only the first.
+        own = gains_of(y, clean, 1 - 1 / bound)
+        half = 10 ** (self.gain_db / 40)
+        agrees = np.where(gains > 1, own > half, own < 1 / half)
+        for ch in np.flatnonzero(
+            np.isfinite(gains) & ((gains < low) | (gains > high)) & np.isfinite(own) & agrees
+        ):
             told = f"{20 * np.log10(gains[ch]):+.1f} dB" if gains[ch] > 0 else "sign-flipped"
             found.append(
                 Finding(

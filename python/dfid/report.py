@@ -118,6 +118,12 @@ def write(session: Session, out: str | Path) -> list[Path]:
         clip_note = (
             f" Runs clipped to the drive limits: {', '.join(map(str, clipped))}." if clipped else ""
         )
+        again = [r for r in runs if r.get("gate")]
+        if again:
+            told = ", ".join(
+                f"{r['run']} ({r['gate']['retries']}x: {r['gate']['failed'][0][0]})" for r in again
+            )
+            clip_note += f" Runs measured again after failing the measurement gate: {told}."
         for kind, label in (("warnings", "over a response warning level"), ("aborts", "aborted")):
             flagged = [
                 str(r["run"]) for r in runs if any(ev[kind] for ev in r.get("response_events", []))

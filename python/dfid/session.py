@@ -482,6 +482,47 @@ class Session:
             run["error"] = self.target().data - run["response"]
         return run
 
+    def verify_run(self, index: int) -> float:
+        """Check that run ``index``'s file is what was measured, and return its worst NEE
+        (dB, recomputed from the file).
+
+        A run file (and its checksum in the manifest) can be edited: its response must
+        give the NEE the manifest recorded when it was measured, and its drive must be one
+        the model relates to that response (their least-squares gain through the model
+        within ±20 dB; no model of a real rig misses by 10×).
+
+        Parameters
+        ----------
+        index : int
+
+        Raises
+        ------
+        SessionError
+            The file disagrees with its record, or its drive with its response.
+        """
+        from .gate import gains_of
+        from .metrics import nee_db
+
+        run = self.load_run(index, error=False)
+        recorded = np.asarray(self.runs[index]["metrics"]["nee_db"], dtype=float)
+        target = self.target().data
+        scored = run["response"] / float(self.runs[index].get("level", 1.0))  # as recorded
+        now = nee_db(target - scored, target)
+        if recorded.shape != now.shape or not np.allclose(now, recorded, atol=0.01):
+            raise SessionError(
+                f"{self.path}: run {index}'s file gives an NEE of {np.round(now, 2)} dB, its "
+                f"record {np.round(recorded, 2)}: the file was changed after it was measured"
+            )
+        if np.any(run["drive"]):
+            gains = gains_of(run["response"], self.model().simulate(run["drive"]), 1.0)
+            known = gains[np.isfinite(gains)]
+            if known.size and np.any((known < 0.1) | (known > 10.0)):
+                raise SessionError(
+                    f"{self.path}: run {index}'s drive is {np.round(known, 3)} times what its "
+                    "response says through the model: the file was changed after it was measured"
+                )
+        return float(now.max())
+
     def best_run(self) -> int:
         """The index of the last accepted run (the drive a rig should play)."""
         accepted = [r["run"] for r in self.runs if r["accepted"]]

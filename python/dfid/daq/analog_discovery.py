@@ -78,6 +78,7 @@ class AnalogDiscoveryRig:
         self.scope = _channels(scope, "scope")
         self.amplitude = positive_float(amplitude, "amplitude")
         self.scope_range = positive_float(scope_range, "scope_range")
+        self.full_scale = self.scope_range  # the measurement gate's: railed at the range
         self.limits = DriveLimits(min=-3.5, max=3.5) if limits is None else limits
         self.serial_number = serial_number
         self._dwf = load_driver("dwfpy", _HINT) if backend is None else backend

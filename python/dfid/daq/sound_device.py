@@ -103,6 +103,7 @@ class SoundDeviceRig:
         self.mics = _channels(mics, "mics")
         self.device = device
         self.limits = DriveLimits(min=-0.9, max=0.9) if limits is None else limits
+        self.full_scale = 1.0  # the measurement gate's: a record at ±1 has railed
         self.latency = latency
         if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
             raise ParameterError(f"retries must be a whole number ≥ 0, got {retries!r}")
