@@ -16,6 +16,10 @@ from pathlib import Path
 #: returns garbage, NaN included, on a resampled input stream).
 RATE = 16_000
 
+#: Further null sinks, at the rates a desk's server runs at (PulseAudio's default is 48 kHz):
+#: :func:`use` makes one the default.
+SINK_RATES = (48_000, 44_100)
+
 MISSING = (
     "the real-audio tests need PulseAudio and PortAudio: apt-get install pulseaudio "
     "libportaudio2 libasound2-plugins (make system-deps), and pip install sounddevice"
@@ -51,6 +55,11 @@ def server(folder: Path) -> Iterator[dict[str, str]]:
             "--log-target=stderr",
             "--load=module-native-protocol-unix",
             f"--load=module-null-sink sink_name=dfid rate={RATE} format=float32le channels=2",
+            *(
+                f"--load=module-null-sink sink_name=dfid{rate} rate={rate} format=float32le "
+                "channels=2"
+                for rate in SINK_RATES
+            ),
         ],
         env=full,
         stdout=log,
@@ -88,3 +97,12 @@ def server(folder: Path) -> Iterator[dict[str, str]]:
             proc.kill()
             proc.wait()
         log.close()
+
+
+def use(rate: int | None, env: dict[str, str]) -> None:
+    """Make the null sink at ``rate`` (one of :data:`SINK_RATES`; None: the one at
+    :data:`RATE`) and its monitor the server's defaults: the next stream opened plays there."""
+    sink = "dfid" if rate is None else f"dfid{rate}"
+    full = {**os.environ, **env}
+    for command in (["set-default-sink", sink], ["set-default-source", f"{sink}.monitor"]):
+        subprocess.run(["pactl", *command], env=full, check=True, capture_output=True)

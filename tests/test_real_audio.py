@@ -8,7 +8,7 @@ import pytest
 import scipy.signal
 from audio_server import RATE
 
-from dfid import acoustic, methods, signals
+from dfid import ParameterError, acoustic, methods, signals
 from dfid.daq import SoundDeviceRig
 
 
@@ -75,3 +75,76 @@ def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_ser
     # Measured here: -38 to -154 dB after one to three updates, depending on how well each
     # acquisition aligns to the model (the loaded CI machine gave the -38).
     assert spectral[1:].max(axis=1).min() <= -30.0
+
+
+@pytest.fixture
+def busy():
+    """Both cores kept busy beside the test, as a lab PC running other work is."""
+    import subprocess
+    import sys
+
+    spin = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                "import time\nt = time.time()\nwhile time.time() - t < 300: pass",
+            ]
+        )
+        for _ in range(2)
+    ]
+    yield
+    for p in spin:
+        p.kill()
+        p.wait()
+
+
+def _aligned_correlation(y: np.ndarray, x: np.ndarray) -> float:
+    c = scipy.signal.correlate(y[:, 0], x[:, 0], mode="full", method="fft")
+    lag = int(np.argmax(c)) - (len(x) - 1)
+    a, b = y[max(lag, 0) :, 0], x[: len(x) - max(lag, 0), 0]
+    return float(np.dot(a, b) / np.sqrt(np.dot(a, a) * np.dot(b, b)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "sink,rate",
+    [(48_000, 48_000.0), (44_100, 44_100.0), (None, 12_000.0)],
+    ids=["48k", "44.1k", "12k-on-a-16k-sink"],
+)
+def test_no_silent_bad_record_on_a_busy_machine(pulse_server, busy, sink, rate):
+    """At the server's usual rates and at one it must resample, with both cores busy:
+    every acquisition through the gate is what was played (aligned correlation ≥ 0.99) or
+    refused with DaqError; none comes back as silence or garbage, and a rate the server
+    would resample is refused when the rig is made.
+
+    Measured here (10 a rate): all of 20 at ≥ 0.9998 standalone; under pytest, 1 to 2 of 20 at 0.9958
+    to 0.9988 (the first after the sink was switched, or one mid-run), which the gate
+    without a model cannot tell from a good one (see the issue's note)."""
+    import audio_server
+
+    from dfid import DaqError
+    from dfid.gate import DEFAULT_GATE
+
+    audio_server.use(sink, pulse_server)
+    try:
+        if sink is None:  # the server resamples 12 kHz onto its 16 kHz sink: refused
+            with pytest.raises(ParameterError, match="plays at 16000 Hz: fs=12000"):
+                SoundDeviceRig(rate, device="pulse")
+            return
+        rig = SoundDeviceRig(rate, device="pulse", retries=3)
+        x = signals.taper(
+            0.3 * np.sin(2 * np.pi * 440.0 * np.arange(int(rate) // 2) / rate)[:, None], rate, 0.05
+        )
+        outcomes = []
+        for _ in range(6):
+            try:
+                y, _ = DEFAULT_GATE.acquire(rig, x)
+            except DaqError as exc:
+                outcomes.append(f"refused: {exc}")
+                continue
+            outcomes.append(round(_aligned_correlation(y, x), 6))
+        print(f"{rate:g} Hz on the {sink or audio_server.RATE} Hz sink: {outcomes}")
+        assert all(isinstance(o, str) or o >= 0.99 for o in outcomes), outcomes
+    finally:
+        audio_server.use(None, pulse_server)

@@ -38,6 +38,40 @@ def _xrun(status) -> bool:
     )
 
 
+def pulse_rate() -> float | None:
+    """The rate (Hz) of the PulseAudio server's default sink, from ``pactl``; None where no
+    server answers (or ``pactl`` is missing)."""
+    import shutil
+    import subprocess
+
+    if shutil.which("pactl") is None:
+        return None
+    try:
+        info = subprocess.run(["pactl", "info"], capture_output=True, text=True, timeout=5)
+        sinks = subprocess.run(
+            ["pactl", "list", "short", "sinks"], capture_output=True, text=True, timeout=5
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    if info.returncode or sinks.returncode:
+        return None
+    default = next(
+        (
+            line.split(":", 1)[1].strip()
+            for line in info.stdout.splitlines()
+            if line.startswith("Default Sink:")
+        ),
+        None,
+    )
+    for line in sinks.stdout.splitlines():
+        fields = line.split("\t")
+        if len(fields) >= 4 and fields[1] == default:
+            for word in fields[3].split():
+                if word.endswith("Hz") and word[:-2].isdigit():
+                    return float(word[:-2])
+    return None
+
+
 def _channels(given: Sequence[int], name: str) -> tuple[int, ...]:
     chans = tuple(int(c) for c in given)
     if not chans or len(set(chans)) != len(chans) or min(chans) < 1:
@@ -58,7 +92,9 @@ class SoundDeviceRig:
     Parameters
     ----------
     fs : float
-        Sample rate (Hz); the card must support it.
+        Sample rate (Hz); the card must support it. Through a PulseAudio server (the
+        default device, or ``"pulse"``), it must be the server's own rate, which is asked of
+        ``pactl``: a rate the server resamples is refused here.
     speakers : sequence of int
         Output channel numbers (from 1) that the drive's columns go to.
     mics : sequence of int
@@ -114,6 +150,14 @@ class SoundDeviceRig:
         self.preroll = float(preroll)
         self.last_retries = 0
         self._sd = load_driver("sounddevice", _HINT) if backend is None else backend
+        if backend is None and device in (None, "pulse", "default"):
+            server = pulse_rate()
+            if server is not None and server != self.fs:
+                raise ParameterError(
+                    f"the PulseAudio server plays at {server:g} Hz: fs={self.fs:g} would be "
+                    f"resampled, which PulseAudio's ALSA plugin does wrongly (records off by a "
+                    f"percent, or silent). Use fs={server:g}, or set the server's rate"
+                )
         self.n_inputs = len(self.speakers)
         self.n_outputs = len(self.mics)
         self.input_names = tuple(f"out {c}" for c in self.speakers)
@@ -144,21 +188,26 @@ class SoundDeviceRig:
         DriveLimitError
             The drive exceeds ``limits``; nothing was played.
         DaqError
-            PortAudio failed, or a buffer over- or underran (the record has a gap) in every
-            one of ``1 + retries`` acquisitions.
+            PortAudio failed, or in every one of ``1 + retries`` acquisitions a buffer over-
+            or underran (the record has a gap), the record held values that are not numbers,
+            or every input was silent while the drive played.
         """
         u = checked_drive(drive, self.n_inputs, self.limits, self.fs)
         data = u.astype(np.float32)
         self.last_retries = 0
         while True:
             y, gaps = self._acquire(data)
+            if not gaps and np.any(data) and not np.any(y):
+                # PulseAudio under load hands over silence for a whole stream, flagged as
+                # nothing: a drive played is never measured as all zeros.
+                gaps = ["silence on every input while the drive played"]
             if not gaps:
                 return y.astype(np.float64)
             if self.last_retries == self.retries:
                 raise DaqError(
                     f"the stream dropped samples in all {self.retries + 1} acquisitions "
                     f"(last: {'; '.join(gaps[:3])}); the record would have a gap: close other "
-                    "audio programs or raise latency"
+                    "audio programs, raise latency, or play at the server's own rate"
                 )
             self.last_retries += 1
 
