@@ -118,9 +118,9 @@ def test_no_silent_bad_record_on_a_busy_machine(pulse_server, busy, sink, rate):
     refused with DaqError; none comes back as silence or garbage, and a rate the server
     would resample is refused when the rig is made.
 
-    Measured here (10 a rate): all of 20 at ≥ 0.9998 standalone; under pytest, 1 to 2 of 20 at 0.9958
-    to 0.9988 (the first after the sink was switched, or one mid-run), which the gate
-    without a model cannot tell from a good one (see the issue's note)."""
+    Measured here (10 a rate): all of 20 at ≥ 0.9998 standalone; under pytest, 1 to 2 of
+    20 at 0.9958 to 0.9988 (the first after the sink was switched, or one mid-run), which
+    the gate without a model cannot tell from a good one (see the issue's note)."""
     import audio_server
 
     from dfid import DaqError
