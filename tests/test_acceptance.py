@@ -184,3 +184,30 @@ def test_framed_sums_equal_the_direct_sums(k, frame, overlap):
     starts, n = metrics._frames(k, 1000.0, frame, overlap)
     direct = np.array([x[s : s + n].sum(axis=0) for s in starts])
     np.testing.assert_allclose(metrics._framed_sums(x, starts, n), direct, rtol=1e-10, atol=1e-10)
+
+
+def test_frames_at_rest_do_not_decide_the_global_rms_error():
+    """The demo's -89 dB NEE replication reported 3.68 dB: its worst frame was the last,
+    where the target's RMS is 0.008 % of its overall RMS. Frames holding the last 0.1 % of
+    the target's squared level are left out."""
+    fs = 1000.0
+    t = np.arange(20_000) / fs
+    d = (np.sin(2 * np.pi * 3 * t) * np.where(t < 18.0, 1.0, 1e-4))[:, None]
+    y = d + 1e-4 * np.sin(2 * np.pi * 50 * t)[:, None]  # right where it moves, noise at rest
+    g = metrics.global_rms_error(y, d, fs)
+    assert np.abs(g.db).max() > 3  # a frame at rest, a ratio of two noise levels
+    assert not g.held[-1] and g.held[: int(0.8 * g.held.size)].all()
+    assert g.worst < 0.01
+    assert metrics.Criterion(global_rms_db=1.0).met(y, d, fs)
+    assert g.span is not None and g.span[1] < 18.5
+
+
+def test_held_is_the_fewest_loudest_entries_holding_the_share():
+    g = metrics.GlobalError(
+        np.arange(5.0),
+        np.array([1.0, 9.0, 2.0, 0.5, 3.0]),
+        np.array([0.5, 0.0004, 0.3, 0.1996, 0.0]),
+    )
+    np.testing.assert_array_equal(g.held, [True, False, True, True, False])
+    assert g.worst == 2.0
+    assert metrics.GlobalError(np.arange(2.0), np.array([1.0, -4.0])).worst == 4.0

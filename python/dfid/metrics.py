@@ -460,6 +460,12 @@ def default_srs_freqs(fs: float) -> np.ndarray:
     return fs / 500 * 2.0 ** (np.arange(n) / 6)
 
 
+#: The share of the target's squared level the frames (or lines) a global error is judged
+#: on hold: the quietest frames and emptiest lines that hold the last 0.1 % are left out, so
+#: a frame at rest (a ratio of two noise levels) cannot decide it.
+HELD = 0.999
+
+
 @dataclass(frozen=True)
 class GlobalError:
     """A global error (MIL-STD-810H Method 527.2 Annex C): one dB value per frame or line,
@@ -473,16 +479,43 @@ class GlobalError:
         ``Σ_c w_c E_c`` with ``w_c = L_c² / Σ_j L_j²`` (``L`` the target's level: frame RMS,
         ASD or SRS) and ``E_c`` the channel's dB error (``20 log10`` of an amplitude ratio,
         ``10 log10`` of a PSD ratio). NaN where the target is silent on every channel.
+    weight : ndarray, shape (n,), optional
+        The target's squared level in each frame or line, summed over the channels (None:
+        all alike).
     """
 
     at: np.ndarray
     db: np.ndarray
+    weight: np.ndarray | None = None
+
+    @property
+    def held(self) -> np.ndarray:
+        """Which frames or lines are judged, ``(n,)`` bool: the fewest, loudest ones that
+        hold :data:`HELD` of the target's squared level."""
+        if self.weight is None:
+            return np.isfinite(self.db)
+        w = np.where(np.isfinite(self.db), np.asarray(self.weight, dtype=float), 0.0)
+        total = w.sum()
+        if not total > 0:
+            return np.zeros(w.shape, bool)
+        order = np.argsort(-w, kind="stable")
+        count = int(np.searchsorted(np.cumsum(w[order]) / total, HELD)) + 1
+        out = np.zeros(w.shape, bool)
+        out[order[:count]] = True
+        return out & (w > 0)
+
+    @property
+    def span(self) -> tuple[float, float] | None:
+        """The first and last ``at`` judged (s or Hz), for a report to state."""
+        held = self.held
+        return (float(self.at[held].min()), float(self.at[held].max())) if held.any() else None
 
     @property
     def worst(self) -> float:
-        """The largest ``|db|`` (dB): what a tolerance of ± dB is checked against."""
-        finite = self.db[np.isfinite(self.db)]
-        return float(np.max(np.abs(finite))) if finite.size else float("nan")
+        """The largest ``|db|`` over the frames or lines judged (:attr:`held`), in dB: what a
+        tolerance of ± dB is checked against."""
+        judged = self.db[self.held]
+        return float(np.max(np.abs(judged))) if judged.size else float("nan")
 
 
 def _weighted_db(level_y: np.ndarray, level_d: np.ndarray, power: bool) -> np.ndarray:
@@ -494,6 +527,13 @@ def _weighted_db(level_y: np.ndarray, level_d: np.ndarray, power: bool) -> np.nd
         e = (10.0 if power else 20.0) * np.log10(level_y / level_d)
         terms = np.where(w > 0, w * e, 0.0)
         return np.where(total[:, 0] > 0, terms.sum(axis=1), np.nan)
+
+
+def _global(at: np.ndarray, level_y: np.ndarray, level_d: np.ndarray, power: bool) -> GlobalError:
+    """:class:`GlobalError` of levels ``(n, channels)``, weighted by the target's squared
+    level (a PSD is one already)."""
+    weight = (level_d if power else level_d**2).sum(axis=1)
+    return GlobalError(at, _weighted_db(level_y, level_d, power), weight)
 
 
 def global_rms_error(
@@ -521,10 +561,7 @@ def global_rms_error(
     """
     y, d = _pair(response, target)
     starts, n = _frames(d.shape[0], fs, frame, overlap)
-    return GlobalError(
-        (starts + n / 2) / fs,
-        _weighted_db(_frame_rms(y, starts, n), _frame_rms(d, starts, n), power=False),
-    )
+    return _global((starts + n / 2) / fs, _frame_rms(y, starts, n), _frame_rms(d, starts, n), False)
 
 
 def global_asd_error(
@@ -555,7 +592,7 @@ def global_asd_error(
     """
     f, syy, sdd = _welch_pair(response, target, fs, nperseg)
     keep = _band(f, band)
-    return GlobalError(f[keep], _weighted_db(syy[keep], sdd[keep], power=True))
+    return _global(f[keep], syy[keep], sdd[keep], True)
 
 
 def global_srs_error(
@@ -586,7 +623,7 @@ def global_srs_error(
     """
     y, d = _pair(response, target)
     f = default_srs_freqs(fs) if freqs is None else np.asarray(freqs, dtype=np.float64)
-    return GlobalError(f, _weighted_db(srs(y, fs, f, q=q), srs(d, fs, f, q=q), power=False))
+    return _global(f, srs(y, fs, f, q=q), srs(d, fs, f, q=q), False)
 
 
 @dataclass(frozen=True)
@@ -808,7 +845,8 @@ class TargetMetrics:
 
     def acceptance(self, response: object) -> dict[str, float]:
         """The global errors of MIL-STD-810H Method 527.2 Annex C against this target, each
-        as its worst ``|dB|``: ``global_rms_db`` (frames of ``frame`` s, 50 % overlap),
+        as its worst ``|dB|`` over the frames or lines that hold 99.9 % of the target
+        (:attr:`GlobalError.held`): ``global_rms_db`` (frames of ``frame`` s, 50 % overlap),
         ``global_asd_db`` (the Welch lines, within ``band``) and ``global_srs_db``
         (maximax, Q = 10, :func:`default_srs_freqs`).
 
@@ -873,19 +911,15 @@ class TargetMetrics:
     def _acceptance(self, y: np.ndarray, syy: np.ndarray, rows: np.ndarray) -> dict[str, float]:
         keep = _band(self.freqs, self.band)
         return {
-            "global_rms_db": GlobalError(
-                self.frames[0], _weighted_db(_frame_rms(y, *self.frames), self.frame_rms, False)
+            "global_rms_db": _global(
+                self.frames[0], _frame_rms(y, *self.frames), self.frame_rms, False
             ).worst,
-            "global_asd_db": GlobalError(
-                self.freqs[keep], _weighted_db(syy[keep], self.psd[keep], power=True)
-            ).worst,
-            "global_srs_db": GlobalError(
+            "global_asd_db": _global(self.freqs[keep], syy[keep], self.psd[keep], True).worst,
+            "global_srs_db": _global(
                 self.srs_freqs,
-                _weighted_db(
-                    _srs_of_rows(rows, self.fs, self.srs_freqs, 10.0, "maximax"),
-                    self.srs,
-                    power=False,
-                ),
+                _srs_of_rows(rows, self.fs, self.srs_freqs, 10.0, "maximax"),
+                self.srs,
+                False,
             ).worst,
         }
 

@@ -39,12 +39,14 @@ def _acceptance(run: dict) -> list[str]:
         return []
     rows = (
         ("global_rms_db", "global RMS error, 1 s frames"),
-        ("global_asd_db", "global ASD error, every Welch line"),
+        ("global_asd_db", "global ASD error, Welch lines"),
         ("global_srs_db", "global SRS error, maximax, Q = 10"),
     )
     return [
         "Global errors (MIL-STD-810H Method 527.2 Annex C: each channel's dB error weighted "
-        "by its share of the target's level), worst |dB|:",
+        "by its share of the target's level), worst |dB| over the frames, lines and "
+        "frequencies that hold 99.9 % of the target's squared level (the quietest, which "
+        "hold the last 0.1 %, are left out):",
         "",
         *(f"- {label}: {_float(values[key]):.2f} dB" for key, label in rows),
         "",

@@ -668,6 +668,13 @@ def markdown() -> str:
         "keys, and a factory rig needs `[model] file` or `drive`; `[limits] min` < `max` on",
         "every channel, and both admit zero (the first run plays zeros).",
         "",
+        "When a campaign stops: after `[run] iterations` rig runs, or as soon as the last",
+        "accepted run meets `[run] tol_db` or every bound of `[stop]`, **whichever comes",
+        "first**. `tol_db` and `[stop]` do not wait for each other: a `[stop]` bound that a",
+        "run meets ends the campaign even if its NEE is above `tol_db` (give only the one you",
+        "mean, or make `[stop]` as strict as you need). During a level ramp, neither applies",
+        "until full level.",
+        "",
     ]
     for table, keys in [*SCHEMA.items(), ("target.prepare", PREPARE)]:
         lines += [f"## [{table}]", "", "| key | type | default | meaning |", "|---|---|---|---|"]
