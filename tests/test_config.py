@@ -302,3 +302,38 @@ def test_a_model_file_at_another_rate_is_refused_before_the_session_exists(tmp_p
     )
     assert cli.main(["replicate", str(path), "-q"]) == 2
     assert not (tmp_path / "m-session").exists()
+
+
+def _quarter_target(tmp_path, names, units):
+    from dfid import benches, io
+
+    rig = benches.quarter_car()
+    data = benches.lap_target(rig, 2)[:8000]
+    order = [rig.output_names.index(n) if n in rig.output_names else i for i, n in enumerate(names)]
+    io.write(tmp_path / "t.npz", io.TimeHistory(data[:, order], rig.fs, names, units))
+    path = _write(
+        tmp_path / "q.toml",
+        '[rig]\nbench = "quarter_car"\n[target]\nfile = "t.npz"\n',
+    )
+    return config.load(path), rig, data
+
+
+def test_target_columns_are_matched_to_the_rigs_outputs_by_name(tmp_path):
+    cfg, rig, data = _quarter_target(tmp_path, ["x_s''", "x_s", "x_s - x_u"], ["m/s^2", "m", "m"])
+    got = cfg.target(rig)
+    assert got.names == rig.output_names
+    np.testing.assert_array_equal(got.data, data)
+
+
+@pytest.mark.parametrize(
+    "names,units,fragment",
+    [
+        (["a", "b", "c"], ["m", "m", "m/s^2"], "are not the rig's outputs"),
+        (["x_s", "x_s - x_u", "x_s''"], ["m", "m", "g"], "is in 'g' but"),
+        (["ch1", "ch2", "ch3"], ["m", "mm", "m/s^2"], "is in 'mm' but"),
+    ],
+)
+def test_target_columns_of_other_names_or_units_are_refused(tmp_path, names, units, fragment):
+    cfg, rig, _ = _quarter_target(tmp_path, names, units)
+    with pytest.raises(config.ConfigError, match=fragment):
+        cfg.target(rig)

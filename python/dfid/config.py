@@ -218,10 +218,44 @@ class Config:
                 f"the target has {history.n_channels} channels but the rig has "
                 f"{rig.n_outputs} outputs",
             )
+        history = self._matched(history, rig)
         if not np.isclose(history.fs, rig.fs, rtol=1e-9):
             raise self._error(
                 "target", "file", f"the target is sampled at {history.fs} Hz, the rig at {rig.fs}"
             )
+        return history
+
+    def _matched(self, history: TimeHistory, rig: Rig) -> TimeHistory:
+        """The target's channels in the order of the rig's outputs, matched by name when
+        both name their channels (a file's default ``ch1``... names nothing), and refused
+        when the names or the units disagree."""
+        names, units = tuple(rig.output_names), tuple(rig.output_units)
+        generic = tuple(f"ch{i + 1}" for i in range(history.n_channels))
+        if history.names != generic and len(set(names)) == len(names) == len(set(history.names)):
+            if set(history.names) != set(names):
+                raise self._error(
+                    "target",
+                    "file",
+                    f"its channels {list(history.names)} are not the rig's outputs "
+                    f"{list(names)}: name its columns as the rig names them (or leave them "
+                    "unnamed to take them in order)",
+                )
+            order = [history.names.index(n) for n in names]
+            if order != list(range(len(order))):
+                history = TimeHistory(
+                    history.data[:, order],
+                    history.fs,
+                    names,
+                    tuple(history.units[i] for i in order),
+                )
+        for i, (got, want) in enumerate(zip(history.units, units, strict=True)):
+            if got and want and got != want:
+                raise self._error(
+                    "target",
+                    "file",
+                    f"its channel {history.names[i]!r} is in {got!r} but the rig's output "
+                    f"{names[i]!r} in {want!r}",
+                )
         return history
 
     def _prepared(self, history: TimeHistory, spec: dict, rig: Rig) -> TimeHistory:

@@ -154,7 +154,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "acoustic": Key(
             "str", "A recording made in the unshifted room.", choices=_TARGET_RECORDINGS
         ),
-        "file": Key("str", "A target file in any `dfid.io` format (RPC III, WAV, CSV, NPZ)."),
+        "file": Key(
+            "str",
+            "A target file in any `dfid.io` format (RPC III, WAV, CSV, NPZ). Named columns are "
+            "matched to the rig's outputs by name (reordered; other names are refused), "
+            "unnamed ones taken in order; a unit other than the output's is refused.",
+        ),
         "lap": Key(
             "bool",
             "A random lap target nobody tuned for (`dfid.benches.lap_target`), drawn from `seed`.",
