@@ -39,7 +39,8 @@ def test_a_sines_trac_against_its_shifted_copy_is_cos_squared():
     for phase in (0.3, 1.0, np.pi / 2):
         y = np.sin(2 * np.pi * 10 * t - phase)[:, None]
         assert metrics.trac(y, d)[0] == pytest.approx(np.cos(phase) ** 2, abs=1e-9)
-    assert np.isnan(metrics.trac(np.zeros_like(d), d)[0])
+    assert metrics.trac(np.zeros_like(d), d)[0] == 0.0  # a silent response: no shape
+    assert np.isnan(metrics.trac(d, np.zeros_like(d))[0])  # a silent target: none to match
     with pytest.raises(ParameterError, match="fs"):
         metrics.trac(d, d, frame=1.0)
     with pytest.raises(ShapeError):

@@ -120,6 +120,24 @@ CASES = [
         ParameterError,
         "all zeros",
     ),
+    # Issue 27's bad-input matrix: silent accepts and generic errors before.
+    (lambda: signals.chirp(1.0, 100.0, 1.0, 10.0, amplitude=np.nan), ParameterError, "finite"),
+    (
+        lambda: signals.iso8608_road(10.0, 100.0, speed=20.0, n_min=5.0, n_max=0.1),
+        ParameterError,
+        "below n_max",
+    ),
+    (lambda: methods.FreqILC(MODEL, coherence_min=2), ParameterError, "coherence_min"),
+    (lambda: methods.PTFxLMS(MODEL, fos=0), ParameterError, "fos"),
+    (lambda: methods.PTFxLMS(MODEL, mu="x"), ParameterError, "mu must be a number"),
+    (
+        lambda: dfid.replicate(dfid.ModelRig(MODEL), U, methods.PTFxLMS(MODEL, mu=[1e-3, 2e-3]), 2),
+        ParameterError,
+        "mu has shape",
+    ),
+    (lambda: ident.h1([], [], 1.0), ShapeError, "empty"),
+    (lambda: ident.era(MODEL, order=2**64), ParameterError, "rank"),
+    (lambda: dfid.io.write("x.csv", U), ParameterError, "TimeHistory"),
 ]
 
 

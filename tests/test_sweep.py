@@ -501,6 +501,10 @@ def test_the_command_refuses_what_it_cannot_do(tmp_path, capsys):
     (out / "sweep.json").write_text("{")
     assert main(["report", str(out)]) == 2
     assert "sweep.json is damaged" in capsys.readouterr().err
+    # And from dfid sweep, which says how to go on.
+    assert main(["sweep", str(path), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "sweep.json is damaged" in err and "delete it, then run the same command" in err
 
 
 @pytest.mark.slow

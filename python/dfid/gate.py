@@ -158,8 +158,8 @@ def shift_of(
     p = prediction[start : start + span]
     if not (np.any(np.diff(response[start : start + span], axis=0)) and np.any(np.diff(p, axis=0))):
         return None
-    # Steps averaged over half a period of the frequency below which 90 % of the predicted
-    # steps' energy lies: the band they carry, without the noise above it.
+    # Steps averaged over half a period of their median frequency (:data:`STEP_BAND`): the
+    # band they carry, without the noise above it.
     clean = p if band is None else band[start : start + span]
     power = np.einsum("fc,fc->f", *(2 * [np.abs(np.fft.rfft(np.diff(clean, axis=0), axis=0))]))
     edge = int(np.searchsorted(np.cumsum(power), STEP_BAND * power.sum()))

@@ -691,6 +691,8 @@ def frf(
         responses = list(response) if isinstance(response, (list, tuple)) else [response]
     if len(drives) != len(responses):
         raise ShapeError(f"{len(drives)} drive records but {len(responses)} response records")
+    if not drives:
+        raise ShapeError("the drive is empty: no record to estimate from")
     pairs = [_pair(d, r) for d, r in zip(drives, responses, strict=True)]
     m, n = pairs[0][0].shape[1], pairs[0][1].shape[1]
     if estimator == "h2" and n < m:
@@ -788,6 +790,12 @@ def era(
     )
     if order is not None:
         order = positive_int(order, "order")
+        most = min(rows * n_out, cols * n_in)
+        if order > most:
+            raise ParameterError(
+                f"order {order} is above the Hankel matrix's rank, at most {most} "
+                f"({rows} x {cols} blocks of {n_out} x {n_in})"
+            )
     tol = positive_float(tol, "tol")
     A, B, C, D, sv = interruptible(_core.era_realize, y, rows, cols, order, tol)
     return StateSpace(A, B, C, D, fs, sv)

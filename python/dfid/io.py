@@ -738,4 +738,9 @@ def write(
         Passed to the format's writer (e.g. ``data_type`` for RPC III).
     """
     path = Path(path)
+    if not isinstance(history, TimeHistory):
+        raise ParameterError(
+            f"write needs a dfid.io.TimeHistory (data, fs, names, units), got "
+            f"{type(history).__name__}: wrap an array as TimeHistory(data, fs)"
+        )
     FORMATS[_format_of(path, format)][1](path, history, **options)

@@ -336,7 +336,7 @@ def trac(
     Returns
     -------
     ndarray, shape (channels,), or (frames, channels) with ``frame``
-        NaN where the target or the response is all zero.
+        0 where the response is all zero, NaN where the target is.
     """
     y, d = _pair(response, target)
     if frame is None:
@@ -347,7 +347,8 @@ def trac(
         starts, n = _frames(d.shape[0], fs, frame, overlap)
         dy, dd, yy = (_framed_sums(a * b, starts, n) for a, b in ((d, y), (d, d), (y, y)))
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where((dd > 0) & (yy > 0), dy**2 / (dd * yy), np.nan)
+        # A silent response has none of the target's shape: 0, not an undefined 0 / 0.
+        return np.where(dd > 0, np.where(yy > 0, dy**2 / (dd * yy), 0.0), np.nan)
 
 
 def _pair(response: object, target: object) -> tuple[np.ndarray, np.ndarray]:
@@ -895,7 +896,9 @@ class TargetMetrics:
             level = 10 * np.log10(out / self.energy)
             nee_level = 10 * np.log10(nee_ratio)
             dy = np.einsum("kc,kc->c", d, y)
-            shape = np.where((self.energy > 0) & (out > 0), dy**2 / (self.energy * out), np.nan)
+            shape = np.where(
+                self.energy > 0, np.where(out > 0, dy**2 / (self.energy * out), 0.0), np.nan
+            )
         return {
             "nee_db": nee_level,
             "spectral_nee_db": spectral,

@@ -110,6 +110,10 @@ def chirp(
     n = _samples(seconds, fs)
     f0 = positive_float(f0, "f0", allow_zero=True)
     f1 = positive_float(f1, "f1")
+    if isinstance(amplitude, bool) or not isinstance(amplitude, (int, float, np.number)):
+        raise ParameterError(f"amplitude must be a number, got {amplitude!r}")
+    if not np.isfinite(amplitude):
+        raise ParameterError(f"amplitude must be finite, got {amplitude}")
     if max(f0, f1) > fs / 2:
         raise ParameterError(f"a sweep to {max(f0, f1)} Hz aliases at fs = {fs} Hz")
     t = np.arange(n) / fs
@@ -153,6 +157,10 @@ def iso8608_road(
     """
     n = _samples(seconds, fs)
     speed = positive_float(speed, "speed")
+    n_min = positive_float(n_min, "n_min")
+    n_max = positive_float(n_max, "n_max")
+    if n_min >= n_max:
+        raise ParameterError(f"n_min ({n_min} cycles/m) must be below n_max ({n_max})")
     key = str(road_class).upper()
     if key not in ISO8608_CLASSES:
         raise ParameterError(f"road_class must be one of A-H, got {road_class!r}")

@@ -957,9 +957,13 @@ def _claim(sweep: Sweep, out: Path) -> None:
     if record.exists():
         try:
             known = json.loads(record.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise SessionError(f"{record} is damaged: {exc}") from None
-        if known.get("format") != "dfid-sweep":
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise SessionError(
+                f"{record} is damaged ({exc}). It holds only what dfid sweep writes again "
+                "from the sweep's TOML (the points' sessions are kept beside it): delete it, "
+                "then run the same command again to go on"
+            ) from None
+        if not isinstance(known, dict) or known.get("format") != "dfid-sweep":
             raise SessionError(f"{out} holds a sweep.json that is not a dfid sweep's")
     atomic_write(out / "sweep.toml", sweep.text.encode())
     payload = {

@@ -11,7 +11,7 @@ from ..exceptions import ParameterError
 from ..models import FirModel
 from ..operator import ModelOperator
 
-__all__ = ["Method", "gradient_step", "input_scale", "output_weights"]
+__all__ = ["Method", "given_step", "gradient_step", "input_scale", "output_weights"]
 
 
 @runtime_checkable
@@ -99,6 +99,23 @@ def checked_model(model: object) -> FirModel:
     return model
 
 
+def given_step(mu: object) -> np.ndarray:
+    """A step given by the user, as an array: positive and finite numbers, or
+    :class:`~dfid.exceptions.ParameterError`.
+
+    Parameters
+    ----------
+    mu : float or array_like
+    """
+    try:
+        arr = np.asarray(mu, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"mu must be a number or an array of numbers, got {mu!r}") from None
+    if arr.size == 0 or not np.isfinite(arr).all() or (arr <= 0).any():
+        raise ParameterError(f"mu must be positive and finite, got {mu}")
+    return arr
+
+
 def gradient_step(
     op: ModelOperator, mu: float | np.ndarray | None, safety: float, rule: str, fos: float
 ) -> np.ndarray:
@@ -128,10 +145,14 @@ def gradient_step(
     """
     n, m = op.n_outputs, op.n_inputs
     if mu is not None:
-        arr = np.broadcast_to(np.asarray(mu, dtype=float), (n, m)).copy()
-        if not np.isfinite(arr).all() or (arr <= 0).any():
-            raise ParameterError(f"mu must be positive and finite, got {mu}")
-        return arr
+        arr = given_step(mu)
+        try:
+            return np.broadcast_to(arr, (n, m)).copy()
+        except ValueError:
+            raise ParameterError(
+                f"mu has shape {arr.shape}; it must be one step or one per (output, input), "
+                f"({n}, {m})"
+            ) from None
     safety = unit_interval(safety, "safety")
     if rule == "svd":
         return np.full((n, m), safety * 2.0 / op.lambda_max())

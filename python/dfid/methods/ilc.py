@@ -142,7 +142,9 @@ class FreqILC:
             raise ParameterError('regularization="tikhonov" needs lam')
         self.frf = frf
         self.gain = unit_interval(gain, "gain")
-        self.coherence_min = float(coherence_min)
+        self.coherence_min = positive_float(coherence_min, "coherence_min", allow_zero=True)
+        if self.coherence_min > 1:
+            raise ParameterError(f"coherence_min is a coherence, in [0, 1], got {coherence_min}")
         self.regularization = regularization
         self.rcond = positive_float(rcond, "rcond")
         self.lam = None if lam is None else positive_float(lam, "lam")

@@ -14,7 +14,7 @@ from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from ..plants import Plant
 from ..progress import ProgressBar
-from .base import checked_model, gradient_step, input_scale, output_weights
+from .base import checked_model, given_step, gradient_step, input_scale, output_weights
 
 __all__ = ["EBPTFxLMS", "PTFxLMS", "fast_eb_stops", "online_pass", "target_band_edge"]
 
@@ -179,7 +179,7 @@ class PTFxLMS:
         band: str | float | None = "target",
     ) -> None:
         self.model = checked_model(model)
-        self._mu_given = mu
+        self._mu_given = None if mu is None else given_step(mu)
         if band == "whole":
             band = None
         elif band is not None and band != "target":
@@ -200,7 +200,7 @@ class PTFxLMS:
         if step in ("line", "gram") and not fast:
             raise ParameterError(f"the per-line step {step!r} needs the FFT pass (fast=True)")
         self.rule = step
-        self.fos = fos
+        self.fos = positive_float(fos, "fos")
         self.wrap = bool(wrap)
         self.fast = bool(fast)
         self.output_weights = output_weights
