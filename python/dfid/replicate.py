@@ -233,10 +233,10 @@ def replicate(
         stops with status 4.
     gate : MeasurementGate, optional
         The checks every measurement passes before the method sees it (non-finite, dead
-        or dropped-out channels, a converter at full scale, a latency that jumped from the
-        first run's, a gain off from the model's prediction), and how often a failed one is
-        acquired again before :class:`~dfid.exceptions.DaqError`. None: no checks. A
-        replayed run (a resumed session's) is not checked again.
+        or dropped-out channels, a converter at full scale, a latency or a gain that moved
+        against the prediction from the last run), and how often a failed one is acquired
+        again before :class:`~dfid.exceptions.DaqError`. None: no checks. A replayed run
+        (a resumed session's) is not checked again.
     reject : collection of int
         Runs to treat as rejected whatever they measured, without checking their response
         limits: a resumed session's aborted runs, so that its replay takes the decisions the
