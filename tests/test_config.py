@@ -337,3 +337,18 @@ def test_target_columns_of_other_names_or_units_are_refused(tmp_path, names, uni
     cfg, rig, _ = _quarter_target(tmp_path, names, units)
     with pytest.raises(config.ConfigError, match=fragment):
         cfg.target(rig)
+
+
+def test_a_rig_with_default_names_takes_a_named_target_in_order(tmp_path):
+    from dfid import benches, io
+
+    rig = benches.random_mimo(2, 1, 4, seed=3)
+    assert rig.output_names == ("y0", "y1") and rig.output_units == ("", "")
+    data = np.random.default_rng(0).standard_normal((500, 2))
+    io.write(tmp_path / "t.npz", io.TimeHistory(data, rig.fs, ["front", "rear"], ["m", "m"]))
+    path = _write(
+        tmp_path / "r.toml",
+        '[rig]\nbench = "random_mimo"\n[rig.options]\nn_outputs = 2\nn_inputs = 1\norder = 4\n'
+        'seed = 3\n[target]\nfile = "t.npz"\n',
+    )
+    np.testing.assert_array_equal(config.load(path).target(rig).data, data)

@@ -227,11 +227,16 @@ class Config:
 
     def _matched(self, history: TimeHistory, rig: Rig) -> TimeHistory:
         """The target's channels in the order of the rig's outputs, matched by name when
-        both name their channels (a file's default ``ch1``... names nothing), and refused
-        when the names or the units disagree."""
+        both name their channels (a file's default ``ch1``... and a simulated rig's
+        ``y0``... name nothing), and refused when the names or the units disagree."""
         names, units = tuple(rig.output_names), tuple(rig.output_units)
         generic = tuple(f"ch{i + 1}" for i in range(history.n_channels))
-        if history.names != generic and len(set(names)) == len(names) == len(set(history.names)):
+        unnamed = tuple(f"y{i}" for i in range(rig.n_outputs))  # a SimulatedRig's default
+        if (
+            history.names != generic
+            and names != unnamed
+            and len(set(names)) == len(names) == len(set(history.names))
+        ):
             if set(history.names) != set(names):
                 raise self._error(
                     "target",

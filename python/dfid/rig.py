@@ -177,8 +177,8 @@ def checked_drive(
 
 
 def _names(given: Sequence[str] | None, prefix: str, n: int, what: str) -> tuple[str, ...]:
-    if given is None:
-        return tuple(f"{prefix}{i}" for i in range(n))
+    if given is None:  # units (no prefix) default to none, not to "0", "1"...
+        return tuple(f"{prefix}{i}" if prefix else "" for i in range(n))
     names = tuple(str(g) for g in given)
     if len(names) != n:
         raise ShapeError(f"{what} has {len(names)} entries but the plant has {n} channels")
