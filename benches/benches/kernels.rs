@@ -134,7 +134,8 @@ fn nearest_within(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 let mut u = x.clone();
-                slew::nearest_within(black_box(&mut u), &[-hi], &[hi], &[step]).unwrap();
+                slew::nearest_within(black_box(&mut u), &[-hi], &[hi], &[step], &mut || false)
+                    .unwrap();
                 u
             });
         });

@@ -279,8 +279,7 @@ fn nearest_within<'py>(
     let mut v = slice("drive", &u)?.to_vec();
     let (lo, hi) = (slice("lo", &lo)?, slice("hi", &hi)?);
     let ss = slice("steps", &steps)?;
-    py.detach(|| slew::nearest_within(&mut v, lo, hi, ss))
-        .map_err(CoreError)?;
+    detached(py, |poll| slew::nearest_within(&mut v, lo, hi, ss, poll))?;
     matrix(py, v, k, c)
 }
 

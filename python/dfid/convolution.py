@@ -139,6 +139,8 @@ class BlockFir:
 
         def run(firsts: range, workers: int) -> None:
             for first in firsts:
+                if threads.stopping():
+                    return
                 count = min(group, blocks - first)
                 start = first * self.step + self.shift - (self.length - 1)
                 seg = _frames(x, start, self.step, count, self.size, wrap)
@@ -212,6 +214,8 @@ class WindowedCirculant:
 
         def run(firsts: range, workers: int) -> None:
             for first in firsts:
+                if threads.stopping():
+                    return
                 count = min(group, blocks - first)
                 seg = _frames(x, (first - 1) * hop, hop, count, self.size) * win
                 X = scipy.fft.rfft(seg, axis=1, workers=workers)

@@ -36,6 +36,7 @@ __all__ = [
     "interruptible",
     "map_channels",
     "one_blas_thread",
+    "stopping",
 ]
 
 _controller = None
@@ -184,8 +185,35 @@ def map_channels(fn: Callable[[int], _T], count: int) -> list[_T]:
     workers = min(cores(), count)
     if workers <= 1:
         return [fn(c) for c in range(count)]
-    with concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="dfid") as pool:
-        return list(pool.map(fn, range(count)))
+    stop = threading.Event()
+
+    def task(c: int) -> _T:
+        _local.stop = stop
+        try:
+            return fn(c)
+        finally:
+            _local.stop = None
+
+    pool = concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="dfid")
+    try:
+        return list(pool.map(task, range(count)))
+    except BaseException:
+        # Ctrl-C (or a failed channel): the tasks that poll stopping() end at their next
+        # poll, those not started are dropped, and no thread goes on computing.
+        stop.set()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+_local = threading.local()
+
+
+def stopping() -> bool:
+    """Whether the :func:`map_channels` call this thread works for was interrupted: a long
+    task polls it between its pieces of work and returns early (its result is dropped)."""
+    stop = getattr(_local, "stop", None)
+    return stop is not None and stop.is_set()
 
 
 @contextlib.contextmanager

@@ -3,7 +3,7 @@
 
 use std::collections::VecDeque;
 
-use crate::error::{check_finite, check_len, Error, Result};
+use crate::error::{check_finite, check_len, Error, Result, POLL_EVERY};
 
 /// Samples either side of a violation that the first solve around it takes in.
 const MARGIN: usize = 16;
@@ -13,8 +13,15 @@ const MARGIN: usize = 16;
 ///
 /// Bounds may be infinite (no limit). Samples away from any violation are kept as they are;
 /// around each violation the projection is exact (`Projection::project`), solved on a stretch that
-/// grows until the samples outside it need no change.
-pub fn nearest_within(u: &mut [f64], lo: &[f64], hi: &[f64], steps: &[f64]) -> Result<()> {
+/// grows until the samples outside it need no change. [`Error::Interrupted`] when `interrupt`
+/// asks to stop (polled every few thousand samples); `u` is then partly projected.
+pub fn nearest_within(
+    u: &mut [f64],
+    lo: &[f64],
+    hi: &[f64],
+    steps: &[f64],
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<()> {
     let c = steps.len();
     if c == 0 || u.len() % c != 0 {
         return Err(Error::Shape(format!(
@@ -43,7 +50,9 @@ pub fn nearest_within(u: &mut [f64], lo: &[f64], hi: &[f64], steps: &[f64]) -> R
             *x = row[ch];
         }
         out.copy_from_slice(&column);
-        within_channel(&column, lo[ch], hi[ch], steps[ch], &mut out, &mut dp);
+        within_channel(
+            &column, lo[ch], hi[ch], steps[ch], &mut out, &mut dp, interrupt,
+        )?;
         for (row, x) in u.chunks_exact_mut(c).zip(&out) {
             row[ch] = *x;
         }
@@ -52,7 +61,15 @@ pub fn nearest_within(u: &mut [f64], lo: &[f64], hi: &[f64], steps: &[f64]) -> R
 }
 
 /// Project one channel `y` into `out` (which holds `y` on entry), stretch by stretch.
-fn within_channel(y: &[f64], lo: f64, hi: f64, step: f64, out: &mut [f64], dp: &mut Projection) {
+fn within_channel(
+    y: &[f64],
+    lo: f64,
+    hi: f64,
+    step: f64,
+    out: &mut [f64],
+    dp: &mut Projection,
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<()> {
     let n = y.len();
     let bad = |k: usize| {
         y[k] < lo
@@ -63,7 +80,14 @@ fn within_channel(y: &[f64], lo: f64, hi: f64, step: f64, out: &mut [f64], dp: &
     // Finished stretches, in order; a later one that reaches back into one is merged with it.
     let mut done: Vec<(usize, usize)> = Vec::new();
     let mut k = 0;
+    let mut next_poll = POLL_EVERY;
     while k < n {
+        if k >= next_poll {
+            if interrupt() {
+                return Err(Error::Interrupted);
+            }
+            next_poll = k + POLL_EVERY;
+        }
         if !bad(k) {
             k += 1;
             continue;
@@ -81,7 +105,7 @@ fn within_channel(y: &[f64], lo: f64, hi: f64, step: f64, out: &mut [f64], dp: &
                 a = a.min(pa);
                 done.pop();
             }
-            dp.project(&y[a..b], lo, hi, step, &mut out[a..b]);
+            dp.project(&y[a..b], lo, hi, step, &mut out[a..b], interrupt)?;
             // out[a - 1] and out[b] are the input there; the joins must be within the rate.
             let left = a == 0 || (out[a] - out[a - 1]).abs() <= step;
             let right = b == n || (out[b] - out[b - 1]).abs() <= step;
@@ -99,6 +123,7 @@ fn within_channel(y: &[f64], lo: f64, hi: f64, step: f64, out: &mut [f64], dp: &
         done.push((a, b));
         k = b;
     }
+    Ok(())
 }
 
 /// A knot of the derivative of the cost-to-come, held on one side of its minimiser: there the
@@ -181,7 +206,15 @@ impl Projection {
     /// knots on either side of the flat piece, each side moved by one lazy offset, so a step
     /// costs only the knots the minimiser passes. Going back, `u_k` is `m_k` clamped to
     /// within a step of `u_{k+1}`.
-    fn project(&mut self, y: &[f64], lo: f64, hi: f64, step: f64, out: &mut [f64]) {
+    fn project(
+        &mut self,
+        y: &[f64],
+        lo: f64,
+        hi: f64,
+        step: f64,
+        out: &mut [f64],
+        interrupt: &mut dyn FnMut() -> bool,
+    ) -> Result<()> {
         // The projection lies between the clamped extremes of y: clamping a feasible drive
         // into them keeps it feasible and brings every sample nearer.
         let (ymin, ymax) = y
@@ -197,21 +230,24 @@ impl Projection {
             } else {
                 mean.clamp(bottom, top)
             });
-            return;
+            return Ok(());
         }
         if step >= top - bottom {
             // No two samples in the range are more than a step apart: only the box binds.
             for (o, v) in out.iter_mut().zip(y) {
                 *o = v.clamp(lo, hi);
             }
-            return;
+            return Ok(());
         }
         let (left, right) = (&mut self.left, &mut self.right);
         left.clear();
         right.clear();
         self.argmin.clear();
         let (mut down, mut up) = (0.0, 0.0);
-        for &target in y {
+        for (t, &target) in y.iter().enumerate() {
+            if t % POLL_EVERY == POLL_EVERY - 1 && interrupt() {
+                return Err(Error::Interrupted);
+            }
             // The flat piece between the sides, with u - y added.
             let mut g = Line { a: 1.0, b: -target };
             let edge_left = |l: &VecDeque<Knot>, s| l.back().map_or(bottom, |k| k.position(s));
@@ -293,6 +329,7 @@ impl Projection {
         for k in (0..last).rev() {
             out[k] = self.argmin[k].clamp(out[k + 1] - step, out[k + 1] + step);
         }
+        Ok(())
     }
 }
 
@@ -304,7 +341,14 @@ mod tests {
     fn a_step_becomes_the_nearest_ramp() {
         // min u1² + (1 - u2)² with u2 - u1 ≤ 0.4: u1 = 0.3, u2 = 0.7; the ends need no change.
         let mut u = vec![0.0, 5.0, 0.0, 5.0, 1.0, 5.0, 1.0, 5.0];
-        nearest_within(&mut u, &[-10.0, 0.0], &[10.0, 10.0], &[0.4, f64::INFINITY]).unwrap();
+        nearest_within(
+            &mut u,
+            &[-10.0, 0.0],
+            &[10.0, 10.0],
+            &[0.4, f64::INFINITY],
+            &mut || false,
+        )
+        .unwrap();
         let expect = [0.0, 5.0, 0.3, 5.0, 0.7, 5.0, 1.0, 5.0];
         for (a, b) in u.iter().zip(expect) {
             assert!((a - b).abs() < 1e-12, "{u:?}");
@@ -314,14 +358,14 @@ mod tests {
     #[test]
     fn amplitudes_alone_are_clamped() {
         let mut u = vec![-3.0, 0.5, 2.0];
-        nearest_within(&mut u, &[-1.0], &[1.0], &[f64::INFINITY]).unwrap();
+        nearest_within(&mut u, &[-1.0], &[1.0], &[f64::INFINITY], &mut || false).unwrap();
         assert_eq!(u, vec![-1.0, 0.5, 1.0]);
     }
 
     #[test]
     fn a_zero_rate_holds_the_clamped_mean() {
         let mut u = vec![1.0, 2.0, 6.0];
-        nearest_within(&mut u, &[0.0], &[2.5], &[0.0]).unwrap();
+        nearest_within(&mut u, &[0.0], &[2.5], &[0.0], &mut || false).unwrap();
         assert_eq!(u, vec![2.5; 3]);
     }
 
@@ -330,7 +374,7 @@ mod tests {
         // A triangle 0, 1, ..., 6, ..., 0 with hi = 4 and steps ≤ 1: clamping alone is the
         // nearest, as the clamped triangle is within the rate.
         let mut u: Vec<f64> = (0..13).map(|k| 6.0 - (f64::from(k) - 6.0).abs()).collect();
-        nearest_within(&mut u, &[-10.0], &[4.0], &[1.0]).unwrap();
+        nearest_within(&mut u, &[-10.0], &[4.0], &[1.0], &mut || false).unwrap();
         let expect: Vec<f64> = (0..13)
             .map(|k| (6.0 - (f64::from(k) - 6.0).abs()).min(4.0))
             .collect();
@@ -340,8 +384,8 @@ mod tests {
     #[test]
     fn bounds_that_are_no_interval_are_refused() {
         let mut u = vec![0.0; 4];
-        assert!(nearest_within(&mut u, &[1.0], &[0.0], &[1.0]).is_err());
-        assert!(nearest_within(&mut u, &[f64::NAN], &[0.0], &[1.0]).is_err());
-        assert!(nearest_within(&mut u, &[0.0], &[1.0], &[-1.0]).is_err());
+        assert!(nearest_within(&mut u, &[1.0], &[0.0], &[1.0], &mut || false).is_err());
+        assert!(nearest_within(&mut u, &[f64::NAN], &[0.0], &[1.0], &mut || false).is_err());
+        assert!(nearest_within(&mut u, &[0.0], &[1.0], &[-1.0], &mut || false).is_err());
     }
 }

@@ -113,7 +113,7 @@ proptest! {
         let mut u = values(len * channels, bad);
         let steps = vec![step; channels];
         let bounds = (vec![-1.0; channels], vec![1.0; channels]);
-        let limited = slew::nearest_within(&mut u, &bounds.0, &bounds.1, &steps);
+        let limited = slew::nearest_within(&mut u, &bounds.0, &bounds.1, &steps, &mut || false);
         if bad.is_none() && len > 0 && step > 0.0 {
             prop_assert!(limited.is_ok());
         }

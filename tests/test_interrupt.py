@@ -1,0 +1,98 @@
+"""Ctrl-C stops a long call at once, and leaves no dfid thread computing behind it."""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import dfid
+from dfid import threads
+
+
+@contextlib.contextmanager
+def ctrl_c_after(delay: float):
+    """SIGINT to the main thread ``delay`` s in; yields a list that gets the time it was sent.
+    Python's own handler is installed for the block, whatever an earlier test left."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    main = threading.main_thread().ident
+    sent: list[float] = []
+
+    def fire() -> None:
+        sent.append(time.perf_counter())
+        signal.pthread_kill(main, signal.SIGINT)
+
+    timer = threading.Timer(delay, fire)
+    timer.start()
+    try:
+        yield sent
+    finally:
+        timer.join()
+        signal.signal(signal.SIGINT, previous)
+
+
+def _computing() -> list[str]:
+    return [t.name for t in threading.enumerate() if t.name.startswith("dfid")]
+
+
+def _stops_at_once(call, whole: float) -> float:
+    """Interrupt ``call`` a third of the way through its ``whole`` time: how long it took
+    to stop."""
+    with ctrl_c_after(whole / 3) as sent, pytest.raises(KeyboardInterrupt):
+        call()
+    late = time.perf_counter() - sent[0]
+    assert _computing() == []
+    return late
+
+
+def _timed(call) -> float:
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
+
+
+@pytest.mark.slow
+def test_a_long_block_filtering_stops_at_once_on_every_core():
+    rng = np.random.default_rng(0)
+    model = dfid.FirModel(rng.standard_normal((4, 4, 1000)) * 0.01, 1000.0)
+    u = rng.standard_normal((20_000_000, 4))
+    whole = _timed(lambda: model.simulate(u))
+    late = _stops_at_once(lambda: model.simulate(u), whole)
+    # Measured here: 10-30 ms, of a 1.3 s filtering; the shares on the other cores used to
+    # run to their end (about 1 s).
+    print(f"simulate: {whole:.2f} s whole, stopped {late * 1e3:.0f} ms after Ctrl-C")
+    assert late < min(0.25, whole / 3)
+
+
+@pytest.mark.slow
+def test_a_long_clip_stops_at_once():
+    rng = np.random.default_rng(1)
+    u = rng.standard_normal((10_000_000, 2))
+    limits = dfid.DriveLimits(min=-1.0, max=1.0, max_rate=500.0)
+    whole = _timed(lambda: limits.clip(u, 1000.0))
+    late = _stops_at_once(lambda: limits.clip(u, 1000.0), whole)
+    print(f"clip: {whole:.2f} s whole, stopped {late * 1e3:.0f} ms after Ctrl-C")
+    assert late < min(0.25, whole / 3)
+
+
+def test_an_interrupted_map_drops_the_tasks_not_started_and_stops_the_rest(monkeypatch):
+    monkeypatch.setattr(threads, "cores", lambda: 2)
+    started, finished = [], []
+
+    def task(c: int) -> int:
+        started.append(c)
+        for _ in range(200):
+            if threads.stopping():
+                return c
+            time.sleep(0.01)
+        finished.append(c)
+        return c
+
+    with ctrl_c_after(0.1), pytest.raises(KeyboardInterrupt):
+        threads.map_channels(task, 8)
+    assert finished == [] and len(started) <= 3 and _computing() == []
+    assert not threads.stopping()  # the main thread never works for a map
