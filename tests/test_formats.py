@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dfid import FileFormatError, io
+from dfid import FileFormatError, ParameterError, io
 from dfid.exceptions import MissingDependencyError
 
 FS = 512.0
@@ -235,3 +235,22 @@ def test_a_missing_library_names_the_extra(tmp_path, history, monkeypatch):
     monkeypatch.setattr(importlib, "import_module", without)
     with pytest.raises(MissingDependencyError, match=r"pip install 'dfid\[formats\]'"):
         io.write(tmp_path / "x.tdms", history)
+
+
+@pytest.mark.parametrize(
+    "names,units,what",
+    [
+        (("Zugkraft Ω", "b", "c"), ("N", "N", "N"), "name"),
+        (("a", "b", "c"), ("N", "m/s²", "m"), "unit"),
+        (("a" * 81, "b", "c"), ("N", "N", "N"), "name"),
+        (("a", "b\nc", "d"), ("N", "N", "N"), "name"),
+        (("a", "b", "c"), ("N", "kilonewton metres per s", "m"), "unit"),
+    ],
+)
+def test_uff_refuses_a_name_or_unit_it_would_alter(tmp_path, names, units, what):
+    """UFF fields are fixed-width ASCII: a name it cannot hold is refused, not turned into
+    '?' or cut short, and nothing is written."""
+    h = io.TimeHistory(np.zeros((10, 3)), FS, names, units)
+    with pytest.raises(ParameterError, match=f"channel {what}"):
+        io.write(tmp_path / "x.uff", h)
+    assert list(tmp_path.iterdir()) == []

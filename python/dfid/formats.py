@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import FileFormatError, MissingDependencyError
+from .exceptions import FileFormatError, MissingDependencyError, ParameterError
 from .io import TimeHistory, atomic_write, format_errors
 
 __all__ = [
@@ -60,7 +60,24 @@ def write_uff(path: str | os.PathLike, history: TimeHistory) -> None:
     ----------
     path : path
     history : TimeHistory
+
+    Raises
+    ------
+    ParameterError
+        A channel's name or unit is not printable ASCII, or longer than its field (80 and
+        20 characters): the file would hold another text.
     """
+    for c in range(history.n_channels):
+        for what, text, width in (
+            ("name", history.names[c], 80),
+            ("unit", history.units[c] or "NONE", 20),
+        ):
+            if not (text.isascii() and text.isprintable()) or len(text) > width:
+                raise ParameterError(
+                    f"UFF holds a channel {what} as up to {width} ASCII characters on one "
+                    f"line: channel {c}'s {what} {text!r} would be altered. Rename it, or "
+                    "write another format (.mf4, .tdms and .nc keep any text)"
+                )
     k = history.data.shape[0]
     dt = 1.0 / history.fs
     blocks = []
@@ -86,7 +103,7 @@ def write_uff(path: str | os.PathLike, history: TimeHistory) -> None:
             lines.append("".join(f"{v:20.12e}" for v in values[start : start + 4]))
         lines.append(f"{-1:6d}")
         blocks.append("\n".join(lines))
-    atomic_write(path, ("\n".join(blocks) + "\n").encode("ascii", "replace"))
+    atomic_write(path, ("\n".join(blocks) + "\n").encode("ascii"))
 
 
 def _numbers(line: str) -> list[float]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.fft
 
-from .._arrays import as_signal, positive_float, unit_interval
+from .._arrays import as_signal, positive_float, unit_interval, whole
 from ..exceptions import ParameterError
 from ..inverse import REGULARIZATIONS, record_inverse
 from ..models import FirModel, Frf
@@ -35,9 +35,7 @@ class TimeILC:
         if not isinstance(inverse, FirModel):
             raise ParameterError("inverse must be a dfid.FirModel")
         self.inverse = inverse
-        self.delay = int(delay)
-        if self.delay < 0:
-            raise ParameterError(f"delay must be ≥ 0, got {delay}")
+        self.delay = whole(delay, "delay")
         self.gain = unit_interval(gain, "gain")
         self.history: list[dict] = []
 
