@@ -203,6 +203,28 @@ def test_frames_at_rest_do_not_decide_the_global_rms_error():
     assert g.span is not None and g.span[1] < 18.5
 
 
+def test_the_span_each_global_error_is_judged_over_is_where_the_target_is():
+    """A 20-40 Hz burst from 5 s to 10 s of a 30 s record: its frames and lines are judged,
+    the rest are not, and TargetMetrics.judged says so (a report states it)."""
+    import scipy.signal
+
+    fs = 1000.0
+    rng = np.random.default_rng(3)
+    sos = scipy.signal.butter(6, [20.0, 40.0], "bandpass", fs=fs, output="sos")
+    burst = scipy.signal.sosfiltfilt(sos, rng.standard_normal(5000))
+    d = np.zeros((30_000, 1))
+    d[5000:10_000, 0] = burst * np.hanning(5000)
+    d += 1e-5 * rng.standard_normal(d.shape)
+    judged = metrics.TargetMetrics(d, fs).judged()
+    t0, t1 = judged["global_rms_db"]
+    assert 4.0 <= t0 and t1 <= 11.0
+    f0, f1 = judged["global_asd_db"]  # Welch lines 7.8 Hz apart, Hann leakage: 0-47 Hz
+    assert f0 <= 20.0 and 40.0 <= f1 <= 60.0
+    f0, f1 = judged["global_srs_db"]  # an SRS responds far above: its peak acceleration
+    assert f0 <= 20.0 and 40.0 <= f1 <= 200.0
+    assert metrics.TargetMetrics(np.zeros((5000, 1)), fs).judged()["global_rms_db"] is None
+
+
 def test_held_is_the_fewest_loudest_entries_holding_the_share():
     g = metrics.GlobalError(
         np.arange(5.0),

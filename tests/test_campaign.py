@@ -223,6 +223,12 @@ def test_clipped_runs_are_recorded_and_reported(tmp_path, capsys):
     assert "Runs clipped to the drive limits: 1, 2." in summary
     assert "| TRAC |" in summary and "- global SRS error, maximax, Q = 10: " in summary
     assert runs[-1]["acceptance"]["global_rms_db"] >= 0
+    t0, t1 = runs[-1]["judged"]["global_rms_db"]
+    assert (
+        "global RMS error, 1 s frames: " in summary
+        and f"(judged over {t0:.1f}-{t1:.1f} s)" in summary
+    )
+    assert " Hz)" in summary.split("global ASD error")[1].splitlines()[0]
     assert "| 1 | yes | yes |" in summary
 
 

@@ -858,6 +858,19 @@ class TargetMetrics:
         y = self._checked(response)
         return self._acceptance(y, welch(y, self.fs, self.nperseg)[1], _rows(y))
 
+    def judged(self) -> dict[str, tuple[float, float] | None]:
+        """Where :meth:`acceptance`'s global errors are judged: per error, the first and last
+        frame centre (s) or line and SRS frequency (Hz) among those that hold :data:`HELD` of
+        the target (:attr:`GlobalError.span`; None where the target is silent). They depend
+        on the target alone, so every run of it is judged over the same span."""
+        keep = _band(self.freqs, self.band)
+        centres = (self.frames[0] + self.frames[1] / 2) / self.fs
+        return {
+            "global_rms_db": _global(centres, self.frame_rms, self.frame_rms, False).span,
+            "global_asd_db": _global(self.freqs[keep], self.psd[keep], self.psd[keep], True).span,
+            "global_srs_db": _global(self.srs_freqs, self.srs, self.srs, False).span,
+        }
+
     def score(self, response: object) -> tuple[dict[str, np.ndarray], dict[str, float]]:
         """:meth:`summary` and :meth:`acceptance` together, the response's PSD computed once
         (what a campaign records for every run).

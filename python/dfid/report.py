@@ -42,13 +42,24 @@ def _acceptance(run: dict) -> list[str]:
         ("global_asd_db", "global ASD error, Welch lines"),
         ("global_srs_db", "global SRS error, maximax, Q = 10"),
     )
+    judged = run.get("judged", {})  # sessions written before it was recorded lack it
+    units = {"global_rms_db": ("s", "{:.1f}"), "global_asd_db": ("Hz", "{:.3g}")}
+    units["global_srs_db"] = units["global_asd_db"]
+
+    def where(key: str) -> str:
+        span = judged.get(key)
+        if not span:
+            return ""
+        unit, fmt = units[key]
+        return f" (judged over {fmt.format(span[0])}-{fmt.format(span[1])} {unit})"
+
     return [
         "Global errors (MIL-STD-810H Method 527.2 Annex C: each channel's dB error weighted "
         "by its share of the target's level), worst |dB| over the frames, lines and "
         "frequencies that hold 99.9 % of the target's squared level (the quietest, which "
         "hold the last 0.1 %, are left out):",
         "",
-        *(f"- {label}: {_float(values[key]):.2f} dB" for key, label in rows),
+        *(f"- {label}: {_float(values[key]):.2f} dB{where(key)}" for key, label in rows),
         "",
     ]
 

@@ -610,7 +610,9 @@ class Session:
 
         # The file is written and hashed (disk and hashing) while the run is scored.
         with threads.alongside(save) as saved:
-            metrics, acceptance = self.scoring(target, band).score(scored)
+            scoring = self.scoring(target, band)
+            metrics, acceptance = scoring.score(scored)
+            judged = scoring.judged()
         digest = saved.result()
         self.runs.append(
             {
@@ -626,6 +628,7 @@ class Session:
                 "response_events": _jsonable(info.get("response_events", [])),
                 "metrics": _jsonable(metrics),
                 "acceptance": _jsonable(acceptance),
+                "judged": _jsonable(judged),
             }
         )
         self._save_manifest()
