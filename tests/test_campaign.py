@@ -385,3 +385,24 @@ def test_a_limits_list_of_the_wrong_length_is_found_before_the_rig_plays(tmp_pat
     with pytest.raises(ConfigError, match=r"qc.toml: \[limits\]: max has 3 values.*2 inputs"):
         start(load(cfg), tmp_path / "s")
     assert played == []
+
+
+@pytest.mark.slow
+def test_a_target_beyond_the_limits_is_flagged_before_run_1_and_in_the_report(tmp_path, capsys):
+
+    from dfid import benches, io
+
+    rig = benches.quarter_car()
+    drive = benches.BENCHES["quarter_car"].drive(rig, 10.0, 3)
+    io.write(tmp_path / "lap.npz", io.TimeHistory(50 * rig.run(drive), rig.fs))
+    text = QUARTER.split("[response_limits]")[0].replace("iterations = 6", "iterations = 2")
+    limits = "[limits]\nmin = [-20000.0, -0.1]\nmax = [20000.0, 0.1]\n"
+    path = _campaign(tmp_path, text + limits)
+    cli.main(["replicate", str(path), "-q"])
+    assert "the model says the target is beyond the drive limits" in capsys.readouterr().err
+    folder = tmp_path / "camp-session"
+    run0 = Session.open(folder).runs[0]
+    assert any("max of 2e+04" in f for f in run0["reach"]), run0["reach"]
+    assert cli.main(["report", str(folder)]) == 0
+    summary = (folder / "report" / "summary.md").read_text()
+    assert "Before run 1 the model said the target is beyond the drive limits" in summary

@@ -34,6 +34,7 @@ MODULES = [
         "plants",
         "plot",
         "progress",
+        "reach",
         "replicate",
         "report",
         "rig",

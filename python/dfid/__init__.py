@@ -20,6 +20,7 @@ from . import (
     models,
     plants,
     prepare,
+    reach,
     signals,
 )
 from .alignment import align
@@ -40,6 +41,7 @@ from .limits import DriveLimits, ResponseLimits
 from .methods import EBPTFxLMS, FreqILC, NewtonILC, PTFxLMS, TimeILC
 from .models import FirModel, Frf, StateSpace, TransferFunction
 from .plants import Plant
+from .reach import ReachWarning
 from .replicate import (
     ClipWarning,
     ConvergenceWarning,
@@ -73,6 +75,7 @@ __all__ = [
     "PTFxLMS",
     "ParameterError",
     "Plant",
+    "ReachWarning",
     "ReplicationResult",
     "ResponseLimits",
     "ResponseWarning",
@@ -99,6 +102,7 @@ __all__ = [
     "models",
     "plants",
     "prepare",
+    "reach",
     "replicate",
     "signals",
 ]

@@ -14,6 +14,8 @@ from .gate import DEFAULT_GATE, MeasurementGate, lag_of
 from .limits import DriveLimits, ResponseLimits, intersect
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
+from .reach import Reach
+from .reach import check as reach_check
 from .rig import Rig, checked_rig
 from .threads import alongside, one_blas_thread
 
@@ -120,6 +122,9 @@ class ReplicationResult:
     gate_events : list of dict
         One per run whose measurement failed the gate at least once and was acquired
         again: ``run``, ``retries``, ``failed`` (what each failed acquisition found).
+    reach : Reach, optional
+        The drive the model said the target needs against the limits, before run 1
+        (:func:`dfid.reach.check`; None without a model or limits).
     """
 
     drive: np.ndarray
@@ -137,6 +142,7 @@ class ReplicationResult:
     levels: np.ndarray = field(default_factory=lambda: np.ones(0))
     history: list[dict] = field(default_factory=list)
     gate_events: list[dict] = field(default_factory=list)
+    reach: Reach | None = None
 
     @property
     def success(self) -> bool:
@@ -262,7 +268,8 @@ def replicate(
         ``callback(run, info)`` after every rig run; ``info`` holds ``nee_db``,
         ``accepted``, ``clipped`` (the drive played is the clipped proposal), ``aborted``,
         ``level`` (of the ramp), ``response_events`` (this run's, as in the result),
-        ``gate`` (this run's gate event, or None), ``drive``, ``response`` (read-only
+        ``gate`` (this run's gate event, or None), ``reach`` (on run 0, what
+        :func:`dfid.reach.check` flagged; else empty), ``drive``, ``response`` (read-only
         arrays). Returning True stops the loop after this run (status 3), e.g. on an
         operator's request. It runs while the method computes the next drive (on a thread of
         its own when there are two cores or more), so it must not change the method.
@@ -299,6 +306,9 @@ def replicate(
         The budget ended before ``tol_db``.
     ClipWarning
         The first time a proposal is clipped to the limits.
+    ReachWarning
+        Before run 0, when the model says the target needs a drive beyond the limits
+        (:func:`dfid.reach.check`).
     ResponseWarning
         The first time a response goes over a warning level.
     """
@@ -323,6 +333,9 @@ def replicate(
         raise ShapeError(f"drive has {u.shape[0]} samples but target has {k}")
     limits = intersect(getattr(rig, "limits", None), limits, channels=rig.n_inputs)
     forward = _check_fits(method, rig)
+    reach = None
+    if forward is not None and limits is not None and not getattr(rig, "replaying", False):
+        reach = reach_check(forward, d, limits, names=getattr(rig, "input_names", None))
     check_lag = forward is not None and not getattr(rig, "aligned", False)
     mask = slice_mask(slices, k, fs)
     keep = mask[:, None]
@@ -432,6 +445,7 @@ def replicate(
                 "level": float(levels[run]),
                 "response_events": [ev for ev in events if ev["run"] == run],
                 "gate": next((ev for ev in gate_events if ev["run"] == run), None),
+                "reach": reach.findings if reach is not None and run == 0 else [],
                 "drive": u,
                 "response": y,
             }
@@ -561,6 +575,7 @@ def replicate(
         clipped=clipped,
         response_events=events,
         gate_events=gate_events,
+        reach=reach,
         levels=levels[:runs].copy(),
         history=list(getattr(method, "history", [])),
     )

@@ -137,6 +137,14 @@ def write(session: Session, out: str | Path) -> list[Path]:
                 f"{r['run']} ({r['gate']['retries']}x: {r['gate']['failed'][0][0]})" for r in again
             )
             clip_note += f" Runs measured again after failing the measurement gate: {told}."
+        beyond = next((r["reach"] for r in runs if r.get("reach")), None)
+        if beyond:
+            clip_note += (
+                " Before run 1 the model said the target is beyond the drive limits ("
+                + "; ".join(beyond[:3])
+                + (f"; and {len(beyond) - 3} more" if len(beyond) > 3 else "")
+                + "): its runs could only fall short of it."
+            )
         for kind, label in (("warnings", "over a response warning level"), ("aborts", "aborted")):
             flagged = [
                 str(r["run"]) for r in runs if any(ev[kind] for ev in r.get("response_events", []))

@@ -625,6 +625,7 @@ class Session:
                 "level": float(level),
                 **({"retries": info["retries"]} if "retries" in info else {}),
                 **({"gate": _jsonable(info["gate"])} if info.get("gate") else {}),
+                **({"reach": list(info["reach"])} if info.get("reach") else {}),
                 "response_events": _jsonable(info.get("response_events", [])),
                 "metrics": _jsonable(metrics),
                 "acceptance": _jsonable(acceptance),
