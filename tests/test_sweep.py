@@ -223,6 +223,25 @@ def test_a_point_is_the_campaign_dfid_replicate_runs(tmp_path):
     assert again["attempts"] == 1
 
 
+def test_a_point_with_a_damaged_run_file_is_not_finished(tmp_path):
+    """A finished point whose run file was changed afterwards: the sweep does not count it
+    finished (nor take its row as it is), and the point says it is damaged and what to do."""
+    s = sweeps.load(_write(tmp_path, CAMPAIGN + '[grid]\n"run.iterations" = [2]'))
+    point, out = s.points[0], tmp_path / "sweep"
+    assert sweeps.run_point(_task(s, point, out))["status"] == "finished"
+    assert sweeps._done(out, point)
+    run_file = out / point.id / "runs" / "run-0001.npz"
+    data = bytearray(run_file.read_bytes())
+    data[-200] ^= 0xFF
+    run_file.write_bytes(bytes(data))
+    assert not sweeps._done(out, point)
+    row = sweeps.run_point(_task(s, point, out))
+    assert row["status"] == "damaged" and "checksum" in row["message"]
+    assert f"remove {out / point.id}" in row["message"]
+    assert row["attempts"] == 2 and row["runs"] == 2
+    assert json.loads((out / "points" / f"{point.id}.json").read_text())["status"] == "damaged"
+
+
 def test_runs_to_tolerance_and_the_noise_free_nee(tmp_path):
     s = sweeps.load(
         _write(
@@ -319,9 +338,11 @@ def sweeps_plot_available() -> bool:
     return plot.available()
 
 
-def _start_cluster(tmp_path: Path, workers: int) -> tuple[subprocess.Popen, list, str]:
+def _start_cluster(
+    tmp_path: Path, workers: int, preload: Path | None = None
+) -> tuple[subprocess.Popen, list, str]:
     """A dask scheduler and ``workers`` workers (no nanny: a killed worker stays dead), as
-    separate processes on 127.0.0.1."""
+    separate processes on 127.0.0.1; the first runs ``preload`` as it starts."""
     info = tmp_path / "scheduler.json"
     env = {**os.environ, "DFID_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     common = ["--no-dashboard"]
@@ -363,13 +384,14 @@ def _start_cluster(tmp_path: Path, workers: int) -> tuple[subprocess.Popen, list
                 "--host",
                 "127.0.0.1",
                 *common,
+                *(["--preload", str(preload)] if preload is not None and i == 0 else []),
             ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             env=env,
             cwd=tmp_path,
         )
-        for _ in range(workers)
+        for i in range(workers)
     ]
     return scheduler, procs, address
 
@@ -438,6 +460,34 @@ def test_a_worker_killed_mid_sweep_loses_and_doubles_nothing(tmp_path):
     resumed = Session.open(out / killed[0])
     assert [r["run"] for r in resumed.runs] == list(range(rows[killed[0]]["runs"]))
     assert len(list((out / killed[0] / "runs").glob("run-*.npz"))) == len(resumed.runs)
+
+
+@pytest.mark.slow
+def test_a_worker_that_dies_while_it_is_checked_leaves_the_others_to_sweep(tmp_path):
+    """One of two workers dies the moment the sweep asks it which dfid it runs: the sweep
+    says so in one line and finishes every point on the other."""
+    path = _slow_sweep(tmp_path, points=2)
+    die = tmp_path / "die_when_checked.py"
+    die.write_text("import os\nimport dfid.sweep\ndfid.sweep._version = lambda: os._exit(1)\n")
+    scheduler, workers, address = _start_cluster(tmp_path, 2, preload=die)
+    try:
+        client = dask_distributed.Client(address, timeout="30s")
+        client.wait_for_workers(2, timeout=60)
+        client.close()
+        out = tmp_path / "out"
+        done = subprocess.run(
+            _command(path, out, "--scheduler", address),
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+    finally:
+        _stop(*workers, scheduler)
+    assert done.returncode == 0, done.stderr
+    assert "left the cluster while they were checked" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert {r["status"] for r in _csv(out / "results.csv")} == {"finished"}
+    assert workers[0].returncode == 1  # it did die
 
 
 def test_an_unreachable_scheduler_is_one_error_line(tmp_path, capsys):

@@ -67,7 +67,7 @@ from .config import dumps
 from .exceptions import DfidError, MissingDependencyError, SessionError
 from .io import atomic_write
 from .schema import SCHEMA, ConfigError
-from .session import stop_on_interrupt
+from .session import Session, stop_on_interrupt
 
 __all__ = [
     "COLUMNS",
@@ -493,7 +493,6 @@ def run_point(task: dict) -> dict:
     """
     from . import campaign as campaigns
     from .config import Config
-    from .session import Session
 
     started = time.perf_counter()
     folder, summary_path = Path(task["folder"]), Path(task["summary"])
@@ -506,7 +505,10 @@ def run_point(task: dict) -> dict:
     config = Config(task["campaign"], Path(task["base"]), task["source"])
     session = None
     if (folder / "manifest.json").exists():
-        session = Session.open(folder)
+        try:
+            session = Session.open(folder)  # every listed file against its checksum
+        except SessionError as exc:
+            return _damaged(task, previous, exc, started)
         if session.manifest["status"] in ENDED and previous.get("runs") == len(session.runs):
             return previous  # finished before: nothing to do
     stop = _StopFlag(task.get("event"))
@@ -535,6 +537,24 @@ def run_point(task: dict) -> dict:
     row["wall_s"] = float(previous.get("wall_s") or 0.0) + time.perf_counter() - started
     row["attempts"] = int(previous.get("attempts") or 0) + 1
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    summary_path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(summary_path, json.dumps(row, indent=1, allow_nan=True).encode())
+    return row
+
+
+def _damaged(task: dict, previous: dict, exc: Exception, started: float) -> dict:
+    """The row of a point whose session folder is damaged: neither finished nor resumable
+    (its runs cannot be replayed), so it is recorded as such, with what to do."""
+    row = {
+        **{k: previous[k] for k in ("runs", "nee_db", "accepted") if k in previous},
+        "status": "damaged",
+        "message": f"{exc}; remove {task['folder']} to run the point again",
+        "point": task["id"],
+        "wall_s": float(previous.get("wall_s") or 0.0) + time.perf_counter() - started,
+        "attempts": int(previous.get("attempts") or 0) + 1,
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+    }
+    summary_path = Path(task["summary"])
     summary_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(summary_path, json.dumps(row, indent=1, allow_nan=True).encode())
     return row
@@ -668,19 +688,41 @@ def _sees(path: str) -> bool:
     return os.path.exists(path)
 
 
+def _ask(client, fn, *args) -> tuple[dict, list[str]]:
+    """``fn(*args)`` on every worker: the answers of those that gave one, and the workers
+    that left while asked (their connection closed or timed out). Any other error is a
+    worker that cannot run dfid."""
+    answers = client.run(fn, *args, on_error="return")
+    gone = [w for w, v in answers.items() if isinstance(v, (OSError, TimeoutError))]
+    broken = {w: v for w, v in answers.items() if isinstance(v, BaseException) and w not in gone}
+    if broken:
+        w, exc = next(iter(broken.items()))
+        raise SweepError(
+            f"the cluster's worker {w} cannot run dfid ({type(exc).__name__}: {exc}): "
+            "pip install dfid on every worker"
+        )
+    return {w: v for w, v in answers.items() if w not in gone}, gone
+
+
 def _check_workers(client, out: Path) -> int:
-    """The cluster's workers run this dfid and see the sweep's folder; how many there are."""
+    """The cluster's workers run this dfid and see the sweep's folder; how many there are.
+    A worker that leaves while it is checked (dies at start-up) is left out, with a word."""
     from . import __version__
 
     try:
-        versions = client.run(_version)
-    except Exception as exc:  # a worker that cannot import dfid fails to unpickle the call
+        versions, gone = _ask(client, _version)
+    except SweepError:
+        raise
+    except Exception as exc:  # e.g. a call dask could not send at all
         raise SweepError(
             f"the cluster's workers cannot run dfid ({type(exc).__name__}: {exc}): "
             "pip install dfid on every worker"
         ) from None
     if not versions:
-        raise SweepError("the dask cluster has no workers")
+        raise SweepError(
+            "the dask cluster has no workers"
+            + (f" (the {len(gone)} it had left while they were checked)" if gone else "")
+        )
     other = {w: v for w, v in versions.items() if v != __version__}
     if other:
         raise SweepError(
@@ -690,10 +732,13 @@ def _check_workers(client, out: Path) -> int:
     probe = out / f".probe-{uuid.uuid4().hex}"
     probe.write_bytes(b"")
     try:
-        blind = [w for w, ok in client.run(_sees, str(probe)).items() if not ok]
+        seen, left = _ask(client, _sees, str(probe))
     finally:
         probe.unlink(missing_ok=True)
-    trimmed = {w: v for w, v in client.run(_trim_threshold).items() if v is not None}
+    blind = [w for w, ok in seen.items() if not ok and w in versions]
+    trimmed, last = _ask(client, _trim_threshold)
+    gone = sorted(set(gone) | set(left) | set(last))
+    trimmed = {w: v for w, v in trimmed.items() if v is not None}
     if trimmed:
         warnings.warn(
             f"workers {', '.join(list(trimmed)[:3])} run with MALLOC_TRIM_THRESHOLD_="
@@ -707,7 +752,16 @@ def _check_workers(client, out: Path) -> int:
             f"workers {', '.join(blind[:3])} do not see {out}: the sweep's folder must be on a "
             "filesystem every worker mounts at the same path"
         )
-    return len(versions)
+    alive = [w for w in versions if w not in gone]
+    if not alive:
+        raise SweepError("every worker of the dask cluster left while it was checked")
+    if gone:
+        warnings.warn(
+            f"workers {', '.join(gone[:3])} left the cluster while they were checked; the "
+            f"sweep goes on with the other {len(alive)} (and any that join)",
+            stacklevel=3,
+        )
+    return len(alive)
 
 
 _TRIM = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
@@ -939,15 +993,18 @@ def _collect(future, task: dict) -> dict:
 
 
 def _done(out: Path, point: Point) -> bool:
+    """Whether ``point`` finished before: its row and its session agree, and every file its
+    session lists matches its checksum (a damaged run file is not a finished point)."""
+
     f = out / "points" / f"{point.id}.json"
     if not f.exists() or not (out / point.id / "manifest.json").exists():
         return False
     try:
         row = json.loads(f.read_text())
-        manifest = json.loads((out / point.id / "manifest.json").read_text())
-    except (OSError, json.JSONDecodeError):
+        session = Session.open(out / point.id)
+    except (OSError, json.JSONDecodeError, SessionError):
         return False
-    return manifest.get("status") in ENDED and row.get("runs") == len(manifest.get("runs", []))
+    return session.manifest["status"] in ENDED and row.get("runs") == len(session.runs)
 
 
 def _claim(sweep: Sweep, out: Path) -> None:
