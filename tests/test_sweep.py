@@ -332,6 +332,29 @@ def test_local_cluster_of_two_workers_equals_the_serial_run(tmp_path):
         assert (tmp_path / "out/report/runs_to_tol.png").exists()
 
 
+def test_the_local_cluster_takes_no_client_but_its_own(tmp_path):
+    """Over TLS with certificates of its own: a client without them (plain TCP, or TLS with
+    another authority's certificate) cannot connect and hand the workers code."""
+    import socket
+    import ssl
+
+    with sweeps._client(None, 1, lambda _: None) as client:
+        address = client.scheduler.address
+        assert address.startswith("tls://127.0.0.1:")
+        assert client.run(os.getpid)  # its own client is served
+        with pytest.raises(OSError):
+            dask_distributed.Client(address.replace("tls://", "tcp://"), timeout="3s")
+        # An intruder that trusts any server still has no client certificate it signed.
+        host, port = address[len("tls://") :].rsplit(":", 1)
+        intruder = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+        intruder.check_hostname, intruder.verify_mode = False, ssl.CERT_NONE
+        with socket.create_connection((host, int(port)), timeout=5) as raw:
+            with pytest.raises(ssl.SSLError):  # the server hangs up: no certificate
+                with intruder.wrap_socket(raw) as tls:
+                    tls.sendall(b"\0" * 8)
+                    tls.recv(8)
+
+
 def sweeps_plot_available() -> bool:
     from dfid import plot
 

@@ -670,10 +670,11 @@ def _task(sweep: Sweep, point: Point, out: Path, event: str | None) -> dict:
 
 def _dask():
     try:
+        import cryptography  # noqa: F401  (the local cluster's TLS)
         import distributed
     except ImportError:
         raise MissingDependencyError(
-            "dfid sweep runs on dask.distributed: pip install 'dfid[sweep]'"
+            "dfid sweep runs on dask.distributed over TLS: pip install 'dfid[sweep]'"
         ) from None
     return distributed
 
@@ -811,6 +812,10 @@ def _client(scheduler: str | None, workers: int | None, say: Callable[[str], Non
                 host="127.0.0.1",
                 silence_logs=logging.ERROR,
                 env=pinned,
+                # TLS with certificates made for this cluster alone, the workers' and this
+                # client's: no other process, another local user's included, can connect
+                # and hand the workers code.
+                security=True,
             ) as cluster,
             distributed.Client(cluster) as client,
         ):
