@@ -30,6 +30,22 @@ def test_a_fractional_delay_is_recovered(noise, lag):
     assert dfid.metrics.nee_db(err, noise[inner]).max() < -60
 
 
+@pytest.mark.parametrize("late", [0, 37, 2049, -500])
+def test_a_tapered_tone_is_aligned_to_its_delay_not_whole_periods_off(late):
+    """A 440 Hz tone at 48 kHz (109 samples a period), faded in and out: its raw
+    cross-correlation peaks periods off where the overlap is longer (2,049 samples late
+    was found at 1,613); the coefficient over the overlap is 1 at the delay alone."""
+    fs, n = 48_000.0, 24_000
+    x = dfid.signals.taper(0.3 * np.sin(2 * np.pi * 440.0 * np.arange(n) / fs)[:, None], fs, 0.05)
+    y = np.zeros_like(x)
+    if late >= 0:
+        y[late:] = x[: n - late]
+    else:
+        y[:late] = x[-late:]
+    a = dfid.align(y, x, fs=fs, max_lag=0.2)
+    assert a.lag == pytest.approx(late, abs=0.05)
+
+
 def test_shift_is_a_band_limited_delay(noise):
     # A whole-sample shift is exact; a fractional one undoes itself away from the ends.
     assert np.allclose(shift(noise, 5)[:-5], noise[5:], atol=1e-12)

@@ -8,6 +8,7 @@ import pytest
 import scipy.signal
 from audio_server import RATE
 
+import dfid
 from dfid import ParameterError, acoustic, methods, signals
 from dfid.daq import SoundDeviceRig
 
@@ -99,11 +100,14 @@ def busy():
         p.wait()
 
 
-def _aligned_correlation(y: np.ndarray, x: np.ndarray) -> float:
-    c = scipy.signal.correlate(y[:, 0], x[:, 0], mode="full", method="fft")
-    lag = int(np.argmax(c)) - (len(x) - 1)
+def aligned_correlation(y: np.ndarray, x: np.ndarray, fs: float) -> float:
+    """The correlation coefficient of ``y`` with ``x`` over their overlap at the lag
+    dfid.align finds: 1 when every sample is the drive's, late by the latency. (Not the
+    peak of the raw cross-correlation, which for a tone lies whole periods off the latency
+    and scored exact records 0.989-0.998.)"""
+    lag = int(round(dfid.align(y, x, fs=fs, max_lag=0.2, fractional=False).lag))
     a, b = y[max(lag, 0) :, 0], x[: len(x) - max(lag, 0), 0]
-    return float(np.dot(a, b) / np.sqrt(np.dot(a, a) * np.dot(b, b)))
+    return float(a @ b / np.sqrt((a @ a) * (b @ b)))
 
 
 @pytest.mark.slow
@@ -114,14 +118,12 @@ def _aligned_correlation(y: np.ndarray, x: np.ndarray) -> float:
 )
 def test_no_silent_bad_record_on_a_busy_machine(pulse_server, busy, sink, rate):
     """At the server's usual rates and at one it must resample, with both cores busy:
-    every acquisition through the gate is what was played (aligned correlation ≥ 0.9) or
-    refused with DaqError; none comes back as silence or garbage, and a rate the server
+    every acquisition through the gate is what was played (aligned correlation ≥ 0.999)
+    or refused with DaqError; none comes back as silence or garbage, and a rate the server
     would resample is refused when the rig is made.
 
-    Measured here: all of 16 at ≥ 0.9998 from a script; under the test suite, 1 to 2 of
-    12 to 20 at 0.989 to 0.9988 (the first after the sink was switched, or one mid-run),
-    which the gate without a model cannot tell from a good one: the issue's 0.999 is not
-    met yet (see its note)."""
+    Measured here (``benches/python/audio_loopback.py --count 16``, both cores busy): 32 of
+    32 at 1.0000000 at 48 and 44.1 kHz, some after a re-acquisition."""
     import audio_server
 
     from dfid import DaqError
@@ -144,8 +146,9 @@ def test_no_silent_bad_record_on_a_busy_machine(pulse_server, busy, sink, rate):
             except DaqError as exc:
                 outcomes.append(f"refused: {exc}")
                 continue
-            outcomes.append(round(_aligned_correlation(y, x), 6))
+            outcomes.append(round(aligned_correlation(y, x, rate), 7))
         print(f"{rate:g} Hz on the {sink or audio_server.RATE} Hz sink: {outcomes}")
-        assert all(isinstance(o, str) or o >= 0.9 for o in outcomes), outcomes
+        assert all(isinstance(o, str) or o >= 0.999 for o in outcomes), outcomes
+        assert sum(not isinstance(o, str) for o in outcomes) >= 3  # the card mostly works
     finally:
         audio_server.use(None, pulse_server)

@@ -187,7 +187,11 @@ def _refine(spectrum: np.ndarray, n: int, lag: float, steps: int = 6) -> tuple[f
 
 
 def _lag(y: np.ndarray, d: np.ndarray, limit: int, fractional: bool) -> tuple[float, float]:
-    """Delay of ``y`` behind ``d`` within ±``limit`` samples, and the normalised correlation."""
+    """Delay of ``y`` behind ``d`` within ±``limit`` samples, and the normalised correlation.
+
+    The whole-sample delay is where the correlation *coefficient* over the overlap is
+    largest: the raw cross-correlation of a tone peaks at whole periods off the delay
+    wherever the overlap is longer (a 440 Hz tone 2,049 samples late was placed 436 early)."""
     k = y.shape[0]
     ey, ed = float(np.sum(y * y)), float(np.sum(d * d))
     n = 1 << int(np.ceil(np.log2(2 * k)))
@@ -195,7 +199,16 @@ def _lag(y: np.ndarray, d: np.ndarray, limit: int, fractional: bool) -> tuple[fl
     cross = np.fft.irfft(spectrum, n)
     lags = np.arange(-limit, limit + 1)
     values = cross[lags % n]
-    i = int(np.argmax(values))
+    # Energies over the overlap at each lag: y[L:] with d[:k - L] (L ≥ 0), y[:k + L] with
+    # d[-L:] (L < 0).
+    head_y = np.concatenate([[0.0], np.cumsum(np.sum(y * y, axis=1))])  # Σ_{t < i} y²
+    head_d = np.concatenate([[0.0], np.cumsum(np.sum(d * d, axis=1))])
+    late = lags >= 0
+    over_y = np.where(late, ey - head_y[np.where(late, lags, 0)], head_y[k + np.minimum(lags, 0)])
+    over_d = np.where(late, head_d[k - np.maximum(lags, 0)], ed - head_d[np.where(late, 0, -lags)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        coefficient = np.where(over_y * over_d > 0, values / np.sqrt(over_y * over_d), -np.inf)
+    i = int(np.argmax(coefficient))
     lag, peak = float(lags[i]), float(values[i])
     if fractional:
         lag, peak = _refine(spectrum, n, lag)
