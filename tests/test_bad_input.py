@@ -241,3 +241,13 @@ def test_a_model_of_zeros_is_refused_by_every_method(name):
     zero = dfid.FirModel(np.zeros((1, 1, 64)), 1000.0)
     with pytest.raises(dfid.ParameterError, match="zero"):
         dfid.methods.build(name, zero)
+
+
+def test_response_limits_of_the_wrong_length_are_refused_before_the_rig_plays():
+    class Spy(dfid.ModelRig):
+        def run(self, drive):
+            raise AssertionError("the rig was played")
+
+    limits = dfid.ResponseLimits(abort_peak=[1.0, 2.0])
+    with pytest.raises(ShapeError, match="abort_peak has 2 values but the response has 1"):
+        dfid.replicate(Spy(MODEL), Y, methods.NewtonILC(MODEL), 2, response_limits=limits)

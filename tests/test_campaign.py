@@ -384,6 +384,14 @@ def test_a_limits_list_of_the_wrong_length_is_found_before_the_rig_plays(tmp_pat
     )
     with pytest.raises(ConfigError, match=r"qc.toml: \[limits\]: max has 3 values.*2 inputs"):
         start(load(cfg), tmp_path / "s")
+    cfg.write_text(
+        '[rig]\nbench = "quarter_car"\n[target]\nlap = true\n[model]\ntaps = 200\n'
+        "[response_limits]\nabort_peak = [0.1, 0.1]\n"
+    )
+    with pytest.raises(
+        ConfigError, match=r"\[response_limits\]: abort_peak has 2 values.*3 outputs"
+    ):
+        start(load(cfg), tmp_path / "s")
     assert played == []
 
 

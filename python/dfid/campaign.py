@@ -73,7 +73,9 @@ def start(
     if Session.discard(folder) and say is not None:
         say(f"replacing the session in {folder}, which has no recorded run")
     rig = config.rig()
-    config.drive_limits(rig)  # a [limits] list of the wrong length, before the rig plays
+    # A [limits] or [response_limits] list of the wrong length, before the rig plays.
+    config.drive_limits(rig)
+    config.response_limits(rig)
     target = config.target(rig)
     model = config.model(rig, progress=progress is not False)
     if config.identification is not None:

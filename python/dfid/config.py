@@ -425,15 +425,29 @@ class Config:
         except ParameterError as exc:
             raise self._error("gate", "", str(exc)) from None
 
-    def response_limits(self) -> ResponseLimits | None:
-        """``[response_limits]`` as ResponseLimits, or None."""
+    def response_limits(self, rig: Rig | None = None) -> ResponseLimits | None:
+        """``[response_limits]`` as ResponseLimits, or None; with ``rig``, its lists are
+        checked against the rig's outputs.
+
+        Parameters
+        ----------
+        rig : Rig, optional
+        """
         spec = self._table("response_limits")
         if not spec:
             return None
         try:
-            return ResponseLimits(**spec)
+            limits = ResponseLimits(**spec)
         except ParameterError as exc:
             raise self._error("response_limits", "", str(exc)) from None
+        if rig is not None:
+            try:
+                limits.check_channels(rig.n_outputs)
+            except ShapeError as exc:
+                raise self._error(
+                    "response_limits", "", f"{exc}: the rig has {rig.n_outputs} outputs"
+                ) from None
+        return limits
 
     def criterion(self) -> Criterion | None:
         """``[stop]`` as a Criterion, or None."""

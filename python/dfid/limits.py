@@ -351,6 +351,20 @@ class ResponseLimits:
                     raise ParameterError(f"warn_{kind} exceeds abort_{kind} on some channel")
         object.__setattr__(self, "_arrays", arrays)
 
+    def check_channels(self, channels: int) -> None:
+        """Raise :class:`~dfid.exceptions.ShapeError` unless every level holds one value or
+        one per channel of a ``channels``-output response: checked before a rig moves.
+
+        Parameters
+        ----------
+        channels : int
+        """
+        for name, arr in self._arrays.items():
+            if arr is not None and arr.size not in (1, channels):
+                raise ShapeError(
+                    f"{name} has {arr.size} values but the response has {channels} channels"
+                )
+
     def violations(self, response: object) -> list[ResponseViolation]:
         """Every level ``response`` exceeds, worst value per channel, kind and level.
 
@@ -360,6 +374,7 @@ class ResponseLimits:
         """
         y = as_signal(response, "response")
         c = y.shape[1]
+        self.check_channels(c)
         found = []
         peak_at = np.abs(y).argmax(axis=0)
         peaks = np.abs(y[peak_at, np.arange(c)])
@@ -370,10 +385,6 @@ class ResponseLimits:
                 arr = self._arrays[f"{prefix}_{kind}"]
                 if arr is None:
                     continue
-                if arr.size not in (1, c):
-                    raise ShapeError(
-                        f"{prefix}_{kind} has {arr.size} values but the response has {c} channels"
-                    )
                 limit = np.broadcast_to(arr, (c,))
                 for ch in np.flatnonzero(values > limit):
                     sample = int(peak_at[ch]) if kind == "peak" else None

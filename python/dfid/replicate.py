@@ -378,6 +378,8 @@ def replicate(
 
     if response_limits is not None and not isinstance(response_limits, ResponseLimits):
         raise ParameterError("response_limits must be a dfid.ResponseLimits")
+    if response_limits is not None:
+        response_limits.check_channels(rig.n_outputs)
     forced = {int(r) for r in reject}
     events: list[dict] = []
 
