@@ -96,3 +96,16 @@ def test_an_interrupted_map_drops_the_tasks_not_started_and_stops_the_rest(monke
         threads.map_channels(task, 8)
     assert finished == [] and len(started) <= 3 and _computing() == []
     assert not threads.stopping()  # the main thread never works for a map
+
+
+@pytest.mark.slow
+def test_a_large_least_squares_fit_stops_at_once_and_leaves_no_thread():
+    """The 7 x 700-tap normal matrix is factored panel by panel on this thread, polling
+    between updates: it used to run in a thread of its own that went on to the end."""
+    rng = np.random.default_rng(2)
+    x, y = rng.standard_normal((40_000, 7)), rng.standard_normal((40_000, 12))
+    fit = lambda: dfid.ident.lstsq(x, y, 700, fs=1000.0, ridge=1e-4)  # noqa: E731
+    whole = _timed(fit)
+    late = _stops_at_once(fit, whole)
+    print(f"lstsq: {whole:.2f} s whole, stopped {late * 1e3:.0f} ms after Ctrl-C")
+    assert late < min(0.25, whole / 3)

@@ -511,7 +511,9 @@ def fit_lagged(
     cxx, cdx, tail = sums
     live = cxx[0].diagonal() > 0
     if not silent or live.all() or not live.any():
-        return interruptible(_core.lstsq_fit_correlated, cxx, cdx, tail, ridge, threads.cores())
+        # Factored panel by panel, polling for Ctrl-C between them: called here, on the
+        # caller's thread, it stops at once and leaves no thread computing.
+        return _core.lstsq_fit_correlated(cxx, cdx, tail, ridge, threads.cores())
     taps = np.zeros((cdx.shape[1], cxx.shape[1], cxx.shape[0]))
     taps[:, live] = fit_lagged(
         (

@@ -14,8 +14,10 @@
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{self, LltParams, LltRegularization};
 use faer::linalg::cholesky::llt::solve;
+use faer::linalg::matmul::triangular::{self, BlockStructure};
+use faer::linalg::triangular_solve;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::{Mat, MatMut, Par, Spec};
+use faer::{Accum, Mat, MatMut, Par, Spec};
 
 use crate::error::{check_finite, check_len, Error, Result};
 
@@ -181,21 +183,9 @@ pub fn fit_correlated(
         .build()
         .map_err(|e| Error::Parameter(format!("cannot start the solver's threads: {e}")))?;
     let par = Par::rayon(SOLVE_THREADS);
-    pool.install(|| {
-        let params = Spec::<LltParams, f64>::default();
-        let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(size, par, params));
-        factor::cholesky_in_place(
-            r.rb_mut(),
-            LltRegularization::default(),
-            par,
-            MemStack::new(&mut buf),
-            params,
-        )
-        .map_err(|_| singular())
-    })?;
-    if interrupt() {
-        return Err(Error::Interrupted);
-    }
+    blocked_cholesky(r.rb_mut(), &pool, par, interrupt)?
+        .then_some(())
+        .ok_or_else(singular)?;
     pool.install(|| solve::solve_in_place(r.rb(), p.as_mut(), par, MemStack::new(&mut [])));
     let mut taps = vec![0.0; n * m * q];
     for o in 0..n {
@@ -213,12 +203,160 @@ pub fn fit_correlated(
     Ok(taps)
 }
 
+/// Columns of the normal matrix factored as one panel.
+const PANEL: usize = 256;
+
+/// Columns of the trailing matrix one update covers between two polls of the interrupt
+/// callback (about 2·size·512·256 flops: tens of ms at the largest sizes).
+const UPDATE_COLUMNS: usize = 512;
+
+/// The Cholesky factor `L` of the symmetric positive definite `r` in place (its lower
+/// triangle; the upper is left as it was), panel by panel, right-looking: factor the
+/// diagonal block, solve the panel below it, update the trailing lower triangle a few
+/// columns at a time, polling `interrupt` between them, so that a large factorization
+/// stops within tens of milliseconds. Returns
+/// `Ok(false)` when `r` is not positive definite.
+fn blocked_cholesky(
+    r: MatMut<'_, f64>,
+    pool: &rayon::ThreadPool,
+    par: Par,
+    interrupt: &mut dyn FnMut() -> bool,
+) -> Result<bool> {
+    let size = r.nrows();
+    let params = Spec::<LltParams, f64>::default();
+    let mut buf = MemBuffer::new(factor::cholesky_in_place_scratch::<f64>(
+        PANEL.min(size),
+        par,
+        params,
+    ));
+    let mut r = r;
+    let mut j = 0;
+    while j < size {
+        let b = PANEL.min(size - j);
+        let (_, _, _, trailing) = r.rb_mut().split_at_mut(j, j);
+        let (mut a11, _, mut a21, mut a22) = trailing.split_at_mut(b, b);
+        let factored = pool.install(|| {
+            factor::cholesky_in_place(
+                a11.rb_mut(),
+                LltRegularization::default(),
+                par,
+                MemStack::new(&mut buf),
+                params,
+            )
+            .is_ok()
+        });
+        if !factored {
+            return Ok(false);
+        }
+        let below = size - j - b;
+        if below > 0 {
+            // A21 ← A21 L11⁻ᵀ.
+            pool.install(|| {
+                triangular_solve::solve_lower_triangular_in_place(
+                    a11.rb(),
+                    a21.rb_mut().transpose_mut(),
+                    par,
+                );
+            });
+            // A22 ← A22 - A21 A21ᵀ on its lower triangle, a few columns at a time.
+            let mut c = 0;
+            while c < below {
+                if interrupt() {
+                    return Err(Error::Interrupted);
+                }
+                let w = UPDATE_COLUMNS.min(below - c);
+                let (_, _, _, lower) = a22.rb_mut().split_at_mut(c, c);
+                let (diagonal, _, under, _) = lower.split_at_mut(w, w);
+                let (rows, block) = (a21.rb().subrows(c, below - c), a21.rb().subrows(c, w));
+                let (top, bottom) = rows.split_at_row(w);
+                pool.install(|| {
+                    triangular::matmul(
+                        diagonal,
+                        BlockStructure::TriangularLower,
+                        Accum::Add,
+                        top,
+                        BlockStructure::Rectangular,
+                        block.transpose(),
+                        BlockStructure::Rectangular,
+                        -1.0,
+                        par,
+                    );
+                    faer::linalg::matmul::matmul(
+                        under,
+                        Accum::Add,
+                        bottom,
+                        block.transpose(),
+                        -1.0,
+                        par,
+                    );
+                });
+                c += w;
+            }
+        }
+        if interrupt() {
+            return Err(Error::Interrupted);
+        }
+        j += b;
+    }
+    Ok(true)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::fir::FirBank;
+    use faer::MatRef;
 
     use crate::test_signals::uniform as noise;
+
+    /// A symmetric positive definite `size × size` matrix: `G Gᵀ / size + I`.
+    fn spd(size: usize) -> Mat<f64> {
+        let g = noise(size * size, 11);
+        let g = MatRef::from_column_major_slice(&g, size, size);
+        let mut a = g * g.transpose() * (1.0 / size as f64);
+        for i in 0..size {
+            a[(i, i)] += 1.0;
+        }
+        a
+    }
+
+    fn one_pool() -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+    }
+
+    #[test]
+    fn the_blocked_factor_is_faers_over_many_panels_and_updates() {
+        let size = 1_300; // panels of 256; trailing updates of 512, 512 and 20 columns
+        let a = spd(size);
+        let mut ours = a.clone();
+        assert!(blocked_cholesky(ours.as_mut(), &one_pool(), Par::Seq, &mut || false).unwrap());
+        let theirs = a.llt(faer::Side::Lower).unwrap();
+        let l = theirs.L();
+        let mut worst: f64 = 0.0;
+        for j in 0..size {
+            for i in j..size {
+                worst = worst.max((ours[(i, j)] - l[(i, j)]).abs());
+            }
+        }
+        assert!(worst < 1e-10, "{worst}");
+    }
+
+    #[test]
+    fn the_blocked_factor_stops_when_asked_and_refuses_an_indefinite_matrix() {
+        let mut a = spd(900);
+        let mut polls = 0;
+        let stopped = blocked_cholesky(a.as_mut(), &one_pool(), Par::Seq, &mut || {
+            polls += 1;
+            polls == 3
+        });
+        assert_eq!(stopped.unwrap_err(), Error::Interrupted);
+        let mut b = spd(600);
+        b[(400, 400)] = -1e3;
+        assert!(!blocked_cholesky(b.as_mut(), &one_pool(), Par::Seq, &mut || false).unwrap());
+    }
 
     #[test]
     fn recovers_a_mimo_fir_exactly() {
