@@ -339,3 +339,52 @@ def test_export_refuses_a_run_that_did_not_replicate_unless_forced(tmp_path, cap
     assert cli.main(["export", str(far / "camp-session")]) == 2
     assert "did not replicate the target" in capsys.readouterr().err
     assert cli.main(["export", str(far / "camp-session"), "--force"]) == 0
+
+
+def _set(path: tuple, value):
+    def change(m):
+        for key in path[:-1]:
+            m = m[key]
+        if value is KeyError:
+            del m[path[-1]]
+        else:
+            m[path[-1]] = value
+
+    return change
+
+
+@pytest.mark.parametrize(
+    "path,value,says",
+    [
+        (("fs",), "1000", "fs must be a positive number"),
+        (("fs",), -1.0, "fs must be a positive number"),
+        (("outputs",), KeyError, "outputs must hold"),
+        (("outputs", "names"), ["y", "z"], "outputs must hold"),
+        (("inputs", "units"), [1], "inputs must hold"),
+        (("config",), [], "config must be a dict"),
+        (("status",), KeyError, "status is missing"),
+        (("files", "target.npz"), 5, "has no SHA-256"),
+        (("rig_limits",), {"max": "x"}, "rig_limits"),
+        (("runs", 1), "x", "run 1: not a record"),
+        (("runs", 1, "run"), 7, "run 1: its number is 7"),
+        (("runs", 0, "file"), KeyError, "run 0: no file"),
+        (("runs", 1, "metrics"), {"nee_db": "low"}, "metrics.nee_db"),
+        (("runs", 1, "metrics", "nee_db"), [1.0, 2.0], "metrics.nee_db must hold 1"),
+        (("runs", 1, "level"), 0.0, "level must be in"),
+        (("runs", 1, "accepted"), "yes", "accepted must be true or false"),
+        (("runs", 1, "acceptance"), {"global_rms_db": None}, "acceptance must hold numbers"),
+        (("amendments",), {"a": 1}, "amendments must be a list"),
+    ],
+)
+def test_a_manifest_edited_by_hand_is_refused_in_one_line(tmp_path, capsys, path, value, says):
+    """A manifest with a key missing or of another type: report, export and resume refuse
+    it as a damaged session, naming what is wrong, never 'unexpected'."""
+    folder = campaign(tmp_path, 2)
+    edit_manifest(folder, _set(path, value))
+    with pytest.raises(SessionError, match=f"manifest.json is damaged: .*{says}"):
+        Session.open(folder)
+    for command in (["report", str(folder)], ["export", str(folder)], ["resume", str(folder)]):
+        capsys.readouterr()
+        assert cli.main([*command, "-q"] if command[0] == "resume" else command) == 2
+        err = capsys.readouterr().err
+        assert "manifest.json is damaged" in err and "unexpected" not in err, err
