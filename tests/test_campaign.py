@@ -378,20 +378,14 @@ def test_an_identification_file_over_the_rigs_own_limits_is_never_played(tmp_pat
 def test_a_limits_list_of_the_wrong_length_is_found_before_the_rig_plays(tmp_path, monkeypatch):
     played = _spy_runs(monkeypatch)
     cfg = tmp_path / "qc.toml"
-    cfg.write_text(
-        '[rig]\nbench = "quarter_car"\n[target]\nlap = true\n[model]\ntaps = 200\n'
-        "[limits]\nmax = [1e4, 0.1, 0.1]\n"
-    )
-    with pytest.raises(ConfigError, match=r"qc.toml: \[limits\]: max has 3 values.*2 inputs"):
-        start(load(cfg), tmp_path / "s")
-    cfg.write_text(
-        '[rig]\nbench = "quarter_car"\n[target]\nlap = true\n[model]\ntaps = 200\n'
-        "[response_limits]\nabort_peak = [0.1, 0.1]\n"
-    )
-    with pytest.raises(
-        ConfigError, match=r"\[response_limits\]: abort_peak has 2 values.*3 outputs"
+    head = '[rig]\nbench = "quarter_car"\n[target]\nlap = true\n[model]\ntaps = 200\n'
+    for table, says in (
+        ("[limits]\nmax = [1e4, 0.1, 0.1]\n", r"qc.toml: \[limits\]: max has 3 values.*2 inputs"),
+        ("[response_limits]\nabort_peak = [0.1, 0.1]\n", r"abort_peak has 2 values.*3 outputs"),
     ):
-        start(load(cfg), tmp_path / "s")
+        cfg.write_text(head + table)
+        with pytest.raises(ConfigError, match=says):
+            start(load(cfg), tmp_path / "s")
     assert played == []
 
 

@@ -4,8 +4,10 @@ the file could hold."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +59,18 @@ def mutated(draw, ext: str) -> bytes:
     return bytes(data)
 
 
+@contextlib.contextmanager
+def as_file(data: bytes, ext: str) -> Iterator[str]:
+    """``data`` as a temporary ``.ext`` file, removed afterwards; yields its path."""
+    fd, name = tempfile.mkstemp(suffix=f".{ext}")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        yield name
+    finally:
+        os.unlink(name)
+
+
 @pytest.mark.parametrize("ext", EXTENSIONS)
 def test_a_mutated_file_reads_or_raises_file_format_error(ext):
     @settings(
@@ -67,16 +81,11 @@ def test_a_mutated_file_reads_or_raises_file_format_error(ext):
     )
     @given(mutated(ext))
     def check(data: bytes) -> None:
-        fd, name = tempfile.mkstemp(suffix=f".{ext}")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
+        with as_file(data, ext) as name:
             try:
                 history = io.read(name)
             except FileFormatError:
                 return
             assert history.data.nbytes <= 64 * max(len(data), 1 << 20)
-        finally:
-            os.unlink(name)
 
     check()

@@ -11,10 +11,9 @@ seconds (SIGALRM) before it counts as a hang.
 from __future__ import annotations
 
 import argparse
-import os
+import logging
 import signal
 import sys
-import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -23,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 
 import hypothesis  # noqa: E402
 from hypothesis import HealthCheck, given, settings  # noqa: E402
-from test_fuzz import EXTENSIONS, mutated  # noqa: E402
+from test_fuzz import EXTENSIONS, as_file, mutated  # noqa: E402
 
 from dfid import io  # noqa: E402
 from dfid.exceptions import FileFormatError  # noqa: E402
@@ -49,10 +48,7 @@ def fuzz(ext: str, examples: int, timeout: int, seed: int) -> dict:
     )
     @given(mutated(ext))
     def check(data: bytes) -> None:
-        fd, name = tempfile.mkstemp(suffix=f".{ext}")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
+        with as_file(data, ext) as name:
             signal.alarm(timeout)
             try:
                 io.read(name)
@@ -67,8 +63,6 @@ def fuzz(ext: str, examples: int, timeout: int, seed: int) -> dict:
                 found.append(f"{type(exc).__name__}: {exc}"[:160])
             finally:
                 signal.alarm(0)
-        finally:
-            os.unlink(name)
 
     hypothesis.seed(seed)(check)()
     counts["examples"] = sum(counts[k] for k in ("read", "refused", "generic", "hang"))
@@ -85,6 +79,10 @@ def main() -> None:
     args = parser.parse_args()
     signal.signal(signal.SIGALRM, _alarm)
     warnings.simplefilter("ignore")
+    # The libraries' complaints about the files they refused (logged, or raised from their
+    # objects' destructors) are not what is counted here.
+    logging.disable(logging.WARNING)
+    sys.unraisablehook = lambda _unraisable: None
     print(
         f"{'format':>6} {'files':>6} {'read':>6} {'refused':>7} {'generic':>7} {'hang':>5} {'s':>6}"
     )

@@ -384,12 +384,7 @@ class Config:
         """
         configured, _ = self.limits()
         if configured is not None:
-            try:
-                configured.check_channels(rig.n_inputs)
-            except ShapeError as exc:
-                raise self._error(
-                    "limits", "", f"{exc}: the rig has {rig.n_inputs} inputs"
-                ) from None
+            self._fits("limits", configured, rig.n_inputs, "inputs")
         owned = [("the rig's", getattr(rig, "limits", None)), ("[limits]", configured)]
         return [(whose, limits) for whose, limits in owned if limits is not None]
 
@@ -441,13 +436,18 @@ class Config:
         except ParameterError as exc:
             raise self._error("response_limits", "", str(exc)) from None
         if rig is not None:
-            try:
-                limits.check_channels(rig.n_outputs)
-            except ShapeError as exc:
-                raise self._error(
-                    "response_limits", "", f"{exc}: the rig has {rig.n_outputs} outputs"
-                ) from None
+            self._fits("response_limits", limits, rig.n_outputs, "outputs")
         return limits
+
+    def _fits(
+        self, table: str, limits: DriveLimits | ResponseLimits, count: int, side: str
+    ) -> None:
+        """Raise this file's error on ``[table]`` unless every list of ``limits`` holds one
+        value or one per channel of the rig's ``count`` ``side``."""
+        try:
+            limits.check_channels(count)
+        except ShapeError as exc:
+            raise self._error(table, "", f"{exc}: the rig has {count} {side}") from None
 
     def criterion(self) -> Criterion | None:
         """``[stop]`` as a Criterion, or None."""
