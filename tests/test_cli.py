@@ -130,6 +130,12 @@ def test_replicate_report_export_resume(tmp_path, capsys):
         assert np.allclose(back.data, best, atol=np.abs(best).max() / 30000)
     assert io.read(folder / "drive.drv").names == ("F",)
     assert io.read(folder / "drive.drv").units == ("N",)
+    # --out into folders that do not exist yet, or at a folder that does.
+    assert cli.main(["export", str(folder), "--out", str(tmp_path / "new/sub/d.drv")]) == 0
+    assert io.read(tmp_path / "new/sub/d.drv").data.shape == best.shape
+    assert cli.main(["export", str(folder), "--out", str(tmp_path / "new"), "--format", "csv"]) == 0
+    assert (tmp_path / "new" / "drive.csv").is_file()
+    assert not list(tmp_path.rglob("*.tmp"))
 
     # Resuming a finished session with a larger budget carries on from its last run.
     runs = len(session.runs)
@@ -304,3 +310,12 @@ def test_a_warning_at_the_command_line_is_one_line(tmp_path, capsys):
     assert lines and all(
         line.startswith("dfid: warning: the model's largest gain") for line in lines
     )
+
+
+def test_a_session_folder_that_is_not_there_is_named_so(tmp_path, capsys):
+    for command in ("resume", "report", "export"):
+        assert cli.main([command, str(tmp_path / "missing")]) == 2
+        assert f"{tmp_path / 'missing'} does not exist" in capsys.readouterr().err
+    (tmp_path / "camp.toml").write_text("")
+    assert cli.main(["report", str(tmp_path / "camp.toml")]) == 2
+    assert "is a file, not a session folder" in capsys.readouterr().err

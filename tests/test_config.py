@@ -58,6 +58,7 @@ MISTAKES = [
     ('bench = "linear"', 'bench = "linear"\nacoustic = "SISO"', "[rig]", "exactly one"),
     ("service = true", 'service = true\nfile = "t.rsp"', "[target]", "exactly one"),
     ('bench = "linear"', 'bench = "random_mimo"', "[rig] options", "random_mimo needs"),
+    ('bench = "linear"', 'bench = "quarter_car"', "[target] service", "use lap = true"),
     ("seconds = 6.0", "seconds = 6.0\npasses = 3", "[model] passes", "when 'lms' identifies"),
     ("[stop]", "[stop]\nband = [50.0, 5.0]", "[stop] band", "increasing"),
     ("[run]", "[run]\nslices = [[2.0]]", "[run] slices", "[start, end]"),

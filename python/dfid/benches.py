@@ -536,6 +536,7 @@ BENCHES: dict[str, Bench] = {
         # The 0.86 Hz body mode rings for seconds: 1000 taps leave a lap target at -3 dB
         # after 7 Newton runs, 4000 reach -55.
         taps=4000,
+        service=False,  # service_target is the SISO benches' and the 7-post's; lap_target is its
     ),
     "seven_post": Bench(
         seven_post,

@@ -222,6 +222,9 @@ def _export(args: argparse.Namespace) -> int:
         "netcdf": ".nc",
     }[args.format]
     out = Path(args.out) if args.out else session.path / f"drive{ext}"
+    if out.is_dir():  # a folder: the file goes into it
+        out = out / f"drive{ext}"
+    out.parent.mkdir(parents=True, exist_ok=True)
     io.write(out, drive, format=args.format)
     print(f"run {run}'s drive ({drive.data.shape[0]} samples x {drive.n_channels}) -> {out}")
     return 0
@@ -323,7 +326,11 @@ def main(argv: list[str] | None = None) -> int:
         default="rpc3",
         help="uff, tdms, mdf and netcdf need pip install 'dfid[formats]' (uff does not)",
     )
-    exp.add_argument("--out", help="file (default: SESSION/drive.<ext>)")
+    exp.add_argument(
+        "--out",
+        help="file, or a folder to write drive.<ext> into; missing folders are made "
+        "(default: SESSION/drive.<ext>)",
+    )
     exp.add_argument("--run", type=int, help="which run (default: the last accepted after run 0)")
     exp.add_argument(
         "--force",

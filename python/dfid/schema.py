@@ -585,7 +585,10 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
     if which == "service":
         if not BENCHES[rig["bench"]].service:
             raise ConfigError(
-                source, "target", "service", f"the {rig['bench']} bench has no service target"
+                source,
+                "target",
+                "service",
+                f"the {rig['bench']} bench has no service target: use lap = true (a random lap)",
             )
     if "seed" in target and which not in ("service", "lap"):
         raise ConfigError(source, "target", "seed", "applies to a service or lap target")

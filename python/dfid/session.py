@@ -66,6 +66,12 @@ def _limits_record(limits: DriveLimits | None) -> dict | None:
 
 def _read_manifest(path: Path) -> dict:
     """The manifest of the session in ``path``, checked for its format."""
+    if not path.is_dir():
+        raise SessionError(
+            f"{path} does not exist"
+            if not path.exists()
+            else f"{path} is a file, not a session folder"
+        )
     try:
         manifest = json.loads((path / "manifest.json").read_text())
     except FileNotFoundError:
