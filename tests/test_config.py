@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dfid import cli, config, ident, methods, schema
+from dfid import benches, cli, config, ident, methods, schema
 
 GOOD = """
 [rig]
@@ -353,3 +353,18 @@ def test_a_rig_with_default_names_takes_a_named_target_in_order(tmp_path):
         'seed = 3\n[target]\nfile = "t.npz"\n',
     )
     np.testing.assert_array_equal(config.load(path).target(rig).data, data)
+
+
+def test_a_target_file_at_another_rate_points_to_the_prepare_table(tmp_path, capsys):
+    from dfid import io
+
+    rig = benches.linear()
+    target = benches.lap_target(rig, 3)[::2]  # every other sample: 500 Hz
+    io.write(tmp_path / "t.npz", io.TimeHistory(target, rig.fs / 2))
+    text = '[rig]\nbench = "linear"\n[target]\nfile = "t.npz"\n[model]\ntaps = 100\n'
+    bad = _write(tmp_path / "camp.toml", text)
+    assert cli.main(["replicate", str(bad), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "sampled at 500 Hz, the rig at 1000" in err and "a [target.prepare] table" in err
+    prepared = _write(tmp_path / "camp.toml", text + "[run]\niterations = 1\n[target.prepare]\n")
+    assert cli.main(["replicate", str(prepared), "-q"]) == 0

@@ -220,8 +220,15 @@ class Config:
             )
         history = self._matched(history, rig)
         if not np.isclose(history.fs, rig.fs, rtol=1e-9):
+            hint = (
+                "; [target.prepare] resample = true resamples it"
+                if "prepare" in spec
+                else "; a [target.prepare] table resamples it (resample = true by default)"
+            )
             raise self._error(
-                "target", "file", f"the target is sampled at {history.fs} Hz, the rig at {rig.fs}"
+                "target",
+                "file",
+                f"the target is sampled at {history.fs:g} Hz, the rig at {rig.fs:g}" + hint,
             )
         return history
 

@@ -390,7 +390,12 @@ PREPARE: dict[str, Key] = {
         check=_above_zero,
     ),
     "taper": Key("float", "Fade in and out (s).", "none", check=_positive),
-    "resample": Key("bool", "Resample to the rig's rate when the file's differs.", True),
+    "resample": Key(
+        "bool",
+        "Resample to the rig's rate when the file's differs (a target file at another rate "
+        "without a `[target.prepare]` table is refused).",
+        True,
+    ),
     "check": Key("bool", "Refuse a target with a drop-out or a spike.", True),
     "dropout": Key("float", "Shortest flat run that is a drop-out (s).", 0.1, check=_positive),
     "spike": Key(
