@@ -123,10 +123,12 @@ def test_a_session_naming_code_does_not_run_it_on_resume(tmp_path):
             rig={"factory": "os:system", "options": {"command": f"echo pwned > {marker}"}}
         ),
     )
-    assert cli.main(["resume", str(folder), "-q", "--iterations", "3"]) == 2
-    assert not marker.exists()
-    assert cli.main(["report", str(folder)]) == 0 and not marker.exists()
-    assert cli.main(["export", str(folder)]) == 0 and not marker.exists()
+    # The edited configuration no longer follows the schema (a lap target needs a bench):
+    # every command refuses the session as damaged, and none runs what it names.
+    for command in (["resume", str(folder), "-q", "--iterations", "3"], ["report", str(folder)]):
+        assert cli.main(command) == 2
+        assert not marker.exists()
+    assert cli.main(["export", str(folder)]) == 2 and not marker.exists()
 
 
 def test_manifest_paths_cannot_leave_the_folder(tmp_path, capsys):
@@ -362,6 +364,8 @@ def _set(path: tuple, value):
         (("outputs", "names"), ["y", "z"], "outputs must hold"),
         (("inputs", "units"), [1], "inputs must hold"),
         (("config",), [], "config must be a dict"),
+        (("config", "limits"), [1, 2], r"its configuration: \[limits\]: must be a table"),
+        (("config", "run", "iterations"), "many", r"\[run\] iterations"),
         (("status",), KeyError, "status is missing"),
         (("files", "target.npz"), 5, "has no SHA-256"),
         (("rig_limits",), {"max": "x"}, "rig_limits"),

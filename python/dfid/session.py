@@ -140,6 +140,12 @@ def _manifest_problem(m: dict) -> str | None:
     for key in ("config", "status", "message"):
         if key not in m:
             return f"{key} is missing"
+    from .schema import ConfigError, validate
+
+    try:  # what report, export and resume read, as the campaign file gave it
+        validate(_from_json(m["config"]), "its configuration")
+    except ConfigError as exc:
+        return str(exc)
     for name, digest in m["files"].items():
         if not (isinstance(digest, str) and len(digest) == 64 and set(digest) <= _HEX):
             return f"files: {name!r} has no SHA-256"
@@ -224,6 +230,15 @@ def _jsonable(value):
     if isinstance(value, (np.integer, np.bool_)):
         return value.item()
     return value
+
+
+def _from_json(value):
+    """:func:`_jsonable`'s non-finite floats ("inf", "-inf", "nan") as floats again."""
+    if isinstance(value, dict):
+        return {k: _from_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_from_json(v) for v in value]
+    return float(value) if value in ("inf", "-inf", "nan") else value
 
 
 def open_lock(path: Path) -> int:
