@@ -626,3 +626,20 @@ def test_a_grid_reaches_into_a_benchs_options(tmp_path):
         {"bench": "random_mimo", "options": {"n_outputs": 2, "n_inputs": 2, "order": k}}
         for k in (2, 6)
     ]
+
+
+def test_without_dask_a_sweep_makes_nothing_and_says_what_to_install(tmp_path, monkeypatch, capsys):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_dask(name, *args, **kwargs):
+        if name == "distributed" or name.startswith("distributed."):
+            raise ImportError(name)
+        return real(name, *args, **kwargs)
+
+    path = _write(tmp_path, CAMPAIGN + '[grid]\n"target.seed" = [1, 2]')
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "-q"]) == 2
+    assert "pip install 'dfid[sweep]'" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -885,6 +885,8 @@ def run(
     """
     out = Path(out).resolve()
     say = say or (lambda text: None)
+    if not out.exists():
+        _dask()  # a new sweep has every point to run: without dask, make nothing
     out.mkdir(parents=True, exist_ok=True)
     if (out / "manifest.json").exists():
         raise SessionError(f"{out} is a campaign session, not a sweep's folder")
@@ -909,15 +911,15 @@ def _holding(out: Path) -> Iterator[None]:
 def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) -> list[dict]:
     from .progress import ProgressBar
 
-    _claim(sweep, out)
     todo = [p for p in sweep.points if not _done(out, p)]
+    distributed = _dask() if todo else None  # refused before anything is written
+    _claim(sweep, out)
     if len(todo) < len(sweep.points):
         say(f"{len(sweep.points) - len(todo)} of {len(sweep.points)} points finished before")
     known: dict[str, dict] = {}
     write_results(sweep, out, known)
     if not todo:
         return results(sweep, out, known)
-    distributed = _dask()
     bar = ProgressBar(len(sweep.points), "point", enabled=progress)
     counts: dict[str, int] = {}
     for point in sweep.points:
