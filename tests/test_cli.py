@@ -173,9 +173,11 @@ def test_ctrl_c_stops_after_the_current_run_and_resume_finishes(tmp_path):
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "dfid resume" in out
+    assert "stopping after this run; Ctrl-C again to stop now" in err
     session = Session.open(folder)
     assert session.manifest["status"] == "stopped"
     stopped_at = len(session.runs)
+    assert f"stopped on Ctrl-C after run {stopped_at - 1}" in out and "callback" not in out
     assert 3 <= stopped_at < 400
     env = dict(os.environ)
     subprocess.run(
@@ -319,3 +321,37 @@ def test_a_session_folder_that_is_not_there_is_named_so(tmp_path, capsys):
     (tmp_path / "camp.toml").write_text("")
     assert cli.main(["report", str(tmp_path / "camp.toml")]) == 2
     assert "is a file, not a session folder" in capsys.readouterr().err
+
+
+def test_ctrl_c_before_the_first_run_says_nothing_was_kept(tmp_path):
+    import signal
+    import time
+
+    (tmp_path / "slowrig.py").write_text(
+        "import time\nfrom dfid import benches\n\n\ndef make():\n"
+        "    time.sleep(30)  # a rig that takes long to connect\n    return benches.linear()\n"
+    )
+    import numpy as np
+
+    from dfid import io
+
+    for name in ("t.npz", "d.npz"):
+        io.write(tmp_path / name, io.TimeHistory(np.ones((2000, 1)), 1000.0))
+    cfg = tmp_path / "slow.toml"
+    cfg.write_text(
+        '[rig]\nfactory = "slowrig:make"\n[target]\nfile = "t.npz"\n'
+        '[model]\ntaps = 50\ndrive = "d.npz"\n'
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "dfid", "replicate", str(cfg)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    assert "identifying the model" in proc.stderr.readline()  # the rig is being made
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert "interrupted before the first run: nothing was kept" in err
+    assert not (tmp_path / "slow-session").exists()

@@ -57,7 +57,11 @@ def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
 
     if session.runs:
         _say(args, f"resuming {session.path} after {len(session.runs)} recorded runs (replaying)")
-    with sessions.stop_on_interrupt() as requested:
+
+    def notice() -> None:
+        print("\ndfid: stopping after this run; Ctrl-C again to stop now", file=sys.stderr)
+
+    with sessions.stop_on_interrupt(notice) as requested:
         result = campaign.go(
             session,
             config,
@@ -71,9 +75,10 @@ def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
     nee = ", ".join(f"{float(v):.2f}" for v in session.runs[best]["metrics"]["nee_db"])
     clipped = sum(r.get("clipped", False) for r in session.runs)
     note = f"; {clipped} runs clipped to the limits" if clipped else ""
-    print(f"{result.message}; best run {best}: NEE [{nee}] dB{note}; session in {session.path}")
+    how = f"stopped on Ctrl-C after run {len(session.runs) - 1}" if requested else result.message
+    print(f"{how}; best run {best}: NEE [{nee}] dB{note}; session in {session.path}")
     if result.status == 3:
-        print(f"stopped on request; go on with: dfid resume {session.path}")
+        print(f"go on with: dfid resume {session.path}")
         return 130
     if result.status == 4:
         print(
@@ -97,9 +102,17 @@ def _replicate(args: argparse.Namespace) -> int:
         else path.with_suffix("").with_name(path.stem + "-session")
     )
     _say(args, "building the rig and target, then identifying the model")
-    session, rig = campaign.start(
-        config, folder, path.read_text(), progress=not args.quiet, say=lambda t: _say(args, t)
-    )
+    try:
+        session, rig = campaign.start(
+            config, folder, path.read_text(), progress=not args.quiet, say=lambda t: _say(args, t)
+        )
+    except KeyboardInterrupt:
+        print(
+            "dfid: interrupted before the first run: nothing was kept (run the same command "
+            "again to start over)",
+            file=sys.stderr,
+        )
+        return 130
     _say(args, f"rig: {rig!r}")
     return _campaign(session, config, args, rig)
 

@@ -915,9 +915,10 @@ class ReplayRig(StandIn):
 
 
 @contextmanager
-def stop_on_interrupt():
+def stop_on_interrupt(notice: Callable[[], None] | None = None):
     """While active, the first Ctrl-C asks to stop after the current run (yields a list that
-    becomes non-empty); a second one interrupts at once."""
+    becomes non-empty, and calls ``notice``, e.g. to say so); a second one interrupts at
+    once."""
     requests: list[int] = []
     previous = signal.getsignal(signal.SIGINT)
 
@@ -926,6 +927,8 @@ def stop_on_interrupt():
             signal.signal(signal.SIGINT, previous)
             raise KeyboardInterrupt
         requests.append(signum)
+        if notice is not None:
+            notice()
 
     try:
         signal.signal(signal.SIGINT, handler)
