@@ -912,7 +912,8 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) ->
     from .progress import ProgressBar
 
     todo = [p for p in sweep.points if not _done(out, p)]
-    distributed = _dask() if todo else None  # refused before anything is written
+    if todo:
+        _dask()  # without it, refused before anything is written
     _claim(sweep, out)
     if len(todo) < len(sweep.points):
         say(f"{len(sweep.points) - len(todo)} of {len(sweep.points)} points finished before")
@@ -920,6 +921,7 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) ->
     write_results(sweep, out, known)
     if not todo:
         return results(sweep, out, known)
+    distributed = _dask()
     bar = ProgressBar(len(sweep.points), "point", enabled=progress)
     counts: dict[str, int] = {}
     for point in sweep.points:
