@@ -161,7 +161,7 @@ def go(
     options = config.run_options
     configured = options.pop("iterations")
     budget = configured if iterations is None else iterations
-    bar = ProgressBar(budget, "run", enabled=progress)
+    bar = ProgressBar(budget, "runs", enabled=progress)
     relaxed = [0]
 
     def on_run(run: int, info: dict) -> None:
@@ -169,7 +169,8 @@ def go(
         worst = max(float(v) for v in info["nee_db"])
         note = f", {relaxed[0]} rejected" if relaxed[0] else ""
         clipped = ", clipped" if info.get("clipped") else ""
-        bar.update(run + 1, f"NEE {worst:7.2f} dB{note}{clipped}")
+        # The count of runs made beside the number of the last (runs number from 0).
+        bar.update(run + 1, f"run {run}: NEE {worst:7.2f} dB{note}{clipped}")
         if verbose and not bar.enabled:
             flag = "" if info["accepted"] else " (rejected)"
             print(f"dfid: run {run:4d}  NEE {worst:8.2f} dB{flag}{clipped}", file=sys.stderr)
