@@ -700,7 +700,7 @@ def markdown() -> str:
                 if spec.default is None
                 else _show(spec.default, spec.kind in ("str", "switch", "ridge"))
             )
-            lines.append(f"| `{key}` | {kind} | {default} | {spec.doc} |")
+            lines.append(f"| `{key}` | {kind} | {default} | {_plain(spec.doc)} |")
         lines.append("")
     lines += [
         "## Method options",
@@ -721,9 +721,29 @@ def markdown() -> str:
             )
             literal = "str" in option.types
             default = "" if option.default is None else _show(option.default, literal)
-            lines.append(f"| `{key}` | {kinds} | {default} | {option.doc} |")
+            lines.append(f"| `{key}` | {kinds} | {default} | {_plain(option.doc, cls)} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _plain(doc: str, cls: type | None = None) -> str:
+    """A docstring's reStructuredText as Markdown: roles (``:func:`x```) and double
+    backquotes as code, a method's own ``:meth:`solve``` as ``Class.solve``, and "see above"
+    (the class's docstring, not on this page) as where to find it."""
+    import re
+
+    def role(match: re.Match) -> str:
+        name = match.group(2).lstrip("~")
+        if match.group(1) == "meth" and "." not in name and cls is not None:
+            name = f"{cls.__name__}.{name}"
+        return f"`{name}`"
+
+    text = re.sub(r":(func|class|meth|data|attr|mod|exc):`([^`]+)`", role, doc)
+    text = re.sub(r"``([^`]+)``", r"`\1`", text)
+    if cls is not None:
+        where = f"`dfid.{cls.__name__}`'s docstring"
+        text = re.sub(r"\bsee above\b", f"see {where}", text)
+    return text
 
 
 def _show(v: object, literal_strings: bool) -> str:
