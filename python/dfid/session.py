@@ -917,8 +917,13 @@ class ReplayRig(StandIn):
 @contextmanager
 def stop_on_interrupt(notice: Callable[[], None] | None = None):
     """While active, the first Ctrl-C asks to stop after the current run (yields a list that
-    becomes non-empty, and calls ``notice``, e.g. to say so); a second one interrupts at
-    once."""
+    becomes non-empty); a second one interrupts at once.
+
+    Parameters
+    ----------
+    notice : callable, optional
+        Called on the first Ctrl-C, e.g. to say what it does.
+    """
     requests: list[int] = []
     previous = signal.getsignal(signal.SIGINT)
 
