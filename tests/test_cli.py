@@ -135,6 +135,8 @@ def test_replicate_report_export_resume(tmp_path, capsys):
     assert io.read(tmp_path / "new/sub/d.drv").data.shape == best.shape
     assert cli.main(["export", str(folder), "--out", str(tmp_path / "new"), "--format", "csv"]) == 0
     assert (tmp_path / "new" / "drive.csv").is_file()
+    assert cli.main(["export", str(folder), "--out", f"{tmp_path / 'other'}/"]) == 0
+    assert (tmp_path / "other" / "drive.drv").is_file()
     assert not list(tmp_path.rglob("*.tmp"))
 
     # Resuming a finished session with a larger budget carries on from its last run.

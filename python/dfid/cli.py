@@ -235,12 +235,17 @@ def _export(args: argparse.Namespace) -> int:
         "netcdf": ".nc",
     }[args.format]
     out = Path(args.out) if args.out else session.path / f"drive{ext}"
-    if out.is_dir():  # a folder: the file goes into it
+    if out.is_dir() or (args.out or "").endswith(("/", os.sep)):  # a folder: the file goes in it
         out = out / f"drive{ext}"
     out.parent.mkdir(parents=True, exist_ok=True)
     io.write(out, drive, format=args.format)
     print(f"run {run}'s drive ({drive.data.shape[0]} samples x {drive.n_channels}) -> {out}")
     return 0
+
+
+def _examples(lines: str) -> str:
+    """A help page's examples section."""
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines.splitlines())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -256,13 +261,30 @@ def main(argv: list[str] | None = None) -> int:
     from .exceptions import DfidError
 
     parser = argparse.ArgumentParser(
-        prog="dfid", description="Drive file identification for test rigs."
+        prog="dfid",
+        description="Drive file identification for test rigs.",
+        epilog=_examples(
+            "dfid demo                                    # the thesis bench end to end\n"
+            "dfid replicate campaign.toml                 # identify, iterate, record\n"
+            "dfid resume campaign-session                 # after Ctrl-C, a crash or a kill\n"
+            "dfid report campaign-session                 # summary.md and figures\n"
+            "dfid export campaign-session --out road.drv  # the drive for the controller\n"
+            "dfid sweep study.toml --out study            # a grid of campaigns on dask\n"
+            "dfid COMMAND --help                          # a command's options"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"dfid {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser(
-        "demo", help="identify a thesis bench, replicate its service target, write a report"
+        "demo",
+        help="identify a thesis bench, replicate its service target, write a report",
+        epilog=_examples(
+            "dfid demo                            # the mild cubic, report in dfid-report/report/\n"
+            "dfid demo --bench linear --method newton --out lin"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     serviced = sorted(name for name, bench in BENCHES.items() if bench.service)
     demo.add_argument("--bench", default="mild_cubic", choices=serviced)
@@ -284,7 +306,16 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("-v", "--verbose", action="store_true", help="progress bars even off a tty")
     demo.set_defaults(func=_demo)
 
-    rep = sub.add_parser("replicate", help="start a replication campaign from a TOML config")
+    rep = sub.add_parser(
+        "replicate",
+        help="start a replication campaign from a TOML config",
+        epilog=_examples(
+            "dfid replicate campaign.toml                      # session in campaign-session/\n"
+            "dfid replicate campaign.toml --iterations 3 -v   # a short try, a line per run\n"
+            "dfid replicate campaign.toml --session runs/road1"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     rep.add_argument("config", help="the campaign's TOML file (see dfid.config)")
     rep.add_argument("--session", help="session folder (default: CONFIG-session beside it)")
     rep.add_argument("--iterations", type=int, help="override [run] iterations")
@@ -292,7 +323,16 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("-v", "--verbose", action="store_true", help="a line per run off a terminal")
     rep.set_defaults(func=_replicate)
 
-    res = sub.add_parser("resume", help="go on with a stopped or interrupted session")
+    res = sub.add_parser(
+        "resume",
+        help="go on with a stopped or interrupted session",
+        epilog=_examples(
+            "dfid resume campaign-session                      # go on where it stopped\n"
+            "dfid resume campaign-session --iterations 30      # a larger budget\n"
+            "dfid resume campaign-session --config tight.toml  # new [limits] from the next run"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     res.add_argument("session")
     res.add_argument(
         "--config",
@@ -315,6 +355,11 @@ def main(argv: list[str] | None = None) -> int:
         description="Run every point of SWEEP.toml (a [campaign] and a [grid] of its keys) as "
         "a session in OUT/<point>/. Exit status 0: every point ended; 3: some failed; 130: "
         "stopped (run the same command again to go on).",
+        epilog=_examples(
+            "dfid sweep study.toml                         # a local cluster, a worker per core\n"
+            "dfid sweep study.toml --scheduler tcp://head:8786 --out /shared/study"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     swp.add_argument("sweep", help="the sweep's TOML file (see dfid.sweep)")
     swp.add_argument("--out", help="the sweep's folder (default: SWEEP-sweep beside it)")
@@ -326,12 +371,29 @@ def main(argv: list[str] | None = None) -> int:
     swp.add_argument("-v", "--verbose", action="store_true", help="a line per point off a terminal")
     swp.set_defaults(func=_sweep)
 
-    rpt = sub.add_parser("report", help="write a session's (or a sweep's) plots and summary.md")
+    rpt = sub.add_parser(
+        "report",
+        help="write a session's (or a sweep's) plots and summary.md",
+        epilog=_examples(
+            "dfid report campaign-session          # campaign-session/report/summary.md\n"
+            "dfid report study --out study-report  # a sweep's table and figures"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     rpt.add_argument("session", help="a session folder, or a sweep's")
     rpt.add_argument("--out", help="folder (default: SESSION/report)")
     rpt.set_defaults(func=_report)
 
-    exp = sub.add_parser("export", help="write a session's drive for the rig controller")
+    exp = sub.add_parser(
+        "export",
+        help="write a session's drive for the rig controller",
+        epilog=_examples(
+            "dfid export campaign-session                        # campaign-session/drive.drv\n"
+            "dfid export campaign-session --format csv --out out/\n"
+            "dfid export campaign-session --run 7 --out road.drv"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     exp.add_argument("session")
     exp.add_argument(
         "--format",
