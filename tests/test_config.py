@@ -127,6 +127,17 @@ def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
             schema.validate(raw, "docs")
 
 
+@pytest.mark.slow
+def test_the_guides_campaign_runs_as_written(tmp_path, capsys):
+    """A new user's first copy: the guide's campaign file, pasted as it is, runs (it named
+    a target file that is not shipped, and limits its identification drive broke)."""
+    import re
+
+    guide = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
+    path = _write(tmp_path / "campaign.toml", re.findall(r"```toml\n(.*?)```", guide, re.S)[0])
+    assert cli.main(["replicate", str(path), "--iterations", "2", "-q"]) == 0, capsys.readouterr()
+
+
 def test_docs_config_md_is_generated_from_the_schema():
     doc = Path(__file__).resolve().parents[1] / "docs" / "config.md"
     assert doc.read_text() == schema.markdown() + "\n", "run: python tools/config_doc.py"
