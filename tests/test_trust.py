@@ -367,6 +367,7 @@ def _set(path: tuple, value):
         (("config", "limits"), [1, 2], r"its configuration: \[limits\]: must be a table"),
         (("config", "run", "iterations"), "many", r"\[run\] iterations"),
         (("status",), KeyError, "status is missing"),
+        (("config_dir",), KeyError, "config_dir is missing"),
         (("files", "target.npz"), 5, "has no SHA-256"),
         (("rig_limits",), {"max": "x"}, "rig_limits"),
         (("runs", 1), "x", "run 1: not a record"),

@@ -137,7 +137,7 @@ def _manifest_problem(m: dict) -> str | None:
         v = m.get(key)
         if key in m and (not isinstance(v, kind) or isinstance(v, bool)):
             return f"{key} must be a {kind.__name__}"
-    for key in ("config", "status", "message"):
+    for key in ("config", "config_dir", "status", "message"):
         if key not in m:
             return f"{key} is missing"
     from .schema import ConfigError, validate
