@@ -48,10 +48,12 @@ def test_a_drive_comes_back_whole_through_the_server(pulse_server):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("channels", [1, 2])
-def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_server, channels):
+def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_server):
     """identify_paths, then Newton ILC at its defaults with every measurement aligned to the
-    model (measured_in_the_loop): the latency changes from one acquisition to the next."""
+    model (measured_in_the_loop): the latency changes from one acquisition to the next.
+    Two speakers and two microphones (the one-channel case is the same code; it took
+    another 40 s of CI)."""
+    channels = 2
     rig = _rig(channels)
     paths = acoustic.identify_paths(rig, taps=2048, seconds=2.0, f0=100.0, f1=4000.0, gap=0.3)
     assert np.abs(paths.drive).max() == pytest.approx(0.81, rel=1e-3)  # fitted to ±0.9

@@ -383,11 +383,11 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--json", help="write every case's row to this file")
     parser.add_argument(
-        "--quick", action="store_true", help="1 case per bench, 20 s 7-post targets, few runs"
+        "--quick", action="store_true", help="1 case per bench, 20 s 7-post targets, 1-2 updates"
     )
     args = parser.parse_args()
     if args.quick:
-        args.targets, args.seconds, args.runs, args.pt_runs = 1, 20.0, [2], [3]
+        args.targets, args.seconds, args.runs, args.pt_runs = 1, 20.0, [1], [2]
         args.passes = [1]
     snrs = tuple(None if s == "none" else float(s) for s in args.snr)
     chosen: dict[str, list] = {m: [] for m in args.methods}
@@ -427,7 +427,8 @@ def main() -> None:
                     args.pt_runs if m == "pt" else args.runs,
                 )
         if "lms" in args.suite:
-            jobs = [(i, p) for p in args.passes for i in range(max(args.targets, 4) * 4)]
+            cases = len(SISO) if args.quick else max(args.targets, 4) * 4  # quick: one a bench
+            jobs = [(i, p) for p in args.passes for i in range(cases)]
             rows["lms"] = list(pool.map(lms_case, jobs))
             report_lms(rows["lms"])
     if args.json:
