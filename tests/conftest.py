@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -7,6 +9,37 @@ from scipy.integrate import solve_ivp
 from dfid import benches
 
 FS = 1000.0
+
+#: In CI every oracle (scipy's peers, the format libraries, dask, PulseAudio) is installed by
+#: the project's own set-up: a test that would skip for want of one fails there instead.
+STRICT = bool(os.environ.get("CI"))
+
+
+def _missing_oracle(report) -> str | None:
+    """The reason of a skip for a module that could not be imported, or None."""
+    if not report.skipped or not isinstance(report.longrepr, tuple):
+        return None
+    reason = str(report.longrepr[2])
+    return reason if "could not import" in reason else None
+
+
+def _fail_in_ci(report) -> None:
+    reason = _missing_oracle(report)
+    if STRICT and reason:
+        report.outcome = "failed"
+        report.longrepr = f"CI=true: {reason}; the set-up must install it (it would skip here)"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    _fail_in_ci(outcome.get_result())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    outcome = yield
+    _fail_in_ci(outcome.get_result())
 
 #: Spring laws F_s(y) of the four SISO benches (thesis Tables 3.1-3.3), in N for y in m.
 SPRING_LAWS = {
