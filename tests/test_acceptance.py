@@ -137,7 +137,8 @@ def test_global_asd_and_srs_errors():
     g = metrics.global_asd_error(2 * d, d, 1000.0, band=(10.0, 400.0))
     assert np.all((g.at >= 10) & (g.at <= 400))
     np.testing.assert_allclose(g.db, 10 * np.log10(4.0), rtol=1e-9)  # every channel +6 dB
-    f, syy, sdd = metrics._welch_pair(d * [2.0, 1.0], d, 1000.0, None)
+    # The weights from scipy's Welch PSD of the target, not the implementation's own.
+    f, sdd = sps.welch(d, 1000.0, nperseg=metrics.default_nperseg(1000.0), axis=0)
     keep = (f >= 10) & (f <= 400)
     w = sdd[keep, 0] ** 2 / np.sum(sdd[keep] ** 2, axis=1)
     g = metrics.global_asd_error(d * [2.0, 1.0], d, 1000.0, band=(10.0, 400.0))

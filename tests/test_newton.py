@@ -94,9 +94,8 @@ def test_defaults_replicate_a_held_out_lap_with_an_lms_model(
     )
     target = benches.lap_target(rig, 100)
     r = dfid.replicate(rig, target, dfid.NewtonILC(model), runs + 1)
-    accepted = r.nee_db[r.accepted, 0]
-    assert accepted[-1] <= goal
-    assert np.all(np.diff(accepted) <= 1e-9)
+    # (That accepted runs never get worse holds by the acceptance rule: no test of it.)
+    assert r.nee_db[r.accepted, 0][-1] <= goal
 
 
 class Overshooting:

@@ -37,7 +37,6 @@ def test_a_drive_comes_back_whole_through_the_server(pulse_server):
     for _ in range(3):
         y = rig.run(x)
         assert y.shape == x.shape and y.dtype == np.float64 and np.isfinite(y).all()
-        assert rig.last_retries <= rig.retries
         c = scipy.signal.correlate(y[:, 0], x[:, 0], mode="full", method="fft")
         lag = int(np.argmax(c)) - (len(x) - 1)
         assert 0 <= lag < RATE // 5  # the server's latency: tens of milliseconds

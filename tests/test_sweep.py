@@ -541,7 +541,7 @@ def test_ctrl_c_stops_the_sweep_and_the_same_command_goes_on(tmp_path):
     assert sweep.returncode == 130, stderr
     assert "run the same command again" in stdout
     statuses = {r["status"] for r in _csv(out / "results.csv")}
-    assert "stopped" in statuses and "finished" not in statuses or len(statuses) > 1
+    assert "stopped" in statuses, statuses  # the points running at the Ctrl-C stopped
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     rows = {r["point"]: r for r in sweeps.results(s, out)}

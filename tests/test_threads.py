@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 
+import pytest
 from threadpoolctl import threadpool_info
 
 from dfid import threads
@@ -73,7 +75,16 @@ def test_a_replication_is_the_same_on_one_blas_thread_and_on_many(tmp_path):
     assert len(digests) == 1
 
 
-def test_channels_map_in_order_on_the_cores_and_serially_under_a_cap(monkeypatch):
+@pytest.fixture
+def two_cores(monkeypatch):
+    """The process sees two cores whatever the machine has: a test of what two cores do
+    runs (and can fail) on one too."""
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.delenv("DFID_THREADS", raising=False)
+    assert threads.cores() == 2
+
+
+def test_channels_map_in_order_on_the_cores_and_serially_under_a_cap(monkeypatch, two_cores):
     seen = []
 
     def work(c):
@@ -81,8 +92,7 @@ def test_channels_map_in_order_on_the_cores_and_serially_under_a_cap(monkeypatch
         return c * c
 
     assert threads.map_channels(work, 7) == [c * c for c in range(7)]
-    if threads.cores() > 1:
-        assert any(name.startswith("dfid") for name in seen)
+    assert any(name.startswith("dfid") for name in seen)
     monkeypatch.setenv("DFID_THREADS", "1")
     seen.clear()
     assert threads.map_channels(work, 5) == [0, 1, 4, 9, 16]
@@ -90,10 +100,7 @@ def test_channels_map_in_order_on_the_cores_and_serially_under_a_cap(monkeypatch
     assert threads.map_channels(work, 0) == []
 
 
-def test_alongside_splits_the_cores_and_hands_over_the_result_or_the_error(monkeypatch):
-    monkeypatch.setenv("DFID_THREADS", "2")
-    if threads.cores() < 2:
-        return  # one core: the deferred order is tested below
+def test_alongside_splits_the_cores_and_hands_over_the_result_or_the_error(two_cores):
     seen = {}
     release = threading.Event()
 
@@ -114,18 +121,11 @@ def test_alongside_splits_the_cores_and_hands_over_the_result_or_the_error(monke
 
     with threads.alongside(fails) as done:
         pass
-    try:
+    with pytest.raises(ValueError, match="from the job"):
         done.result()
-    except ValueError as exc:
-        assert "from the job" in str(exc)
-    else:
-        raise AssertionError("the job's error was lost")
 
 
-def test_a_job_still_running_when_the_block_ends_has_all_the_cores(monkeypatch):
-    monkeypatch.setenv("DFID_THREADS", "2")
-    if threads.cores() < 2:
-        return
+def test_a_job_still_running_when_the_block_ends_has_all_the_cores(two_cores):
     block_done, measured = threading.Event(), threading.Event()
     seen = []
 
