@@ -41,6 +41,7 @@ def pytest_make_collect_report(collector):
     outcome = yield
     _fail_in_ci(outcome.get_result())
 
+
 #: Spring laws F_s(y) of the four SISO benches (thesis Tables 3.1-3.3), in N for y in m.
 SPRING_LAWS = {
     "linear": lambda y: 6.5e4 * y,
