@@ -127,7 +127,6 @@ def _manifest_problem(m: dict) -> str | None:
         return f"fs must be a positive number, got {fs!r}"
     checks = (
         ("config", dict),
-        ("config_dir", str),
         ("status", str),
         ("message", str),
         ("compared", dict),
@@ -140,10 +139,13 @@ def _manifest_problem(m: dict) -> str | None:
     for key in ("config", "config_dir", "status", "message"):
         if key not in m:
             return f"{key} is missing"
+    if not isinstance(m["config_dir"], (str, type(None))):  # None: made without a file
+        return "config_dir must be a folder's path"
     from .schema import ConfigError, validate
 
     try:  # what report, export and resume read, as the campaign file gave it
-        validate(_from_json(m["config"]), "its configuration")
+        if m["config"]:  # a session made from the API, without a campaign file, has none
+            validate(_from_json(m["config"]), "its configuration")
     except ConfigError as exc:
         return str(exc)
     for name, digest in m["files"].items():
