@@ -16,12 +16,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from importlib import resources
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.io import wavfile
 
 from . import ident
 from ._arrays import as_signal, positive_float, positive_int
+from ._lazy import lazy
 from .alignment import align
 from .exceptions import ParameterError
 from .gate import DEFAULT_GATE, MeasurementGate
@@ -31,6 +32,11 @@ from .models import FirModel, Frf
 from .replicate import ReplicationResult, replicate
 from .rig import ModelRig, Rig, StandIn, checked_rig
 from .signals import chirp, taper
+
+if TYPE_CHECKING:
+    from scipy.io import wavfile
+else:
+    wavfile = lazy("scipy.io.wavfile")
 
 __all__ = [
     "CONFIGURATIONS",

@@ -14,18 +14,24 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg
-import scipy.signal
 
 from ._arrays import positive_float, positive_int, rng_from
+from ._lazy import lazy
 from .exceptions import ParameterError
 from .plants import FeedbackChannel, PiecewiseLinear, Plant, Polynomial
 from .rig import Rig, SimulatedRig, checked_rig
 from .seven_post import IDENTIFICATION_LEVEL, road_load, seven_post
 from .seven_post import identification_drive as seven_post_identification_drive
 from .signals import iso8608_road, taper, white_pink_noise
+
+if TYPE_CHECKING:
+    import scipy.linalg
+    import scipy.signal
+else:
+    scipy = lazy("scipy")
 
 __all__ = [
     "BENCHES",

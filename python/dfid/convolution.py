@@ -8,12 +8,18 @@ megabytes whatever the length: never one whole-record spectrum per channel or pa
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.fft
 
 from . import threads
+from ._lazy import lazy
 from .exceptions import ShapeError
+
+if TYPE_CHECKING:
+    import scipy.fft
+else:
+    scipy = lazy("scipy")
 
 __all__ = ["BlockFir", "WindowedCirculant", "block_size", "correlations"]
 

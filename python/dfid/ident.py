@@ -7,9 +7,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.signal
 
 from . import _core, threads
 from ._arrays import (
@@ -22,10 +22,16 @@ from ._arrays import (
     warn_user,
     whole,
 )
+from ._lazy import lazy
 from .convolution import correlations
 from .exceptions import ParameterError, ShapeError, SingularError
 from .models import FirModel, Frf, StateSpace, TransferFunction
 from .threads import interruptible
+
+if TYPE_CHECKING:
+    import scipy.signal
+else:
+    scipy = lazy("scipy")
 
 __all__ = [
     "ESTIMATORS",

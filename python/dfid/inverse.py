@@ -6,14 +6,20 @@ inverses of a frequency response (truncated SVD, Tikhonov by GCV or the L-curve)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.signal
 
 from . import _core
 from ._arrays import as_signal, check_memory, positive_float, positive_int, whole
+from ._lazy import lazy
 from .exceptions import ParameterError, ShapeError
 from .models import FirModel, Frf, TransferFunction
+
+if TYPE_CHECKING:
+    import scipy.signal
+else:
+    scipy = lazy("scipy")
 
 __all__ = [
     "REGULARIZATIONS",

@@ -4,13 +4,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import signal as sps
 
 from . import _core, threads
 from ._arrays import as_signal, positive_float
+from ._lazy import lazy
 from .exceptions import ParameterError, ShapeError
+
+if TYPE_CHECKING:
+    from scipy import signal as sps
+else:
+    sps = lazy("scipy.signal")
 
 __all__ = [
     "AsdError",

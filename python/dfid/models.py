@@ -4,17 +4,22 @@ state-space models and SISO transfer functions."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal, overload
+from typing import TYPE_CHECKING, Literal, overload
 
 import numpy as np
-import scipy.signal
 
 from . import _core
 from ._arrays import as_float_array, as_signal, positive_float, positive_int
+from ._lazy import lazy
 from .convolution import BlockFir
 from .exceptions import ShapeError
 from .metrics import nee
 from .plants import Plant
+
+if TYPE_CHECKING:
+    import scipy.signal
+else:
+    scipy = lazy("scipy")
 
 __all__ = [
     "FirModel",

@@ -13,13 +13,20 @@ and with a working memory of a few blocks.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.fft
 
 from ._arrays import as_signal, positive_int
+from ._lazy import lazy
 from .convolution import BlockFir
 from .exceptions import ShapeError
 from .models import FirModel
+
+if TYPE_CHECKING:
+    import scipy.fft
+else:
+    scipy = lazy("scipy")
 
 __all__ = ["ModelOperator", "symbol"]
 

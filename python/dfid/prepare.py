@@ -9,14 +9,20 @@ the latter and removes the former, in that order.
 from __future__ import annotations
 
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.signal
 
 from ._arrays import as_signal, positive_float
+from ._lazy import lazy
 from .exceptions import ParameterError
 from .io import TimeHistory
 from .signals import taper
+
+if TYPE_CHECKING:
+    import scipy.signal
+else:
+    scipy = lazy("scipy")
 
 __all__ = ["DETRENDS", "TargetDefectError", "check", "prepare"]
 

@@ -9,16 +9,22 @@ drive that replicates nothing. :func:`check` says so before run 1, from the mode
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.fft
 
 from ._arrays import as_signal, positive_float, warn_user
+from ._lazy import lazy
 from .convolution import BlockFir
 from .exceptions import ParameterError
 from .inverse import line_inverse
 from .limits import DriveLimits
 from .models import FirModel
+
+if TYPE_CHECKING:
+    import scipy.fft
+else:
+    scipy = lazy("scipy")
 
 __all__ = ["DAMPING", "MARGIN", "RATE_MARGIN", "Reach", "ReachWarning", "check", "needed_drive"]
 

@@ -27,15 +27,22 @@ knee near 0.1 m/s). Rig limits are those of a typical hydraulic 7-post (wheel pa
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.signal
 
 from ._arrays import positive_float, rng_from
+from ._lazy import lazy
 from .exceptions import ParameterError
 from .limits import DriveLimits
 from .plants import FeedbackChannel, PiecewiseLinear, Plant
 from .rig import SimulatedRig
 from .signals import ISO8608_CLASSES, taper
+
+if TYPE_CHECKING:
+    import scipy.signal
+else:
+    scipy = lazy("scipy")
 
 __all__ = ["LIMITS", "identification_drive", "road_load", "seven_post"]
 

@@ -23,16 +23,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import signal as sps
 
 from .._arrays import as_float_array, positive_float, rng_from
+from .._lazy import lazy
 from ..alignment import HALF_TAPS, resample, sinc_kernel
 from ..exceptions import ParameterError, ShapeError
 from ..limits import DriveLimits
 from ..models import FirModel
 from ..rig import checked_drive
+
+if TYPE_CHECKING:
+    from scipy import signal as sps
+else:
+    sps = lazy("scipy.signal")
 
 __all__ = ["LAYOUTS", "AcousticRoom", "Layout"]
 

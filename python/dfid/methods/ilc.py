@@ -3,14 +3,21 @@ frequency domain with a pseudo-inverse of the FRF (2.4.1)."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import scipy.fft
 
 from .._arrays import as_signal, positive_float, unit_interval, whole
+from .._lazy import lazy
 from ..exceptions import ParameterError
 from ..inverse import REGULARIZATIONS, record_inverse
 from ..models import FirModel, Frf
 from .base import checked_model
+
+if TYPE_CHECKING:
+    import scipy.fft
+else:
+    scipy = lazy("scipy")
 
 __all__ = ["FreqILC", "TimeILC"]
 
