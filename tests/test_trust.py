@@ -379,6 +379,7 @@ def _set(path: tuple, value):
         (("runs", 1, "accepted"), "yes", "accepted must be true or false"),
         (("runs", 1, "acceptance"), {"global_rms_db": None}, "acceptance must hold numbers"),
         (("amendments",), {"a": 1}, "amendments must be a list"),
+        (("comparisons",), ["x"], "comparisons must be a dict"),
     ],
 )
 def test_a_manifest_edited_by_hand_is_refused_in_one_line(tmp_path, capsys, path, value, says):

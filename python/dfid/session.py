@@ -130,6 +130,7 @@ def _manifest_problem(m: dict) -> str | None:
         ("status", str),
         ("message", str),
         ("compared", dict),
+        ("comparisons", dict),
         ("acquisitions_before_runs", int),
     )
     for key, kind in checks:
