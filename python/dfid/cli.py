@@ -75,7 +75,8 @@ def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
     nee = ", ".join(f"{float(v):.2f}" for v in session.runs[best]["metrics"]["nee_db"])
     clipped = sum(r.get("clipped", False) for r in session.runs)
     note = f"; {clipped} runs clipped to the limits" if clipped else ""
-    how = f"stopped on Ctrl-C after run {len(session.runs) - 1}" if requested else result.message
+    stopped = result.status == 3 and requested
+    how = f"stopped on Ctrl-C after run {len(session.runs) - 1}" if stopped else result.message
     print(f"{how}; best run {best}: NEE [{nee}] dB{note}; session in {session.path}")
     if result.status == 3:
         print(f"go on with: dfid resume {session.path}")
