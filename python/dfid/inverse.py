@@ -31,6 +31,7 @@ __all__ = [
     "record_inverse",
     "response_on_lines",
     "lstsq_inverse",
+    "weighted_inverse",
     "zmetc_inverse",
 ]
 
@@ -454,27 +455,40 @@ def record_inverse(
             raise ParameterError(f"band must be increasing and ≥ 0 Hz, got {band}")
         ok &= (freqs >= lo) & (freqs <= hi)
     w = weights_of(d, output_weights)
+    rhs = np.fft.rfft(d * w, axis=0) if regularization in ("gcv", "lcurve") else None
+    inv = weighted_inverse(H, w, ok, regularization=regularization, rcond=rcond, lam=lam, rhs=rhs)
+    return inv, w
+
+
+def weighted_inverse(
+    H: np.ndarray, w: np.ndarray, ok: np.ndarray | None = None, **options
+) -> LineInverse:
+    """:func:`line_inverse` of ``H`` in output space weighted by ``w`` and with each input
+    scaled to unit RMS gain over the lines ``ok``, so that the singular values (and λ)
+    compare outputs and actuators alike whatever their units (a force in N beside a
+    displacement in m). The inverse returned maps the unweighted error spectrum to a drive
+    spectrum.
+
+    Parameters
+    ----------
+    H : ndarray, shape (F, n_outputs, n_inputs), complex
+    w : ndarray, shape (n_outputs,)
+    ok : ndarray of bool, shape (F,), optional
+        The lines to invert (default all).
+    **options
+        :func:`line_inverse`'s (``regularization``, ``lam``, ``rcond``, ``rhs``).
+    """
+    ok = np.ones(H.shape[0], bool) if ok is None else ok
     weighted = H * w[None, :, None]
-    # Each input's column at unit RMS gain over the trusted lines, so that the singular
-    # values (and λ) compare actuators alike whatever their units (a force in N beside a
-    # displacement in m).
     gains = np.sqrt(np.mean(np.abs(weighted[ok]) ** 2, axis=(0, 1))) if ok.any() else None
     scale = (
         np.where(gains > 0, 1.0 / np.where(gains > 0, gains, 1.0), 1.0)
         if gains is not None
         else np.ones(H.shape[2])
     )
-    rhs = np.fft.rfft(d * w, axis=0) if regularization in ("gcv", "lcurve") else None
-    inv = line_inverse(
-        weighted * scale[None, None, :],
-        regularization=regularization,
-        rcond=rcond,
-        lam=lam,
-        rhs=rhs,
-        valid=ok,
-    )
+    inv = line_inverse(weighted * scale[None, None, :], valid=ok, **options)
     pinv = scale[None, :, None] * inv.pinv * w[None, None, :]
-    return LineInverse(pinv, inv.lam, inv.kept), w
+    return LineInverse(pinv, inv.lam, inv.kept)
 
 
 def initial_drive(

@@ -17,7 +17,7 @@ from ._arrays import as_signal, positive_float, warn_user
 from ._lazy import lazy
 from .convolution import BlockFir
 from .exceptions import ParameterError
-from .inverse import line_inverse
+from .inverse import weighted_inverse
 from .limits import DriveLimits
 from .models import FirModel
 
@@ -75,13 +75,10 @@ def needed_drive(model: FirModel, target: object, *, damping: float = DAMPING) -
     if not (isinstance(damping, (int, float)) and 0 < damping < 1):
         raise ParameterError(f"damping must be in (0, 1), got {damping!r}")
     n = max(4096, 1 << int(np.ceil(np.log2(16 * model.n_taps))))
-    w = output_weights(d, "target")
     # The model's response on the n-point DFT's lines (n ≥ n_taps: exact).
-    H = scipy.fft.rfft(model.taps, n=n, axis=2).transpose(2, 0, 1) * w[None, :, None]
-    gains = np.sqrt(np.mean(np.abs(H) ** 2, axis=(0, 1)))
-    scale = np.where(gains > 0, 1.0 / np.where(gains > 0, gains, 1.0), 1.0)
-    inv = line_inverse(H * scale[None, None, :], regularization="tikhonov", lam=damping)
-    pinv = scale[None, :, None] * inv.pinv * w[None, None, :]  # (F, M, N)
+    H = scipy.fft.rfft(model.taps, n=n, axis=2).transpose(2, 0, 1)
+    w = output_weights(d, "target")
+    pinv = weighted_inverse(H, w, regularization="tikhonov", lam=damping).pinv  # (F, M, N)
     # The inverse's impulse response, centred: half its lines' period of look-ahead.
     kernel = np.roll(scipy.fft.irfft(pinv, n=n, axis=0), n // 2, axis=0)
     return BlockFir(kernel, n // 2, d.shape[0])(d)
