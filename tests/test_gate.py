@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import dfid
-from dfid import benches, cli, faults, ident
+from dfid import benches, cli, faults, gate, ident, seven_post
 from dfid.gate import DEFAULT_GATE, MeasurementGate, gains_of, shift_of
 
 FS = 1000.0
@@ -102,6 +102,30 @@ def test_gains_and_shifts_against_their_definitions():
     shifted = np.r_[np.zeros((12, 2)), p[:-12]]
     assert shift_of(shifted, p, FS) == 12
     assert shift_of(p, p, FS) == 0
+
+
+def test_predict_says_how_well_the_model_predicted_the_last_measurement(linear):
+    rig, model, u, last = linear
+    p, local = MeasurementGate.predict(model, u, last)
+    error = last[1] - model.simulate(last[0])
+    np.testing.assert_allclose(local.expected, last[1] + model.simulate(u - last[0]))
+    np.testing.assert_allclose(
+        local.miss, np.linalg.norm(error, axis=0) / np.linalg.norm(last[1], axis=0), rtol=1e-9
+    )
+    assert local.miss.max() < 1 / gate.MISS_FACTOR  # a good model: the band is the change's
+
+
+@pytest.mark.slow
+def test_a_channel_the_model_cannot_predict_is_not_a_sensor_fault():
+    """The healthy 7-post with a model from a 10 s identification: on s_FL and its
+    neighbours the model misses the last run by -3 to +10 dB, and Newton's second run
+    failed the gain check three times (DaqError) before the band took the miss in."""
+    rig = benches.seven_post()
+    target = benches.service_target(rig, seconds=10.0, seed=0)
+    excite = seven_post.identification_drive(10.0, seed=1)
+    model = ident.lstsq(excite, rig.run(excite), 1000, fs=FS, ridge=1e-4)
+    result = dfid.replicate(rig, target, dfid.NewtonILC(model), 3)
+    assert result.runs == 3 and not result.gate_events
 
 
 class Flaky:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -23,7 +23,15 @@ if TYPE_CHECKING:
     from .models import FirModel
     from .rig import Rig
 
-__all__ = ["DEFAULT_GATE", "Finding", "MeasurementGate", "gains_of", "lag_of", "shift_of"]
+__all__ = [
+    "DEFAULT_GATE",
+    "Finding",
+    "Local",
+    "MeasurementGate",
+    "gains_of",
+    "lag_of",
+    "shift_of",
+]
 
 #: A stretch is expected to move when the prediction's steps average at least this fraction
 #: of their average over the record there.
@@ -36,6 +44,32 @@ LATE = 0.1
 #: Without a model, when the drive's do: a response lags its drive, so the silence after a
 #: drive's pause (a loopback's exact zeros) runs on into its next burst by the latency.
 DRIVE_QUIET = 0.5
+
+#: How many times its relative miss of the last measurement a model may miss the response to
+#: a change of drive on a channel (and at least 100 %): the gain check's band widens by it.
+#: A channel a model predicts within -10 dB keeps the band a change alone gives; one the
+#: model cannot predict (a short identification, a channel where the rig is nonlinear) is
+#: not judged on that prediction.
+MISS_FACTOR = 3.0
+
+
+class Local(NamedTuple):
+    """:meth:`MeasurementGate.predict`'s prediction from the last measurement.
+
+    Attributes
+    ----------
+    expected : ndarray, shape (samples, n_outputs)
+        The last response plus the model's response to the change of drive.
+    change : ndarray, shape (samples, n_outputs)
+        The model's response to the change of drive.
+    miss : ndarray, shape (n_outputs,)
+        Per channel, the RMS of the model's error on the last measurement over that
+        measurement's RMS (0: it predicted it exactly).
+    """
+
+    expected: np.ndarray
+    change: np.ndarray
+    miss: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -253,7 +287,10 @@ class MeasurementGate:
       latency jumped.
     - **gain**: its least-squares gain on that prediction (:func:`gains_of`) is off by
       more than ``gain_db``, and its gain on the model's own prediction is off the same way
-      by more than half of it: a sensor's sensitivity or a DAQ range changed.
+      by more than half of it: a sensor's sensitivity or a DAQ range changed. The band
+      widens by the change of drive's share of the prediction, times
+      :data:`MISS_FACTOR` times the model's miss of the last measurement on that channel
+      when that is over 1 (a channel the model cannot predict).
 
     Parameters
     ----------
@@ -295,7 +332,7 @@ class MeasurementGate:
         fs: float,
         *,
         prediction: np.ndarray | None = None,
-        local: tuple[np.ndarray, np.ndarray] | None = None,
+        local: Local | None = None,
         full_scale: object = None,
     ) -> list[Finding]:
         """Every check ``response`` fails.
@@ -310,11 +347,10 @@ class MeasurementGate:
             Hz.
         prediction : ndarray, shape (samples, n_outputs), optional
             The model's prediction of the response from ``drive``.
-        local : (ndarray, ndarray), optional
-            :meth:`predict`'s prediction from the last measurement and the model's
-            response to the change of drive in it: the shift and gain are checked against
-            it (a model's own prediction of a nonlinear rig misses both by more than a
-            fault would).
+        local : Local, optional
+            :meth:`predict`'s prediction from the last measurement: the shift and gain are
+            checked against it (a model's own prediction of a nonlinear rig misses both by
+            more than a fault would).
         full_scale : float or array_like, optional
             The converter's full scale, when ``full_scale`` is not set on the gate.
 
@@ -346,7 +382,7 @@ class MeasurementGate:
                     )
                 )
         if prediction is not None and local is not None:
-            found += self._changes(y, local[0], np.asarray(prediction, float), local[1], fs)
+            found += self._changes(y, local, np.asarray(prediction, float), fs)
         return found
 
     def _flat(
@@ -395,16 +431,16 @@ class MeasurementGate:
                     break
         return found
 
-    def _changes(
-        self, y: np.ndarray, local: np.ndarray, clean: np.ndarray, change: np.ndarray, fs: float
-    ) -> list[Finding]:
+    def _changes(self, y: np.ndarray, near: Local, clean: np.ndarray, fs: float) -> list[Finding]:
         """A shift or a gain of the measurement against the prediction from the last one.
 
         The model may miss the change of drive's response by up to 2x (what an iteration
-        tolerates): the gain's band is widened by the change's share of the prediction, and
-        the shift is placed only while the change is at most :data:`SHIFT_SHARE` of it.
+        tolerates), or by :data:`MISS_FACTOR` times its miss of the last measurement: the
+        gain's band is widened by the change's share of the prediction times that, and the
+        shift is placed only while the change is at most :data:`SHIFT_SHARE` of it.
         """
         found = []
+        local, change = near.expected, near.change
         share = np.sqrt(
             np.einsum("kc,kc->c", change, change)
             / np.maximum(np.einsum("kc,kc->c", local, local), 1e-300)
@@ -427,7 +463,8 @@ class MeasurementGate:
                     )
         bound = 10 ** (self.gain_db / 20)
         gains = gains_of(y, local, 1 - 1 / bound)
-        low, high = 1 / bound - share, bound + share
+        width = share * np.maximum(1.0, MISS_FACTOR * near.miss)
+        low, high = 1 / bound - width, bound + width
         # A sensor's gain moves the record against the model's own prediction too, the same
         # way; a change the model cannot see (a drive's content outside the band it was
         # identified in, which the rig plays all the same) moves only the first.
@@ -443,7 +480,7 @@ class MeasurementGate:
                     int(ch),
                     "gain",
                     f"its gain moved {told} from the last run's (tolerance ±{self.gain_db:g} "
-                    f"dB, wider by {100 * share[ch]:.0f} % for the change of drive)",
+                    f"dB, wider by {100 * width[ch]:.0f} % for the change of drive)",
                 )
             )
         return found
@@ -451,10 +488,11 @@ class MeasurementGate:
     @staticmethod
     def predict(
         model: FirModel, drive: np.ndarray, last: tuple[np.ndarray, np.ndarray] | None = None
-    ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray] | None]:
+    ) -> tuple[np.ndarray, Local | None]:
         """The responses expected of ``drive``: the model's, and the last measurement plus
         the model's response to the change of drive (a linear model of a nonlinear rig
-        predicts a change well, the whole response less so).
+        predicts a change well, the whole response less so), with how well the model
+        predicted the last measurement.
 
         Parameters
         ----------
@@ -466,15 +504,20 @@ class MeasurementGate:
         Returns
         -------
         prediction : ndarray, shape (samples, n_outputs)
-        local : (ndarray, ndarray), or None
-            The prediction from the last measurement and the change in it, both
-            ``(samples, n_outputs)``; None without ``last`` (or when its drive was zero).
+        local : Local or None
+            None without ``last`` (or when its drive was zero).
         """
         prediction = model.simulate(drive)
         if last is None or not np.any(last[0]) or last[0].shape != drive.shape:
             return prediction, None
         change = model.simulate(drive - last[0])
-        return prediction, (last[1] + change, change)
+        # The model is linear: its prediction of the last drive is this one's less the change's.
+        error = last[1] - (prediction - change)
+        miss = np.sqrt(
+            np.einsum("kc,kc->c", error, error)
+            / np.maximum(np.einsum("kc,kc->c", last[1], last[1]), 1e-300)
+        )
+        return prediction, Local(last[1] + change, change, miss)
 
     def acquire(
         self,
