@@ -5,8 +5,17 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.dfid-installed
 RUST := Cargo.toml Cargo.lock $(shell find crates bindings -name '*.rs' -o -name Cargo.toml)
+# The core is linked by zig against glibc 2.17, in the editable install and the wheel alike,
+# so that `make wheel` reuses the editable install's build instead of compiling again.
+CORE_BUILD := --zig --compatibility manylinux2014
+# The wheel-only test run's venv: no cargo or rustc on its PATH.
+WHEEL_VENV := build/wheel-venv
+WITHOUT_RUST := tools/without_rust.sh
+# pytest's workers (pytest-xdist): two suit the 2-core machines the times are measured on.
+PYTEST_WORKERS ?= 2
+XDIST = -n $(PYTEST_WORKERS) --dist worksteal
 
-.PHONY: venv system-deps demo test test-quick bench acceptance
+.PHONY: venv system-deps demo test test-quick test-wheel wheel bench acceptance
 
 # The real-audio tests' system packages (a private PulseAudio server, PortAudio and ALSA's
 # PulseAudio plugin), from the distribution: installed when this runs as root or with sudo;
@@ -22,12 +31,14 @@ system-deps:
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml $(RUST)
+$(STAMP): pyproject.toml build_backend/dfid_build.py $(RUST)
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q --group build
 	@echo "dfid: installing dfid[test]: the Python packages, then the Rust extension"
 	@echo "dfid: (cold: about 5 min on 2 cores, most of it compiling; full log: $(VENV)/install.log)"
-	@$(PY) -m pip install -v -e '.[test]' 2>&1 | tee $(VENV)/install.log \
+	@PATH="$(abspath $(VENV))/bin:$$PATH" MATURIN_PEP517_ARGS="$(CORE_BUILD)" \
+	  $(PY) -m pip install -v --no-build-isolation -e '.[test]' 2>&1 | tee $(VENV)/install.log \
 	  | grep --line-buffered -E '^ *(Collecting|Compiling|Finished|Successfully installed)'; \
 	  status=$${PIPESTATUS[0]}; \
 	  if [ $$status -ne 0 ]; then tail -40 $(VENV)/install.log; exit $$status; fi
@@ -36,14 +47,39 @@ $(STAMP): pyproject.toml $(RUST)
 demo: venv
 	$(VENV)/bin/dfid demo --out dfid-report
 
-# Release profile: the dependencies the extension's build compiled are reused.
+# The whole suite: the Rust tests, the slow tier against the editable install, then the quick
+# tier against the installed wheel (test-wheel).
 test: venv system-deps
 	cargo test --release
-	$(VENV)/bin/pytest
+	$(VENV)/bin/pytest -m slow $(XDIST)
+	$(MAKE) --no-print-directory test-wheel
 
 test-quick: venv
 	cargo test --release
-	$(VENV)/bin/pytest -m "not slow"
+	$(VENV)/bin/pytest -m "not slow" $(XDIST)
+
+# dist/: the abi3 manylinux_2_17 wheel (one for CPython 3.11+) and the sdist; the wheel reuses
+# the editable install's compiled core. tools/check_wheel.py holds it to its platform tag,
+# no external libraries and its size.
+wheel: venv
+	rm -rf dist
+	PATH="$(abspath $(VENV))/bin:$$PATH" $(VENV)/bin/maturin build --release $(CORE_BUILD) --out dist
+	PATH="$(abspath $(VENV))/bin:$$PATH" $(VENV)/bin/maturin sdist --out dist
+	$(PY) tools/check_wheel.py dist
+
+# As a user without Rust meets dfid: the wheel in a fresh venv with no cargo or rustc on PATH,
+# `dfid demo` from an empty folder, the quick tier importing dfid from site-packages, and
+# the sdist refused at once, in one line.
+test-wheel: wheel system-deps
+	rm -rf $(WHEEL_VENV)
+	$(WITHOUT_RUST) python3 -m venv $(WHEEL_VENV)
+	$(WITHOUT_RUST) $(WHEEL_VENV)/bin/python -m pip install -q "$$(ls dist/*.whl)[plot,formats,sweep,test]"
+	rm -rf build/demo && mkdir -p build/demo
+	cd build/demo && $(abspath $(WITHOUT_RUST)) $(abspath $(WHEEL_VENV))/bin/dfid demo --out report
+	test -s build/demo/report/report/summary.md
+	$(WITHOUT_RUST) $(WHEEL_VENV)/bin/python tools/check_sdist.py dist
+	DFID_TEST_INSTALLED=1 $(WITHOUT_RUST) $(WHEEL_VENV)/bin/pytest -m "not slow" $(XDIST) \
+	  -p no:cacheprovider
 
 # The matrix of randomised targets on every bench that defaults are chosen on (median and
 # worst); about an hour on 2 cores. CI runs --quick.

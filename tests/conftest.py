@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,6 +29,20 @@ def _fail_in_ci(report) -> None:
     if STRICT and reason:
         report.outcome = "failed"
         report.longrepr = f"CI=true: {reason}; the set-up must install it (it would skip here)"
+
+
+def pytest_configure(config):
+    """With DFID_TEST_INSTALLED set (make test-wheel), the suite must test the installed
+    package: a dfid imported from this checkout's python/ folder stops the run."""
+    if not os.environ.get("DFID_TEST_INSTALLED"):
+        return
+    import dfid
+
+    source = Path(__file__).resolve().parents[1] / "python"
+    where = Path(dfid.__file__).resolve()
+    if source in where.parents:
+        raise pytest.UsageError(f"DFID_TEST_INSTALLED: dfid was imported from {where}")
+    print(f"testing the installed dfid {dfid.__version__} at {where.parent}")
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -6,6 +6,8 @@ Arrays are float64 ``(samples, channels)`` in SI units; every random thing takes
 
 from __future__ import annotations
 
+from importlib import metadata as _metadata
+
 from . import (
     acoustic,
     benches,
@@ -52,7 +54,7 @@ from .replicate import (
 )
 from .rig import ModelRig, Rig, SimulatedRig
 
-__version__ = "0.1.0"
+__version__ = _metadata.version("dfid")
 
 __all__ = [
     "ClipWarning",
