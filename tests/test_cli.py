@@ -329,8 +329,10 @@ def test_ctrl_c_before_the_first_run_says_nothing_was_kept(tmp_path):
     import signal
     import time
 
+    connecting = tmp_path / "connecting"
     (tmp_path / "slowrig.py").write_text(
-        "import time\nfrom dfid import benches\n\n\ndef make():\n"
+        "import pathlib, time\nfrom dfid import benches\n\n\ndef make():\n"
+        f"    pathlib.Path({str(connecting)!r}).touch()\n"
         "    time.sleep(30)  # a rig that takes long to connect\n    return benches.linear()\n"
     )
     import numpy as np
@@ -350,8 +352,11 @@ def test_ctrl_c_before_the_first_run_says_nothing_was_kept(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
-    assert "identifying the model" in proc.stderr.readline()  # the rig is being made
-    time.sleep(1.0)
+    assert "identifying the model" in proc.stderr.readline()
+    deadline = time.monotonic() + 60
+    while not connecting.exists():  # the rig is being made (a busy machine imports slowly)
+        assert time.monotonic() < deadline and proc.poll() is None, proc.stderr.read()
+        time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130, err

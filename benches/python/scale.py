@@ -58,10 +58,11 @@ def _reset_peak() -> None:
         pass
 
 
-def make(rig_name: str, k: int):
+def make(rig_name: str, k: int, cache: Path | None = None):
     """The rig, its model (the true FIR for ``fir``, a least-squares fit for the car), a
     band-limited drive within the limits, the target of that drive, an identification drive
-    of K samples and the ridge a fit on it needs."""
+    of K samples and the ridge a fit on it needs. The car's fit is kept in ``cache`` for the
+    other steps of the same K (each step runs in a process of its own)."""
     import scipy.signal
 
     from dfid import FirModel, ModelRig, benches, ident, seven_post
@@ -86,20 +87,27 @@ def make(rig_name: str, k: int):
         target, drive = benches.service_target(rig, seconds=k / FS, seed=0, return_drive=True)
         excite, ridge = seven_post.identification_drive(k / FS, seed=1), 1e-4
         n = min(k, 120_000)
-        model = ident.lstsq(excite[:n], rig.run(excite[:n]), Q, fs=FS, ridge=ridge)
+        kept = None if cache is None else cache / f"{rig_name}-{k}.npz"
+        if kept is not None and kept.exists():
+            with np.load(kept) as f:
+                model = FirModel(f["taps"], float(f["fs"]))
+        else:
+            model = ident.lstsq(excite[:n], rig.run(excite[:n]), Q, fs=FS, ridge=ridge)
+            if kept is not None:
+                np.savez(kept, taps=model.taps, fs=model.fs)
     return rig, model, drive, target, excite, ridge
 
 
-def run_step(rig_name: str, k: int, step: str, out: mp.Queue) -> None:
+def run_step(rig_name: str, k: int, step: str, cache: Path, out: mp.Queue) -> None:
     try:
-        out.put(_step(rig_name, k, step))
+        out.put(_step(rig_name, k, step, cache))
     except BaseException:
         import traceback
 
         out.put({"error": traceback.format_exc()})
 
 
-def _step(rig_name: str, k: int, step: str) -> dict:
+def _step(rig_name: str, k: int, step: str, cache: Path) -> dict:
     import scipy.signal
 
     import dfid
@@ -107,7 +115,7 @@ def _step(rig_name: str, k: int, step: str) -> dict:
     from dfid import ident, metrics, session
     from dfid.rig import channels_of
 
-    rig, model, drive, target, excite, ridge = make(rig_name, k)
+    rig, model, drive, target, excite, ridge = make(rig_name, k, cache)
     measured = rig.run(excite) if step in ("lstsq", "lms pass") else None
     # The run being corrected: the drive 20 % short of the target's (what an early run plays).
     corrected = step not in ("rig run", "pt iteration", "newton iteration")  # not a campaign's
@@ -208,10 +216,10 @@ def _step(rig_name: str, k: int, step: str) -> dict:
     }
 
 
-def measure(rig_name: str, k: int, step: str) -> dict:
+def measure(rig_name: str, k: int, step: str, cache: Path) -> dict:
     ctx = mp.get_context("spawn")
     q: mp.Queue = ctx.Queue()
-    p = ctx.Process(target=run_step, args=(rig_name, k, step, q))
+    p = ctx.Process(target=run_step, args=(rig_name, k, step, cache, q))
     p.start()
     result = q.get()
     p.join()
@@ -232,11 +240,12 @@ def main() -> None:
     if "oaconvolve" not in steps:
         steps.insert(0, "oaconvolve")
     print(f"cores {os.cpu_count()}, Q = {Q}, 7 inputs x 12 outputs, fs = {FS:g} Hz")
+    cache = tempfile.TemporaryDirectory()
     for rig_name in args.rigs:
         table = {s: {} for s in steps}
         for k in sizes:
             for s in steps:
-                table[s][k] = measure(rig_name, k, s)
+                table[s][k] = measure(rig_name, k, s, Path(cache.name))
         rows = list(steps)
         for s in steps:
             if s.endswith("iteration"):
