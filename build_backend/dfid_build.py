@@ -15,9 +15,6 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-import maturin
-from maturin import build_sdist, get_requires_for_build_sdist
-
 __all__ = [
     "build_editable",
     "build_sdist",
@@ -66,34 +63,46 @@ def rust_problem(root: Path = Path()) -> str | None:
     return None
 
 
-def _check_rust() -> None:
+def _check_rust() -> Any:
+    """maturin's backend, once Rust is known to be there (else one line, and exit 1)."""
     problem = rust_problem()
     if problem is not None:
         raise SystemExit(problem)
+    import maturin
+
+    return maturin
+
+
+def get_requires_for_build_sdist(config_settings: dict[str, Any] | None = None) -> list[str]:
+    import maturin
+
+    return maturin.get_requires_for_build_sdist(config_settings)
+
+
+def build_sdist(sdist_directory: str, config_settings: dict[str, Any] | None = None) -> str:
+    import maturin
+
+    return maturin.build_sdist(sdist_directory, config_settings)
 
 
 def get_requires_for_build_wheel(config_settings: dict[str, Any] | None = None) -> list[str]:
-    _check_rust()
-    return maturin.get_requires_for_build_wheel(config_settings)
+    return _check_rust().get_requires_for_build_wheel(config_settings)
 
 
 def get_requires_for_build_editable(config_settings: dict[str, Any] | None = None) -> list[str]:
-    _check_rust()
-    return maturin.get_requires_for_build_editable(config_settings)
+    return _check_rust().get_requires_for_build_editable(config_settings)
 
 
 def prepare_metadata_for_build_wheel(
     metadata_directory: str, config_settings: dict[str, Any] | None = None
 ) -> str:
-    _check_rust()
-    return maturin.prepare_metadata_for_build_wheel(metadata_directory, config_settings)
+    return _check_rust().prepare_metadata_for_build_wheel(metadata_directory, config_settings)
 
 
 def prepare_metadata_for_build_editable(
     metadata_directory: str, config_settings: dict[str, Any] | None = None
 ) -> str:
-    _check_rust()
-    return maturin.prepare_metadata_for_build_editable(metadata_directory, config_settings)
+    return _check_rust().prepare_metadata_for_build_editable(metadata_directory, config_settings)
 
 
 def build_wheel(
@@ -101,8 +110,7 @@ def build_wheel(
     config_settings: dict[str, Any] | None = None,
     metadata_directory: str | None = None,
 ) -> str:
-    _check_rust()
-    return maturin.build_wheel(wheel_directory, config_settings, metadata_directory)
+    return _check_rust().build_wheel(wheel_directory, config_settings, metadata_directory)
 
 
 def build_editable(
@@ -110,5 +118,4 @@ def build_editable(
     config_settings: dict[str, Any] | None = None,
     metadata_directory: str | None = None,
 ) -> str:
-    _check_rust()
-    return maturin.build_editable(wheel_directory, config_settings, metadata_directory)
+    return _check_rust().build_editable(wheel_directory, config_settings, metadata_directory)
