@@ -1,6 +1,8 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +57,17 @@ def pytest_runtest_makereport(item, call):
 def pytest_make_collect_report(collector):
     outcome = yield
     _fail_in_ci(outcome.get_result())
+
+
+def popen_with_ctrl_c(command: list[str], **kwargs) -> subprocess.Popen:
+    """``subprocess.Popen(command)`` whose child takes Ctrl-C as a terminal's job would,
+    whatever this process inherited: a job a non-interactive shell started in the background
+    (CI's, often) has SIGINT ignored, and its children would ignore the test's SIGINT."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return subprocess.Popen(command, **kwargs)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 #: Spring laws F_s(y) of the four SISO benches (thesis Tables 3.1-3.3), in N for y in m.

@@ -7,6 +7,8 @@ import pytest
 
 from dfid import cli
 
+from conftest import popen_with_ctrl_c
+
 
 @pytest.mark.slow
 def test_demo_leaves_a_session_that_report_export_and_resume_accept(tmp_path, capsys):
@@ -159,7 +161,7 @@ def test_ctrl_c_stops_after_the_current_run_and_resume_finishes(tmp_path):
         .replace('name = "newton"', 'name = "pt"')
         .split("[stop]")[0]
     )
-    proc = subprocess.Popen(
+    proc = popen_with_ctrl_c(
         [sys.executable, "-m", "dfid", "replicate", str(cfg), "-q"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -346,7 +348,7 @@ def test_ctrl_c_before_the_first_run_says_nothing_was_kept(tmp_path):
         '[rig]\nfactory = "slowrig:make"\n[target]\nfile = "t.npz"\n'
         '[model]\ntaps = 50\ndrive = "d.npz"\n'
     )
-    proc = subprocess.Popen(
+    proc = popen_with_ctrl_c(
         [sys.executable, "-m", "dfid", "replicate", str(cfg)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -21,6 +21,8 @@ from dfid.cli import main
 from dfid.config import dumps
 from dfid.schema import ConfigError
 
+from conftest import popen_with_ctrl_c
+
 CAMPAIGN = """
 [campaign.rig]
 bench = "linear"
@@ -529,7 +531,7 @@ def test_ctrl_c_stops_the_sweep_and_the_same_command_goes_on(tmp_path):
     s = sweeps.load(path)
     out = tmp_path / "out"
     command = _command(path, out, "--workers", "2")
-    sweep = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sweep = popen_with_ctrl_c(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         manifests = list(out.glob("*/manifest.json"))

@@ -920,7 +920,9 @@ class ReplayRig(StandIn):
 @contextmanager
 def stop_on_interrupt(notice: Callable[[], None] | None = None):
     """While active, the first Ctrl-C asks to stop after the current run (yields a list that
-    becomes non-empty); a second one interrupts at once.
+    becomes non-empty); a second one interrupts at once. A process that ignores SIGINT (a
+    job a non-interactive shell started in the background) goes on ignoring it, as Python
+    itself does.
 
     Parameters
     ----------
@@ -929,6 +931,9 @@ def stop_on_interrupt(notice: Callable[[], None] | None = None):
     """
     requests: list[int] = []
     previous = signal.getsignal(signal.SIGINT)
+    if previous is signal.SIG_IGN:
+        yield requests
+        return
 
     def handler(signum, frame):
         if requests:
