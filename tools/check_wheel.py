@@ -4,8 +4,9 @@
 
 Checks: one abi3 wheel and one sdist; `auditwheel show` places the wheel at manylinux_2_17
 or older with no external shared library; the wheel is at most 10 MB and carries the compiled
-core, the stub, ``py.typed`` and the package data (the demo's campaign and speech file); the
-sdist carries the build backend and the Rust sources. Exits 1 with one line per problem.
+core, the stub, ``py.typed``, the package data (the demo's campaign and speech file) and
+both licences; the sdist carries the licences, the build backend and the Rust sources.
+Exits 1 with one line per problem.
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ IN_WHEEL = (
     "dfid/data/demo.toml",
     "dfid/data/speech_12k.wav",
 )
+LICENCES = ("LICENSE-MIT", "LICENSE-APACHE")
 IN_SDIST = (
+    *LICENCES,
     "pyproject.toml",
     "build_backend/dfid_build.py",
     "Cargo.toml",
@@ -45,6 +48,11 @@ def wheel_problems(wheel: Path) -> list[str]:
         problems.append(f"{wheel.name}: {size / 2**20:.1f} MB, over {MAX_WHEEL_BYTES / 2**20:.0f}")
     names = set(zipfile.ZipFile(wheel).namelist())
     problems += [f"{wheel.name}: has no {name}" for name in IN_WHEEL if name not in names]
+    problems += [
+        f"{wheel.name}: has no licence {name}"
+        for name in LICENCES
+        if not any(n.endswith(f".dist-info/licenses/{name}") for n in names)
+    ]
     shown = subprocess.run(
         [sys.executable, "-m", "auditwheel", "show", str(wheel)],
         capture_output=True,
