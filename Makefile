@@ -73,7 +73,8 @@ wheel: venv
 test-wheel: wheel system-deps
 	rm -rf $(WHEEL_VENV)
 	$(WITHOUT_RUST) python3 -m venv $(WHEEL_VENV)
-	$(WITHOUT_RUST) $(WHEEL_VENV)/bin/python -m pip install -q "$$(ls dist/*.whl)[plot,formats,sweep,test]"
+	$(WITHOUT_RUST) $(WHEEL_VENV)/bin/python -m pip install -q --no-compile \
+	  "$$(ls dist/*.whl)[plot,formats,sweep,test]"
 	rm -rf build/demo && mkdir -p build/demo
 	cd build/demo && $(abspath $(WITHOUT_RUST)) $(abspath $(WHEEL_VENV))/bin/dfid demo --out report
 	test -s build/demo/report/report/summary.md
