@@ -6,8 +6,6 @@ Arrays are float64 ``(samples, channels)`` in SI units; every random thing takes
 
 from __future__ import annotations
 
-from importlib import metadata as _metadata
-
 from . import (
     acoustic,
     benches,
@@ -54,7 +52,16 @@ from .replicate import (
 )
 from .rig import ModelRig, Rig, SimulatedRig
 
-__version__ = _metadata.version("dfid")
+
+def __getattr__(name: str) -> str:
+    # __version__ from the installed metadata, read when first asked for: importing
+    # importlib.metadata costs 60 ms, a fifth of `import dfid`.
+    if name == "__version__":
+        from importlib import metadata
+
+        return metadata.version("dfid")
+    raise AttributeError(f"module 'dfid' has no attribute {name!r}")
+
 
 __all__ = [
     "ClipWarning",

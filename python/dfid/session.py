@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, threads
+from . import threads
 from ._arrays import as_signal
 from .exceptions import DfidError, FileFormatError, SessionError
 from .io import TimeHistory, atomic_write, read_arrays, read_npz, write_npz
@@ -373,7 +373,7 @@ class Session:
         manifest = {
             "format": FORMAT,
             "version": VERSION,
-            "dfid": __version__,
+            "dfid": _version(),
             "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
             "config": _jsonable(config or {}),
             "config_dir": None if config_dir is None else str(Path(config_dir).resolve()),
@@ -915,6 +915,12 @@ class ReplayRig(StandIn):
         y = self.rig.run(u)
         self.last_retries = getattr(self.rig, "last_retries", None)
         return y
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
 
 
 @contextmanager
