@@ -208,6 +208,11 @@ def shift_of(
     return float(found.lag)
 
 
+def _rms_ratio(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per column, the RMS of ``a`` over the RMS of ``b`` (both ``(samples, channels)``)."""
+    return np.sqrt(np.einsum("kc,kc->c", a, a) / np.maximum(np.einsum("kc,kc->c", b, b), 1e-300))
+
+
 def _steps(x: np.ndarray, width: int) -> np.ndarray:
     """First differences of ``x`` averaged over ``width`` samples (``x[k + width] - x[k]``,
     over ``width``): a band-pass for placing a shift."""
@@ -290,7 +295,8 @@ class MeasurementGate:
       by more than half of it: a sensor's sensitivity or a DAQ range changed. The band
       widens by the change of drive's share of the prediction, times
       :data:`MISS_FACTOR` times the model's miss of the last measurement on that channel
-      when that is over 1 (a channel the model cannot predict).
+      when that product is over 1 (a miss over a third: a channel the model cannot
+      predict).
 
     Parameters
     ----------
@@ -441,10 +447,7 @@ class MeasurementGate:
         """
         found = []
         local, change = near.expected, near.change
-        share = np.sqrt(
-            np.einsum("kc,kc->c", change, change)
-            / np.maximum(np.einsum("kc,kc->c", local, local), 1e-300)
-        )
+        share = _rms_ratio(change, local)
         tolerance = max(1.0, self.lag * fs)
         # A latency moves the record against both the prediction from the last run and the
         # last measurement itself; a model's error moves one of them (a poor model's response
@@ -512,11 +515,7 @@ class MeasurementGate:
             return prediction, None
         change = model.simulate(drive - last[0])
         # The model is linear: its prediction of the last drive is this one's less the change's.
-        error = last[1] - (prediction - change)
-        miss = np.sqrt(
-            np.einsum("kc,kc->c", error, error)
-            / np.maximum(np.einsum("kc,kc->c", last[1], last[1]), 1e-300)
-        )
+        miss = _rms_ratio(last[1] - (prediction - change), last[1])
         return prediction, Local(last[1] + change, change, miss)
 
     def acquire(
