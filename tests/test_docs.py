@@ -28,6 +28,7 @@ MODULES = [
         "inverse",
         "models",
         "io",
+        "killable",
         "limits",
         "metrics",
         "operator",

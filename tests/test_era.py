@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import dfid
-from dfid import ParameterError, ShapeError, benches, ident
+from dfid import ParameterError, ShapeError, SingularError, benches, ident, killable
 
 from conftest import FS
 
@@ -67,28 +67,56 @@ def test_checks_its_arguments(plant):
         ident.era(markov[:, :, :2], fs=FS)
 
 
-@pytest.mark.slow
-def test_ctrl_c_interrupts_a_large_realization_at_once():
-    """The SVD is one compiled call that cannot poll: it runs beside the main thread, which
-    takes the KeyboardInterrupt (it took the whole SVD, 17 s at the size found, before)."""
-    import os
-    import signal
-    import threading
-    import time
+def test_a_realization_in_a_process_of_its_own_is_the_same_bit_for_bit(plant, monkeypatch):
+    """Above ``killable.IN_PROCESS_WORK`` the SVD runs in a child process that Ctrl-C can
+    kill; forced here on a small Hankel matrix, it must give what the thread gives."""
+    markov = plant.markov(120)
+    here = ident.era(markov, fs=FS, rows=40, cols=40, tol=1e-10)
+    started = []
+    popen = killable.subprocess.Popen
+    monkeypatch.setattr(
+        killable.subprocess, "Popen", lambda *a, **k: started.append(1) or popen(*a, **k)
+    )
+    monkeypatch.setattr(killable, "IN_PROCESS_WORK", 0.0)
+    apart = ident.era(markov, fs=FS, rows=40, cols=40, tol=1e-10)
+    assert started == [1]
+    for ours, theirs in zip(
+        (here.A, here.B, here.C, here.D, here.singular_values),
+        (apart.A, apart.B, apart.C, apart.D, apart.singular_values),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(ours, theirs)
+    with pytest.raises(SingularError, match="all zero"):  # the child's error, its own class
+        ident.era(np.zeros((2, 2, 60)), fs=FS, rows=20, cols=20)
 
-    rng = np.random.default_rng(0)
-    h = rng.standard_normal((2, 2, 1500)) * np.exp(-np.arange(1500) / 300)
-    start = time.perf_counter()
-    ident.era(h, fs=1000.0, rows=700, cols=700, order=10)
-    whole = time.perf_counter() - start
-    # Python's own Ctrl-C handler, whatever an earlier test left installed.
-    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        threading.Timer(0.1, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
-        start = time.perf_counter()
-        with pytest.raises(KeyboardInterrupt):
-            ident.era(h, fs=1000.0, rows=700, cols=700, order=10)
-        assert time.perf_counter() - start < 0.1 + 0.5 * whole
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    assert ident.era(h[:, :, :200], fs=1000.0, order=4).order == 4  # still usable after
+
+def test_a_realization_falls_back_to_this_process_when_no_child_can_run(plant, monkeypatch):
+    markov = plant.markov(60)
+    here = ident.era(markov, fs=FS, order=4, rows=8, cols=8)
+    monkeypatch.setattr(killable, "IN_PROCESS_WORK", 0.0)
+    monkeypatch.setattr(killable.sys, "executable", "")
+    np.testing.assert_array_equal(ident.era(markov, fs=FS, order=4, rows=8, cols=8).A, here.A)
+
+    def cannot(*args, **kwargs):
+        raise OSError("fork: resource temporarily unavailable")
+
+    monkeypatch.setattr(killable.subprocess, "Popen", cannot)
+    np.testing.assert_array_equal(ident.era(markov, fs=FS, order=4, rows=8, cols=8).A, here.A)
+
+
+def test_a_child_that_dies_is_an_error_that_says_so(plant, monkeypatch):
+    """A child killed from outside (the OOM killer, say) is a DfidError naming the signal,
+    not a result or a hang."""
+    import signal
+
+    popen = killable.subprocess.Popen
+
+    def killed_soon(*args, **kwargs):
+        child = popen(*args, **kwargs)
+        child.send_signal(signal.SIGKILL)
+        return child
+
+    monkeypatch.setattr(killable.subprocess, "Popen", killed_soon)
+    monkeypatch.setattr(killable, "IN_PROCESS_WORK", 0.0)
+    with pytest.raises(dfid.DfidError, match="killed by signal 9"):
+        ident.era(plant.markov(60), fs=FS, order=4, rows=8, cols=8)

@@ -109,3 +109,29 @@ def test_a_large_least_squares_fit_stops_at_once_and_leaves_no_thread():
     late = _stops_at_once(fit, whole)
     print(f"lstsq: {whole:.2f} s whole, stopped {late * 1e3:.0f} ms after Ctrl-C")
     assert late < min(0.25, whole / 3)
+
+
+@pytest.mark.slow
+def test_a_large_realization_stops_at_once_and_leaves_nothing_computing(monkeypatch):
+    """ERA's SVD is one compiled call that cannot poll; at this size (a 12 x 7 rig's default
+    2,400 x 1,400 Hankel matrix) it runs in a child process, killed on Ctrl-C. It used to
+    run in a thread that went on for seconds."""
+    from dfid import killable
+
+    children = []
+    popen = killable.subprocess.Popen
+    monkeypatch.setattr(
+        killable.subprocess,
+        "Popen",
+        lambda *a, **k: children.append(popen(*a, **k)) or children[-1],
+    )
+    rng = np.random.default_rng(3)
+    markov = rng.standard_normal((12, 7, 1000)) * np.exp(-np.arange(1000) / 150)
+    realize = lambda: dfid.ident.era(markov, fs=1000.0, order=40)  # noqa: E731
+    whole = _timed(realize)
+    late = _stops_at_once(realize, whole)
+    print(f"era: {whole:.2f} s whole, stopped {late * 1e3:.0f} ms after Ctrl-C")
+    assert len(children) == 2 and all(c.returncode is not None for c in children)
+    assert children[-1].returncode < 0  # killed, not finished
+    assert late < 0.1
+    assert dfid.ident.era(markov[:2, :2, :200], fs=1000.0, order=4).order == 4

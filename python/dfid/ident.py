@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import _core, threads
+from . import _core, killable, threads
 from ._arrays import (
     as_float_array,
     as_signal,
@@ -26,7 +26,6 @@ from ._lazy import lazy
 from .convolution import correlations
 from .exceptions import ParameterError, ShapeError, SingularError
 from .models import FirModel, Frf, StateSpace, TransferFunction
-from .threads import interruptible
 
 if TYPE_CHECKING:
     import scipy.signal
@@ -805,7 +804,10 @@ def era(
                 f"({rows} x {cols} blocks of {n_out} x {n_in})"
             )
     tol = positive_float(tol, "tol")
-    A, B, C, D, sv = interruptible(_core.era_realize, y, rows, cols, order, tol)
+    h_rows, h_cols = rows * n_out, cols * n_in
+    A, B, C, D, sv = killable.call(
+        "era_realize", y, rows, cols, order, tol, work=h_rows * h_cols * min(h_rows, h_cols)
+    )
     return StateSpace(A, B, C, D, fs, sv)
 
 
