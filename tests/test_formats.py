@@ -168,8 +168,8 @@ def test_an_mdf_block_linking_to_itself_is_refused_at_once(tmp_path, history, of
     raw[block + offset : block + offset + 8] = block.to_bytes(8, "little")
     path.write_bytes(bytes(raw))
     code = (
-        f"from dfid import io\ntry:\n    print(io.read({str(path)!r}).data.shape)\n"
-        "except io.FileFormatError as e:\n    print(e)"
+        f"import dfid\ntry:\n    print(dfid.io.read({str(path)!r}).data.shape)\n"
+        "except dfid.FileFormatError as e:\n    print(e)"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True

@@ -400,7 +400,7 @@ def main(argv: list[str] | None = None) -> int:
         "--format",
         choices=("rpc3", "wav", "csv", "npz", "uff", "tdms", "mdf", "netcdf"),
         default="rpc3",
-        help="uff, tdms, mdf and netcdf need pip install 'dfid[formats]' (uff does not)",
+        help="tdms, mdf and netcdf need pip install 'dfid[formats]'",
     )
     exp.add_argument(
         "--out",
