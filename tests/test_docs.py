@@ -36,6 +36,7 @@ MODULES = [
         "plot",
         "progress",
         "reach",
+        "scaling",
         "replicate",
         "report",
         "rig",

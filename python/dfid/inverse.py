@@ -15,6 +15,7 @@ from ._arrays import as_signal, check_memory, positive_float, positive_int, whol
 from ._lazy import lazy
 from .exceptions import ParameterError, ShapeError
 from .models import FirModel, Frf, TransferFunction
+from .scaling import output_weights as weights_of
 
 if TYPE_CHECKING:
     import scipy.signal
@@ -414,7 +415,7 @@ def record_inverse(
     """:func:`line_inverse` of ``frf`` on the DFT lines of ``target``'s record, within
     ``band`` and where the response is trusted, in output space weighted by
     ``output_weights`` (so channels in different units count alike; see
-    :func:`dfid.methods.base.output_weights`) and with each input scaled to unit RMS gain
+    :func:`dfid.scaling.output_weights`) and with each input scaled to unit RMS gain
     (so actuators in different units count alike). The inverse returned maps the
     unweighted error spectrum to a drive spectrum.
 
@@ -441,7 +442,6 @@ def record_inverse(
     LineInverse
     weights : ndarray, shape (n_outputs,)
     """
-    from .methods.base import output_weights as weights_of
 
     d = as_signal(target, "target")
     fs = positive_float(fs, "fs")

@@ -20,6 +20,7 @@ from .exceptions import ParameterError
 from .inverse import weighted_inverse
 from .limits import DriveLimits
 from .models import FirModel
+from .scaling import output_weights
 
 if TYPE_CHECKING:
     import scipy.fft
@@ -67,7 +68,6 @@ def needed_drive(model: FirModel, target: object, *, damping: float = DAMPING) -
     -------
     ndarray, shape (samples, n_inputs)
     """
-    from .methods.base import output_weights
 
     if not isinstance(model, FirModel):
         raise ParameterError(f"model must be a dfid.FirModel, got {type(model).__name__}")

@@ -114,7 +114,7 @@ class FreqILC:
     band : (float, float), optional
         Hz: only these lines are corrected.
     output_weights : {"target", None} or array_like, shape (N,)
-        See :func:`dfid.methods.base.output_weights`.
+        See :func:`dfid.scaling.output_weights`.
     first_gain : float, optional
         Gain of the first update (a full inverse step, as the thesis's initial estimate).
     """

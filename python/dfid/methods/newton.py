@@ -13,7 +13,8 @@ from ..ident import fit_lagged, lagged
 from ..limits import DriveLimits
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
-from .base import checked_model, input_scale, output_weights
+from ..scaling import input_scale, output_weights
+from .base import checked_model
 from .schedule import ScheduledCorrection, Stretch
 
 __all__ = ["NewtonILC"]
@@ -143,7 +144,7 @@ class NewtonILC:
         -37.5 dB at λ = 1e-7 and 1e-6. On the quarter car's road load the floor shows after
         5 runs: -49.5 dB at λ = 1e-7 and -32.6 at 1e-6 (``"step"``: -60.2 and -52.2).
     output_weights : {"target", None} or array_like, shape (N,)
-        Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`).
+        Per-output weights of the cost (see :func:`dfid.scaling.output_weights`).
     full_error : bool
         With time slices, minimise the error over the whole record (the drive still changes
         only inside the slices) instead of the in-slice error alone, so a correction cannot

@@ -14,7 +14,8 @@ from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from ..plants import Plant
 from ..progress import ProgressBar
-from .base import checked_model, given_step, gradient_step, input_scale, output_weights
+from ..scaling import input_scale, output_weights
+from .base import checked_model, given_step, gradient_step
 
 __all__ = ["EBPTFxLMS", "PTFxLMS", "fast_eb_stops", "online_pass", "target_band_edge"]
 
@@ -144,11 +145,11 @@ class PTFxLMS:
     fast : bool
         FFT form of the pass instead of the literal loop.
     output_weights : {"target", None} or array_like, shape (N,)
-        Per-output weights of the cost (see :func:`dfid.methods.base.output_weights`); they
+        Per-output weights of the cost (see :func:`dfid.scaling.output_weights`); they
         matter only for MIMO rigs whose outputs differ in unit or scale.
     scale_inputs : bool
         Take the gradient step in scaled drive coordinates (see
-        :func:`dfid.methods.base.input_scale`): a consistent per-input step, unlike eq 6.1's
+        :func:`dfid.scaling.input_scale`): a consistent per-input step, unlike eq 6.1's
         per-path one. No effect on a single-input rig; off for the literal thesis algorithm.
     band : "target", "whole", float or None
         Confine the step to the target's band: the step size is set by the model's gain
