@@ -9,7 +9,7 @@ import numpy as np
 from .._arrays import as_signal, positive_float, positive_int
 from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
-from ..ident import fit_lagged, lagged
+from ..ident.lstsq import fit_lagged, lagged
 from ..limits import DriveLimits
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..ident import lstsq_taps
+from ..ident.lstsq import lstsq_taps
 from ..models import FirModel
 
 __all__ = ["ScheduledCorrection", "Stretch"]
