@@ -183,9 +183,9 @@ def test_score_is_summary_and_acceptance_with_one_psd():
 def test_framed_sums_equal_the_direct_sums(k, frame, overlap):
     # Hop sums for 50 % overlap, a cumulative sum otherwise: both must be the plain sums.
     x = np.random.default_rng(k).standard_normal((k, 3))
-    starts, n = metrics._frames(k, 1000.0, frame, overlap)
+    starts, n = metrics.errors._frames(k, 1000.0, frame, overlap)
     direct = np.array([x[s : s + n].sum(axis=0) for s in starts])
-    np.testing.assert_allclose(metrics._framed_sums(x, starts, n), direct, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(metrics.errors._framed_sums(x, starts, n), direct, rtol=1e-10, atol=1e-10)
 
 
 def test_frames_at_rest_do_not_decide_the_global_rms_error():

@@ -61,7 +61,8 @@ def _public_callables():
             obj = getattr(module, name)
             if inspect.isfunction(obj):
                 yield f"{module.__name__}.{name}", obj
-            elif inspect.isclass(obj) and obj.__module__ == module.__name__:
+            elif inspect.isclass(obj) and (obj.__module__ + ".").startswith(module.__name__ + "."):
+                # defined in the module, or in a module of its package
                 yield f"{module.__name__}.{name}", obj
                 for attr, member in vars(obj).items():
                     if attr.startswith("_"):

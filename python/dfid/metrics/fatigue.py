@@ -1,0 +1,78 @@
+"""Rainflow counting and Basquin pseudo-damage."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .. import _core, threads
+from .._arrays import as_signal, positive_float
+from .._lazy import lazy
+from .errors import _pair, _rows
+
+if TYPE_CHECKING:
+    from scipy import signal as sps
+else:
+    sps = lazy("scipy.signal")
+
+
+def rainflow(signal: object) -> tuple[np.ndarray, np.ndarray]:
+    """Rainflow cycle counting of one channel, ASTM E1049-85 section 5.4.4 (in Rust).
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples,) or (samples, 1)
+
+    Returns
+    -------
+    ranges : ndarray, shape (n,)
+        Cycle ranges, in the signal's unit.
+    counts : ndarray, shape (n,)
+        1.0 for a full cycle, 0.5 for a half cycle (the residue is counted as halves).
+    """
+    x = as_signal(signal, "signal", 1)
+    return _core.rainflow_count(np.ascontiguousarray(x[:, 0]))
+
+
+def pseudo_damage(signal: object, exponent: float = 5.0) -> np.ndarray:
+    """Relative fatigue damage per channel: ``Σ n_i · S_i^m`` over rainflow cycles.
+
+    A Basquin S-N curve ``N = C S^-m`` with Miner's rule makes damage proportional to this
+    sum; the unknown constant ``C`` cancels in :func:`pseudo_damage_ratio`.
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples, channels)
+    exponent : float
+        Basquin exponent m (3-5 for welded steel, 5-8 for components; 5 by default).
+
+    Returns
+    -------
+    ndarray, shape (channels,)
+    """
+    x = as_signal(signal, "signal")
+    return _damage_of_rows(_rows(x), positive_float(exponent, "exponent"))
+
+
+def _damage_of_rows(rows: np.ndarray, m: float) -> np.ndarray:
+    """:func:`pseudo_damage` of the channels ``rows`` ``(channels, samples)``."""
+    return np.array(threads.map_channels(lambda c: _core.rainflow_damage(rows[c], m), len(rows)))
+
+
+def pseudo_damage_ratio(response: object, target: object, exponent: float = 5.0) -> np.ndarray:
+    """Pseudo-damage of the response over that of the target, per channel (1 is a match).
+
+    Parameters
+    ----------
+    response, target : array_like, shape (samples, channels)
+    exponent : float
+        Basquin exponent.
+
+    Returns
+    -------
+    ndarray, shape (channels,)
+    """
+    y, d = _pair(response, target)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return pseudo_damage(y, exponent) / pseudo_damage(d, exponent)
