@@ -312,275 +312,388 @@ def replicate(
     ResponseWarning
         The first time a response goes over a warning level.
     """
-    rig = checked_rig(rig)
-    if not (callable(getattr(method, "start", None)) and callable(getattr(method, "update", None))):
-        raise ParameterError(
-            f"method must be a dfid method (start() and update()), got {type(method).__name__}"
-        )
-    d = as_signal(target, "target", rig.n_outputs)
-    if not np.any(d):
-        raise ParameterError("the target is all zeros: there is nothing to replicate")
-    k, fs = d.shape[0], positive_float(rig.fs, "the rig's fs")
-    if tol_db is not None:
-        tol_db = float(tol_db)
-        if not np.isfinite(tol_db):
-            raise ParameterError(f"tol_db must be a finite level in dB, got {tol_db}")
-    iterations = positive_int(iterations, "iterations")
-    max_relaxations = positive_int(max_relaxations, "max_relaxations")
-    relax_tol = positive_float(relax_tol, "relax_tol", allow_zero=True)
-    u = np.zeros((k, rig.n_inputs)) if drive is None else as_signal(drive, "drive", rig.n_inputs)
-    if u.shape[0] != k:
-        raise ShapeError(f"drive has {u.shape[0]} samples but target has {k}")
-    limits = intersect(getattr(rig, "limits", None), limits, channels=rig.n_inputs)
-    forward = _check_fits(method, rig)
-    reach = None
-    if forward is not None and limits is not None and not getattr(rig, "replaying", False):
-        reach = reach_check(forward, d, limits, names=getattr(rig, "input_names", None))
-    check_lag = forward is not None and not getattr(rig, "aligned", False)
-    mask = slice_mask(slices, k, fs)
-    keep = mask[:, None]
-    whole = bool(mask.all())  # no slices: skip the masking products on every run
-    if clip not in ("updates", True, False):
-        raise ParameterError(f'clip must be "updates", True or False, got {clip!r}')
-    clipped: list[int] = []
-    gate_events: list[dict] = []
-    if gate is not None and not isinstance(gate, MeasurementGate):
-        raise ParameterError("gate must be a dfid.MeasurementGate or None")
-    last: list[tuple | None] = [None]  # the last measurement passed: drive, response
+    loop = _Replication(
+        checked_rig(rig),
+        method,
+        target,
+        iterations,
+        drive=drive,
+        tol_db=tol_db,
+        limits=limits,
+        clip=clip,
+        response_limits=response_limits,
+        gate=gate,
+        reject=reject,
+        ramp=ramp,
+        slices=slices,
+        relax=relax,
+        relax_tol=relax_tol,
+        max_relaxations=max_relaxations,
+        callback=callback,
+        progress=progress,
+        stop=stop,
+    )
+    return loop.run()
 
-    def play(u: np.ndarray, run: int) -> tuple[np.ndarray, np.ndarray]:
-        if limits is not None and limits.violations(u, fs):
-            if clip is False or (clip == "updates" and run == 0):
-                limits.check(u, fs)
-            broken = "; ".join(map(str, limits.violations(u, fs)[:3]))
-            u = limits.clip(u, fs)
-            limits.check(u, fs)  # a clip that cannot satisfy every limit still refuses
-            if not clipped:
-                warn_user(
-                    f"replicate: run {run}'s drive was clipped to the limits ({broken}); "
-                    "later clips are listed in the result's `clipped`",
-                    ClipWarning,
-                )
-            clipped.append(run)
-        if gate is None or getattr(rig, "replaying", False):
+
+class _Replication:
+    """:func:`replicate`'s loop, step by step: :meth:`play` a drive within the limits and
+    measure it through the gate, :meth:`screen` the response limits, :meth:`propose` the
+    method's next drive while the last run is reported, :meth:`judge` the run (accept it,
+    or reject it and relax the step), and :meth:`end_before` a run when the campaign is
+    over. Every argument is checked in the constructor, before the rig moves."""
+
+    def __init__(self, rig: Rig, method, target: object, iterations: int, **options) -> None:
+        if not (
+            callable(getattr(method, "start", None)) and callable(getattr(method, "update", None))
+        ):
+            raise ParameterError(
+                f"method must be a dfid method (start() and update()), got {type(method).__name__}"
+            )
+        self.rig, self.method = rig, method
+        d = as_signal(target, "target", rig.n_outputs)
+        if not np.any(d):
+            raise ParameterError("the target is all zeros: there is nothing to replicate")
+        self.k, self.fs = d.shape[0], positive_float(rig.fs, "the rig's fs")
+        self.tol_db = _tol_db(options["tol_db"])
+        self.iterations = positive_int(iterations, "iterations")
+        self.max_relaxations = positive_int(options["max_relaxations"], "max_relaxations")
+        self.relax_tol = positive_float(options["relax_tol"], "relax_tol", allow_zero=True)
+        self.relax = options["relax"]
+        drive = options["drive"]
+        u = (
+            np.zeros((self.k, rig.n_inputs))
+            if drive is None
+            else as_signal(drive, "drive", rig.n_inputs)
+        )
+        if u.shape[0] != self.k:
+            raise ShapeError(f"drive has {u.shape[0]} samples but target has {self.k}")
+        self.u = u
+        self.limits = intersect(
+            getattr(rig, "limits", None), options["limits"], channels=rig.n_inputs
+        )
+        self.forward = _check_fits(method, rig)
+        self.reach = None
+        if (
+            self.forward is not None
+            and self.limits is not None
+            and not getattr(rig, "replaying", False)
+        ):
+            self.reach = reach_check(
+                self.forward, d, self.limits, names=getattr(rig, "input_names", None)
+            )
+        self.check_lag = self.forward is not None and not getattr(rig, "aligned", False)
+        self.mask = slice_mask(options["slices"], self.k, self.fs)
+        self.keep = self.mask[:, None]
+        self.whole = bool(self.mask.all())  # no slices: skip the masking products on every run
+        self.clip = options["clip"]
+        if self.clip not in ("updates", True, False):
+            raise ParameterError(f'clip must be "updates", True or False, got {self.clip!r}')
+        self.gate = options["gate"]
+        if self.gate is not None and not isinstance(self.gate, MeasurementGate):
+            raise ParameterError("gate must be a dfid.MeasurementGate or None")
+        self.response_limits = options["response_limits"]
+        if self.response_limits is not None:
+            if not isinstance(self.response_limits, ResponseLimits):
+                raise ParameterError("response_limits must be a dfid.ResponseLimits")
+            self.response_limits.check_channels(rig.n_outputs)
+        self.forced = {int(r) for r in options["reject"]}
+        self.levels = _ramp(options["ramp"], self.iterations)
+        self.callback, self.progress, self.stop = (
+            options["callback"],
+            options["progress"],
+            options["stop"],
+        )
+        self.full, self.level = d, float(self.levels[0])
+        self.d = d if self.level == 1.0 else self.level * d
+        self.clipped: list[int] = []
+        self.gate_events: list[dict] = []
+        self.events: list[dict] = []
+        self.relaxations: list[dict] = []
+        self.last: tuple | None = None  # the last measurement passed: drive, response
+        self.pending: tuple | None = None  # the run played and not yet reported
+        self.status, self.message = 1, f"used the budget of {self.iterations} rig runs"
+        self.rejected_in_a_row = 0
+
+    def run(self) -> ReplicationResult:
+        """Run 0, then the updates until the campaign ends; what it produced."""
+        self.first()
+        for run in range(1, self.iterations + 1 if not self.aborted else 1):
+            if not self.next(run):
+                break
+        self.report_pending()
+        if self.status == 1 and self.tol_db is not None:
+            warn_user(
+                f"replicate: {self.message} before reaching {self.tol_db} dB", ConvergenceWarning
+            )
+        return self.result()
+
+    def first(self) -> None:
+        """Start the method and play run 0 (the initial drive)."""
+        bound = getattr(self.method, "bound", None)
+        if callable(bound):  # clip=False asks for a proposal over the limits to raise
+            bound(self.limits if self.clip is not False else None)
+        self.method.start(self.d, self.fs, self.mask)
+        self.u, self.y = self.play(self.u, 0)
+        self.aborted = self.screen(0, self.y)
+        self.e = self.d - self.y
+        self.nees = [nee_db(self.e, self.d)]
+        self.maxes = [max_abs_error(self.e)]
+        self.accepted = [True]
+        target_energy = self.channel_energy(self.d)
+        self.scale = 1.0 / np.where(target_energy > 0, target_energy, 1.0)
+        self.energy = self.error_energy(self.e)
+        self.met = self.stop_met(self.y)
+        if self.aborted:
+            self.status, self.message = 4, _abort_message(0, self.events)
+        # The run just played, reported (the callback: a session writes and scores it)
+        # while the method computes the next drive from it: both only read it.
+        self.pending = (0, True, self.u, self.y)
+
+    def next(self, run: int) -> bool:
+        """One update and its run; False when the campaign is over."""
+        end = self.end_before(run)
+        if end is not None:
+            halted = self.report_pending()
+            self.status, self.message = self._halted(run) if halted else end
+            return False
+        proposal = self.propose(run)
+        if proposal is None:
+            return False
+        proposal, y_new = self.play(proposal, run)
+        return self.judge(run, proposal, y_new)
+
+    def end_before(self, run: int) -> tuple[int, str] | None:
+        """Why the campaign ends before ``run``, or None; a step up the ramp is taken here."""
+        if (
+            self.level == 1.0
+            and self.tol_db is not None
+            and np.all(_last_accepted(self.nees, self.accepted) <= self.tol_db)
+        ):
+            return 0, f"reached {self.tol_db} dB NEE on every output"
+        if self.met:
+            return 0, f"met the stop criterion ({self.stop})"
+        if run == self.iterations:
+            return self.status, self.message
+        if self.levels[run] != self.level:
+            # A step up the ramp: the method and the acceptance test see the new level,
+            # once the last run is reported (its callback may stop the campaign first).
+            if self.report_pending():
+                return self._halted(run)
+            self.level = float(self.levels[run])
+            self.d = self.full if self.level == 1.0 else self.level * self.full
+            retarget = getattr(self.method, "retarget", None)
+            if retarget is not None:
+                retarget(self.d)
+            self.e = self.d - self.y
+            self.energy = self.error_energy(self.e)
+            self.met = self.stop_met(self.y)
+        return None
+
+    def propose(self, run: int) -> np.ndarray | None:
+        """The method's next drive, computed while the last run is reported; None when the
+        report's callback stopped the campaign."""
+        e = self.e if self.whole else self.e * self.keep
+        with alongside(self.method.update, *_read_only(self.u, self.y, e)) as update:
+            halted = self.report_pending()
+        if halted:
+            self.status, self.message = self._halted(run)
+            return None
+        proposal = as_signal(update.result(), "drive", self.rig.n_inputs)
+        if not np.isfinite(np.einsum("km,km->", proposal, proposal)):
+            raise DivergenceError(
+                f"run {run}: the method proposed a drive of unbounded energy (peak "
+                f"{np.abs(proposal).max():.3g}); its step is far too large. Nothing was played"
+            )
+        return proposal if self.whole else np.where(self.keep, proposal, self.u)
+
+    def judge(self, run: int, proposal: np.ndarray, y_new: np.ndarray) -> bool:
+        """Score run ``run``; accept it, or reject it and relax the method's step. False
+        when the campaign is over (an abort, or too many rejections in a row)."""
+        e_new = self.d - y_new
+        if not np.isfinite(e_new).all():
+            raise DivergenceError(f"run {run}: the rig's response is not finite")
+        if self.check_lag and self.forward is not None:
+            self.check_lag = False  # the first run with a drive tells
+            self.warn_lag(self.forward, proposal, y_new)
+        self.nees.append(nee_db(e_new, self.d))
+        self.maxes.append(max_abs_error(e_new))
+        energy_new = self.error_energy(e_new)
+        self.aborted = self.screen(run, y_new)
+        ok = not self.relax or energy_new <= (1.0 + self.relax_tol) * self.energy
+        ok = ok and not self.aborted and run not in self.forced
+        self.accepted.append(ok)
+        self.pending = (run, ok, proposal, y_new)
+        if ok:
+            self.u, self.y, self.e, self.energy = proposal, y_new, e_new, energy_new
+            self.rejected_in_a_row = 0
+            self.met = self.stop_met(self.y)
+            return True
+        del e_new  # a record's worth, not needed past here
+        learn = getattr(self.method, "rejected", None)
+        if learn is not None:
+            learn(proposal, y_new)
+        self.method.relax(0.5)
+        self.relaxations.append({"run": run, "factor": 0.5, "nee_db": self.nees[-1].copy()})
+        self.rejected_in_a_row += 1
+        if self.aborted:
+            self.status, self.message = 4, _abort_message(run, self.events)
+            return False
+        if self.rejected_in_a_row >= self.max_relaxations:
+            self.status = 2
+            self.message = (
+                f"{self.max_relaxations} runs in a row made the error grow; "
+                f"step shrunk {2**self.max_relaxations}x"
+            )
+            return False
+        return True
+
+    def play(self, u: np.ndarray, run: int) -> tuple[np.ndarray, np.ndarray]:
+        """Play ``u`` within the limits and measure it through the gate: the drive played
+        (clipped, if it had to be) and the response."""
+        u = self.within_limits(u, run)
+        rig = self.rig
+        if self.gate is None or getattr(rig, "replaying", False):
             y = as_signal(rig.run(u), "response", rig.n_outputs)
         else:
-            y, record = gate.acquire(rig, u, model=forward, last=last[0], what=f"run {run}")
+            y, record = self.gate.acquire(
+                rig, u, model=self.forward, last=self.last, what=f"run {run}"
+            )
             if record["retries"]:
-                gate_events.append(
+                self.gate_events.append(
                     {"run": run, "retries": record["retries"], "failed": record["failed"]}
                 )
-        if np.any(u) and y.shape == (k, rig.n_outputs):
-            last[0] = (u, y)
-        if y.shape[0] != k:
-            raise ShapeError(f"the rig returned {y.shape[0]} samples for a {k}-sample drive")
+        if np.any(u) and y.shape == (self.k, rig.n_outputs):
+            self.last = (u, y)
+        if y.shape[0] != self.k:
+            raise ShapeError(f"the rig returned {y.shape[0]} samples for a {self.k}-sample drive")
         return u, y
 
-    if response_limits is not None and not isinstance(response_limits, ResponseLimits):
-        raise ParameterError("response_limits must be a dfid.ResponseLimits")
-    if response_limits is not None:
-        response_limits.check_channels(rig.n_outputs)
-    forced = {int(r) for r in reject}
-    events: list[dict] = []
+    def within_limits(self, u: np.ndarray, run: int) -> np.ndarray:
+        """``u``, or ``u`` clipped to the limits where ``clip`` allows; refuses the rest."""
+        limits, fs = self.limits, self.fs
+        if limits is None or not limits.violations(u, fs):
+            return u
+        if self.clip is False or (self.clip == "updates" and run == 0):
+            limits.check(u, fs)
+        broken = "; ".join(map(str, limits.violations(u, fs)[:3]))
+        u = limits.clip(u, fs)
+        limits.check(u, fs)  # a clip that cannot satisfy every limit still refuses
+        if not self.clipped:
+            warn_user(
+                f"replicate: run {run}'s drive was clipped to the limits ({broken}); "
+                "later clips are listed in the result's `clipped`",
+                ClipWarning,
+            )
+        self.clipped.append(run)
+        return u
 
-    def screen(run: int, y: np.ndarray) -> bool:
+    def screen(self, run: int, y: np.ndarray) -> bool:
         """Check the response limits; True when the run must abort."""
-        if response_limits is None or run in forced:
+        if self.response_limits is None or run in self.forced:
             return False
-        found = response_limits.violations(y)
+        found = self.response_limits.violations(y)
         if not found:
             return False
         warns = [str(v) for v in found if v.level == "warning"]
         aborts = [str(v) for v in found if v.level == "abort"]
-        if warns and not any(ev["warnings"] for ev in events):
+        if warns and not any(ev["warnings"] for ev in self.events):
             warn_user(
                 f"replicate: run {run}'s response is over a warning level "
                 f"({'; '.join(warns[:3])}); later ones are listed in the result's "
                 "`response_events`",
                 ResponseWarning,
             )
-        events.append({"run": run, "warnings": warns, "aborts": aborts})
+        self.events.append({"run": run, "warnings": warns, "aborts": aborts})
         return bool(aborts)
 
-    levels = _ramp(ramp, iterations)
-    full, level = d, float(levels[0])
-    if level != 1.0:
-        d = level * full
-    bound = getattr(method, "bound", None)
-    if callable(bound):  # clip=False asks for a proposal over the limits to raise
-        bound(limits if clip is not False else None)
-    method.start(d, fs, mask)
-    u, y = play(u, 0)
-    aborted = screen(0, y)
-    e = d - y
-    nees = [nee_db(e, d)]
-    maxes = [max_abs_error(e)]
-    accepted = [True]
-    relaxations: list[dict] = []
+    def warn_lag(self, model: FirModel, drive: np.ndarray, response: np.ndarray) -> None:
+        lag = lag_of(response, model, drive, self.fs)
+        if lag is not None and abs(lag) > 1:
+            warn_user(
+                f"replicate: the rig's response lags the model's prediction by {lag:+.0f} "
+                "samples; the updates will chase a shifted error. Align each measurement "
+                "(dfid.acoustic.AlignedRig, or acoustic.measured_in_the_loop), or "
+                "re-identify the model on this rig",
+                LagWarning,
+            )
 
-    def channel_energy(x: np.ndarray) -> np.ndarray:
-        x = x if whole else x * keep
+    def channel_energy(self, x: np.ndarray) -> np.ndarray:
+        x = x if self.whole else x * self.keep
         return np.einsum("kc,kc->c", x, x)
 
-    target_energy = channel_energy(d)
-    scale = 1.0 / np.where(target_energy > 0, target_energy, 1.0)
+    def error_energy(self, err: np.ndarray) -> float:
+        """The error's energy within the slices, each output's over its target's."""
+        return float(self.channel_energy(err) @ self.scale)
 
-    def error_energy(err: np.ndarray) -> float:
-        return float(channel_energy(err) @ scale)
-
-    energy = error_energy(e)
-    status, message = 1, f"used the budget of {iterations} rig runs"
-    rejected_in_a_row = 0
-
-    def report(run: int, ok: bool, u: np.ndarray, y: np.ndarray) -> bool:
-        if progress:
-            worst = float(np.max(nees[-1]))
-            flag = "" if ok else "  (rejected)"
-            print(f"[dfid] run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
-        if callback is not None:
-            u, y = _read_only(u, y)
-            info = {
-                "nee_db": nees[-1],
-                "accepted": ok,
-                "clipped": bool(clipped) and clipped[-1] == run,
-                "aborted": aborted,
-                "level": float(levels[run]),
-                "response_events": [ev for ev in events if ev["run"] == run],
-                "gate": next((ev for ev in gate_events if ev["run"] == run), None),
-                "reach": reach.findings if reach is not None and run == 0 else [],
-                "drive": u,
-                "response": y,
-            }
-            return bool(callback(run, info))
-        return False
-
-    def stop_met(y: np.ndarray) -> bool:
-        if stop is None or level != 1.0:
+    def stop_met(self, y: np.ndarray) -> bool:
+        if self.stop is None or self.level != 1.0:
             return False
-        if isinstance(stop, Criterion):
-            return stop.met(y, d, fs)
-        return bool(stop(y, d, fs))
+        if isinstance(self.stop, Criterion):
+            return self.stop.met(y, self.d, self.fs)
+        return bool(self.stop(y, self.d, self.fs))
 
-    met = stop_met(y)
-    if aborted:
-        status, message = 4, _abort_message(0, events)
-    # The run just played, reported (the callback: a session writes and scores it) while
-    # the method computes the next drive from it: both only read it.
-    pending: tuple | None = (0, True, u, y)
-
-    def report_pending() -> bool:
+    def report_pending(self) -> bool:
         """Report the run not yet reported; whether its callback stops the campaign."""
-        nonlocal pending
-        halted = report(*pending) if pending is not None else False
-        pending = None
+        halted = self.report(*self.pending) if self.pending is not None else False
+        self.pending = None
         return halted
 
-    for run in range(1, iterations + 1 if not aborted else 1):
-        end = None
-        if level == 1.0 and tol_db is not None and np.all(_last_accepted(nees, accepted) <= tol_db):
-            end = (0, f"reached {tol_db} dB NEE on every output")
-        elif met:
-            end = (0, f"met the stop criterion ({stop})")
-        elif run == iterations:
-            end = (status, message)
-        elif levels[run] != level:
-            # A step up the ramp: the method and the acceptance test see the new level, once
-            # the last run is reported (its callback may stop the campaign first).
-            if report_pending():
-                status, message = 3, f"stopped by the callback after run {run - 1}"
-                break
-            level = float(levels[run])
-            d = full if level == 1.0 else level * full
-            retarget = getattr(method, "retarget", None)
-            if retarget is not None:
-                retarget(d)
-            e = d - y
-            energy = error_energy(e)
-            met = stop_met(y)
-        if end is not None:
-            halted = report_pending()
-            status, message = (3, f"stopped by the callback after run {run - 1}") if halted else end
-            break
-        with alongside(method.update, *_read_only(u, y, e if whole else e * keep)) as update:
-            halted = report_pending()
-        if halted:
-            status, message = 3, f"stopped by the callback after run {run - 1}"
-            break
-        proposal = as_signal(update.result(), "drive", rig.n_inputs)
-        if not np.isfinite(np.einsum("km,km->", proposal, proposal)):
-            raise DivergenceError(
-                f"run {run}: the method proposed a drive of unbounded energy (peak "
-                f"{np.abs(proposal).max():.3g}); its step is far too large. Nothing was played"
-            )
-        if not whole:
-            proposal = np.where(keep, proposal, u)
-        proposal, y_new = play(proposal, run)
-        e_new = d - y_new
-        if not np.isfinite(e_new).all():
-            raise DivergenceError(f"run {run}: the rig's response is not finite")
-        if check_lag and forward is not None:
-            check_lag = False  # the first run with a drive tells
-            lag = lag_of(y_new, forward, proposal, fs)
-            if lag is not None and abs(lag) > 1:
-                warn_user(
-                    f"replicate: the rig's response lags the model's prediction by {lag:+.0f} "
-                    "samples; the updates will chase a shifted error. Align each measurement "
-                    "(dfid.acoustic.AlignedRig, or acoustic.measured_in_the_loop), or "
-                    "re-identify the model on this rig",
-                    LagWarning,
-                )
-        nees.append(nee_db(e_new, d))
-        maxes.append(max_abs_error(e_new))
-        energy_new = error_energy(e_new)
-        aborted = screen(run, y_new)
-        ok = not relax or energy_new <= (1.0 + relax_tol) * energy
-        ok = ok and not aborted and run not in forced
-        accepted.append(ok)
-        pending = (run, ok, proposal, y_new)
-        if ok:
-            u, y, e, energy = proposal, y_new, e_new, energy_new
-            rejected_in_a_row = 0
-            met = stop_met(y)
-        else:
-            del e_new  # a record's worth, not needed past here
-            learn = getattr(method, "rejected", None)
-            if learn is not None:
-                learn(proposal, y_new)
-            method.relax(0.5)
-            relaxations.append({"run": run, "factor": 0.5, "nee_db": nees[-1].copy()})
-            rejected_in_a_row += 1
-            if aborted:
-                status, message = 4, _abort_message(run, events)
-                break
-            if rejected_in_a_row >= max_relaxations:
-                status = 2
-                message = (
-                    f"{max_relaxations} runs in a row made the error grow; "
-                    f"step shrunk {2**max_relaxations}x"
-                )
-                break
-    report_pending()
-    runs = len(nees)
-    if status == 1 and tol_db is not None:
-        warn_user(f"replicate: {message} before reaching {tol_db} dB", ConvergenceWarning)
-    return ReplicationResult(
-        drive=u,
-        response=y,
-        error=e,
-        nee_db=np.array(nees),
-        max_abs_error=np.array(maxes),
-        accepted=np.array(accepted),
-        runs=runs,
-        status=status,
-        message=message,
-        relaxations=relaxations,
-        clipped=clipped,
-        response_events=events,
-        gate_events=gate_events,
-        reach=reach,
-        levels=levels[:runs].copy(),
-        history=list(getattr(method, "history", [])),
-    )
+    def report(self, run: int, ok: bool, u: np.ndarray, y: np.ndarray) -> bool:
+        if self.progress:
+            worst = float(np.max(self.nees[-1]))
+            flag = "" if ok else "  (rejected)"
+            print(f"[dfid] run {run:4d}  NEE {worst:8.2f} dB{flag}", file=sys.stderr, flush=True)
+        if self.callback is None:
+            return False
+        u, y = _read_only(u, y)
+        info = {
+            "nee_db": self.nees[-1],
+            "accepted": ok,
+            "clipped": bool(self.clipped) and self.clipped[-1] == run,
+            "aborted": self.aborted,
+            "level": float(self.levels[run]),
+            "response_events": [ev for ev in self.events if ev["run"] == run],
+            "gate": next((ev for ev in self.gate_events if ev["run"] == run), None),
+            "reach": self.reach.findings if self.reach is not None and run == 0 else [],
+            "drive": u,
+            "response": y,
+        }
+        return bool(self.callback(run, info))
+
+    @staticmethod
+    def _halted(run: int) -> tuple[int, str]:
+        return 3, f"stopped by the callback after run {run - 1}"
+
+    def result(self) -> ReplicationResult:
+        runs = len(self.nees)
+        return ReplicationResult(
+            drive=self.u,
+            response=self.y,
+            error=self.e,
+            nee_db=np.array(self.nees),
+            max_abs_error=np.array(self.maxes),
+            accepted=np.array(self.accepted),
+            runs=runs,
+            status=self.status,
+            message=self.message,
+            relaxations=self.relaxations,
+            clipped=self.clipped,
+            response_events=self.events,
+            gate_events=self.gate_events,
+            reach=self.reach,
+            levels=self.levels[:runs].copy(),
+            history=list(getattr(self.method, "history", [])),
+        )
+
+
+def _tol_db(tol_db: float | None) -> float | None:
+    if tol_db is None:
+        return None
+    tol_db = float(tol_db)
+    if not np.isfinite(tol_db):
+        raise ParameterError(f"tol_db must be a finite level in dB, got {tol_db}")
+    return tol_db
 
 
 def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
