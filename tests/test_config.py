@@ -3,6 +3,8 @@ before the rig moves; the docs are generated from the schema."""
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
 from pathlib import Path
 
 import numpy as np
@@ -379,3 +381,92 @@ def test_a_target_file_at_another_rate_points_to_the_prepare_table(tmp_path, cap
     assert "sampled at 500 Hz, the rig at 1000" in err and "a [target.prepare] table" in err
     prepared = _write(tmp_path / "camp.toml", text + "[run]\niterations = 1\n[target.prepare]\n")
     assert cli.main(["replicate", str(prepared), "-q"]) == 0
+
+
+def _keys_with_a_default() -> set[str]:
+    tables = [*schema.SCHEMA.items(), ("target.prepare", schema.PREPARE)]
+    keys = set()
+    for table, spec in tables:
+        for key in spec:
+            try:
+                schema.default(table, key)
+            except KeyError:  # a description ("none", "the bench's"): no value to repeat
+                continue
+            keys.add(key)
+    return keys
+
+
+@pytest.mark.parametrize("module", ["config", "campaign", "report", "sweep"])
+def test_the_campaign_wing_writes_no_default_of_its_own(module):
+    """Each default is written once, in the schema: a builder that reads ``[table] key``
+    with a literal fallback (``spec.get("seed", 0)``) has written it twice, and the two
+    drift apart (``[rig] seed`` was documented as 0 and built as None)."""
+    import ast
+    import inspect
+
+    tree = ast.parse(inspect.getsource(importlib.import_module(f"dfid.{module}")))
+    keys = _keys_with_a_default()
+    twice = [
+        f"line {node.lineno}: {ast.unparse(node)}"
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Attribute)
+        and node.func.attr == "get"
+        and len(node.args) == 2
+        and isinstance(node.args[0], ast.Constant)
+        and node.args[0].value in keys
+        and isinstance(node.args[1], ast.Constant)
+        and node.args[1].value is not None
+    ]
+    assert not twice, f"dfid.{module} writes a schema default again: {twice}"
+
+
+def test_a_default_is_the_schemas_value_and_a_description_is_no_value():
+    assert schema.default("rig", "seed") == 0
+    assert schema.default("model", "seed") == schema.SCHEMA["model"]["seed"].default
+    assert schema.default("model", "ridge") == "auto"
+    assert schema.default("method", "name") == "newton"
+    assert schema.default("target.prepare", "dropout") == schema.PREPARE["dropout"].default
+    with pytest.raises(KeyError, match="no default value"):
+        schema.default("limits", "min")  # "none": a description
+    with pytest.raises(KeyError, match="no default value"):
+        schema.default("model", "seconds")  # "the bench's"
+    with pytest.raises(KeyError):
+        schema.default("rig", "sede")
+
+
+def test_the_builders_use_the_schemas_defaults(tmp_path, monkeypatch):
+    """A campaign that leaves the keys out gets the schema's values where they are used:
+    the noise its seed, the bench's identification drive its seed, least squares its ridge."""
+    from dfid import rig as rigs
+
+    seen: dict[str, object] = {}
+    bench = benches.BENCHES["linear"]
+    drive, fit, noisy = bench.drive, ident.lstsq, rigs.SimulatedRig.with_noise
+
+    def drive_seen(rig, seconds, seed):
+        seen["drive"] = seed
+        return drive(rig, seconds, seed)
+
+    def fit_seen(*args, **kwargs):
+        seen["ridge"] = kwargs["ridge"]
+        return fit(*args, **kwargs)
+
+    def noise_seen(self, snr_db, seed=None):
+        seen["noise"] = seed
+        return noisy(self, snr_db, seed)
+
+    monkeypatch.setitem(benches.BENCHES, "linear", dataclasses.replace(bench, drive=drive_seen))
+    monkeypatch.setattr(ident, "lstsq", fit_seen)
+    monkeypatch.setattr(rigs.SimulatedRig, "with_noise", noise_seen)
+    path = _write(
+        tmp_path / "c.toml",
+        '[rig]\nbench = "linear"\nsnr_db = 60\n[target]\nlap = true\n[model]\ntaps = 50\n',
+    )
+    cfg = config.load(path)
+    cfg.model(cfg.rig())
+    assert seen == {
+        "noise": schema.default("rig", "seed"),
+        "drive": schema.default("model", "seed"),
+        "ridge": schema.default("model", "ridge"),
+    }

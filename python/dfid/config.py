@@ -69,7 +69,7 @@ from .metrics import Criterion
 from .models import FirModel
 from .prepare import prepare
 from .rig import Rig
-from .schema import ConfigError, validate
+from .schema import DEFAULT_TAPS, ConfigError, default, validate
 
 __all__ = ["IDENTIFY", "Config", "dumps", "load"]
 
@@ -154,17 +154,19 @@ class Config:
             except (TypeError, ParameterError) as exc:
                 raise self._error("rig", "options", str(exc)) from None
             if "snr_db" in spec and math.isfinite(spec["snr_db"]):
-                rig = rig.with_noise(float(spec["snr_db"]), seed=spec.get("seed", 0))
+                rig = rig.with_noise(
+                    float(spec["snr_db"]), seed=spec.get("seed", default("rig", "seed"))
+                )
             return rig
         if "acoustic" in spec:
             from .daq import AcousticRoom
 
             speakers, mics = acoustic.CONFIGURATIONS[spec["acoustic"]]
             return AcousticRoom(
-                spec.get("layout", "unshifted"),
+                spec.get("layout", default("rig", "layout")),
                 speakers=speakers,
                 mics=mics,
-                seed=spec.get("seed", 0),
+                seed=spec.get("seed", default("rig", "seed")),
             )
         module, _, name = spec["factory"].partition(":")
         # A module beside the TOML file comes first, as the user would expect.
@@ -194,7 +196,7 @@ class Config:
         if "service" in spec or "lap" in spec:
             bench = BENCHES[kind["bench"]]
             clean = bench.make(**kind.get("options", {}))  # noise-free: the rig's noise stays
-            seed = spec.get("seed", 0)
+            seed = spec.get("seed", default("target", "seed"))
             if "service" in spec:
                 data, self.target_drive = service_target(clean, seed=seed, return_drive=True)
             else:
@@ -205,7 +207,9 @@ class Config:
 
             speakers, mics = acoustic.CONFIGURATIONS[kind["acoustic"]]
             # Recorded, as in the thesis, in the unshifted layout from known speaker inputs.
-            room = AcousticRoom(speakers=speakers, mics=mics, seed=kind.get("seed", 0))
+            room = AcousticRoom(
+                speakers=speakers, mics=mics, seed=kind.get("seed", default("rig", "seed"))
+            )
             data, _ = acoustic.record_target(room, spec["acoustic"])
             return TimeHistory(data, rig.fs, rig.output_names, rig.output_units)
         history = read_history(self.path(spec["file"]))
@@ -272,16 +276,20 @@ class Config:
 
     def _prepared(self, history: TimeHistory, spec: dict, rig: Rig) -> TimeHistory:
         """``[target.prepare]`` applied to the target file's record."""
-        checked = spec.get("check", True)
+        value = {
+            key: spec.get(key, default("target.prepare", key))
+            for key in ("check", "resample", "detrend", "dropout", "spike")
+        }
+        checked = value["check"]
         try:
             return prepare(
                 history,
-                rig_fs=rig.fs if spec.get("resample", True) else None,
-                detrend=spec.get("detrend", "constant"),
+                rig_fs=rig.fs if value["resample"] else None,
+                detrend=value["detrend"],
                 band=tuple(spec["band"]) if "band" in spec else None,
                 taper_seconds=spec.get("taper"),
-                dropout=spec.get("dropout", 0.1) if checked else None,
-                spike=spec.get("spike", 10.0) if checked else None,
+                dropout=value["dropout"] if checked else None,
+                spike=value["spike"] if checked else None,
             )
         except ParameterError as exc:
             raise self._error("target", "file", str(exc)) from None
@@ -318,11 +326,11 @@ class Config:
                     f"{rig.n_outputs}x{rig.n_inputs}",
                 )
             return model
-        how = spec.get("identify", "lstsq")
-        taps = spec.get("taps", BENCHES[kind["bench"]].taps if "bench" in kind else 1000)
+        how = spec.get("identify", default("model", "identify"))
+        taps = spec.get("taps", BENCHES[kind["bench"]].taps if "bench" in kind else DEFAULT_TAPS)
         if "acoustic" in kind:
-            seconds = float(spec.get("seconds", 40.0))
-            paths = acoustic.identify_paths(rig, taps=taps, method=how, seconds=seconds)
+            length = {"seconds": float(spec["seconds"])} if "seconds" in spec else {}
+            paths = acoustic.identify_paths(rig, taps=taps, method=how, **length)
             self.identification = (paths.drive, paths.response)
             return paths.model
         if "drive" in spec:
@@ -331,7 +339,7 @@ class Config:
         else:
             bench = BENCHES[kind["bench"]]
             seconds = float(spec.get("seconds", bench.seconds))
-            drive = bench.drive(rig, seconds, spec.get("seed", 7))
+            drive = bench.drive(rig, seconds, spec.get("seed", default("model", "seed")))
             what = f"the {kind['bench']} bench's identification drive"
             fix = "give [model] drive, a file within them"
         self._check_drive(rig, drive, what, fix)
@@ -349,15 +357,15 @@ class Config:
 
         def identify(how: str) -> FirModel:
             if how == "lstsq":
-                ridge = spec.get("ridge", ident.CAMPAIGN_RIDGE)
+                ridge = spec.get("ridge", default("model", "ridge"))
                 return ident.lstsq(drive, response, taps, fs=rig.fs, ridge=ridge)
             return ident.lms(
                 drive,
                 response,
                 taps,
                 fs=rig.fs,
-                passes=spec.get("passes", 20),
-                safety=spec.get("safety", ident.LMS_SAFETY),
+                passes=spec.get("passes", default("model", "passes")),
+                safety=spec.get("safety", default("model", "safety")),
                 progress=progress,
             )
 

@@ -12,6 +12,7 @@ import numpy as np
 from . import plot
 from .config import IDENTIFY
 from .io import atomic_write
+from .schema import default
 from .session import Session
 
 __all__ = ["write"]
@@ -78,7 +79,7 @@ def _method_label(session: Session) -> str:
 def _models(session: Session) -> dict:
     """The session's model, labelled by how it was identified, and those compared with it."""
     spec = session.manifest["config"].get("model", {})
-    how = None if "file" in spec else spec.get("identify", "lstsq")
+    how = None if "file" in spec else spec.get("identify", default("model", "identify"))
     label = f"{IDENTIFY[how]} (the model)" if how in IDENTIFY else "the model"
     return {label: session.model(), **session.compared()}
 
@@ -233,7 +234,7 @@ def _identification(session: Session) -> list[str]:
     models = _models(session)
     config = session.manifest["config"]
     spec = config.get("model", {})
-    how = IDENTIFY[spec.get("identify", "lstsq")]
+    how = IDENTIFY[spec.get("identify", default("model", "identify"))]
     bench = BENCHES.get(config.get("rig", {}).get("bench", ""))
     what = bench.identification if bench is not None and "drive" not in spec else "the drive given"
     target = session.target().data

@@ -21,9 +21,20 @@ from .exceptions import ParameterError, ShapeError
 from .gate import DEFAULT_GATE
 from .limits import ResponseLimits
 
-__all__ = ["SCHEMA", "ConfigError", "Key", "markdown", "validate"]
+__all__ = [
+    "DEFAULT_TAPS",
+    "PREPARE",
+    "SCHEMA",
+    "ConfigError",
+    "Key",
+    "default",
+    "markdown",
+    "validate",
+]
 
 _LAYOUTS = ("unshifted", "shifted")
+#: ``[model] taps`` of a rig that is no bench (a bench's is its own).
+DEFAULT_TAPS = 1000
 _TARGET_RECORDINGS = ("sine", "speech")
 
 
@@ -181,7 +192,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "taps": Key(
             "int",
             "FIR length.",
-            "the bench's (4000 for the quarter car), else 1000",
+            f"the bench's ({BENCHES['quarter_car'].taps} for the quarter car), else {DEFAULT_TAPS}",
             check=_at_least(1),
         ),
         "noise_floor": Key(
@@ -192,7 +203,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
             check=_positive,
         ),
         "seconds": Key(
-            "float", "Length of a bench's identification drive (s).", "the bench's", check=_positive
+            "float",
+            "Length of the identification drive (s).",
+            "the bench's; the acoustic room's 40 (`dfid.acoustic.identify_paths`)",
+            check=_positive,
         ),
         "seed": Key("int", "Seed of a bench's identification drive.", 7, check=_at_least(0)),
         "passes": Key("int", "LMS passes over the identification record.", 20, check=_at_least(1)),
@@ -405,6 +419,30 @@ PREPARE: dict[str, Key] = {
         check=_positive,
     ),
 }
+
+
+def default(table: str, key: str) -> object:
+    """The value an absent ``[table] key`` takes, as the schema writes it, once: what the
+    builders read (``table`` may be ``"target.prepare"``).
+
+    Parameters
+    ----------
+    table, key : str
+
+    Raises
+    ------
+    KeyError
+        No such key, or its default is a description ("none", "the bench's"), not a value.
+    """
+    spec = (PREPARE if table == "target.prepare" else SCHEMA[table])[key]
+    value = spec.default
+    if value is None or (
+        isinstance(value, str)
+        and value not in spec.choices
+        and not (spec.kind == "ridge" and value == "auto")
+    ):
+        raise KeyError(f"[{table}] {key} has no default value (its default: {value!r})")
+    return value
 
 
 def _number(v) -> bool:

@@ -66,7 +66,7 @@ import numpy as np
 from .config import dumps
 from .exceptions import DfidError, MissingDependencyError, SessionError
 from .io import atomic_write
-from .schema import SCHEMA, ConfigError
+from .schema import SCHEMA, ConfigError, default
 from .session import Session, stop_on_interrupt
 
 __all__ = [
@@ -202,7 +202,7 @@ def _apply(campaign: dict, overrides: dict) -> dict:
             continue
         base = out.get(table, {})
         if table == "method":
-            changed = overrides["method.name"] != base.get("name", "newton")
+            changed = overrides["method.name"] != base.get("name", default("method", "name"))
         else:
             changed = not any(k in base for k in given)
         if changed:
@@ -607,7 +607,7 @@ def results(
         summary = known[point.id]
         row.update({c: summary.get(c) for c in COLUMNS})
         row["point"] = point.id
-        row["method"] = point.campaign.get("method", {}).get("name", "newton")
+        row["method"] = point.campaign.get("method", {}).get("name", default("method", "name"))
         row["warning_texts"] = summary.get("warnings") or []
         row["warnings"] = len(row["warning_texts"])
         row["nee_db"] = summary.get("nee_db", [])
