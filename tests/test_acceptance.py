@@ -185,7 +185,9 @@ def test_framed_sums_equal_the_direct_sums(k, frame, overlap):
     x = np.random.default_rng(k).standard_normal((k, 3))
     starts, n = metrics.errors._frames(k, 1000.0, frame, overlap)
     direct = np.array([x[s : s + n].sum(axis=0) for s in starts])
-    np.testing.assert_allclose(metrics.errors._framed_sums(x, starts, n), direct, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(
+        metrics.errors._framed_sums(x, starts, n), direct, rtol=1e-10, atol=1e-10
+    )
 
 
 def test_frames_at_rest_do_not_decide_the_global_rms_error():
