@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1] / "examples"
+ROOT = Path(__file__).resolve().parents[2] / "examples"
 # The thesis's scripts share examples/thesis/_thesis.py, which is no script of its own.
 EXAMPLES = sorted(p for p in ROOT.rglob("*.py") if not p.name.startswith("_"))
 

@@ -604,7 +604,7 @@ def test_a_failing_point_does_not_stop_the_others(tmp_path, capsys):
 
 
 def test_the_shipped_study_is_a_valid_sweep():
-    s = sweeps.load(Path(__file__).parent.parent / "examples/sweeps/robustness.toml")
+    s = sweeps.load(Path(__file__).resolve().parents[2] / "examples/sweeps/robustness.toml")
     assert len(s.points) == 4 * 4 * 20 * 2 and s.tol_db == -50.0
     budgets = {p.campaign["method"]["name"]: p.campaign["run"]["iterations"] for p in s.points}
     assert budgets == {"newton": 21, "pt": 101}

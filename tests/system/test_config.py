@@ -100,7 +100,7 @@ def test_a_folder_or_a_missing_file_as_the_config(tmp_path, capsys):
 
 
 def test_the_schema_accepts_every_shipped_example():
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     shipped = [*root.glob("examples/*.toml"), *root.glob("python/dfid/data/*.toml")]
     assert shipped
     for path in shipped:
@@ -113,7 +113,7 @@ def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
 
     from dfid import sweep
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     blocks = [
         block
         for doc in [root / "README.md", *root.glob("docs/*.md")]
@@ -135,13 +135,13 @@ def test_the_guides_campaign_runs_as_written(tmp_path, capsys):
     a target file that is not shipped, and limits its identification drive broke)."""
     import re
 
-    guide = (Path(__file__).resolve().parents[1] / "docs" / "guide.md").read_text()
+    guide = (Path(__file__).resolve().parents[2] / "docs" / "guide.md").read_text()
     path = _write(tmp_path / "campaign.toml", re.findall(r"```toml\n(.*?)```", guide, re.S)[0])
     assert cli.main(["replicate", str(path), "--iterations", "2", "-q"]) == 0, capsys.readouterr()
 
 
 def test_docs_config_md_is_generated_from_the_schema():
-    doc = Path(__file__).resolve().parents[1] / "docs" / "config.md"
+    doc = Path(__file__).resolve().parents[2] / "docs" / "config.md"
     assert doc.read_text() == schema.markdown() + "\n", "run: python tools/config_doc.py"
 
 
