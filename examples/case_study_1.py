@@ -41,11 +41,11 @@ def methods(model, frf, target, name):
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--bench", choices=sorted(BENCHES), action="append")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     picks = [p for p in (10, 20, 50, 100) if p <= args.runs]
     head = " | ".join(f"{p} runs" for p in picks)
     print(f"| bench | method | {head} | runs to -50 dB | relaxations | s |")

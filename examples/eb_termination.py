@@ -5,10 +5,12 @@ relaxation each keep it in check.
 S = 100 simulation passes per rig run at 0.9 of the stability limit, 15 rig runs. Printed:
 NEE (dB) after runs 1, 4, 8 and 15, the best accepted NEE, and the simulation passes used.
 
-    python examples/eb_termination.py
+    python examples/eb_termination.py [--runs 15] [--bench mild_cubic --bench harsh_cubic]
 """
 
 from __future__ import annotations
+
+import argparse
 
 import numpy as np
 
@@ -16,11 +18,19 @@ import dfid
 from dfid import benches, ident
 from dfid.benches import spring_identification_drive
 
+BENCHES = ("mild_cubic", "harsh_cubic")
 
-def main() -> None:
-    print("| bench | variant | run 1 | run 4 | run 8 | run 15 | best | passes used |")
-    print("|---|---|---|---|---|---|---|---|")
-    for name in ("mild_cubic", "harsh_cubic"):
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=15)
+    parser.add_argument("--bench", choices=BENCHES, action="append")
+    args = parser.parse_args(argv)
+    picks = sorted({min(p, args.runs) for p in (1, 4, 8, 15)})
+    head = " | ".join(f"run {p}" for p in picks)
+    print(f"| bench | variant | {head} | best | passes used |")
+    print("|---" * (len(picks) + 4) + "|")
+    for name in args.bench or BENCHES:
         rig = getattr(benches, name)()
         d = spring_identification_drive(fs=rig.fs)
         model = ident.lstsq(d, rig.run(d), 1000, fs=rig.fs)
@@ -32,9 +42,9 @@ def main() -> None:
             ("EB, S = 100, step relaxation", None, True),
         ):
             method = dfid.EBPTFxLMS(model, sims=100, stop_ratio=c, safety=0.9)
-            r = dfid.replicate(rig, target, method, iterations=16, relax=relax)
+            r = dfid.replicate(rig, target, method, iterations=args.runs + 1, relax=relax)
             nee = r.nee_db[:, 0]
-            cells = " | ".join(f"{nee[min(i, len(nee) - 1)]:.1f}" for i in (1, 4, 8, 15))
+            cells = " | ".join(f"{nee[min(i, len(nee) - 1)]:.1f}" for i in picks)
             best = nee[r.accepted].min()
             used = sum(h["sims"] for h in r.history)
             print(f"| {name} | {label} | {cells} | {best:.1f} | {used} |", flush=True)

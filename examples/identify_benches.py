@@ -21,12 +21,12 @@ from dfid.benches import SPRING, spring_identification_drive
 BENCHES = {name: _ALL[name].make for name in SPRING}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--passes", type=int, default=100)
     parser.add_argument("--safety", type=float, default=0.1)
     parser.add_argument("--taps", type=int, default=1000)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     picks = sorted({0, 9, 49, args.passes - 1} & set(range(args.passes)))
     head = " | ".join(f"LMS pass {p + 1}" for p in picks)
     print(

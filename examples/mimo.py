@@ -40,14 +40,28 @@ def study(label, rig, truth, model, runs, newton_runs):
         print(f"| {label} | {name} | {r.runs - 1} | {out} | {drive} | {seconds:.1f} |", flush=True)
 
 
-def main() -> None:
+PLANTS = ("2x2", "quarter_car")
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--newton-runs", type=int, default=20)
-    args = parser.parse_args()
+    parser.add_argument(
+        "--plant", choices=PLANTS, action="append", help="a plant (again for more; all)"
+    )
+    args = parser.parse_args(argv)
     print("| plant | method | runs | output NEE per channel (dB) | drive NEE vs truth (dB) | s |")
     print("|---|---|---|---|---|---|")
 
+    plants = args.plant or PLANTS
+    if "2x2" in plants:
+        two_by_two(args)
+    if "quarter_car" in plants:
+        quarter_car(args)
+
+
+def two_by_two(args) -> None:
     rig = benches.random_mimo(2, 2, 4, seed=3)
     fs = rig.fs
     x = signals.white_pink_noise(20.0, fs, f1=20.0, f2=200.0, channels=2, seed=1)
@@ -56,6 +70,8 @@ def main() -> None:
         "random MIMO 2x2", rig, smooth_drive(1.0, fs, 2, seed=2), model, args.runs, args.newton_runs
     )
 
+
+def quarter_car(args) -> None:
     car = benches.quarter_car()
     fs = car.fs
     ident_drive = np.column_stack(

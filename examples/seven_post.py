@@ -52,13 +52,13 @@ def campaign(name, rig, target, method, runs, folder):
     return r
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=3.0)
     parser.add_argument("--runs", type=int, default=10)
     parser.add_argument("--pt-runs", type=int, default=30)
     parser.add_argument("--out", type=Path)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     rig = benches.seven_post()
     t0 = time.perf_counter()
     excite = car.identification_drive(120.0, seed=1)

@@ -36,10 +36,10 @@ def smooth_notch(mask: np.ndarray, fs: float, ramp: float = 0.5) -> np.ndarray:
     return w
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     print(
         "| bench | case | method | NEE before | NEE after | max error outside (mm) | "
         "drive outside unchanged |"

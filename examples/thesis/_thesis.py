@@ -64,6 +64,18 @@ def max_error_mm(response: np.ndarray, target: np.ndarray) -> float:
     return float(1e3 * np.max(np.abs(np.asarray(response)[:, 0] - np.asarray(target)[:, 0])))
 
 
+def add_bench_option(parser) -> None:
+    """``--bench NAME`` (repeatable): the benches a table covers; by default all four."""
+    parser.add_argument(
+        "--bench", choices=list(NAMES), action="append", help="a bench (again for more; all)"
+    )
+
+
+def chosen(names: list[str] | None) -> dict[str, str]:
+    """The chosen benches with their labels, in the thesis's order."""
+    return {n: label for n, label in NAMES.items() if names is None or n in names}
+
+
 def header(*columns: str) -> None:
     """Start a markdown table."""
     print("| " + " | ".join(columns) + " |")

@@ -44,12 +44,26 @@ def compare(label, rig, truth, model, methods, runs):
         row(label, name, r.runs - 1, out, drive)
 
 
-def main() -> None:
+PLANTS = ("2x2", "quarter_car")
+
+
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
-    args = parser.parse_args()
+    parser.add_argument(
+        "--plant", choices=PLANTS, action="append", help="a plant (again for more; all)"
+    )
+    args = parser.parse_args(argv)
     header("plant", "method", "runs", "output NEE per channel (dB)", "drive NEE vs truth (dB)")
 
+    plants = args.plant or PLANTS
+    if "2x2" in plants:
+        two_by_two(args.runs)
+    if "quarter_car" in plants:
+        quarter_car(args.runs)
+
+
+def two_by_two(runs: int) -> None:
     rig = benches.random_mimo(2, 2, 4, seed=3)
     x = signals.white_pink_noise(20.0, rig.fs, f1=20.0, f2=200.0, channels=2, seed=1)
     # The thesis's plain LMS diverges on this band-limited MIMO drive at half its eq 2.28
@@ -69,9 +83,11 @@ def main() -> None:
             ),
             "PT-Fx-LMS, dfid's defaults (per-line step)": dfid.PTFxLMS(model),
         },
-        args.runs,
+        runs,
     )
 
+
+def quarter_car(runs: int) -> None:
     car = benches.quarter_car()
     bench = benches.BENCHES["quarter_car"]
     drive = bench.drive(car, bench.seconds, 0)
@@ -95,7 +111,7 @@ def main() -> None:
         truth,
         model,
         methods,
-        2 * args.runs,
+        2 * runs,
     )
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from _thesis import NAMES, bench, header, reduction_db, row, through_inverse
+from _thesis import add_bench_option, bench, chosen, header, reduction_db, row, through_inverse
 
 from dfid import ident, inverse
 from dfid.benches import spring_identification_drive
@@ -29,13 +29,14 @@ def lms_inverse(rig, taps: int, delay: int, passes: int):
     return ident.lms(y, wanted, taps, fs=rig.fs, normalized=False, passes=passes)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--taps", type=int, default=2000)
     parser.add_argument("--passes", type=int, default=20)
-    args = parser.parse_args()
+    add_bench_option(parser)
+    args = parser.parse_args(argv)
     header("bench", "Δ", "cascade at Δ", "first drive: NEE reduction (dB)")
-    for name, label in NAMES.items():
+    for name, label in chosen(args.bench).items():
         rig, model, target = bench(name)
         for delay in (0, args.taps // 2):
             inv = lms_inverse(rig, args.taps, delay, args.passes)

@@ -39,11 +39,11 @@ def sequence_on_the_rig(rig, model, target, drive, response, mu_s, sims):
     return np.array(rig_energy) / np.sum(target**2), deltas
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("."))
     parser.add_argument("--runs", type=int, default=20)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     rig, model, target = bench("mild_cubic")
     mu_s, sims = 5e8, 200
     method = dfid.EBPTFxLMS(model, mu_s, sims=sims, output_weights=None)

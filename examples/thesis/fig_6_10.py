@@ -19,10 +19,10 @@ import numpy as np
 from dfid import benches, ident
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("."))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     car = benches.quarter_car()
     bench = benches.BENCHES["quarter_car"]
     drive = bench.drive(car, bench.seconds, 0)

@@ -25,11 +25,11 @@ from dfid.metrics import welch
 MU = {"linear": 4e9, "piecewise_linear": 4.6e9, "mild_cubic": 4.4e9, "harsh_cubic": 4.6e9}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--bench", choices=list(NAMES), default="harsh_cubic")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     rig, model, target = bench(args.bench)
     method = dfid.PTFxLMS(model, mu=MU[args.bench], band="whole", output_weights=None)
     played: list[tuple[np.ndarray, np.ndarray]] = []

@@ -10,9 +10,12 @@ thesis's beside ours.
 
 from __future__ import annotations
 
+import argparse
+
 from _thesis import (
-    NAMES,
+    add_bench_option,
     bench,
+    chosen,
     header,
     max_error_mm,
     reduction_db,
@@ -36,9 +39,12 @@ def first_drive(rig, target):
     return through_inverse(inv, delay, target)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_bench_option(parser)
+    args = parser.parse_args(argv)
     header("bench", "NEE red. thesis (dB)", "ours", "max error thesis (mm)", "ours")
-    for name, label in NAMES.items():
+    for name, label in chosen(args.bench).items():
         rig, _, target = bench(name)
         y = rig.run(first_drive(rig, target))
         row(

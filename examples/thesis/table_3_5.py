@@ -11,7 +11,18 @@ regularised least-squares delayed inverse of the same size (``inverse.lstsq_inve
 
 from __future__ import annotations
 
-from _thesis import NAMES, bench, header, max_error_mm, reduction_db, row, through_inverse
+import argparse
+
+from _thesis import (
+    add_bench_option,
+    bench,
+    chosen,
+    header,
+    max_error_mm,
+    reduction_db,
+    row,
+    through_inverse,
+)
 
 from dfid import inverse
 
@@ -28,7 +39,10 @@ def sizes(name: str) -> tuple[int, int]:
     return SIZES.get(name, (5000, 2000))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_bench_option(parser)
+    args = parser.parse_args(argv)
     header(
         "bench",
         "L / Δ",
@@ -40,7 +54,7 @@ def main() -> None:
         "ours",
         "LS inverse: NEE red. (dB)",
     )
-    for name, label in NAMES.items():
+    for name, label in chosen(args.bench).items():
         rig, model, target = bench(name)
         taps, delay = sizes(name)
         inv = inverse.fxlms_inverse(model, taps, delay, target, passes=20)

@@ -51,12 +51,12 @@ def methods(name, rig, model, target, lstsq):
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100)
     parser.add_argument("--lstsq", action="store_true")
     parser.add_argument("--bench", choices=list(NAMES), action="append")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     header("bench", "method", "μ", "thesis (dB)", "ours, last run", "ours, best run")
     for name in args.bench or list(NAMES):
         label = NAMES[name]

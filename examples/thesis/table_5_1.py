@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from _thesis import NAMES, bench, header, row
+from _thesis import add_bench_option, bench, chosen, header, row
 from table_4_1 import methods
 
 import dfid
@@ -26,12 +26,13 @@ THESIS = {  # (μ_s, S, NEE reduction dB) for EB-PT-Fx-LMS; time ILC and PT-Fx-L
 }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=50)
-    args = parser.parse_args()
+    add_bench_option(parser)
+    args = parser.parse_args(argv)
     header("bench", "method", "parameters", "thesis (dB)", "ours, last run", "ours, best run")
-    for name, label in NAMES.items():
+    for name, label in chosen(args.bench).items():
         rig, model, target = bench(name)
         (mu_s, sims, eb_db), ilc_db, pt_db = THESIS[name]
         table_4_1 = methods(name, rig, model, target, lstsq=False)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from _thesis import NAMES, bench, header, row
+from _thesis import add_bench_option, bench, chosen, header, row
 
 import dfid
 
@@ -24,10 +24,11 @@ THESIS = {  # S, μ_s, c, passes used, NEE reduction (dB)
 }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=50)
-    args = parser.parse_args()
+    add_bench_option(parser)
+    args = parser.parse_args(argv)
     header(
         "bench",
         "S / μ_s / c",
@@ -37,7 +38,7 @@ def main() -> None:
         "ours, last",
         "ours, best",
     )
-    for name, label in NAMES.items():
+    for name, label in chosen(args.bench).items():
         rig, model, target = bench(name)
         sims, mu_s, c, passes, reduction = THESIS[name]
         method = dfid.EBPTFxLMS(model, mu_s, sims=sims, stop_ratio=c, output_weights=None)
