@@ -62,7 +62,7 @@ from . import acoustic, methods
 from .benches import BENCHES, lap_target, service_target
 from .exceptions import DriveLimitError, FileFormatError, ParameterError, ShapeError
 from .gate import MeasurementGate
-from .io import TimeHistory, read_arrays
+from .io import TimeHistory
 from .io import read as read_history
 from .limits import DriveLimits, ResponseLimits
 from .metrics import Criterion
@@ -308,8 +308,7 @@ class Config:
         spec, kind = self._table("model"), self._table("rig")
         if "file" in spec:
             try:
-                z = read_arrays(self.path(spec["file"]), ("taps", "fs"))
-                model = FirModel(z["taps"], float(z["fs"]))
+                model = FirModel.read_npz(self.path(spec["file"]))
             except (FileFormatError, ParameterError, ShapeError) as exc:
                 raise self._error("model", "file", str(exc)) from None
             if not np.isclose(model.fs, rig.fs, rtol=1e-9):
@@ -329,8 +328,11 @@ class Config:
         how = spec.get("identify", default("model", "identify"))
         taps = spec.get("taps", BENCHES[kind["bench"]].taps if "bench" in kind else DEFAULT_TAPS)
         if "acoustic" in kind:
-            length = {"seconds": float(spec["seconds"])} if "seconds" in spec else {}
-            paths = acoustic.identify_paths(rig, taps=taps, method=how, **length)
+            paths = (
+                acoustic.identify_paths(rig, taps=taps, method=how, seconds=float(spec["seconds"]))
+                if "seconds" in spec
+                else acoustic.identify_paths(rig, taps=taps, method=how)  # its own length
+            )
             self.identification = (paths.drive, paths.response)
             return paths.model
         if "drive" in spec:

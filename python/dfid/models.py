@@ -3,8 +3,10 @@ state-space models and SISO transfer functions."""
 
 from __future__ import annotations
 
+import io
+import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal, overload
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -13,6 +15,7 @@ from ._arrays import as_float_array, as_signal, positive_float, positive_int
 from ._lazy import lazy
 from .convolution import BlockFir
 from .exceptions import ShapeError
+from .io import read_arrays
 from .metrics import nee
 from .plants import Plant
 
@@ -31,6 +34,9 @@ __all__ = [
 
 # From this many taps on, FIR banks are applied by FFT blocks rather than in direct form.
 FFT_TAPS = 64
+
+
+_HISTORIES = ("nee_history", "prior_nee_history")  # an LMS fit's, in its NPZ file
 
 
 @dataclass
@@ -59,6 +65,44 @@ class FirModel:
     def __post_init__(self) -> None:
         self.taps = as_float_array(self.taps, "taps", 3)
         self.fs = positive_float(self.fs, "fs")
+
+    def npz(self, *, histories: bool = True) -> bytes:
+        """The model as an NPZ file's bytes, the one format dfid writes a FIR model in (a
+        session's ``model.npz``, a ``[model] file``): ``taps`` ``(outputs, inputs, taps)``,
+        ``fs`` (Hz) and, with ``histories``, an LMS fit's ``nee_history`` and
+        ``prior_nee_history``. :meth:`read_npz` reads it back.
+
+        Parameters
+        ----------
+        histories : bool
+        """
+        arrays: dict[str, Any] = {"taps": self.taps, "fs": np.float64(self.fs)}
+        for key in _HISTORIES if histories else ():
+            if (value := getattr(self, key)) is not None:
+                arrays[key] = value
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        return buf.getvalue()
+
+    @classmethod
+    def read_npz(cls, path: str | os.PathLike) -> FirModel:
+        """A model from an NPZ file of :meth:`npz`'s layout, read bounded and never
+        unpickled; histories it does not hold stay None.
+
+        Parameters
+        ----------
+        path : path
+
+        Raises
+        ------
+        FileFormatError
+            Not such a file.
+        ShapeError, ParameterError
+            Its ``taps`` are not 3-D, or its ``fs`` is not a positive rate.
+        """
+        arrays = read_arrays(path, ("taps", "fs"), optional=_HISTORIES)
+        fs = float(arrays.pop("fs"))
+        return cls(arrays.pop("taps"), fs, **arrays)
 
     @property
     def n_outputs(self) -> int:

@@ -39,7 +39,7 @@ import numpy as np
 
 from . import threads
 from ._arrays import as_signal
-from .exceptions import DfidError, FileFormatError, SessionError
+from .exceptions import DfidError, FileFormatError, ParameterError, SessionError, ShapeError
 from .io import TimeHistory, atomic_write, read_arrays, read_npz, write_npz
 from .limits import DriveLimits, ResponseLimits, intersect
 from .metrics import Criterion, TargetMetrics
@@ -346,7 +346,7 @@ class Session:
             raise SessionError(f"{path} already holds a session; resume it or choose another")
         (path / "runs").mkdir(parents=True, exist_ok=True)
         write_npz(path / "target.npz", target)
-        atomic_write(path / "model.npz", _npz_bytes(taps=model.taps, fs=np.float64(model.fs)))
+        atomic_write(path / "model.npz", model.npz(histories=False))
         if config_text is not None:
             atomic_write(path / "config.toml", config_text.encode())
         files = ["target.npz", "model.npz"]
@@ -360,14 +360,7 @@ class Session:
         labels: dict[str, str] = {}
         for label, other in (compared or {}).items():
             name = f"compare-{len(labels)}.npz"
-            histories = {
-                k: v
-                for k in ("nee_history", "prior_nee_history")
-                if (v := getattr(other, k)) is not None
-            }
-            atomic_write(
-                path / name, _npz_bytes(taps=other.taps, fs=np.float64(other.fs), **histories)
-            )
+            atomic_write(path / name, other.npz())
             files.append(name)
             labels[label] = name
         manifest = {
@@ -564,6 +557,13 @@ class Session:
         except FileFormatError as exc:
             raise SessionError(f"{self.path}: damaged: {exc}") from None
 
+    def _model(self, name: str) -> FirModel:
+        """The FIR model in the listed NPZ file ``name``."""
+        try:
+            return FirModel.read_npz(self._listed(name))
+        except (FileFormatError, ShapeError, ParameterError) as exc:
+            raise SessionError(f"{self.path}: damaged: {exc}") from None
+
     def target(self) -> TimeHistory:
         """The target."""
         try:
@@ -573,8 +573,7 @@ class Session:
 
     def model(self) -> FirModel:
         """The FIR model."""
-        z = self._arrays("model.npz", ("taps", "fs"))
-        return FirModel(z["taps"], float(z["fs"]))
+        return self._model("model.npz")
 
     def target_drive(self) -> np.ndarray | None:
         """The drive that makes the target exactly, when the session knows it."""
@@ -586,9 +585,7 @@ class Session:
         """The models identified beside the session's model, by label."""
         out = {}
         for label, name in self.manifest.get("compared", {}).items():
-            z = self._arrays(name, ("taps", "fs"), ("nee_history", "prior_nee_history"))
-            fs = float(z.pop("fs"))
-            out[label] = FirModel(z.pop("taps"), fs, **z)
+            out[label] = self._model(name)
         return out
 
     def identification(self) -> tuple[np.ndarray, np.ndarray] | None:
