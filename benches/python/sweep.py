@@ -55,7 +55,8 @@ def main() -> None:
         s = sweeps.load(path)
         start = time.perf_counter()
         serial = [
-            sweeps.run_point(sweeps._task(s, p, Path(tmp) / "serial", None)) for p in s.points
+            sweeps.run_point(sweeps.cluster._task(s, p, Path(tmp) / "serial", None))
+            for p in s.points
         ]
         serial_wall = time.perf_counter() - start
         per_point = serial_wall / len(s.points)

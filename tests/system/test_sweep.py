@@ -195,7 +195,7 @@ def test_campaign_toml_reads_back_as_the_campaign():
 
 
 def _task(s, point, out: Path) -> dict:
-    return sweeps._task(s, point, out, None)
+    return sweeps.cluster._task(s, point, out, None)
 
 
 def test_a_point_is_the_campaign_dfid_replicate_runs(tmp_path):
@@ -206,7 +206,7 @@ def test_a_point_is_the_campaign_dfid_replicate_runs(tmp_path):
     assert row["status"] == "finished" and row["runs"] == 4 and row["attempts"] == 1
     toml = tmp_path / "one.toml"
     toml.write_text(dumps(point.campaign))
-    with sweeps._one_thread():  # as a worker runs it: one thread (Newton's CG stops on a
+    with sweeps.point._one_thread():  # as a worker runs it: one thread (Newton's CG stops on a
         # tolerance, so another thread count's rounding can end it an iteration apart)
         assert main(["replicate", str(toml), "--session", str(tmp_path / "one"), "-q"]) == 0
     from dfid.session import Session
@@ -231,12 +231,12 @@ def test_a_point_with_a_damaged_run_file_is_not_finished(tmp_path):
     s = sweeps.load(_write(tmp_path, CAMPAIGN + '[grid]\n"run.iterations" = [2]'))
     point, out = s.points[0], tmp_path / "sweep"
     assert sweeps.run_point(_task(s, point, out))["status"] == "finished"
-    assert sweeps._done(out, point)
+    assert sweeps.cluster._done(out, point)
     run_file = out / point.id / "runs" / "run-0001.npz"
     data = bytearray(run_file.read_bytes())
     data[-200] ^= 0xFF
     run_file.write_bytes(bytes(data))
-    assert not sweeps._done(out, point)
+    assert not sweeps.cluster._done(out, point)
     row = sweeps.run_point(_task(s, point, out))
     assert row["status"] == "damaged" and "checksum" in row["message"]
     assert f"remove {out / point.id}" in row["message"]
@@ -340,7 +340,7 @@ def test_the_local_cluster_takes_no_client_but_its_own(tmp_path):
     import socket
     import ssl
 
-    with sweeps._client(None, 1, lambda _: None) as client:
+    with sweeps.cluster._client(None, 1, lambda _: None) as client:
         address = client.scheduler.address
         assert address.startswith("tls://127.0.0.1:")
         assert client.run(os.getpid)  # its own client is served
@@ -493,7 +493,9 @@ def test_a_worker_that_dies_while_it_is_checked_leaves_the_others_to_sweep(tmp_p
     says so in one line and finishes every point on the other."""
     path = _slow_sweep(tmp_path, points=2)
     die = tmp_path / "die_when_checked.py"
-    die.write_text("import os\nimport dfid.sweep\ndfid.sweep._version = lambda: os._exit(1)\n")
+    die.write_text(
+        "import os\nimport dfid.sweep.cluster\ndfid.sweep.cluster._version = lambda: os._exit(1)\n"
+    )
     scheduler, workers, address = _start_cluster(tmp_path, 2, preload=die)
     try:
         client = dask_distributed.Client(address, timeout="30s")
@@ -568,7 +570,7 @@ def test_the_command_refuses_what_it_cannot_do(tmp_path, capsys):
     # A second sweep in a folder another one is running in.
     out = tmp_path / "out"
     out.mkdir()
-    with sweeps._holding(out):
+    with sweeps.cluster._holding(out):
         assert main(["sweep", str(path), "--out", str(out), "-q"]) == 2
     assert "another dfid sweep is running" in capsys.readouterr().err
     # A damaged record: one line from dfid report.
