@@ -16,7 +16,7 @@ import dfid
 from dfid import campaign
 from dfid import config as configs
 from dfid import session as sessions
-from dfid.session import Session
+from dfid.session import Session, store
 
 CONFIG = """
 [rig]
@@ -92,13 +92,13 @@ def test_a_session_holds_every_run_and_verifies_it(tmp_path):
 @pytest.mark.slow
 def test_the_target_is_scored_once_alongside_the_methods_start(tmp_path, monkeypatch):
     built = []
-    original = sessions.TargetMetrics
+    original = store.TargetMetrics
 
     def counting(*args, **kwargs):
         built.append(dfid.threads.cores())
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(sessions, "TargetMetrics", counting)
+    monkeypatch.setattr(store, "TargetMetrics", counting)
     session, config, rig = start(write_config(tmp_path, 3), tmp_path / "s")
     result = go_on(session, config, rig, 3)
     assert result.runs == 3 and len(built) == 1

@@ -19,7 +19,7 @@ from dfid import cli
 from dfid import config as configs
 from dfid import session as sessions
 from dfid.exceptions import SessionError
-from dfid.session import Session
+from dfid.session import Session, store
 
 BASE = """
 [rig]
@@ -135,7 +135,7 @@ def test_manifest_paths_cannot_leave_the_folder(tmp_path, capsys):
     folder = campaign(tmp_path, 2)
     outside = tmp_path / "outside.npz"
     np.savez(outside, drive=np.zeros((3, 1)), response=np.zeros((3, 1)))
-    digest = sessions._sha256(outside)
+    digest = store._sha256(outside)
     edit_manifest(folder, lambda m: m["runs"][1].update(file="../outside.npz", sha256=digest))
     with pytest.raises(SessionError, match="outside the session"):
         Session.open(folder)
@@ -168,14 +168,14 @@ def test_export_rechecks_the_limits(tmp_path, capsys):
 
 def test_a_full_disk_stops_the_campaign_resumably(tmp_path, capsys, monkeypatch):
     folder = campaign(tmp_path, 2)
-    real = sessions.atomic_write
+    real = store.atomic_write
 
     def full(path, payload):
         if Path(path).name.startswith("run-"):
             raise OSError(errno.ENOSPC, "No space left on device")
         return real(path, payload)
 
-    monkeypatch.setattr(sessions, "atomic_write", full)
+    monkeypatch.setattr(store, "atomic_write", full)
     capsys.readouterr()
     assert cli.main(["resume", str(folder), "-q", "--iterations", "4"]) == 2
     err = capsys.readouterr().err
@@ -183,7 +183,7 @@ def test_a_full_disk_stops_the_campaign_resumably(tmp_path, capsys, monkeypatch)
     assert "Traceback" not in err
     session = Session.open(folder)
     assert session.manifest["status"] == "stopped" and len(session.runs) == 2
-    monkeypatch.setattr(sessions, "atomic_write", real)
+    monkeypatch.setattr(store, "atomic_write", real)
     assert cli.main(["resume", str(folder), "-q", "--iterations", "4"]) == 0
     assert len(Session.open(folder).runs) == 4
 
@@ -240,7 +240,7 @@ def test_a_run_file_claiming_more_than_it_holds_is_a_session_error(tmp_path, cap
     with zipfile.ZipFile(run, "w") as z:
         z.write(fake, "drive.npy")
         z.write(fake, "response.npy")
-    digest = sessions._sha256(run)
+    digest = store._sha256(run)
     edit_manifest(folder, lambda m: m["runs"][1].update(sha256=digest))
     with pytest.raises(SessionError, match="claims"):
         Session.open(folder).load_run(1)
@@ -311,14 +311,14 @@ def test_export_refuses_a_run_file_changed_after_it_was_measured(tmp_path, capsy
         if scaled == "both":
             run["response"] = run["response"] * 100
         np.savez(name, **run)
-        digest = sessions._sha256(name)
+        digest = store._sha256(name)
         edit_manifest(folder, lambda m, d=digest: m["runs"][best].update(sha256=d))
         capsys.readouterr()
         assert cli.main(["export", str(folder)]) == 2
         assert "changed after it was measured" in capsys.readouterr().err
         assert not (folder / "drive.drv").exists()
         np.savez(name, **original)
-        digest = sessions._sha256(name)
+        digest = store._sha256(name)
         edit_manifest(folder, lambda m, d=digest: m["runs"][best].update(sha256=d))
     assert cli.main(["export", str(folder)]) == 0
 

@@ -262,7 +262,7 @@ def run(
 @contextmanager
 def _holding(out: Path) -> Iterator[None]:
     """One ``dfid sweep`` at a time in a folder (an ``flock``, dropped if the process dies)."""
-    from ..session import _try_lock, open_lock
+    from ..session.store import _try_lock, open_lock
 
     fd = open_lock(out / ".sweep.lock")
     try:

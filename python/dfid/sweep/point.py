@@ -153,8 +153,8 @@ def run_point(task: dict) -> dict:
         got to write it), ``attempts`` and ``worker``; ``status`` is ``"not started"`` for a
         point the sweep was stopped before.
     """
-    from ..config import Config
     from .. import campaign as campaigns
+    from ..config import Config
 
     started = time.perf_counter()
     folder, summary_path = Path(task["folder"]), Path(task["summary"])
