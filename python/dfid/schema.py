@@ -449,51 +449,78 @@ def _number(v) -> bool:
     return isinstance(v, numbers.Real) and not isinstance(v, bool)
 
 
+def _int_error(v) -> str | None:
+    ok = isinstance(v, int) and not isinstance(v, bool)
+    return None if ok else f"must be a whole number, got {v!r}"
+
+
+def _float_error(v) -> str | None:
+    if not _number(v):
+        return f"must be a number, got {v!r}"
+    return None if math.isfinite(v) else f"must be finite, got {v}"
+
+
+def _ridge_error(v) -> str | None:
+    if v == "auto":
+        return None
+    return _float_error(v) and f'must be a number ≥ 0 or "auto", got {v!r}'
+
+
+def _snr_error(v) -> str | None:
+    if not _number(v) or math.isnan(v) or v == -math.inf:
+        return f"must be a number (dB) or inf, got {v!r}"
+    return None
+
+
+def _floats_error(v) -> str | None:
+    values = v if isinstance(v, list) else [v]
+    if not values or not all(_number(x) and math.isfinite(x) for x in values):
+        return f"must be a finite number or a list of them, one per channel, got {v!r}"
+    return None
+
+
+def _interval_error(v) -> str | None:
+    ok = isinstance(v, list) and len(v) == 2 and all(_number(x) for x in v) and v[0] < v[1]
+    return None if ok else f"must be two increasing numbers [low, high], got {v!r}"
+
+
+def _intervals_error(v) -> str | None:
+    if not isinstance(v, list) or not v:
+        return f"must be a list of [start, end] pairs (s), got {v!r}"
+    for s in v:
+        if _interval_error(s) or s[0] < 0:
+            return f"each slice must be [start, end] with 0 ≤ start < end (s), got {s!r}"
+    return None
+
+
+def _of(kind: type | tuple[type, ...], words: str) -> Callable[[object], str | None]:
+    return lambda v: None if isinstance(v, kind) else f"must be {words}, got {v!r}"
+
+
+#: What is wrong with a value as each ``Key.kind``, or None.
+_TYPE_ERRORS: dict[str, Callable[[object], str | None]] = {
+    "int": _int_error,
+    "float": _float_error,
+    "ridge": _ridge_error,
+    "snr": _snr_error,
+    "bool": _of(bool, "true or false"),
+    "str": _of(str, "a string"),
+    "switch": _of((bool, str), "true, false or a string"),
+    "strs": lambda v: (
+        None
+        if isinstance(v, list) and all(isinstance(x, str) for x in v)
+        else f"must be a list of strings, got {v!r}"
+    ),
+    "table": lambda v: None if isinstance(v, dict) else "must be a table",
+    "floats": _floats_error,
+    "interval": _interval_error,
+    "intervals": _intervals_error,
+}
+
+
 def _type_error(kind: str, v) -> str | None:
     """What is wrong with ``v`` as a ``kind``, or None."""
-    if kind == "int":
-        ok = isinstance(v, int) and not isinstance(v, bool)
-        return None if ok else f"must be a whole number, got {v!r}"
-    if kind == "float":
-        if not _number(v):
-            return f"must be a number, got {v!r}"
-        return None if math.isfinite(v) else f"must be finite, got {v}"
-    if kind == "ridge":
-        if v == "auto":
-            return None
-        return _type_error("float", v) and f'must be a number ≥ 0 or "auto", got {v!r}'
-    if kind == "snr":
-        if not _number(v) or math.isnan(v) or v == -math.inf:
-            return f"must be a number (dB) or inf, got {v!r}"
-        return None
-    if kind == "bool":
-        return None if isinstance(v, bool) else f"must be true or false, got {v!r}"
-    if kind == "str":
-        return None if isinstance(v, str) else f"must be a string, got {v!r}"
-    if kind == "switch":
-        ok = isinstance(v, (bool, str))
-        return None if ok else f"must be true, false or a string, got {v!r}"
-    if kind == "strs":
-        ok = isinstance(v, list) and all(isinstance(x, str) for x in v)
-        return None if ok else f"must be a list of strings, got {v!r}"
-    if kind == "table":
-        return None if isinstance(v, dict) else "must be a table"
-    if kind == "floats":
-        values = v if isinstance(v, list) else [v]
-        if not values or not all(_number(x) and math.isfinite(x) for x in values):
-            return f"must be a finite number or a list of them, one per channel, got {v!r}"
-        return None
-    if kind == "interval":
-        ok = isinstance(v, list) and len(v) == 2 and all(_number(x) for x in v) and v[0] < v[1]
-        return None if ok else f"must be two increasing numbers [low, high], got {v!r}"
-    if kind == "intervals":
-        if not isinstance(v, list) or not v:
-            return f"must be a list of [start, end] pairs (s), got {v!r}"
-        for s in v:
-            if _type_error("interval", s) or s[0] < 0:
-                return f"each slice must be [start, end] with 0 ≤ start < end (s), got {s!r}"
-        return None
-    raise AssertionError(kind)
+    return _TYPE_ERRORS[kind](v)
 
 
 def _unknown(source: str, table: str, key: str, known) -> ConfigError:
@@ -607,7 +634,20 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
         _check_keys(source, table, t[table], SCHEMA[table])
     _check_method(source, t["method"])
 
-    rig = t["rig"]
+    kind = _check_rig(source, t["rig"])
+    _check_target(source, t["target"], t["rig"], kind)
+    _check_model(source, t["model"], kind)
+
+    _check_limits(source, t["limits"])
+    if t["response_limits"]:
+        try:
+            ResponseLimits(**t["response_limits"])
+        except (ParameterError, ShapeError) as exc:
+            raise ConfigError(source, "response_limits", "", str(exc)) from None
+
+
+def _check_rig(source: str, rig: dict) -> str:
+    """``[rig]``'s rules between keys; its kind: bench, acoustic or factory."""
     kind = _exactly_one(source, "rig", rig, ("bench", "acoustic", "factory"))
     _only_with(source, "rig", rig, "snr_db", "bench", "to a bench")
     _only_with(source, "rig", rig, "layout", "acoustic", "to the acoustic room")
@@ -617,8 +657,11 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
         raise ConfigError(
             source, "rig", "options", "random_mimo needs n_outputs, n_inputs and order"
         )
+    return kind
 
-    target = t["target"]
+
+def _check_target(source: str, target: dict, rig: dict, kind: str) -> None:
+    """``[target]``'s rules, against the rig's kind."""
     which = _exactly_one(source, "target", target, ("service", "lap", "acoustic", "file"))
     if which in ("service", "lap"):
         if target[which] is not True:
@@ -641,7 +684,9 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
     if which == "acoustic" and kind != "acoustic":
         raise ConfigError(source, "target", "acoustic", "needs an acoustic rig")
 
-    model = t["model"]
+
+def _check_model(source: str, model: dict, kind: str) -> None:
+    """``[model]``'s rules, against the rig's kind."""
     if "file" in model:
         extra = sorted(set(model) - {"file"})
         if extra:
@@ -657,8 +702,9 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
             )
         if kind == "acoustic" and "drive" in model:
             raise ConfigError(source, "model", "drive", "the acoustic room is identified by chirps")
-        used = {model.get("identify", "lstsq"), *model.get("compare", [])}
-        if model.get("identify", "lstsq") in model.get("compare", []):
+        identify = model.get("identify", default("model", "identify"))
+        used = {identify, *model.get("compare", [])}
+        if identify in model.get("compare", []):
             raise ConfigError(source, "model", "compare", "names the identify method itself")
         for key, how in (("passes", "lms"), ("safety", "lms"), ("ridge", "lstsq")):
             if key in model and how not in used:
@@ -668,13 +714,6 @@ def validate(raw: dict, source: str | Path = "<config>") -> None:
                 raise ConfigError(
                     source, "model", key, "applies to the rig's own drive, not to [model] drive"
                 )
-
-    _check_limits(source, t["limits"])
-    if t["response_limits"]:
-        try:
-            ResponseLimits(**t["response_limits"])
-        except (ParameterError, ShapeError) as exc:
-            raise ConfigError(source, "response_limits", "", str(exc)) from None
 
 
 def _check_limits(source: str, spec: dict) -> None:
