@@ -73,7 +73,7 @@ def _manifest_problem(m: dict) -> str | None:
     """What in a manifest a reader would trip on (a key missing or of another type), or
     None: a manifest edited by hand, or damaged, is refused in one line, never with a
     KeyError halfway through a report, an export or a resume."""
-    channels = {}
+    outputs = 0
     for side in ("inputs", "outputs"):
         spec = m.get(side)
         names, units = (spec.get("names"), spec.get("units")) if isinstance(spec, dict) else (0, 0)
@@ -85,7 +85,18 @@ def _manifest_problem(m: dict) -> str | None:
             and all(isinstance(t, str) for t in names + units)
         ):
             return f"{side} must hold as many names as units (text), at least one"
-        channels[side] = len(names)
+        outputs = len(names)
+    for check in (_scalars_problem, _config_problem, _listings_problem):
+        if problem := check(m):
+            return problem
+    for i, r in enumerate(m["runs"]):
+        if problem := _run_problem(r, i, outputs):
+            return f"run {i}: {problem}"
+    return None
+
+
+def _scalars_problem(m: dict) -> str | None:
+    """The manifest's rate, its typed keys and the keys every session has."""
     fs = m.get("fs")
     if not (isinstance(fs, (int, float)) and not isinstance(fs, bool) and 0 < fs < float("inf")):
         return f"fs must be a positive number, got {fs!r}"
@@ -106,13 +117,24 @@ def _manifest_problem(m: dict) -> str | None:
             return f"{key} is missing"
     if not isinstance(m["config_dir"], (str, type(None))):  # None: made without a file
         return "config_dir must be a folder's path"
+    return None
+
+
+def _config_problem(m: dict) -> str | None:
+    """The recorded configuration against the schema: what report, export and resume read,
+    as the campaign file gave it (a session made from the API, without a file, has none)."""
     from ..schema import ConfigError, validate
 
-    try:  # what report, export and resume read, as the campaign file gave it
-        if m["config"]:  # a session made from the API, without a campaign file, has none
+    try:
+        if m["config"]:
             validate(_from_json(m["config"]), "its configuration")
     except ConfigError as exc:
         return str(exc)
+    return None
+
+
+def _listings_problem(m: dict) -> str | None:
+    """The files' digests, the comparisons, the rig's limits and the lists of records."""
     for name, digest in m["files"].items():
         if not (isinstance(digest, str) and len(digest) == 64 and set(digest) <= _HEX):
             return f"files: {name!r} has no SHA-256"
@@ -130,10 +152,6 @@ def _manifest_problem(m: dict) -> str | None:
             isinstance(r, dict) for r in m.get(key, [])
         ):
             return f"{key} must be a list of records"
-    for i, r in enumerate(m["runs"]):
-        problem = _run_problem(r, i, channels["outputs"])
-        if problem:
-            return f"run {i}: {problem}"
     return None
 
 
