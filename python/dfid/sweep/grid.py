@@ -158,11 +158,35 @@ def load(path: str | os.PathLike) -> Sweep:
         non-empty list, two points are the same campaign, or a point's campaign breaks
         :mod:`dfid.schema` (the message names the point).
     """
+    path = Path(path)
+    source = str(path)
+    text, raw = _read(path)
+    options = _options(source, raw)
+    campaign = raw.get("campaign")
+    if not isinstance(campaign, dict) or not campaign:
+        raise ConfigError(
+            source, "campaign", "", "is missing: a sweep needs the campaign it varies"
+        )
+    combos = _combinations(source, raw, options["combine"])
+    keys: list[str] = []
+    for combo in combos:
+        keys += [k for k in combo if k not in keys]
+    tol = options["tol_db"]
+    return Sweep(
+        source,
+        path.resolve().parent,
+        text,
+        str(options.get("name", path.stem)),
+        None if tol is None else float(tol),
+        keys,
+        _points(path, campaign, combos),
+    )
+
+
+def _read(path: Path) -> tuple[str, dict]:
+    """The sweep file's text and its TOML, with its tables known."""
     import tomllib
 
-    from ..config import Config
-
-    path = Path(path)
     source = str(path)
     try:
         text = path.read_text()
@@ -179,13 +203,18 @@ def load(path: str | os.PathLike) -> Sweep:
                 "",
                 "unknown table; a sweep has [sweep], [campaign], [grid], [[cases]]",
             )
-    options = raw.get("sweep", {})
+    return text, raw
+
+
+def _options(source: str, raw: dict) -> dict:
+    """``[sweep]``, checked, with ``combine`` and ``tol_db`` (the campaign's, unless set)."""
+    options = dict(raw.get("sweep", {}))
     for key in options:
         if key not in _SWEEP_KEYS:
             raise ConfigError(
                 source, "sweep", key, f"unknown key; known: {', '.join(sorted(_SWEEP_KEYS))}"
             )
-    combine = options.get("combine", "append")
+    combine = options.setdefault("combine", "append")
     if combine not in ("append", "product"):
         raise ConfigError(
             source, "sweep", "combine", f'must be "append" or "product", got {combine!r}'
@@ -195,12 +224,12 @@ def load(path: str | os.PathLike) -> Sweep:
         not isinstance(tol, (int, float)) or isinstance(tol, bool) or not math.isfinite(tol)
     ):
         raise ConfigError(source, "sweep", "tol_db", f"must be a number (dB), got {tol!r}")
-    campaign = raw.get("campaign")
-    if not isinstance(campaign, dict) or not campaign:
-        raise ConfigError(
-            source, "campaign", "", "is missing: a sweep needs the campaign it varies"
-        )
+    options["tol_db"] = tol
+    return options
 
+
+def _combinations(source: str, raw: dict, combine: str) -> list[dict]:
+    """Every point's overrides: the grid's product, and the cases after it or times it."""
     grid = _flatten(raw.get("grid", {}))
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
@@ -219,18 +248,19 @@ def load(path: str | os.PathLike) -> Sweep:
                 key,
                 f"names no campaign table ({', '.join(SCHEMA)})",
             )
-
     product = [dict(zip(grid, values, strict=True)) for values in itertools.product(*grid.values())]
     if not grid:
         product = [] if cases else [{}]
     if combine == "product" and cases:
-        combos = [{**case, **p} for case in cases for p in product or [{}]]
-    else:
-        combos = product + cases
+        return [{**case, **p} for case in cases for p in product or [{}]]
+    return product + cases
 
-    keys: list[str] = []
-    for combo in combos:
-        keys += [k for k in combo if k not in keys]
+
+def _points(path: Path, campaign: dict, combos: list[dict]) -> list[Point]:
+    """A point per combination, each campaign checked and named by its hash; no two alike."""
+    from ..config import Config
+
+    source = str(path)
     points: list[Point] = []
     seen: dict[str, int] = {}
     for n, overrides in enumerate(combos):
@@ -252,15 +282,7 @@ def load(path: str | os.PathLike) -> Sweep:
             )
         seen[pid] = n
         points.append(Point(pid, overrides, point_campaign))
-    return Sweep(
-        source,
-        path.resolve().parent,
-        text,
-        str(options.get("name", path.stem)),
-        None if tol is None else float(tol),
-        keys,
-        points,
-    )
+    return points
 
 
 def _cell(v: object) -> str:
