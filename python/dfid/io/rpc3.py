@@ -149,6 +149,34 @@ def read_rpc3(path: str | os.PathLike) -> TimeHistory:
         shorter than its header says.
     """
     raw = Path(path).read_bytes()
+    params, blocks, n_params = _header(raw, path)
+    layout = _layout(params, n_params, path)
+    channels, group, kind = layout["channels"], layout["group"], layout["kind"]
+    groups = -(-layout["total"] // group)
+    size = np.dtype(layout["dtype"]).itemsize
+    need = blocks * _BLOCK + groups * group * channels * size
+    if len(raw) < need:
+        raise FileFormatError(
+            f"{path}: truncated: the header promises {need} bytes, the file has {len(raw)}"
+        )
+    body = np.frombuffer(
+        raw, f"{layout['order']}{layout['dtype']}", groups * group * channels, blocks * _BLOCK
+    )
+    data = body.reshape(groups, channels, group).transpose(0, 2, 1).reshape(-1, channels)
+    data = data[: layout["samples"]].astype(np.float64)
+    names, units = [], []
+    for i in range(1, channels + 1):
+        if kind == "SHORT_INTEGER":
+            data[:, i - 1] *= _number(params, f"SCALE.CHAN_{i}")
+        names.append(params.get(f"DESC.CHAN_{i}", f"ch{i}"))
+        units.append(params.get(f"UNITS.CHAN_{i}", ""))
+    if not np.isfinite(data).all():
+        raise FileFormatError(f"{path}: the data hold NaN or infinity")
+    return TimeHistory(data, 1.0 / layout["dt"], names, units, header=params)
+
+
+def _header(raw: bytes, path) -> tuple[dict[str, str], int, int]:
+    """The header's ``KEY``/``value`` records, its block count and its parameter count."""
     if len(raw) < 3 * _RECORD:
         raise FileFormatError(f"{path}: {len(raw)} bytes is too short for an RPC III header")
 
@@ -174,6 +202,12 @@ def read_rpc3(path: str | os.PathLike) -> TimeHistory:
         key, value = record(j)
         if key:
             params[key] = value
+    return params, blocks, n_params
+
+
+def _layout(params: dict[str, str], n_params: int, path) -> dict:
+    """How the data lie, from the header, checked against itself: byte order, sample type,
+    channels, sample interval, frames and groups, samples."""
     fmt = params["FORMAT"]
     order = {"BINARY_IEEE_LITTLE_END": "<", "BINARY": "<", "BINARY_IEEE_BIG_END": ">"}.get(fmt)
     if order is None:
@@ -206,25 +240,13 @@ def read_rpc3(path: str | os.PathLike) -> TimeHistory:
         samples = total
     if not 1 <= samples <= total:
         raise FileFormatError(f"{path}: SAMPLES={samples} exceeds FRAMES·PTS_PER_FRAME={total}")
-    groups = -(-total // group)
-    size = np.dtype(dtype).itemsize
-    need = blocks * _BLOCK + groups * group * channels * size
-    if len(raw) < need:
-        raise FileFormatError(
-            f"{path}: truncated: the header promises {need} bytes, the file has {len(raw)}"
-        )
-    body = np.frombuffer(raw, f"{order}{dtype}", groups * group * channels, blocks * _BLOCK)
-    data = body.reshape(groups, channels, group).transpose(0, 2, 1).reshape(-1, channels)
-    data = data[:samples].astype(np.float64)
-    names, units = [], []
-    for i in range(1, channels + 1):
-        if kind == "SHORT_INTEGER":
-            data[:, i - 1] *= _number(params, f"SCALE.CHAN_{i}")
-        names.append(params.get(f"DESC.CHAN_{i}", f"ch{i}"))
-        units.append(params.get(f"UNITS.CHAN_{i}", ""))
-    if not np.isfinite(data).all():
-        raise FileFormatError(f"{path}: the data hold NaN or infinity")
-    return TimeHistory(data, 1.0 / dt, names, units, header=params)
-
-
-# --- WAV, CSV, NPZ -------------------------------------------------------------------------
+    return {
+        "order": order,
+        "dtype": dtype,
+        "kind": kind,
+        "channels": channels,
+        "dt": dt,
+        "group": group,
+        "total": total,
+        "samples": samples,
+    }
