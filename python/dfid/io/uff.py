@@ -107,43 +107,13 @@ def read_uff(path: str | os.PathLike) -> TimeHistory:
             raise FileFormatError(f"{path}: a dataset at line {i + 1} has no closing -1")
         if kind.split()[:1] == ["58"]:
             try:
-                block = text[i + 2 : end]
-                header = block[6].split()
-                ord_type, count, even = int(header[0]), int(header[1]), int(header[2])
-                step = float(header[4])
-                if ord_type not in (2, 4):
-                    raise FileFormatError(
-                        f"{path}: dataset 58 at line {i + 1} holds ordinate type {ord_type}; "
-                        "only real data (2, 4) is a time history"
-                    )
-                values = np.array([v for line in block[11:] for v in _numbers(line)])
-                if not even:  # (x, y) pairs
-                    x, values = values[0::2], values[1::2]
-                    spacing = np.diff(x)
-                    if spacing.size and np.ptp(spacing) > 1e-6 * abs(spacing.mean()):
-                        raise FileFormatError(
-                            f"{path}: channel {len(channels) + 1} is unevenly sampled"
-                        )
-                    step = float(spacing.mean()) if spacing.size else step
-                if values.size != count:
-                    raise FileFormatError(
-                        f"{path}: dataset 58 at line {i + 1} says {count} values but holds "
-                        f"{values.size}"
-                    )
-                # Records 8-11 are (I10, 3I5, 2(1X, 20A1)): the units label is columns 47-66.
-                label = block[8][47:67].strip()
-                # dfid writes the exact rate on ID line 2 (record 7's E13.5 keeps 6 digits).
-                exact = block[1].strip()
-                if exact.startswith("dfid fs="):
-                    fs_exact = float(exact[len("dfid fs=") :])
-                    if abs(fs_exact * step - 1.0) < 1e-4:
-                        step = 1.0 / fs_exact
+                values, step, label = _dataset_58(text[i + 2 : end], path, i + 1, len(channels))
             except (IndexError, ValueError) as exc:
                 raise FileFormatError(
                     f"{path}: malformed dataset 58 at line {i + 1} ({exc})"
                 ) from None
             channels.append(values)
-            names.append(block[0].strip() or f"ch{len(names) + 1}")
+            names.append(text[i + 2].strip() or f"ch{len(names) + 1}")
             units.append("" if label.upper() == "NONE" else label)
             steps.append(step)
         i = end + 1
@@ -154,3 +124,36 @@ def read_uff(path: str | os.PathLike) -> TimeHistory:
     if np.ptp(steps) > 1e-9 * max(steps) or steps[0] <= 0:
         raise FileFormatError(f"{path}: the channels have different or no sample intervals")
     return TimeHistory(np.column_stack(channels), 1.0 / steps[0], names, units)
+
+
+def _dataset_58(block: list[str], path, line: int, before: int) -> tuple[np.ndarray, float, str]:
+    """One dataset 58's values, sample interval (s) and units label; ``line`` is where it
+    starts, ``before`` the channels read before it."""
+    header = block[6].split()
+    ord_type, count, even = int(header[0]), int(header[1]), int(header[2])
+    step = float(header[4])
+    if ord_type not in (2, 4):
+        raise FileFormatError(
+            f"{path}: dataset 58 at line {line} holds ordinate type {ord_type}; "
+            "only real data (2, 4) is a time history"
+        )
+    values = np.array([v for text in block[11:] for v in _numbers(text)])
+    if not even:  # (x, y) pairs
+        x, values = values[0::2], values[1::2]
+        spacing = np.diff(x)
+        if spacing.size and np.ptp(spacing) > 1e-6 * abs(spacing.mean()):
+            raise FileFormatError(f"{path}: channel {before + 1} is unevenly sampled")
+        step = float(spacing.mean()) if spacing.size else step
+    if values.size != count:
+        raise FileFormatError(
+            f"{path}: dataset 58 at line {line} says {count} values but holds {values.size}"
+        )
+    # Records 8-11 are (I10, 3I5, 2(1X, 20A1)): the units label is columns 47-66.
+    label = block[8][47:67].strip()
+    # dfid writes the exact rate on ID line 2 (record 7's E13.5 keeps 6 digits).
+    exact = block[1].strip()
+    if exact.startswith("dfid fs="):
+        fs_exact = float(exact[len("dfid fs=") :])
+        if abs(fs_exact * step - 1.0) < 1e-4:
+            step = 1.0 / fs_exact
+    return values, step, label
