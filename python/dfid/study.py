@@ -139,6 +139,31 @@ def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
         "every number in `results.csv`.",
         "",
     ]
+    lines += _table(sweep, grouped)
+    lines += _warnings(rows)
+    failed = [r for r in rows if r["status"] not in ENDED]
+    if failed:
+        lines += ["## Points that did not finish", ""]
+        lines += [f"- `{r['point']}` ({r['status']}): {r['message'] or ''}" for r in failed]
+        lines.append("")
+    lines += _points(sweep, rows)
+    summary = out / "summary.md"
+    atomic_write(summary, "\n".join(lines).encode())
+    files = [summary]
+    if not plot.available() or not any(r["nee_db"] for r in rows):
+        return files
+    for name, fig in _figures(rows, grouped, tol).items():
+        path = out / f"{name}.png"
+        atomic_write(path, functools.partial(fig.savefig, dpi=110, format="png"))
+        files.append(path)
+    return files
+
+
+def _table(sweep: Sweep, grouped: dict) -> list[str]:
+    """The study's table: per condition and method, runs to the tolerance, final and
+    noise-free NEE, wall time."""
+    tol = sweep.tol_db
+    lines = []
     seeds = [k for k in sweep.keys if _is_seed(k)]
     if seeds:
         lines += [f"Medians and worst values are over {', '.join(f'`{k}`' for k in seeds)}.", ""]
@@ -157,7 +182,11 @@ def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
             cells.append(f"{np.median(walls):.1f}" if walls else "—")
             lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
-    # One line per kind of warning: the same words with other numbers are one kind.
+    return lines
+
+
+def _warnings(rows: list[dict]) -> list[str]:
+    """One line per kind of warning: the same words with other numbers are one kind."""
     kinds: dict[str, set] = {}
     example: dict[str, str] = {}
     for r in rows:
@@ -165,18 +194,19 @@ def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
             kind = re.sub(r"-?\d+(\.\d+)?", "#", w)
             kinds.setdefault(kind, set()).add(r["point"])
             example.setdefault(kind, w)
-    if kinds:
-        lines += ["## Warnings", "", "| points | warning (the first point's words) |", "|---|---|"]
-        for kind, points in sorted(kinds.items(), key=lambda kv: -len(kv[1])):
-            lines.append(f"| {len(points)} | {example[kind].replace('|', '/')} |")
-        lines.append("")
-    failed = [r for r in rows if r["status"] not in ENDED]
-    if failed:
-        lines += ["## Points that did not finish", ""]
-        lines += [f"- `{r['point']}` ({r['status']}): {r['message'] or ''}" for r in failed]
-        lines.append("")
+    if not kinds:
+        return []
+    lines = ["## Warnings", "", "| points | warning (the first point's words) |", "|---|---|"]
+    for kind, points in sorted(kinds.items(), key=lambda kv: -len(kv[1])):
+        lines.append(f"| {len(points)} | {example[kind].replace('|', '/')} |")
+    lines.append("")
+    return lines
+
+
+def _points(sweep: Sweep, rows: list[dict]) -> list[str]:
+    """Every point's grid values and results."""
     shown = [*sweep.keys, "status", "runs", "runs_to_tol", "final_nee_db", "clean_nee_db"]
-    lines += ["## Points", "", "| point | " + " | ".join(shown) + " |"]
+    lines = ["## Points", "", "| point | " + " | ".join(shown) + " |"]
     lines.append("|" + "---|" * (len(shown) + 1))
     for r in rows:
         cells = [f"`{r['point']}`"]
@@ -191,11 +221,11 @@ def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
             )
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
-    summary = out / "summary.md"
-    atomic_write(summary, "\n".join(lines).encode())
-    files = [summary]
-    if not plot.available() or not any(r["nee_db"] for r in rows):
-        return files
+    return lines
+
+
+def _figures(rows: list[dict], grouped: dict, tol: float | None) -> dict:
+    """The study's figures by file name: NEE per run, and runs to the tolerance."""
     figures = {
         "nee_per_run": plot.study_nee(
             {c: {m: _curves(v) for m, v in methods.items()} for c, methods in grouped.items()},
@@ -209,8 +239,4 @@ def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
                 by_method.setdefault(m, []).extend(r["runs_to_tol"] for r in members)
         budget = max(len(r["nee_db"]) for r in rows)
         figures["runs_to_tol"] = plot.study_runs_to_tol(by_method, tol_db=tol, budget=budget)
-    for name, fig in figures.items():
-        path = out / f"{name}.png"
-        atomic_write(path, functools.partial(fig.savefig, dpi=110, format="png"))
-        files.append(path)
-    return files
+    return figures
