@@ -77,23 +77,23 @@ def start(
     config.drive_limits(rig)
     config.response_limits(rig)
     target = config.target(rig)
-    model = config.model(rig, progress=progress is not False)
-    if config.identification is not None:
-        _check_coverage(config.identification[0], target, rig.fs)
-    config.method(model)
+    identified = config.model(rig, progress=progress is not False)
+    if identified.record is not None:
+        _check_coverage(identified.record[0], target.history, rig.fs)
+    config.method(identified.model)
     config.limits()
     session = Session.create(
         folder,
         rig=rig,
-        target=target,
-        model=model,
+        target=target.history,
+        model=identified.model,
         config=config.raw,
         config_text=config_text,
         config_dir=config.base,
         acquisitions=getattr(rig, "acquisitions", 0),
-        identification=config.identification,
-        target_drive=config.target_drive,
-        compared=config.compared,
+        identification=identified.record,
+        target_drive=target.drive,
+        compared=identified.compared,
     )
     return session, rig
 

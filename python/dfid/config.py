@@ -77,6 +77,26 @@ __all__ = ["IDENTIFY", "Config", "dumps", "load"]
 IDENTIFY = {"lstsq": "least squares", "lms": "LMS"}
 
 
+@dataclass(frozen=True)
+class Target:
+    """The target :meth:`Config.target` built: the record, and the drive that makes it when
+    that is known (a bench's service or lap target)."""
+
+    history: TimeHistory
+    drive: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Identified:
+    """The model :meth:`Config.model` read or identified, with what identifying it
+    measured: the drive played and the response (None for a model read from a file), and
+    the models of ``[model] compare`` by label."""
+
+    model: FirModel
+    record: tuple[np.ndarray, np.ndarray] | None = None
+    compared: dict[str, FirModel] = field(default_factory=dict)
+
+
 @dataclass
 class Config:
     """A parsed campaign configuration, checked against :mod:`dfid.schema` when made.
@@ -89,12 +109,6 @@ class Config:
         The folder relative paths start from.
     source : str
         Where the document came from, for error messages.
-    identification : (ndarray, ndarray), optional
-        Set by :meth:`model` when it identifies: the drive played and the response measured.
-    compared : dict of str to FirModel
-        Set by :meth:`model`: the models of ``[model] compare``, by label.
-    target_drive : ndarray, optional
-        Set by :meth:`target` when the drive that makes the target is known.
 
     Raises
     ------
@@ -105,9 +119,6 @@ class Config:
     raw: dict
     base: Path
     source: str = "<config>"
-    identification: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
-    compared: dict[str, FirModel] = field(default_factory=dict, repr=False)
-    target_drive: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         validate(self.raw, self.source)
@@ -185,7 +196,7 @@ class Config:
             raise self._error("rig", "factory", f"{spec['factory']} did not return a dfid.Rig")
         return rig
 
-    def target(self, rig: Rig) -> TimeHistory:
+    def target(self, rig: Rig) -> Target:
         """The target described by ``[target]``, checked against the rig.
 
         Parameters
@@ -198,10 +209,10 @@ class Config:
             clean = bench.make(**kind.get("options", {}))  # noise-free: the rig's noise stays
             seed = spec.get("seed", default("target", "seed"))
             if "service" in spec:
-                data, self.target_drive = service_target(clean, seed=seed, return_drive=True)
+                data, drive = service_target(clean, seed=seed, return_drive=True)
             else:
-                data, self.target_drive = lap_target(clean, seed, return_drive=True)
-            return TimeHistory(data, rig.fs, rig.output_names, rig.output_units)
+                data, drive = lap_target(clean, seed, return_drive=True)
+            return Target(TimeHistory(data, rig.fs, rig.output_names, rig.output_units), drive)
         if "acoustic" in spec:
             from .daq import AcousticRoom
 
@@ -211,7 +222,7 @@ class Config:
                 speakers=speakers, mics=mics, seed=kind.get("seed", default("rig", "seed"))
             )
             data, _ = acoustic.record_target(room, spec["acoustic"])
-            return TimeHistory(data, rig.fs, rig.output_names, rig.output_units)
+            return Target(TimeHistory(data, rig.fs, rig.output_names, rig.output_units))
         history = read_history(self.path(spec["file"]))
         if "prepare" in spec:
             history = self._prepared(history, spec["prepare"], rig)
@@ -234,7 +245,7 @@ class Config:
                 "file",
                 f"the target is sampled at {history.fs:g} Hz, the rig at {rig.fs:g}" + hint,
             )
-        return history
+        return Target(history)
 
     def _matched(self, history: TimeHistory, rig: Rig) -> TimeHistory:
         """The target's channels in the order of the rig's outputs, matched by name when
@@ -294,8 +305,9 @@ class Config:
         except ParameterError as exc:
             raise self._error("target", "file", str(exc)) from None
 
-    def model(self, rig: Rig, *, progress: bool = False) -> FirModel:
-        """The model: read from ``[model] file`` or identified on ``rig`` now.
+    def model(self, rig: Rig, *, progress: bool = False) -> Identified:
+        """The model: read from ``[model] file`` or identified on ``rig`` now, with what
+        identifying it measured.
 
         Parameters
         ----------
@@ -324,7 +336,7 @@ class Config:
                     f"the model is {model.n_outputs}x{model.n_inputs}, the rig "
                     f"{rig.n_outputs}x{rig.n_inputs}",
                 )
-            return model
+            return Identified(model)
         how = spec.get("identify", default("model", "identify"))
         taps = spec.get("taps", BENCHES[kind["bench"]].taps if "bench" in kind else DEFAULT_TAPS)
         if "acoustic" in kind:
@@ -333,8 +345,7 @@ class Config:
                 if "seconds" in spec
                 else acoustic.identify_paths(rig, taps=taps, method=how)  # its own length
             )
-            self.identification = (paths.drive, paths.response)
-            return paths.model
+            return Identified(paths.model, (paths.drive, paths.response))
         if "drive" in spec:
             drive = read_history(self.path(spec["drive"])).data
             what, fix = f"[model] drive {spec['drive']}", "bring the file within them"
@@ -353,9 +364,8 @@ class Config:
             response = rig.run(drive)
         else:
             response, _ = gate.acquire(rig, drive, what="the identification")
-        self.identification = (drive, response)
         if floor is not None:
-            self.noise_snr_db = floor.check(response, names=rig.output_names)
+            floor.check(response, names=rig.output_names)  # warns per output near the floor
 
         def identify(how: str) -> FirModel:
             if how == "lstsq":
@@ -371,8 +381,8 @@ class Config:
                 progress=progress,
             )
 
-        self.compared = {IDENTIFY[how]: identify(how) for how in spec.get("compare", [])}
-        return identify(how)
+        compared = {IDENTIFY[how]: identify(how) for how in spec.get("compare", [])}
+        return Identified(identify(how), (drive, response), compared)
 
     def method(self, model: FirModel) -> methods.Method:
         """The method of ``[method]`` over ``model``, with its options.

@@ -268,8 +268,8 @@ def test_an_auto_ridge_is_chosen_from_the_identification_record(tmp_path):
     ):
         c = config.load(_write(tmp_path / name, text))
         rig = c.rig()
-        model = c.model(rig)
-        drive, response = c.identification
+        identified = c.model(rig)
+        model, (drive, response) = identified.model, identified.record
         ridge, chosen = ident.select_ridge(drive, response, 200, fs=rig.fs)
         assert np.array_equal(model.taps, chosen.taps)
     fixed = config.load(
@@ -278,8 +278,8 @@ def test_an_auto_ridge_is_chosen_from_the_identification_record(tmp_path):
         )
     )
     rig = fixed.rig()
-    model = fixed.model(rig)
-    drive, response = fixed.identification
+    identified = fixed.model(rig)
+    model, (drive, response) = identified.model, identified.record
     literal = ident.lstsq(drive, response, 200, fs=rig.fs, ridge=1e-3)
     assert np.array_equal(model.taps, literal.taps) and ridge != 1e-3
     with pytest.raises(
@@ -334,7 +334,7 @@ def _quarter_target(tmp_path, names, units):
 
 def test_target_columns_are_matched_to_the_rigs_outputs_by_name(tmp_path):
     cfg, rig, data = _quarter_target(tmp_path, ["x_s''", "x_s", "x_s - x_u"], ["m/s^2", "m", "m"])
-    got = cfg.target(rig)
+    got = cfg.target(rig).history
     assert got.names == rig.output_names
     np.testing.assert_array_equal(got.data, data)
 
@@ -365,7 +365,7 @@ def test_a_rig_with_default_names_takes_a_named_target_in_order(tmp_path):
         '[rig]\nbench = "random_mimo"\n[rig.options]\nn_outputs = 2\nn_inputs = 1\norder = 4\n'
         'seed = 3\n[target]\nfile = "t.npz"\n',
     )
-    np.testing.assert_array_equal(config.load(path).target(rig).data, data)
+    np.testing.assert_array_equal(config.load(path).target(rig).history.data, data)
 
 
 def test_a_target_file_at_another_rate_points_to_the_prepare_table(tmp_path, capsys):
