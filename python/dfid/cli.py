@@ -183,6 +183,13 @@ def _report(args: argparse.Namespace) -> int:
     if (Path(args.session) / "sweep.json").exists():
         from . import study
 
+        if args.html:
+            from .exceptions import ParameterError
+
+            raise ParameterError(
+                f"{args.session} is a sweep: --html writes a session's report; a sweep's "
+                "study report is summary.md and its figures (drop --html)"
+            )
         out = Path(args.out) if args.out else Path(args.session) / "report"
         files = study.write(args.session, out)
         print(f"study report written to {out}/ ({len(files)} files)")
@@ -190,8 +197,11 @@ def _report(args: argparse.Namespace) -> int:
         return 0
     session = Session.open(args.session)
     out = Path(args.out) if args.out else session.path / "report"
-    files = report.write(session, out)
-    print(f"report written to {out}/ ({len(files)} files)")
+    files = report.write(session, out, html=args.html)
+    if args.html:
+        print(f"report written to {files[0]} (one file, figures inside, nothing to fetch)")
+    else:
+        print(f"report written to {out}/ ({len(files)} files)")
     _figures_hint(files)
     return 0
 
@@ -377,12 +387,18 @@ def main(argv: list[str] | None = None) -> int:
         help="write a session's (or a sweep's) plots and summary.md",
         epilog=_examples(
             "dfid report campaign-session          # campaign-session/report/summary.md\n"
+            "dfid report campaign-session --html   # campaign-session/report/report.html\n"
             "dfid report study --out study-report  # a sweep's table and figures"
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     rpt.add_argument("session", help="a session folder, or a sweep's")
     rpt.add_argument("--out", help="folder (default: SESSION/report)")
+    rpt.add_argument(
+        "--html",
+        action="store_true",
+        help="one self-contained report.html (figures inline; opens offline, prints to PDF)",
+    )
     rpt.set_defaults(func=_report)
 
     exp = sub.add_parser(

@@ -89,8 +89,10 @@ def _nee_curve(session: Session) -> np.ndarray:
     return np.array([max(_float(v) for v in r["metrics"]["nee_db"]) for r in session.runs])
 
 
-def write(session: Session, out: str | Path) -> list[Path]:
-    """Write ``summary.md`` and (with matplotlib) the figures of ``session`` into ``out``.
+def write(session: Session, out: str | Path, *, html: bool = False) -> list[Path]:
+    """Write ``summary.md`` and (with matplotlib) the figures of ``session`` into ``out``;
+    with ``html``, ``report.html`` instead: the same report as one self-contained page
+    (:mod:`dfid.page`), its figures inline.
 
     Sections: how the campaign ended; the replication, NEE per run beside the sessions
     listed for comparison; the best run's metrics; the identification (the models' NEE on
@@ -102,18 +104,43 @@ def write(session: Session, out: str | Path) -> list[Path]:
     session : Session
     out : path
         Created if missing.
+    html : bool
 
     Returns
     -------
     list of Path
-        The files written, ``summary.md`` first.
+        The files written, ``summary.md`` (or ``report.html``) first.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    lines = _summary(session)
+    figures = _figures(session) if plot.available() else {}
+    if figures:
+        lines += ["## Figures", ""] + [f"![{name}]({name}.png)" for name in figures]
+    else:
+        lines += ["No figures: `pip install 'dfid[plot]'` and run `dfid report` again."]
+    if html:
+        from . import page
+
+        path = out / "report.html"
+        text = page.render(f"dfid session {session.path.name}", lines, figures)
+        atomic_write(path, text.encode())
+        return [path]
+    files = []
+    for name, fig in figures.items():
+        path = out / f"{name}.png"
+        atomic_write(path, functools.partial(fig.savefig, dpi=110, format="png"))
+        files.append(path)
+    summary = out / "summary.md"
+    atomic_write(summary, ("\n".join(lines) + "\n").encode())
+    return [summary, *files]
+
+
+def _summary(session: Session) -> list[str]:
+    """The report's text, in markdown, up to its figures."""
     m = session.manifest
     names, units = m["outputs"]["names"], m["outputs"]["units"]
     runs = session.runs
-    files: list[Path] = []
     lines = [
         f"# dfid session `{session.path.name}`",
         "",
@@ -193,14 +220,7 @@ def write(session: Session, out: str | Path) -> list[Path]:
             level = f"{r.get('level', 1.0):g} | " if ramped else ""
             lines.append(f"| {r['run']} | {ok} | {cut} | {level}{nee} | {pd} |")
         lines.append("")
-    if plot.available():
-        files += _figures(session, out)
-        lines += ["## Figures", ""] + [f"![{f.stem}]({f.name})" for f in files]
-    else:
-        lines += ["No figures: `pip install 'dfid[plot]'` and run `dfid report` again."]
-    summary = out / "summary.md"
-    atomic_write(summary, ("\n".join(lines) + "\n").encode())
-    return [summary, *files]
+    return lines
 
 
 def _replication(session: Session) -> list[str]:
@@ -299,7 +319,8 @@ def _excited_band(drive: np.ndarray, fs: float) -> tuple[float, float]:
     return float(max(f[live[0]], f[1])), float(f[live[-1]])
 
 
-def _figures(session: Session, out: Path) -> list[Path]:
+def _figures(session: Session) -> dict:
+    """The report's figures by name (matplotlib figures)."""
     m = session.manifest
     names, units = m["outputs"]["names"], m["outputs"]["units"]
     in_names, in_units = m["inputs"]["names"], m["inputs"]["units"]
@@ -387,9 +408,4 @@ def _figures(session: Session, out: Path) -> list[Path]:
                 unit=units[0],
                 title=f"Models driven by the target's exact drive ({names[0]})",
             )
-    files = []
-    for name, fig in figures.items():
-        path = out / f"{name}.png"
-        atomic_write(path, functools.partial(fig.savefig, dpi=110, format="png"))
-        files.append(path)
-    return files
+    return figures

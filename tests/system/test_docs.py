@@ -32,6 +32,7 @@ MODULES = [
         "limits",
         "metrics",
         "operator",
+        "page",
         "plants",
         "plot",
         "progress",
