@@ -37,7 +37,9 @@ def _demo(args: argparse.Namespace) -> int:
         progress=True if args.verbose else None,
         say=lambda text: _say(args, text),
     )
-    print(files[0].read_text().split("\n## ", 2)[1].split("\n", 1)[1].strip())
+    sections = files[0].read_text().split("\n## ")
+    shown = next((x for x in sections if x.startswith("Replication")), sections[1])
+    print(shown.split("\n", 1)[1].strip())  # the replication's table
     print(f"session in {args.out}/; report in {files[0].parent}/ ({len(files)} files)")
     _figures_hint(files)
     return 0

@@ -25,8 +25,8 @@ h3 { font-size: 1.05em; }
 code { font: .9em ui-monospace, SFMono-Regular, Menlo, monospace; background: #f3f4f6;
        padding: .1em .3em; border-radius: 3px; }
 table { border-collapse: collapse; margin: 1em 0; font-variant-numeric: tabular-nums; }
-th, td { border: 1px solid #d0d7de; padding: .25em .6em; text-align: right; }
-th:first-child, td:first-child { text-align: left; }
+th, td { border: 1px solid #d0d7de; padding: .25em .6em; text-align: left; }
+td.num { text-align: right; }
 thead th { background: #f6f8fa; }
 .wide { overflow-x: auto; }
 figure { margin: 1.5em 0; }
@@ -116,12 +116,19 @@ def _table(rows: list[str]) -> str:
     if body and set(body[0].replace("|", "").strip()) <= set("-: "):
         body = body[1:]  # the separator row
     th = "".join(f"<th>{_inline(c)}</th>" for c in head)
-    trs = "".join(
-        "<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in _cells(r)) + "</tr>" for r in body
-    )
+    trs = "".join("<tr>" + "".join(_cell(c) for c in _cells(r)) + "</tr>" for r in body)
     return (
         f'<div class="wide"><table><thead><tr>{th}</tr></thead><tbody>{trs}</tbody></table></div>'
     )
+
+
+_NUMBER = re.compile(r"^[+-]?(\d[\d,]*\.?\d*|\.\d+)([eE][+-]?\d+)?%?$")
+
+
+def _cell(text: str) -> str:
+    """A table cell; a number is aligned right, so that its digits line up."""
+    kind = ' class="num"' if _NUMBER.match(text) else ""
+    return f"<td{kind}>{_inline(text)}</td>"
 
 
 def _inline(text: str) -> str:

@@ -459,6 +459,126 @@ def channels(
     return fig
 
 
+def error_events(
+    fs: float,
+    error: np.ndarray,
+    *,
+    name: str = "y",
+    unit: str = "",
+    frame: float = 1.0,
+    events: int = 5,
+    title: str = "",
+):
+    """One channel's error against time, with its worst ``events`` frames marked (the
+    frames of ``frame`` s with the largest RMS error, each labelled by its RMS).
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    error : array_like, shape (samples,)
+    name, unit : str
+    frame : float
+        s.
+    events : int
+    title : str
+    """
+    e = np.asarray(error, float).ravel()
+    n = max(1, int(round(frame * fs)))
+    frames = e.size // n
+    fig, axes = _figure(size=(12.0, 3.6))
+    ax = axes[0, 0]
+    t = np.arange(e.size) / fs
+    ax.plot(t, e, color="tab:red", linewidth=0.6, label="error")
+    if frames:
+        rms = np.sqrt(np.mean(e[: frames * n].reshape(frames, n) ** 2, axis=1))
+        worst = np.zeros(frames, bool)
+        worst[np.argsort(rms)[::-1][:events]] = True
+        # Adjacent worst frames are one event, labelled once with its largest frame RMS.
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], worst.astype(int), [0]])))
+        for first, stop in zip(edges[0::2], edges[1::2], strict=True):
+            ax.axvspan(first * n / fs, stop * n / fs, color="tab:orange", alpha=0.25, lw=0)
+            ax.annotate(
+                f"RMS {rms[first:stop].max():.3g}",
+                (first * n / fs, 1.0),
+                xycoords=("data", "axes fraction"),
+                va="bottom",
+                fontsize=8,
+            )
+        ax.plot([], [], color="tab:orange", alpha=0.4, lw=6, label=f"worst {frame:g} s frames")
+    ax.set(xlabel="time (s)", ylabel=f"error {name}" + (f" ({unit})" if unit else ""))
+    ax.grid(True, alpha=0.3)
+    _legend(ax)
+    fig.suptitle(title)
+    return fig
+
+
+def drive_limits(
+    fs: float,
+    drive: np.ndarray,
+    limits,
+    *,
+    names: Sequence[str] | None = None,
+    units: Sequence[str] | None = None,
+    title: str = "",
+):
+    """Each input's drive against its stroke limits, with the samples at a limit or at the
+    rate limit marked (where a clip acts).
+
+    Parameters
+    ----------
+    fs : float
+        Hz.
+    drive : array_like, shape (samples, inputs)
+    limits : DriveLimits, optional
+        None: the drive alone.
+    names, units : sequence of str, optional
+    title : str
+    """
+    u = np.atleast_2d(np.asarray(drive, float).T).T
+    m = u.shape[1]
+    fig, grid = _figure(m, 1, size=(12.0, 2.2 * m + 0.8))
+    axes = grid[:, 0]
+    t = np.arange(u.shape[0]) / fs
+    units = list(units) if units is not None else [""] * m
+    for i, name in enumerate(_names(names, m, "u")):
+        ax = axes[i]
+        ax.plot(t, u[:, i], linewidth=0.7, label="drive")
+        if limits is not None:
+            lo, hi, rate = (
+                _channel(limits.min, i, m),
+                _channel(limits.max, i, m),
+                _channel(limits.max_rate, i, m),
+            )
+            for level in (lo, hi):
+                if level is not None and np.isfinite(level):
+                    ax.axhline(level, color="k", linestyle="--", linewidth=0.8)
+            span = max(float(np.ptp(u[:, i])), 1e-300)
+            at = np.zeros(u.shape[0], bool)
+            for level in (lo, hi):
+                if level is not None and np.isfinite(level):
+                    at |= np.abs(u[:, i] - level) <= 1e-9 * span
+            if rate is not None and np.isfinite(rate) and u.shape[0] > 1:
+                fast = np.abs(np.diff(u[:, i])) * fs >= rate * (1 - 1e-9)
+                at[1:] |= fast
+            if at.any():
+                ax.plot(t[at], u[at, i], ".", color="tab:red", markersize=4, label="at a limit")
+        ax.set_ylabel(name + (f" ({units[i]})" if units[i] else ""))
+        ax.grid(True, alpha=0.3)
+        _legend(ax)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(title)
+    return fig
+
+
+def _channel(value, i: int, channels: int) -> float | None:
+    """Channel ``i``'s value of a per-channel limit (a scalar, a sequence or None)."""
+    if value is None:
+        return None
+    v = np.broadcast_to(np.asarray(value, float), (channels,))
+    return float(v[i])
+
+
 def psd(
     fs: float,
     target: np.ndarray,

@@ -1,6 +1,8 @@
-"""A session's report: ``summary.md`` with the run and metric tables, and its figures
-(NEE per run, largest error, time histories, PSDs, the model, and its FRF against the H1
-estimate with coherence when the session kept its identification record)."""
+"""A session's report: ``summary.md`` with the campaign, the run and metric tables, and its
+figures (NEE per run, largest error, the worst output's error with its worst seconds marked,
+the drive against the limits, time histories, PSDs, the model, and its FRF against the H1
+estimate with coherence when the session kept its identification record); or all of it as
+one self-contained ``report.html`` (:mod:`dfid.page`)."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import numpy as np
 from . import plot
 from .config import IDENTIFY
 from .io import atomic_write
+from .limits import intersect
 from .schema import default
 from .session import Session
 
@@ -94,10 +97,10 @@ def write(session: Session, out: str | Path, *, html: bool = False) -> list[Path
     with ``html``, ``report.html`` instead: the same report as one self-contained page
     (:mod:`dfid.page`), its figures inline.
 
-    Sections: how the campaign ended; the replication, NEE per run beside the sessions
-    listed for comparison; the best run's metrics; the identification (the models' NEE on
-    the identification record and, where the target's exact drive is known, on the target,
-    the LMS passes, the H1 coherent band); every run.
+    Sections: how the campaign ended; the campaign as its file gave it; the replication,
+    NEE per run beside the sessions listed for comparison; the best run's metrics; the
+    identification (the models' NEE on the identification record and, where the target's
+    exact drive is known, on the target, the LMS passes, the H1 coherent band); every run.
 
     Parameters
     ----------
@@ -147,6 +150,7 @@ def _summary(session: Session) -> list[str]:
         f"Status: **{m['status']}**. {m['message']}",
         "",
     ]
+    lines += _campaign(m.get("config") or {})
     for a in m.get("amendments", []):
         tables = ", ".join(f"[{t}]" for t in a["after"])
         lines += [f"From run {a['at_run']} on ({a['time']}), a new configuration changed {tables}."]
@@ -350,6 +354,23 @@ def _figures(session: Session) -> dict:
                 title=f"Replication of the target's {names[worst]}: NEE per run and final errors",
             )
         figures["max_error"] = plot.max_error(peak, names=names, units=units)
+        worst = int(np.argmax(nee[best]))
+        figures["error_events"] = plot.error_events(
+            fs,
+            last["error"][:, worst],
+            name=names[worst],
+            unit=units[worst],
+            title=f"run {best}: the worst output's error, its worst seconds marked",
+        )
+        joined = intersect(*session.limits(), channels=len(in_names))
+        figures["drive_limits"] = plot.drive_limits(
+            fs,
+            last["drive"],
+            joined,
+            names=in_names,
+            units=in_units,
+            title=f"run {best}'s drive against the limits (dashed), the samples at one marked",
+        )
         figures["time_histories"] = plot.channels(
             fs, target, last["response"], names=names, units=units, title=f"run {best}"
         )
@@ -409,3 +430,28 @@ def _figures(session: Session) -> dict:
                 title=f"Models driven by the target's exact drive ({names[0]})",
             )
     return figures
+
+
+def _campaign(config: dict) -> list[str]:
+    """The campaign as its file gave it: a row per key of each table (none for a session
+    made from the API, which has no campaign file)."""
+    if not config:
+        return []
+    lines = ["## The campaign", "", "| table | key | value |", "|---|---|---|"]
+    for table, spec in config.items():
+        for key, value in _flat(spec):
+            lines.append(f"| [{table}] | {key} | `{_cell(value)}` |")
+    return [*lines, ""]
+
+
+def _flat(spec: dict, prefix: str = ""):
+    for key, value in spec.items():
+        if isinstance(value, dict):
+            yield from _flat(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
+def _cell(value: object) -> str:
+    text = str(value).replace("|", "/").replace("`", "'")
+    return text if len(text) <= 80 else text[:77] + "..."

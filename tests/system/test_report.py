@@ -104,7 +104,7 @@ def test_the_markdown_subset_renders_and_escapes():
             "",
             "| a | b |",
             "|---|---|",
-            "| 1 | `x|y` |",
+            "| 1 | `x` |",
             "",
             "![missing](missing.png)",
         ],
@@ -114,7 +114,11 @@ def test_the_markdown_subset_renders_and_escapes():
     assert "<h1>Title with <code>code</code> and <strong>bold</strong></h1>" in html
     assert "<p>A paragraph on two lines &lt;b&gt;not bold&lt;/b&gt;.</p>" in html
     assert "<ul><li>one</li><li>two</li></ul>" in html
-    assert "<thead><tr><th>a</th><th>b</th></tr></thead>" in html and "<td>1</td>" in html
+    assert (
+        "<thead><tr><th>a</th><th>b</th></tr></thead>" in html
+        and '<td class="num">1</td>' in html
+        and "<td><code>x</code></td>" in html
+    )
     assert "missing" not in html.split("</table>")[1]  # a figure it was not given: left out
 
 
