@@ -195,3 +195,29 @@ def test_comparison_gives_each_method_its_own_error_panel():
     assert newton.get_title(loc="right") == "Newton ILC, run 2: NEE -60.0 dB"
     assert np.allclose(pt.get_lines()[0].get_ydata(), 0.1 * d)
     assert newton.get_ylim() == pt.get_ylim()  # one scale: the smaller error looks smaller
+
+
+def test_error_events_marks_the_worst_seconds_as_one_event_where_they_touch():
+    e = 0.01 * RNG.standard_normal(10_000)  # 10 s at 1 kHz
+    e[2000:4000] *= 50  # seconds 2 and 3: one event
+    e[7000:8000] *= 20  # second 7
+    fig = plot.error_events(FS, e, name="x", unit="m", events=3)
+    ax = fig.axes[0]
+    spans = sorted(p.get_x() for p in ax.patches)
+    assert np.allclose(spans, [2.0, 7.0])  # seconds 2-3 merged, second 7 alone
+    texts = [t.get_text() for t in ax.texts]
+    assert len(texts) == 2 and all(t.startswith("RMS ") for t in texts)
+    assert labels(ax) == ("time (s)", "error x (m)")
+
+
+def test_drive_limits_draws_the_limits_and_marks_the_samples_at_one():
+    u = np.column_stack([np.linspace(-1, 1, 1000), np.zeros(1000)])
+    u[500:520, 0] = 0.5  # at the max of channel 0
+    limits = dfid.DriveLimits(min=[-2.0, -1.0], max=[0.5, 1.0])
+    fig = plot.drive_limits(FS, u, limits, names=["a", "b"], units=["N", "m"])
+    first, second = fig.axes
+    marked = [line for line in first.lines if line.get_label() == "at a limit"]
+    assert len(marked) == 1 and np.allclose(marked[0].get_ydata(), 0.5)
+    assert len(marked[0].get_xdata()) >= 20
+    assert not [line for line in second.lines if line.get_label() == "at a limit"]
+    assert first.get_ylabel() == "a (N)" and "at a limit" in legend_texts(first)
