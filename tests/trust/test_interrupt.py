@@ -115,23 +115,37 @@ def test_a_large_least_squares_fit_stops_at_once_and_leaves_no_thread():
 def test_a_large_realization_stops_at_once_and_leaves_nothing_computing(monkeypatch):
     """ERA's SVD is one compiled call that cannot poll; at this size (a 12 x 7 rig's default
     2,400 x 1,400 Hankel matrix) it runs in a child process, killed on Ctrl-C. It used to
-    run in a thread that went on for seconds."""
+    run in a thread that went on for seconds. Ctrl-C comes 0.5 s after the child starts,
+    while it computes (the SVD takes seconds), however loaded the machine."""
     from dfid import killable
 
-    children = []
+    children, sent = [], []
     popen = killable.subprocess.Popen
-    monkeypatch.setattr(
-        killable.subprocess,
-        "Popen",
-        lambda *a, **k: children.append(popen(*a, **k)) or children[-1],
-    )
+    main = threading.main_thread().ident
+
+    def fire() -> None:
+        sent.append(time.perf_counter())
+        signal.pthread_kill(main, signal.SIGINT)
+
+    def spawn(*args, **kwargs):
+        children.append(popen(*args, **kwargs))
+        threading.Timer(0.5, fire).start()
+        return children[-1]
+
+    monkeypatch.setattr(killable.subprocess, "Popen", spawn)
     rng = np.random.default_rng(3)
     markov = rng.standard_normal((12, 7, 1000)) * np.exp(-np.arange(1000) / 150)
-    realize = lambda: dfid.ident.era(markov, fs=1000.0, order=40)  # noqa: E731
-    whole = _timed(realize)
-    late = _stops_at_once(realize, whole)
-    print(f"era: {whole:.2f} s whole, stopped {late * 1e3:.0f} ms after Ctrl-C")
-    assert len(children) == 2 and all(c.returncode is not None for c in children)
-    assert children[-1].returncode < 0  # killed, not finished
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            dfid.ident.era(markov, fs=1000.0, order=40)
+        late = time.perf_counter() - sent[0]
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    print(f"era: stopped {late * 1e3:.0f} ms after Ctrl-C")
+    assert len(children) == 1 and children[0].returncode is not None
+    assert children[0].returncode < 0  # killed, not finished
+    assert _computing() == []
     assert late < 0.1
+    monkeypatch.setattr(killable.subprocess, "Popen", popen)
     assert dfid.ident.era(markov[:2, :2, :200], fs=1000.0, order=4).order == 4
