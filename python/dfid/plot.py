@@ -546,9 +546,8 @@ def drive_limits(
         ax.plot(t, u[:, i], linewidth=0.7, label="drive")
         if limits is not None:
             lo, hi, rate = (
-                _channel(limits.min, i, m),
-                _channel(limits.max, i, m),
-                _channel(limits.max_rate, i, m),
+                None if (v := limits._limit(key, m)) is None else float(v[i])
+                for key in ("min", "max", "max_rate")
             )
             for level in (lo, hi):
                 if level is not None and np.isfinite(level):
@@ -569,14 +568,6 @@ def drive_limits(
     axes[-1].set_xlabel("time (s)")
     fig.suptitle(title)
     return fig
-
-
-def _channel(value, i: int, channels: int) -> float | None:
-    """Channel ``i``'s value of a per-channel limit (a scalar, a sequence or None)."""
-    if value is None:
-        return None
-    v = np.broadcast_to(np.asarray(value, float), (channels,))
-    return float(v[i])
 
 
 def psd(
