@@ -20,12 +20,14 @@ from pathlib import Path
 
 import dfid
 import dfid.io
-from dfid import benches, ident, session
+from dfid import benches, ident
 from dfid import seven_post as car
+from dfid.campaign import Session
+from dfid.campaign import run as record_runs
 
 
 def campaign(name, rig, target, method, runs, folder):
-    s = session.Session.create(
+    s = Session.create(
         folder / name, rig=rig, target=dfid.io.TimeHistory(target, rig.fs), model=method.model
     )
     t0 = time.perf_counter()
@@ -41,7 +43,7 @@ def campaign(name, rig, target, method, runs, folder):
             played[0] += time.perf_counter() - t
             return y
 
-    r = session.run(s, Timed(), method, iterations=runs + 1)
+    r = record_runs(s, Timed(), method, iterations=runs + 1)
     computing = time.perf_counter() - t0 - played[0]
     rig_s = played[0]
     print(f"\n{name}: {r.runs - 1} updates, {computing:.1f} s computing, {rig_s:.1f} s on the rig")

@@ -1,10 +1,10 @@
-"""Write docs/config.md from dfid.schema (a test checks it is current)."""
+"""Write docs/config.md from dfid.campaign.spec (a test checks it is current)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from dfid.schema import markdown
+from dfid.campaign.spec import markdown
 
 if __name__ == "__main__":
     out = Path(__file__).resolve().parents[1] / "docs" / "config.md"

@@ -112,7 +112,9 @@ def _step(rig_name: str, k: int, step: str, cache: Path) -> dict:
 
     import dfid
     import dfid.io
-    from dfid import ident, metrics, session
+    from dfid import ident, metrics
+    from dfid.campaign import Session
+    from dfid.campaign import run as record_runs
     from dfid.rig import channels_of
 
     rig, model, drive, target, excite, ridge = make(rig_name, k, cache)
@@ -130,7 +132,7 @@ def _step(rig_name: str, k: int, step: str, cache: Path) -> dict:
         plays) and puts a later one in ``work["later"]`` (run 2's bookkeeping and an update
         that refits the model from runs 1 and 2)."""
         with tempfile.TemporaryDirectory() as tmp:
-            s = session.Session.create(
+            s = Session.create(
                 Path(tmp) / "s", rig=rig, target=dfid.io.TimeHistory(target, FS), model=model
             )
             runs: list[tuple[float, float]] = []
@@ -147,7 +149,7 @@ def _step(rig_name: str, k: int, step: str, cache: Path) -> dict:
                     return y
 
             t0 = time.perf_counter()
-            session.run(s, Timed(rig), method, iterations=3, clip=True)
+            record_runs(s, Timed(rig), method, iterations=3, clip=True)
             work["later"] = runs[2][0] - runs[1][1]
             return runs[1][0] - t0 - (runs[0][1] - runs[0][0])
 

@@ -3,8 +3,8 @@ sweep, and the overhead per point beyond the campaign itself, measured in one ru
 
 The points are the robustness study's kind (Newton ILC, least-squares model, a random lap
 target per seed on the mild cubic). The serial reference runs every point in this process
-with :func:`dfid.sweep.run_point`, one thread, as a worker does; a sweep's overhead per point
-is its wall time × workers / points minus that reference's mean (cluster start included,
+with :func:`dfid.campaign.sweep.run_point`, one thread, as a worker does; a sweep's overhead
+per point is its wall time × workers / points minus that reference's mean (cluster start included,
 and without it: the points' own wall times against the reference).
 
     python benches/python/sweep.py            # 20 points, 1 and 2 workers (about 4 min)
@@ -47,7 +47,7 @@ def main() -> None:
     if args.quick:
         args.points, args.iterations = 4, 3
 
-    from dfid import sweep as sweeps
+    from dfid.campaign import sweep as sweeps
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.toml"

@@ -24,6 +24,7 @@ from . import ident
 from ._arrays import as_signal, positive_float, positive_int
 from ._lazy import lazy
 from .alignment import align
+from .daq.room import CONFIGURATIONS
 from .exceptions import ParameterError
 from .gate import DEFAULT_GATE, MeasurementGate
 from .limits import DriveLimits
@@ -54,13 +55,6 @@ __all__ = [
 FS = 12_000.0
 SAMPLES = 100_000  # 8.33 s at 12 kHz (7.2.3)
 BAND = (60.0, 4000.0)  # the identified band, where spectral NEE is summed
-# Table 7.1: (speakers, microphones) of each configuration.
-CONFIGURATIONS = {
-    "SISO": ((0,), (0,)),
-    "SIMO": ((0,), (0, 1)),
-    "MISO": ((0, 1), (0,)),
-    "MIMO": ((0, 1), (0, 1)),
-}
 
 
 def speech() -> np.ndarray:

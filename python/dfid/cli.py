@@ -23,7 +23,7 @@ def _say(args: argparse.Namespace, text: str) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from . import demo
+    from .campaign import demo
 
     files = demo.run(
         args.bench,
@@ -55,7 +55,6 @@ def _figures_hint(files: list) -> None:
 def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
     """Run (or go on with) ``session`` as ``config`` describes; print how it ended."""
     from . import campaign
-    from . import session as sessions
 
     if session.runs:
         _say(args, f"resuming {session.path} after {len(session.runs)} recorded runs (replaying)")
@@ -63,7 +62,7 @@ def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
     def notice() -> None:
         print("\ndfid: stopping after this run; Ctrl-C again to stop now", file=sys.stderr)
 
-    with sessions.stop_on_interrupt(notice) as requested:
+    with campaign.stop_on_interrupt(notice) as requested:
         result = campaign.go(
             session,
             config,
@@ -95,10 +94,9 @@ def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
 
 def _replicate(args: argparse.Namespace) -> int:
     from . import campaign
-    from . import config as configs
 
     path = Path(args.config)
-    config = configs.load(path)
+    config = campaign.load(path)
     folder = (
         Path(args.session)
         if args.session
@@ -122,12 +120,11 @@ def _replicate(args: argparse.Namespace) -> int:
 
 def _resume(args: argparse.Namespace) -> int:
     from . import campaign
-    from . import config as configs
-    from .session import Session
+    from .campaign import Session
 
     session = Session.open(args.session)
     if args.config:
-        config = configs.load(args.config)
+        config = campaign.load(args.config)
         changed = campaign.amend(session, config, Path(args.config).read_text())
         what = ", ".join(f"[{t}]" for t in changed) if changed else "nothing"
         _say(args, f"{args.config} changes {what} from run {len(session.runs)} on")
@@ -147,7 +144,7 @@ def _resume(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from . import sweep as sweeps
+    from .campaign import sweep as sweeps
 
     path = Path(args.sweep)
     if args.scheduler and args.workers is not None:
@@ -179,11 +176,10 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from . import report
-    from .session import Session
+    from .campaign import Session, report
 
     if (Path(args.session) / "sweep.json").exists():
-        from . import study
+        from .campaign import study
 
         if args.html:
             from .exceptions import ParameterError
@@ -215,8 +211,8 @@ EXPORT_NEE_DB = -10.0
 
 def _export(args: argparse.Namespace) -> int:
     from . import io
+    from .campaign import Session
     from .exceptions import DriveLimitError
-    from .session import Session
 
     session = Session.open(args.session)
     run = session.exportable_run() if args.run is None else args.run
@@ -329,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    rep.add_argument("config", help="the campaign's TOML file (see dfid.config)")
+    rep.add_argument("config", help="the campaign's TOML file (see docs/config.md)")
     rep.add_argument("--session", help="session folder (default: CONFIG-session beside it)")
     rep.add_argument("--iterations", type=int, help="override [run] iterations")
     rep.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")
@@ -374,7 +370,7 @@ def main(argv: list[str] | None = None) -> int:
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    swp.add_argument("sweep", help="the sweep's TOML file (see dfid.sweep)")
+    swp.add_argument("sweep", help="the sweep's TOML file (see docs/study.md)")
     swp.add_argument("--out", help="the sweep's folder (default: SWEEP-sweep beside it)")
     swp.add_argument(
         "--scheduler", help="a dask scheduler's address, tcp://HOST:PORT (default: a local cluster)"

@@ -1,4 +1,4 @@
-"""A report as one self-contained HTML page: the markdown that :mod:`dfid.report` writes
+"""A report as one self-contained HTML page: the markdown that :mod:`dfid.campaign.report` writes
 (headings, paragraphs, lists, tables, ``**bold**`` and ``code``) with its figures inline, as
 SVG, or as a PNG data URI where the SVG would be large (a long time history). It loads
 nothing from anywhere and runs no script; it prints to a sensible PDF."""

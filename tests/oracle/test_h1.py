@@ -144,7 +144,7 @@ def test_the_noise_floor_and_a_weak_identification_drive():
 def test_uncovered_finds_target_energy_the_drive_never_excited():
     import warnings
 
-    from dfid import campaign
+    from dfid.campaign import lifecycle
     from dfid.io import TimeHistory
 
     fs = 1000.0
@@ -160,7 +160,7 @@ def test_uncovered_finds_target_energy_the_drive_never_excited():
     assert band[0] <= 5.0 <= band[1] and band[1] - band[0] < 2.0
     assert ident.uncovered(drive, target[:, 1:], fs)[0] < 1e-4
     with pytest.warns(ident.UncoveredTargetWarning, match=r"\d+\.\d % of the target's energy"):
-        campaign._check_coverage(drive, TimeHistory(target, fs), fs)
+        lifecycle._check_coverage(drive, TimeHistory(target, fs), fs)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        campaign._check_coverage(drive, TimeHistory(target[:, 1:], fs), fs)
+        lifecycle._check_coverage(drive, TimeHistory(target[:, 1:], fs), fs)

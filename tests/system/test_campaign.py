@@ -11,10 +11,7 @@ import stat
 import pytest
 
 from dfid import DriveLimits, cli
-from dfid.campaign import start
-from dfid.config import load
-from dfid.schema import ConfigError
-from dfid.session import Session
+from dfid.campaign import ConfigError, Session, load, start
 
 BASE = """
 [rig]

@@ -12,7 +12,7 @@ from conftest import popen_with_ctrl_c
 
 @pytest.mark.slow
 def test_demo_leaves_a_session_that_report_export_and_resume_accept(tmp_path, capsys):
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     out = tmp_path / "demo"
     args = ["demo", "--bench", "linear", "--out", str(out), "--passes", "5"]
@@ -96,7 +96,7 @@ def test_replicate_report_export_resume(tmp_path, capsys):
     import numpy as np
 
     from dfid import io
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     cfg = tmp_path / "camp.toml"
     cfg.write_text(CAMPAIGN)
@@ -153,7 +153,7 @@ def test_ctrl_c_stops_after_the_current_run_and_resume_finishes(tmp_path):
     import signal
     import time
 
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     cfg = tmp_path / "long.toml"
     cfg.write_text(
@@ -220,7 +220,7 @@ def test_a_users_rig_factory_with_file_target_and_identification_drive(tmp_path)
     import numpy as np
 
     from dfid import benches, io
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     (tmp_path / "myrigs.py").write_text(
         "from dfid import benches\n"
@@ -265,7 +265,7 @@ def test_demo_picks_the_method(tmp_path):
 
 @pytest.mark.slow
 def test_an_acoustic_campaign(tmp_path):
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     (tmp_path / "room.toml").write_text(
         '[rig]\nacoustic = "SISO"\nlayout = "unshifted"\nseed = 0\n'
@@ -283,7 +283,7 @@ def test_an_acoustic_campaign(tmp_path):
 
 def test_a_seven_post_campaign_from_a_file(tmp_path):
     from dfid import seven_post
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     cfg = tmp_path / "car.toml"
     cfg.write_text(

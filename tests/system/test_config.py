@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dfid import benches, cli, config, ident, methods, schema
+from dfid import benches, cli, ident, methods
+from dfid.campaign import build as config
+from dfid.campaign import spec as schema
 
 GOOD = """
 [rig]
@@ -111,7 +113,7 @@ def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
     import re
     import tomllib
 
-    from dfid import sweep
+    from dfid.campaign import sweep
 
     root = Path(__file__).resolve().parents[2]
     blocks = [
@@ -165,7 +167,7 @@ def test_a_random_mimo_bench_with_a_target_file_runs_from_the_cli(tmp_path):
     import numpy as np
 
     from dfid import benches, io
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     rig = benches.random_mimo(3, 2, 6, seed=4)
     drive = np.random.default_rng(1).standard_normal((3000, 2)) * 0.5
@@ -202,7 +204,7 @@ def test_a_target_file_is_prepared_before_the_campaign(tmp_path, capsys):
     import numpy as np
 
     from dfid import benches, io
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     rig = benches.linear()
     truth = benches.service_target(rig)[:8000]
@@ -396,29 +398,45 @@ def _keys_with_a_default() -> set[str]:
     return keys
 
 
-@pytest.mark.parametrize("module", ["config", "campaign", "report", "sweep"])
+def _wing_modules() -> list[str]:
+    import pkgutil
+
+    import dfid.campaign
+
+    found = pkgutil.walk_packages(dfid.campaign.__path__, "dfid.campaign.")
+    return sorted(name for _, name, _ in found)
+
+
+def test_every_module_of_the_wing_is_searched_for_defaults():
+    assert {"dfid.campaign.build", "dfid.campaign.sweep.grid", "dfid.campaign.report"} <= set(
+        _wing_modules()
+    )
+
+
+@pytest.mark.parametrize("module", _wing_modules())
 def test_the_campaign_wing_writes_no_default_of_its_own(module):
     """Each default is written once, in the schema: a builder that reads ``[table] key``
-    with a literal fallback (``spec.get("seed", 0)``) has written it twice, and the two
+    with a literal fallback (``spec.get("seed", 0)``, ``spec.pop("clip", "updates")``) has
+    written it twice, and the two
     drift apart (``[rig] seed`` was documented as 0 and built as None)."""
     import ast
     import inspect
 
-    tree = ast.parse(inspect.getsource(importlib.import_module(f"dfid.{module}")))
+    tree = ast.parse(inspect.getsource(importlib.import_module(module)))
     keys = _keys_with_a_default()
     twice = [
         f"line {node.lineno}: {ast.unparse(node)}"
         for node in ast.walk(tree)
         if isinstance(node, ast.Call)
         and isinstance(node.func, ast.Attribute)
-        and node.func.attr == "get"
+        and node.func.attr in ("get", "pop", "setdefault")
         and len(node.args) == 2
         and isinstance(node.args[0], ast.Constant)
         and node.args[0].value in keys
         and isinstance(node.args[1], ast.Constant)
         and node.args[1].value is not None
     ]
-    assert not twice, f"dfid.{module} writes a schema default again: {twice}"
+    assert not twice, f"{module} writes a schema default again: {twice}"
 
 
 def test_a_default_is_the_schemas_value_and_a_description_is_no_value():

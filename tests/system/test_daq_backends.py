@@ -352,15 +352,14 @@ def test_an_overflowed_acquisition_is_retried_then_refused():
 
 
 def test_a_sessions_run_records_the_acquisitions_it_retried(tmp_path):
-    from dfid import io
-    from dfid import session as sessions
+    from dfid import campaign, io
 
     sd = FakeSoundDevice(overflow=1)  # the first acquisition overflows once
     rig = SoundDeviceRig(1000, speakers=[1], mics=[1], backend=sd)
     model = dfid.FirModel(np.full((1, 1, 1), 0.5), 1000.0)
     target = 0.2 * np.sin(np.linspace(0, 20, 2000))[:, None]
-    s = sessions.Session.create(
+    s = campaign.Session.create(
         tmp_path / "s", rig=rig, target=io.TimeHistory(target, 1000.0), model=model
     )
-    sessions.run(s, rig, dfid.NewtonILC(model), iterations=3)
-    assert [r["retries"] for r in sessions.Session.open(tmp_path / "s").runs] == [1, 0, 0]
+    campaign.run(s, rig, dfid.NewtonILC(model), iterations=3)
+    assert [r["retries"] for r in campaign.Session.open(tmp_path / "s").runs] == [1, 0, 0]

@@ -16,10 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dfid import sweep as sweeps
+from dfid.campaign import ConfigError, dumps
+from dfid.campaign import sweep as sweeps
 from dfid.cli import main
-from dfid.config import dumps
-from dfid.schema import ConfigError
 
 from conftest import popen_with_ctrl_c
 
@@ -209,7 +208,7 @@ def test_a_point_is_the_campaign_dfid_replicate_runs(tmp_path):
     with sweeps.point._one_thread():  # as a worker runs it: one thread (Newton's CG stops on a
         # tolerance, so another thread count's rounding can end it an iteration apart)
         assert main(["replicate", str(toml), "--session", str(tmp_path / "one"), "-q"]) == 0
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     one = Session.open(tmp_path / "one")
     mine = Session.open(tmp_path / "sweep" / point.id)
@@ -480,7 +479,7 @@ def test_a_worker_killed_mid_sweep_loses_and_doubles_nothing(tmp_path):
     serial = _serial(s, tmp_path / "serial")
     for pid_, row in rows.items():
         _same(row, serial[pid_])
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     resumed = Session.open(out / killed[0])
     assert [r["run"] for r in resumed.runs] == list(range(rows[killed[0]]["runs"]))
@@ -494,7 +493,8 @@ def test_a_worker_that_dies_while_it_is_checked_leaves_the_others_to_sweep(tmp_p
     path = _slow_sweep(tmp_path, points=2)
     die = tmp_path / "die_when_checked.py"
     die.write_text(
-        "import os\nimport dfid.sweep.cluster\ndfid.sweep.cluster._version = lambda: os._exit(1)\n"
+        "import os\nimport dfid.campaign.sweep.cluster as cluster\n"
+        "cluster._version = lambda: os._exit(1)\n"
     )
     scheduler, workers, address = _start_cluster(tmp_path, 2, preload=die)
     try:

@@ -261,7 +261,7 @@ def make():
 
 def test_a_campaign_records_and_reports_what_the_gate_measured_again(tmp_path):
     from dfid import io
-    from dfid.session import Session
+    from dfid.campaign import Session
 
     (tmp_path / "faultyrig.py").write_text(FAULTY_RIG)
     rig = benches.linear()

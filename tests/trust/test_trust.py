@@ -15,11 +15,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dfid import campaign as wing
 from dfid import cli
-from dfid import config as configs
-from dfid import session as sessions
+from dfid.campaign import Session
+from dfid.campaign.session import store
 from dfid.exceptions import SessionError
-from dfid.session import Session, store
 
 BASE = """
 [rig]
@@ -65,10 +65,10 @@ def test_a_stale_session_object_keeps_what_another_resume_recorded(tmp_path):
     folder = campaign(tmp_path, 3)
     stale = Session.open(folder)  # read before the other process goes on
     assert cli.main(["resume", str(folder), "-q", "--iterations", "6"]) == 0
-    config = configs.load(tmp_path / "camp.toml")
+    config = wing.load(tmp_path / "camp.toml")
     rig = config.rig()
     method = config.method(stale.model())
-    sessions.run(stale, rig, method, iterations=7)
+    wing.run(stale, rig, method, iterations=7)
     done = Session.open(folder)
     assert len(done.runs) == 7  # runs 3-5 replayed, not deleted and redone
     assert all((folder / r["file"]).is_file() for r in done.runs)
@@ -190,7 +190,7 @@ def test_a_full_disk_stops_the_campaign_resumably(tmp_path, capsys, monkeypatch)
 
 def test_an_unexpected_failure_is_one_line(tmp_path, capsys, monkeypatch):
     folder = campaign(tmp_path, 2)
-    from dfid import report
+    from dfid.campaign import report
 
     def broken(*args, **kwargs):
         raise RuntimeError("something no one expected")
@@ -279,21 +279,21 @@ def test_a_resume_that_waited_for_the_lock_plays_within_the_limits_set_meanwhile
     play drives within the limits it read before the lock (it played 9.05 over 8.55)."""
     folder = campaign(tmp_path, 3)
     waiting = Session.open(folder)  # read before the other process amends
-    config = configs.load(tmp_path / "camp.toml")
+    config = wing.load(tmp_path / "camp.toml")
     # Runs 0-2 peak at 2.15 upwards; left alone, runs 3-7 reach 19 to 1312.
     peak = 3 * max(float(waiting.load_run(r)["drive"].max()) for r in range(3))
     tight = tmp_path / "tight.toml"
     tight.write_text(BASE.format(iterations=4) + f"[limits]\nmax = {peak}\n")
     assert cli.main(["resume", str(folder), "-q", "--config", str(tight)]) == 0
     with pytest.raises(SessionError, match="amended by another process"):
-        sessions.run(waiting, config.rig(), config.method(waiting.model()), iterations=8)
+        wing.run(waiting, config.rig(), config.method(waiting.model()), iterations=8)
     # Whatever limits a caller passes, the session's own hold.
     fresh = Session.open(folder)
     rig = config.rig()
     played: list[float] = []
     real = rig.run
     rig.run = lambda u: played.append(float(u.max())) or real(u)
-    result = sessions.run(fresh, rig, config.method(fresh.model()), iterations=8, limits=None)
+    result = wing.run(fresh, rig, config.method(fresh.model()), iterations=8, limits=None)
     assert result.clipped and len(played) == 4 and max(played) <= peak
 
 

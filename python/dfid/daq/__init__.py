@@ -6,10 +6,11 @@ from __future__ import annotations
 
 from . import analog_discovery, sound_device
 from .analog_discovery import AnalogDiscoveryRig
-from .room import LAYOUTS, AcousticRoom, Layout
+from .room import CONFIGURATIONS, LAYOUTS, AcousticRoom, Layout
 from .sound_device import SoundDeviceRig
 
 __all__ = [
+    "CONFIGURATIONS",
     "LAYOUTS",
     "AcousticRoom",
     "AnalogDiscoveryRig",

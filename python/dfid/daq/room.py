@@ -40,7 +40,15 @@ if TYPE_CHECKING:
 else:
     sps = lazy("scipy.signal")
 
-__all__ = ["LAYOUTS", "AcousticRoom", "Layout"]
+__all__ = ["CONFIGURATIONS", "LAYOUTS", "AcousticRoom", "Layout"]
+
+#: Table 7.1: (speakers, microphones) of each configuration of the room.
+CONFIGURATIONS = {
+    "SISO": ((0,), (0,)),
+    "SIMO": ((0,), (0, 1)),
+    "MISO": ((0, 1), (0,)),
+    "MIMO": ((0, 1), (0, 1)),
+}
 
 SPEED_OF_SOUND = 343.0  # m/s at 20 °C
 P_REF = 20e-6  # Pa, 0 dB SPL

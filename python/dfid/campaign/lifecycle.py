@@ -3,7 +3,7 @@
 and prints.
 
 A campaign never leaves a folder stuck: everything that can be checked is checked before the
-session exists (:mod:`dfid.schema`, then the method against the identified model); a session
+session exists (:mod:`dfid.campaign.spec`, then the method against the identified model); a session
 with no recorded run is replaced by the next :func:`start` in its folder; a campaign that
 fails is marked *failed* with its reason, and :func:`resume` goes on from its last run.
 """
@@ -17,13 +17,13 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-from . import session as sessions
-from .config import Config
-from .progress import ProgressBar
-from .replicate import ConvergenceWarning, ReplicationResult
-from .rig import Rig
-from .schema import ConfigError
+from ..progress import ProgressBar
+from ..replicate import ConvergenceWarning, ReplicationResult
+from ..rig import Rig
+from . import replay
+from .build import Config
 from .session import Session
+from .spec import ConfigError
 
 __all__ = ["AMENDABLE", "amend", "go", "resume_config", "start"]
 
@@ -100,7 +100,7 @@ def start(
 
 def _check_coverage(drive, target, fs: float) -> None:
     """Warn when the target asks for frequencies the identification never excited."""
-    from .ident import UncoveredTargetWarning, uncovered
+    from ..ident import UncoveredTargetWarning, uncovered
 
     fraction, band = uncovered(drive, target.data, fs)
     if fraction > 0.01:
@@ -139,7 +139,7 @@ def go(
     verbose : bool
         Without a bar, a line per run on stderr.
     stop_requested : list, optional
-        Stop after the current run once non-empty (:func:`dfid.session.stop_on_interrupt`).
+        Stop after the current run once non-empty (:func:`dfid.campaign.stop_on_interrupt`).
 
     Returns
     -------
@@ -149,12 +149,12 @@ def go(
     ------
     Exception
         Whatever stopped the campaign; a failure during the runs marks the session
-        *failed* with the reason (:func:`dfid.session.run`).
+        *failed* with the reason (:func:`dfid.campaign.run`).
     """
     rig = config.rig() if rig is None else rig
     method = config.method(session.model())
     if config.align:
-        from .acoustic import AlignedRig
+        from ..acoustic import AlignedRig
 
         rig = AlignedRig(rig, session.model())
     limits, clip = config.limits()
@@ -178,7 +178,7 @@ def go(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)  # the result's message says it
         try:
-            return sessions.run(
+            return replay.run(
                 session,
                 rig,
                 method,
@@ -208,7 +208,7 @@ def resume_config(session: Session) -> Config:
     SessionError
         The session was not started from a configuration.
     """
-    from .exceptions import SessionError
+    from ..exceptions import SessionError
 
     raw = session.manifest["config"]
     if not raw:

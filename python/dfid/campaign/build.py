@@ -41,7 +41,7 @@ which limits, how many runs. ``dfid replicate CONFIG.toml`` reads one.
     pseudo_damage = 0.1
 
 Paths are relative to the configuration file. Every table and key, with its type, range and
-default, is in ``docs/config.md`` (generated from :mod:`dfid.schema`, which checks a file
+default, is in ``docs/config.md`` (generated from :mod:`dfid.campaign.spec`, which checks a file
 before anything is built).
 """
 
@@ -58,18 +58,18 @@ from pathlib import Path
 
 import numpy as np
 
-from . import acoustic, methods
-from .benches import BENCHES, lap_target, service_target
-from .exceptions import DriveLimitError, FileFormatError, ParameterError, ShapeError
-from .gate import MeasurementGate
-from .io import TimeHistory
-from .io import read as read_history
-from .limits import DriveLimits, ResponseLimits
-from .metrics import Criterion
-from .models import FirModel
-from .prepare import prepare
-from .rig import Rig
-from .schema import DEFAULT_TAPS, ConfigError, default, validate
+from .. import acoustic, methods
+from ..benches import BENCHES, lap_target, service_target
+from ..exceptions import DriveLimitError, FileFormatError, ParameterError, ShapeError
+from ..gate import MeasurementGate
+from ..io import TimeHistory
+from ..io import read as read_history
+from ..limits import DriveLimits, ResponseLimits
+from ..metrics import Criterion
+from ..models import FirModel
+from ..prepare import prepare
+from ..rig import Rig
+from .spec import DEFAULT_TAPS, ConfigError, default, validate
 
 __all__ = ["IDENTIFY", "Config", "dumps", "load"]
 
@@ -99,7 +99,7 @@ class Identified:
 
 @dataclass
 class Config:
-    """A parsed campaign configuration, checked against :mod:`dfid.schema` when made.
+    """A parsed campaign configuration, checked against :mod:`dfid.campaign.spec` when made.
 
     Parameters
     ----------
@@ -144,7 +144,7 @@ class Config:
         """``iterations`` (default 20) and the ``[run]`` keys given, for :func:`dfid.replicate`."""
         run = dict(self._table("run"))
         run.pop("align", None)
-        out = {"iterations": run.pop("iterations", 20), **run}
+        out = {"iterations": run.pop("iterations", default("run", "iterations")), **run}
         if "slices" in out:
             out["slices"] = [tuple(float(t) for t in s) for s in out["slices"]]
         return out
@@ -170,7 +170,7 @@ class Config:
                 )
             return rig
         if "acoustic" in spec:
-            from .daq import AcousticRoom
+            from ..daq import AcousticRoom
 
             speakers, mics = acoustic.CONFIGURATIONS[spec["acoustic"]]
             return AcousticRoom(
@@ -214,7 +214,7 @@ class Config:
                 data, drive = lap_target(clean, seed, return_drive=True)
             return Target(TimeHistory(data, rig.fs, rig.output_names, rig.output_units), drive)
         if "acoustic" in spec:
-            from .daq import AcousticRoom
+            from ..daq import AcousticRoom
 
             speakers, mics = acoustic.CONFIGURATIONS[kind["acoustic"]]
             # Recorded, as in the thesis, in the unshifted layout from known speaker inputs.
@@ -315,7 +315,7 @@ class Config:
         progress : bool
             A progress bar over the LMS passes (on a terminal).
         """
-        from . import ident
+        from .. import ident
 
         spec, kind = self._table("model"), self._table("rig")
         if "file" in spec:
@@ -392,7 +392,7 @@ class Config:
         model : FirModel
         """
         spec = dict(self._table("method"))
-        name = spec.pop("name", "newton")
+        name = spec.pop("name", default("method", "name"))
         if name == "eb":
             spec.setdefault("progress", True)  # drawn on a terminal only
         try:
@@ -430,7 +430,7 @@ class Config:
     def limits(self) -> tuple[DriveLimits | None, bool]:
         """``[limits]`` as DriveLimits (None if absent) and whether to clip."""
         spec = dict(self._table("limits"))
-        clip = spec.pop("clip", "updates")
+        clip = spec.pop("clip", default("limits", "clip"))
         try:
             return (DriveLimits(**spec) if spec else None), clip
         except ParameterError as exc:
@@ -440,7 +440,7 @@ class Config:
         """``[gate]`` as the MeasurementGate every measurement passes, or None (``check =
         false``)."""
         spec = dict(self._table("gate"))
-        if not spec.pop("check", True):
+        if not spec.pop("check", default("gate", "check")):
             return None
         try:
             return MeasurementGate(**spec)
@@ -499,7 +499,7 @@ def load(path: str | Path) -> Config:
     Raises
     ------
     ConfigError
-        Not a readable TOML file, or it breaks the schema (:mod:`dfid.schema`).
+        Not a readable TOML file, or it breaks the schema (:mod:`dfid.campaign.spec`).
     """
     path = Path(path)
     try:

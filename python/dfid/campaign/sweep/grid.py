@@ -11,8 +11,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..exceptions import DfidError
-from ..schema import SCHEMA, ConfigError, default
+from ...exceptions import DfidError
+from ..spec import SCHEMA, ConfigError, default
 
 _SWEEP_KEYS = {"name", "tol_db", "combine"}
 
@@ -156,7 +156,7 @@ def load(path: str | os.PathLike) -> Sweep:
     ConfigError
         The file is not valid TOML, a table or key is unknown, a grid value is not a
         non-empty list, two points are the same campaign, or a point's campaign breaks
-        :mod:`dfid.schema` (the message names the point).
+        :mod:`dfid.campaign.spec` (the message names the point).
     """
     path = Path(path)
     source = str(path)
@@ -258,7 +258,7 @@ def _combinations(source: str, raw: dict, combine: str) -> list[dict]:
 
 def _points(path: Path, campaign: dict, combos: list[dict]) -> list[Point]:
     """A point per combination, each campaign checked and named by its hash; no two alike."""
-    from ..config import Config
+    from ..build import Config
 
     source = str(path)
     points: list[Point] = []

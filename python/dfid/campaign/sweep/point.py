@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import dumps
-from ..exceptions import DfidError, SessionError
-from ..io import atomic_write
+from ...exceptions import DfidError, SessionError
+from ...io import atomic_write
+from ..build import dumps
 from ..session import Session
 from .results import COLUMNS
 
@@ -96,7 +96,7 @@ def summarize(session, config, tol_db: float | None = None) -> dict:
         :data:`COLUMNS` (without ``point``, ``wall_s``, ``attempts`` and ``worker``) plus
         ``nee_db`` (runs × channels) and ``accepted``.
     """
-    from ..metrics import nee_db as nee_of
+    from ...metrics import nee_db as nee_of
 
     runs = session.runs
     manifest = session.manifest
@@ -127,7 +127,7 @@ def summarize(session, config, tol_db: float | None = None) -> dict:
         out[key] = float(acceptance[key]) if key in acceptance else None
     rig = config.raw["rig"]
     if "bench" in rig and math.isfinite(rig.get("snr_db", math.inf)):
-        from ..benches import BENCHES
+        from ...benches import BENCHES
 
         clean = BENCHES[rig["bench"]].make(**rig.get("options", {}))
         target = session.target().data
@@ -153,8 +153,8 @@ def run_point(task: dict) -> dict:
         got to write it), ``attempts`` and ``worker``; ``status`` is ``"not started"`` for a
         point the sweep was stopped before.
     """
-    from .. import campaign as campaigns
-    from ..config import Config
+    from .. import lifecycle as campaigns
+    from ..build import Config
 
     started = time.perf_counter()
     folder, summary_path = Path(task["folder"]), Path(task["summary"])

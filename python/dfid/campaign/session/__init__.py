@@ -25,7 +25,6 @@ run that was cut off is redone.
 
 from __future__ import annotations
 
-from .run import ReplayRig, run, stop_on_interrupt
 from .store import Session
 
-__all__ = ["ReplayRig", "Session", "run", "stop_on_interrupt"]
+__all__ = ["Session"]

@@ -13,9 +13,9 @@ from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
 
-from . import campaign, report
-from .config import Config, dumps
-from .exceptions import ParameterError
+from ..exceptions import ParameterError
+from . import lifecycle, report
+from .build import Config, dumps
 from .session import Session
 
 __all__ = ["COMPARISON", "DEMO_MARK", "config_text", "run"]
@@ -97,9 +97,9 @@ def run(
     text = f"{DEMO_MARK}: dfid/data/demo.toml with the demo's flags\n\n{dumps(raw)}"
     _replace_previous_demo(out)
     say(f"identifying the {bench} bench and recording its service target")
-    session, rig = campaign.start(config, out, text, progress=progress)
+    session, rig = lifecycle.start(config, out, text, progress=progress)
     say(f"replicating with {_LABELS[methods[0]]}")
-    result = campaign.go(session, config, rig=rig, progress=progress)
+    result = lifecycle.go(session, config, rig=rig, progress=progress)
     say(result.message)
     for other in methods[1:]:
         say(f"replicating with {_LABELS[other]}, for comparison, on the same model")
@@ -109,8 +109,8 @@ def run(
         raw2["run"] = {"iterations": runs[other] + 1}
         compare = Config(raw2, out.resolve(), "demo.toml")
         folder = out / f"compare-{other}"
-        sub, sub_rig = campaign.start(compare, folder, None)
-        campaign.go(sub, compare, rig=sub_rig, progress=progress)
+        sub, sub_rig = lifecycle.start(compare, folder, None)
+        lifecycle.go(sub, compare, rig=sub_rig, progress=progress)
         session.add_comparison(_LABELS[other], folder.name)
     say("writing the report")
     return report.write(Session.open(out), out / "report")

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plot
-from .config import IDENTIFY
-from .io import atomic_write
-from .limits import intersect
-from .schema import default
+from .. import plot
+from ..io import atomic_write
+from ..limits import intersect
+from .build import IDENTIFY
 from .session import Session
+from .spec import default
 
 __all__ = ["write"]
 
@@ -73,7 +73,7 @@ def _float(v) -> float:
 
 
 def _method_label(session: Session) -> str:
-    from .methods import METHODS
+    from ..methods import METHODS
 
     name = session.manifest["config"].get("method", {}).get("name")
     return getattr(METHODS.get(name), "name", name or "this session")
@@ -123,7 +123,7 @@ def write(session: Session, out: str | Path, *, html: bool = False) -> list[Path
     else:
         lines += ["No figures: `pip install 'dfid[plot]'` and run `dfid report` again."]
     if html:
-        from . import page
+        from .. import page
 
         path = out / "report.html"
         text = page.render(f"dfid session {session.path.name}", lines, figures)
@@ -249,9 +249,9 @@ def _identification(session: Session) -> list[str]:
     recorded = session.identification()
     if recorded is None:
         return []
-    from .benches import BENCHES
-    from .ident import h1
-    from .metrics import nee_db
+    from ..benches import BENCHES
+    from ..ident import h1
+    from ..metrics import nee_db
 
     drive, response = recorded
     fs = session.fs
@@ -315,7 +315,7 @@ def _nperseg(drive: np.ndarray) -> int:
 def _excited_band(drive: np.ndarray, fs: float) -> tuple[float, float]:
     """Where the identification drive's PSD (the largest input's) is within 40 dB of its
     peak, in Hz."""
-    from .metrics import welch
+    from ..metrics import welch
 
     f, p = welch(drive, fs, _nperseg(drive))
     level = p.max(axis=1)
@@ -394,7 +394,7 @@ def _figures(session: Session) -> dict:
     )
     recorded = session.identification()
     if recorded is not None:
-        from .ident import h1
+        from ..ident import h1
 
         drive, response = recorded
         frf = h1(drive, response, fs, nperseg=_nperseg(drive))

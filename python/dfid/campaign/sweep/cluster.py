@@ -12,9 +12,10 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..exceptions import MissingDependencyError, SessionError
-from ..io import atomic_write
-from ..session import Session, stop_on_interrupt
+from ...exceptions import MissingDependencyError, SessionError
+from ...io import atomic_write
+from ..replay import stop_on_interrupt
+from ..session import Session
 from .grid import Point, Sweep, SweepError, _describe, load
 from .point import ENDED, run_point
 from .results import results, write_results
@@ -45,7 +46,7 @@ def _dask():
 
 
 def _version() -> str:
-    from .. import __version__
+    from ... import __version__
 
     return __version__
 
@@ -73,7 +74,7 @@ def _ask(client, fn, *args) -> tuple[dict, list[str]]:
 def _check_workers(client, out: Path) -> int:
     """The cluster's workers run this dfid and see the sweep's folder; how many there are.
     A worker that leaves while it is checked (dies at start-up) is left out, with a word."""
-    from .. import __version__
+    from ... import __version__
 
     try:
         versions, gone = _ask(client, _version)
@@ -150,7 +151,7 @@ def _client(scheduler: str | None, workers: int | None, say: Callable[[str], Non
     distributed = _dask()
     import logging
 
-    from .. import threads
+    from ... import threads
 
     if scheduler is None:
         n = threads.cores() if workers is None else int(workers)
@@ -274,7 +275,7 @@ def _holding(out: Path) -> Iterator[None]:
 
 
 def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) -> list[dict]:
-    from ..progress import ProgressBar
+    from ...progress import ProgressBar
 
     todo = [p for p in sweep.points if not _done(out, p)]
     if todo:

@@ -29,7 +29,7 @@ sweep, and optionally ``[[cases]]``, a list of overrides that extend the product
     "method.name" = "pt"        # kind) starts that table afresh
     "run.iterations" = 30
 
-Every point is checked against :mod:`dfid.schema` before anything runs. A point is named by
+Every point is checked against :mod:`dfid.campaign.spec` before anything runs. A point is named by
 a hash of its whole campaign (``DIR/<id>/`` is its session), so running the same sweep again
 finds its points: finished ones are taken as they are, unfinished ones resume from their
 sessions. What a point produced is also kept as ``DIR/points/<id>.json`` (status, metrics,

@@ -8,8 +8,8 @@ import json
 import os
 from pathlib import Path
 
-from ..io import atomic_write
-from ..schema import default
+from ...io import atomic_write
+from ..spec import default
 from .grid import Sweep, _cell, _lookup
 
 #: The result columns after the grid's keys, in ``results.csv``'s order.

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import plot
-from .io import atomic_write
+from .. import plot
+from ..io import atomic_write
 from .sweep import ENDED, Sweep, opened, results
 
 __all__ = ["groups", "write"]
@@ -50,7 +50,7 @@ def groups(sweep: Sweep, rows: list[dict]) -> tuple[list[str], dict]:
     ----------
     sweep : Sweep
     rows : list of dict
-        :func:`dfid.sweep.results`' rows.
+        :func:`dfid.campaign.sweep.results`' rows.
 
     Returns
     -------

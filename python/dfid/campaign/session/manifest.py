@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import SessionError
-from ..limits import DriveLimits
+from ...exceptions import SessionError
+from ...limits import DriveLimits
 
 FORMAT = "dfid-session"
 
@@ -123,7 +123,7 @@ def _scalars_problem(m: dict) -> str | None:
 def _config_problem(m: dict) -> str | None:
     """The recorded configuration against the schema: what report, export and resume read,
     as the campaign file gave it (a session made from the API, without a file, has none)."""
-    from ..schema import ConfigError, validate
+    from ..spec import ConfigError, validate
 
     try:
         if m["config"]:
@@ -213,6 +213,6 @@ def _from_json(value):
 
 
 def _version() -> str:
-    from .. import __version__
+    from ... import __version__
 
     return __version__

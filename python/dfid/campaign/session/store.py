@@ -13,14 +13,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import threads
-from ..exceptions import FileFormatError, ParameterError, SessionError, ShapeError
-from ..io import TimeHistory, atomic_write, read_arrays, read_npz, write_npz
-from ..limits import DriveLimits
-from ..metrics import TargetMetrics
-from ..models import FirModel
-from ..replicate import ReplicationResult
-from ..rig import Rig
+from ... import threads
+from ...exceptions import FileFormatError, ParameterError, SessionError, ShapeError
+from ...io import TimeHistory, atomic_write, read_arrays, read_npz, write_npz
+from ...limits import DriveLimits
+from ...metrics import TargetMetrics
+from ...models import FirModel
+from ...replicate import ReplicationResult
+from ...rig import Rig
 from .manifest import FORMAT, VERSION, _jsonable, _limits_record, _read_manifest, _version
 
 
@@ -422,8 +422,8 @@ class Session:
         SessionError
             The file disagrees with its record, or its drive with its response.
         """
-        from ..gate import gains_of
-        from ..metrics import nee_db
+        from ...gate import gains_of
+        from ...metrics import nee_db
 
         run = self.load_run(index, error=False)
         recorded = np.asarray(self.runs[index]["metrics"]["nee_db"], dtype=float)

@@ -16,7 +16,7 @@ from ..limits import DriveLimits, ResponseLimits, intersect
 from ..metrics import Criterion
 from ..replicate import ReplicationResult, replicate
 from ..rig import Rig, StandIn
-from .store import Session
+from .session.store import Session
 
 
 class ReplayRig(StandIn):
@@ -65,7 +65,7 @@ class ReplayRig(StandIn):
             return rec["response"]
         if hasattr(self.rig, "acquisitions"):
             # Each run is one acquisition, and each the gate made again one more.
-            again = sum(r.get("gate", {}).get("retries", 0) for r in self.session.runs[:i])
+            again = sum((r.get("gate", {}).get("retries") or 0) for r in self.session.runs[:i])
             self.rig.acquisitions = self.session.manifest["acquisitions_before_runs"] + i + again
         y = self.rig.run(u)
         self.last_retries = getattr(self.rig, "last_retries", None)
