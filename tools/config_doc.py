@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from dfid.campaign.spec import markdown
+from dfid.campaign.reference import markdown
 
 if __name__ == "__main__":
     out = Path(__file__).resolve().parents[1] / "docs" / "config.md"

@@ -52,7 +52,7 @@ def _figures_hint(files: list) -> None:
         print("dfid: the report has no figures: pip install 'dfid[plot]' to get them")
 
 
-def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
+def _campaign(session, config, args: argparse.Namespace, built=None) -> int:
     """Run (or go on with) ``session`` as ``config`` describes; print how it ended."""
     from . import campaign
 
@@ -66,7 +66,7 @@ def _campaign(session, config, args: argparse.Namespace, rig=None) -> int:
         result = campaign.go(
             session,
             config,
-            rig=rig,
+            built=built,
             iterations=args.iterations,
             progress=False if args.quiet else None,
             verbose=args.verbose,
@@ -104,7 +104,7 @@ def _replicate(args: argparse.Namespace) -> int:
     )
     _say(args, "building the rig and target, then identifying the model")
     try:
-        session, rig = campaign.start(
+        session, built = campaign.start(
             config, folder, path.read_text(), progress=not args.quiet, say=lambda t: _say(args, t)
         )
     except KeyboardInterrupt:
@@ -114,8 +114,8 @@ def _replicate(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
-    _say(args, f"rig: {rig!r}")
-    return _campaign(session, config, args, rig)
+    _say(args, f"rig: {built.rig!r}")
+    return _campaign(session, config, args, built)
 
 
 def _resume(args: argparse.Namespace) -> int:
@@ -130,7 +130,7 @@ def _resume(args: argparse.Namespace) -> int:
         _say(args, f"{args.config} changes {what} from run {len(session.runs)} on")
     else:
         config = campaign.resume_config(session)
-        factory = config.raw.get("rig", {}).get("factory")
+        factory = getattr(config.rig, "factory", None)
         if factory and not args.allow_factory:
             from .exceptions import SessionError
 

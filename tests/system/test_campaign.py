@@ -136,7 +136,7 @@ def test_resume_may_change_the_budget_stop_and_limits_and_records_it(tmp_path, c
         BASE.format(iterations=4) + "tol_db = -300.0\n[limits]\nmin = -40000.0\nmax = 40000.0\n"
     )
     assert cli.main(["resume", str(folder), "--config", str(more)]) == 0
-    assert "changes [run], [limits] from run 2 on" in capsys.readouterr().err
+    assert "changes [limits], [run] from run 2 on" in capsys.readouterr().err
     session = Session.open(folder)
     assert len(session.runs) == 4
     (amendment,) = session.manifest["amendments"]

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from dfid import benches, cli, ident, methods
-from dfid.campaign import build as config
+from dfid.campaign import build, reference
 from dfid.campaign import spec as schema
+from dfid.campaign.keys import type_error
 
 GOOD = """
 [rig]
@@ -106,7 +107,7 @@ def test_the_schema_accepts_every_shipped_example():
     shipped = [*root.glob("examples/*.toml"), *root.glob("python/dfid/data/*.toml")]
     assert shipped
     for path in shipped:
-        config.load(path)
+        schema.load(path)
 
 
 def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
@@ -128,7 +129,7 @@ def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
             (tmp_path / "sweep.toml").write_text(block)
             assert sweep.load(tmp_path / "sweep.toml").points
         else:
-            schema.validate(raw, "docs")
+            schema.parse(raw, "docs")
 
 
 @pytest.mark.slow
@@ -144,7 +145,7 @@ def test_the_guides_campaign_runs_as_written(tmp_path, capsys):
 
 def test_docs_config_md_is_generated_from_the_schema():
     doc = Path(__file__).resolve().parents[2] / "docs" / "config.md"
-    assert doc.read_text() == schema.markdown() + "\n", "run: python tools/config_doc.py"
+    assert doc.read_text() == reference.markdown() + "\n", "run: python tools/config_doc.py"
 
 
 def test_every_method_option_is_documented_and_typed():
@@ -160,7 +161,7 @@ def test_every_schema_key_is_documented_and_checked_for_type():
         for key, spec in keys.items():
             assert spec.doc, f"[{table}] {key}"
             wrong = 3 if spec.kind in ("str", "switch") else "text"
-            assert schema._type_error(spec.kind, wrong) is not None, f"[{table}] {key}"
+            assert type_error(spec.kind, wrong) is not None, f"[{table}] {key}"
 
 
 def test_a_random_mimo_bench_with_a_target_file_runs_from_the_cli(tmp_path):
@@ -229,9 +230,9 @@ def test_a_target_file_is_prepared_before_the_campaign(tmp_path, capsys):
 def test_prepare_keys_are_checked():
     base = GOOD.replace("service = true", 'file = "x.npz"\n[target.prepare]\ndetrend = "cubic"')
     with pytest.raises(schema.ConfigError, match=r"\[target.prepare\] detrend: 'cubic'"):
-        schema.validate(__import__("tomllib").loads(base), "c.toml")
+        schema.parse(__import__("tomllib").loads(base), "c.toml")
     with pytest.raises(schema.ConfigError, match=r"\[target\] prepare: applies only to a target"):
-        schema.validate(
+        schema.parse(
             __import__("tomllib").loads(
                 GOOD.replace("service = true", "service = true\n[target.prepare]\ntaper = 1.0")
             ),
@@ -268,26 +269,26 @@ def test_an_auto_ridge_is_chosen_from_the_identification_record(tmp_path):
         ("auto.toml", GOOD.replace("seconds = 6.0", 'seconds = 6.0\nridge = "auto"')),
         ("default.toml", GOOD),  # the default
     ):
-        c = config.load(_write(tmp_path / name, text))
-        rig = c.rig()
-        identified = c.model(rig)
+        c = schema.load(_write(tmp_path / name, text))
+        rig = build.rig(c)
+        identified = build.model(c, rig)
         model, (drive, response) = identified.model, identified.record
         ridge, chosen = ident.select_ridge(drive, response, 200, fs=rig.fs)
         assert np.array_equal(model.taps, chosen.taps)
-    fixed = config.load(
+    fixed = schema.load(
         _write(
             tmp_path / "fixed.toml", GOOD.replace("seconds = 6.0", "seconds = 6.0\nridge = 1e-3")
         )
     )
-    rig = fixed.rig()
-    identified = fixed.model(rig)
+    rig = build.rig(fixed)
+    identified = build.model(fixed, rig)
     model, (drive, response) = identified.model, identified.record
     literal = ident.lstsq(drive, response, 200, fs=rig.fs, ridge=1e-3)
     assert np.array_equal(model.taps, literal.taps) and ridge != 1e-3
     with pytest.raises(
         schema.ConfigError, match=r'\[model\] ridge: must be a number ≥ 0 or "auto"'
     ):
-        config.load(
+        schema.load(
             _write(
                 tmp_path / "bad.toml",
                 GOOD.replace("seconds = 6.0", 'seconds = 6.0\nridge = "best"'),
@@ -301,10 +302,10 @@ def test_a_noisy_bench_without_a_seed_measures_the_documented_seed_0s_noise(tmp_
     text = '[rig]\nbench = "linear"\nsnr_db = 30.0\n[target]\nservice = true\n'
     path = _write(tmp_path / "noisy.toml", text)
     drive = np.random.default_rng(3).standard_normal((2000, 1))
-    first, second = (config.load(path).rig().run(drive) for _ in range(2))
+    first, second = (build.rig(schema.load(path)).run(drive) for _ in range(2))
     np.testing.assert_array_equal(first, second)
     seeded = _write(tmp_path / "seeded.toml", text.replace("snr_db", "seed = 0\nsnr_db"))
-    np.testing.assert_array_equal(config.load(seeded).rig().run(drive), first)
+    np.testing.assert_array_equal(build.rig(schema.load(seeded)).run(drive), first)
 
 
 def test_a_model_file_at_another_rate_is_refused_before_the_session_exists(tmp_path):
@@ -331,12 +332,12 @@ def _quarter_target(tmp_path, names, units):
         tmp_path / "q.toml",
         '[rig]\nbench = "quarter_car"\n[target]\nfile = "t.npz"\n',
     )
-    return config.load(path), rig, data
+    return schema.load(path), rig, data
 
 
 def test_target_columns_are_matched_to_the_rigs_outputs_by_name(tmp_path):
     cfg, rig, data = _quarter_target(tmp_path, ["x_s''", "x_s", "x_s - x_u"], ["m/s^2", "m", "m"])
-    got = cfg.target(rig).history
+    got = build.target(cfg, rig).history
     assert got.names == rig.output_names
     np.testing.assert_array_equal(got.data, data)
 
@@ -351,8 +352,8 @@ def test_target_columns_are_matched_to_the_rigs_outputs_by_name(tmp_path):
 )
 def test_target_columns_of_other_names_or_units_are_refused(tmp_path, names, units, fragment):
     cfg, rig, _ = _quarter_target(tmp_path, names, units)
-    with pytest.raises(config.ConfigError, match=fragment):
-        cfg.target(rig)
+    with pytest.raises(schema.ConfigError, match=fragment):
+        build.target(cfg, rig)
 
 
 def test_a_rig_with_default_names_takes_a_named_target_in_order(tmp_path):
@@ -367,7 +368,7 @@ def test_a_rig_with_default_names_takes_a_named_target_in_order(tmp_path):
         '[rig]\nbench = "random_mimo"\n[rig.options]\nn_outputs = 2\nn_inputs = 1\norder = 4\n'
         'seed = 3\n[target]\nfile = "t.npz"\n',
     )
-    np.testing.assert_array_equal(config.load(path).target(rig).history.data, data)
+    np.testing.assert_array_equal(build.target(schema.load(path), rig).history.data, data)
 
 
 def test_a_target_file_at_another_rate_points_to_the_prepare_table(tmp_path, capsys):
@@ -481,10 +482,113 @@ def test_the_builders_use_the_schemas_defaults(tmp_path, monkeypatch):
         tmp_path / "c.toml",
         '[rig]\nbench = "linear"\nsnr_db = 60\n[target]\nlap = true\n[model]\ntaps = 50\n',
     )
-    cfg = config.load(path)
-    cfg.model(cfg.rig())
+    cfg = schema.load(path)
+    build.model(cfg, build.rig(cfg))
     assert seen == {
         "noise": schema.default("rig", "seed"),
         "drive": schema.default("model", "seed"),
         "ridge": schema.default("model", "ridge"),
     }
+
+
+def test_an_absent_key_is_its_fields_default_and_the_docs_say_so():
+    """Each default is written once, in its field: what :func:`dfid.campaign.spec.default`
+    returns, what ``docs/config.md`` shows and what a parsed campaign holds are the one
+    value, for every key of every kind."""
+    import dataclasses
+
+    from dfid.campaign import inputs
+
+    minimal = {
+        inputs.BenchRig: {"bench": "linear"},
+        inputs.AcousticRig: {"acoustic": "SISO"},
+        inputs.FactoryRig: {"factory": "m:f"},
+        inputs.ServiceTarget: {"service": True},
+        inputs.LapTarget: {"lap": True},
+        inputs.AcousticTarget: {"acoustic": "sine"},
+        inputs.FileTarget: {"file": "t.npz"},
+        inputs.FileModel: {"file": "m.npz"},
+    }
+    page = reference.markdown()
+    checked = 0
+    for table, kinds in [*schema.KINDS.items(), ("target.prepare", (inputs.Prepare,))]:
+        for kind in kinds:
+            made = kind(**minimal.get(kind, {}))
+            for f in dataclasses.fields(kind):
+                if "key" not in f.metadata:
+                    continue
+                spec = f.metadata["key"]
+                value = getattr(made, f.name)
+                if spec.has_value:
+                    assert schema.default(table, f.name) == value, f"[{table}] {f.name}"
+                    checked += 1
+                elif f.name not in minimal.get(kind, {}):
+                    assert value in (None, (), {}), f"[{table}] {f.name} = {value!r}"
+                section = page.split(f"\n## [{table}]\n")[1].split("\n## ")[0]
+                row = next(x for x in section.splitlines() if x.startswith(f"| `{f.name}` |"))
+                if spec.default is not None:
+                    literal = spec.kind in ("str", "switch", "ridge")
+                    assert reference._show(spec.default, literal) in row, (table, f.name, row)
+    assert checked > 20
+
+
+def test_a_campaign_is_parsed_into_its_kinds_with_every_default_filled_in():
+    import tomllib
+
+    from dfid.campaign import controls, inputs
+
+    c = schema.parse(tomllib.loads(GOOD), "c.toml", "/base")
+    assert isinstance(c.rig, inputs.BenchRig) and c.rig.seed == 0 and c.rig.snr_db is None
+    assert isinstance(c.target, inputs.ServiceTarget)
+    assert isinstance(c.model, inputs.IdentifiedModel) and c.model.ridge == "auto"
+    assert c.method == controls.Method("pt", {"safety": 0.5})
+    assert c.limits.clip == "updates" and c.run.relax and c.run.relax_tol == 0.0
+    assert c.path("t.npz") == Path("/base/t.npz") and c.source == "c.toml"
+    raw = tomllib.loads(GOOD)
+    raw["run"] = {"slices": [[1.0, 2.0], [3.0, 4.0]], "ramp": [0.5, 1.0]}
+    run = schema.parse(raw).run
+    assert run.slices == ((1.0, 2.0), (3.0, 4.0)) and run.ramp == (0.5, 1.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.run.iterations = 3  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('[rig]\nfactory = "m:f"\nseed = 3', r"\[rig\] seed: applies only to a bench or the"),
+        ('[rig]\nacoustic = "SISO"\nsnr_db = 20.0', r"\[rig\] snr_db: applies only to a bench"),
+        ('[rig]\nbench = "linear"\nlayout = "shifted"', r"\[rig\] layout: applies only to the"),
+        ('[target]\nfile = "t.npz"\nseed = 2', r"\[target\] seed: applies only to a service"),
+        ('[model]\nfile = "m.npz"\ntaps = 20', r"\[model\] taps: applies only to a model ident"),
+        ("[rig]\n", r"\[rig\]: needs exactly one of bench, acoustic, factory \(got none\)"),
+        ("[stop]\nexponent = 4.0", r"\[stop\] exponent: sets how a bound is measured"),
+    ],
+)
+def test_a_key_of_another_kind_is_refused_naming_the_kinds_it_applies_to(text, message):
+    import tomllib
+
+    raw = tomllib.loads(GOOD)
+    given = tomllib.loads(text)
+    for table, keys in given.items():
+        raw[table] = {**({} if table in ("rig", "model", "stop") else raw[table]), **keys}
+    if "rig" in given and "acoustic" in given["rig"]:
+        raw["target"] = {"acoustic": "sine"}
+    if "rig" in given and "factory" in given["rig"]:
+        raw["model"] = {"file": "m.npz"}
+    if "target" in given:
+        raw["target"] = given["target"]
+    with pytest.raises(schema.ConfigError, match=message):
+        schema.parse(raw, "c.toml")
+
+
+def test_a_single_level_ramp_reaches_the_runs_as_a_schedule(tmp_path):
+    """``ramp = 0.5`` is a number, not a list: it used to reach the replay as one and fail."""
+    from dfid.campaign import Session
+
+    path = _write(
+        tmp_path / "ramp.toml", GOOD.replace("iterations = 3", "iterations = 3\nramp = 0.5")
+    )
+    assert build.run_options(schema.load(path))["ramp"] == (0.5,)
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    levels = [r.get("level", 1.0) for r in Session.open(tmp_path / "ramp-session").runs[1:]]
+    assert levels == [0.5, 1.0]

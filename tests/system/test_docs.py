@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 import re
@@ -19,8 +20,14 @@ MODULES = [
         "cli",
         "campaign",
         "campaign.build",
+        "campaign.controls",
+        "campaign.inputs",
+        "campaign.keys",
         "campaign.lifecycle",
+        "campaign.reference",
         "campaign.replay",
+        "campaign.room",
+        "campaign.target_file",
         "convolution",
         "daq.analog_discovery",
         "campaign.demo",
@@ -109,7 +116,14 @@ def test_parameters_are_documented(name, obj):
         and not name.startswith("_")
         and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
     ]
-    missing = [p for p in params if p not in _documented(doc)]
+    # A campaign table's fields document themselves: each declares its key's doc, which
+    # docs/config.md shows (dfid.campaign.keys).
+    declared = {
+        f.name
+        for f in (dataclasses.fields(obj) if dataclasses.is_dataclass(obj) else ())
+        if "key" in f.metadata and f.metadata["key"].doc
+    }
+    missing = [p for p in params if p not in _documented(doc) | declared]
     assert not missing, f"{name} does not document {missing}"
 
 

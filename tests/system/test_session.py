@@ -14,7 +14,7 @@ import pytest
 
 import dfid
 from dfid import campaign
-from dfid.campaign import Session
+from dfid.campaign import Session, build
 from dfid.campaign.session import store
 
 CONFIG = """
@@ -49,14 +49,14 @@ def write_config(folder: Path, iterations: int) -> Path:
 
 def start(path: Path, folder: Path):
     config = campaign.load(path)
-    session, rig = campaign.start(config, folder, path.read_text())
-    return session, config, rig
+    session, built = campaign.start(config, folder, path.read_text())
+    return session, config, built.rig
 
 
 def go_on(session, config, rig, iterations):
-    limits, clip = config.limits()
+    limits = build.limits(config, rig)
     return campaign.run(
-        session, rig, config.method(session.model()), iterations=iterations, limits=limits
+        session, rig, build.method(config, session.model()), iterations=iterations, limits=limits
     )
 
 
@@ -116,8 +116,8 @@ def test_resuming_reaches_the_same_drive_as_an_uninterrupted_run(tmp_path):
     go_on(part, config, rig, 5)
     # A new process: everything made afresh from the configuration and the folder.
     reopened = Session.open(tmp_path / "part")
-    fresh = campaign.Config(reopened.manifest["config"], Path(reopened.manifest["config_dir"]))
-    resumed = go_on(reopened, fresh, fresh.rig(), 12)
+    fresh = campaign.parse(reopened.manifest["config"], "<config>", reopened.manifest["config_dir"])
+    resumed = go_on(reopened, fresh, build.rig(fresh), 12)
     assert np.array_equal(resumed.drive, reference.drive)
     for i in range(12):
         a, b = reopened.load_run(i), whole.load_run(i)
@@ -131,7 +131,7 @@ def test_a_changed_method_cannot_resume_silently(tmp_path):
     reopened = Session.open(tmp_path / "s")
     other = dfid.PTFxLMS(reopened.model(), safety=0.25)
     with pytest.raises(dfid.SessionError, match="another drive"):
-        campaign.run(reopened, config.rig(), other, iterations=6)
+        campaign.run(reopened, build.rig(config), other, iterations=6)
 
 
 def test_leftovers_of_a_crash_are_cleared(tmp_path):

@@ -17,7 +17,7 @@ import pytest
 
 from dfid import campaign as wing
 from dfid import cli
-from dfid.campaign import Session
+from dfid.campaign import Session, build
 from dfid.campaign.session import store
 from dfid.exceptions import SessionError
 
@@ -66,8 +66,8 @@ def test_a_stale_session_object_keeps_what_another_resume_recorded(tmp_path):
     stale = Session.open(folder)  # read before the other process goes on
     assert cli.main(["resume", str(folder), "-q", "--iterations", "6"]) == 0
     config = wing.load(tmp_path / "camp.toml")
-    rig = config.rig()
-    method = config.method(stale.model())
+    rig = build.rig(config)
+    method = build.method(config, stale.model())
     wing.run(stale, rig, method, iterations=7)
     done = Session.open(folder)
     assert len(done.runs) == 7  # runs 3-5 replayed, not deleted and redone
@@ -286,14 +286,14 @@ def test_a_resume_that_waited_for_the_lock_plays_within_the_limits_set_meanwhile
     tight.write_text(BASE.format(iterations=4) + f"[limits]\nmax = {peak}\n")
     assert cli.main(["resume", str(folder), "-q", "--config", str(tight)]) == 0
     with pytest.raises(SessionError, match="amended by another process"):
-        wing.run(waiting, config.rig(), config.method(waiting.model()), iterations=8)
+        wing.run(waiting, build.rig(config), build.method(config, waiting.model()), iterations=8)
     # Whatever limits a caller passes, the session's own hold.
     fresh = Session.open(folder)
-    rig = config.rig()
+    rig = build.rig(config)
     played: list[float] = []
     real = rig.run
     rig.run = lambda u: played.append(float(u.max())) or real(u)
-    result = wing.run(fresh, rig, config.method(fresh.model()), iterations=8, limits=None)
+    result = wing.run(fresh, rig, build.method(config, fresh.model()), iterations=8, limits=None)
     assert result.clipped and len(played) == 4 and max(played) <= peak
 
 

@@ -4,8 +4,11 @@ is its one client besides scripts.
 
 Modules:
 
-- :mod:`~dfid.campaign.spec`: the campaign file's schema, checked before anything is built;
-- :mod:`~dfid.campaign.build`: the rig, target, model, method and limits a campaign names;
+- :mod:`~dfid.campaign.spec`: the campaign file as typed tables (:mod:`~dfid.campaign.inputs`,
+  :mod:`~dfid.campaign.controls`, in the words of :mod:`~dfid.campaign.keys`), checked
+  before anything is built; ``docs/config.md`` is :mod:`~dfid.campaign.reference`'s;
+- :mod:`~dfid.campaign.build`: the rig, target, model, method and limits a campaign names
+  (the acoustic room's in :mod:`~dfid.campaign.room`);
 - :mod:`~dfid.campaign.lifecycle`: start, go, resume and amend a campaign;
 - :mod:`~dfid.campaign.replay`: replicate into a session (:func:`run`), replaying what it
   recorded;
@@ -18,15 +21,16 @@ Modules:
 
 from __future__ import annotations
 
-from .build import Config, dumps, load
-from .lifecycle import AMENDABLE, amend, go, resume_config, start
+from .build import Built
+from .lifecycle import amend, go, resume_config, start
 from .replay import ReplayRig, run, stop_on_interrupt
 from .session import Session
-from .spec import ConfigError
+from .spec import AMENDABLE, Campaign, ConfigError, dumps, load, parse
 
 __all__ = [
     "AMENDABLE",
-    "Config",
+    "Built",
+    "Campaign",
     "ConfigError",
     "ReplayRig",
     "Session",
@@ -34,6 +38,7 @@ __all__ = [
     "dumps",
     "go",
     "load",
+    "parse",
     "resume_config",
     "run",
     "start",

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from ..exceptions import ParameterError
 from . import lifecycle, report
-from .build import Config, dumps
 from .session import Session
+from .spec import dumps, parse
 
 __all__ = ["COMPARISON", "DEMO_MARK", "config_text", "run"]
 
@@ -93,13 +93,13 @@ def run(
     if methods[0] == "pt":
         raw["method"] = {"name": "pt"}
         raw["run"].pop("tol_db")
-    config = Config(raw, out.resolve().parent, "demo.toml")
+    config = parse(raw, "demo.toml", out.resolve().parent)
     text = f"{DEMO_MARK}: dfid/data/demo.toml with the demo's flags\n\n{dumps(raw)}"
     _replace_previous_demo(out)
     say(f"identifying the {bench} bench and recording its service target")
-    session, rig = lifecycle.start(config, out, text, progress=progress)
+    session, built = lifecycle.start(config, out, text, progress=progress)
     say(f"replicating with {_LABELS[methods[0]]}")
-    result = lifecycle.go(session, config, rig=rig, progress=progress)
+    result = lifecycle.go(session, config, built=built, progress=progress)
     say(result.message)
     for other in methods[1:]:
         say(f"replicating with {_LABELS[other]}, for comparison, on the same model")
@@ -107,10 +107,10 @@ def run(
         raw2["model"] = {"file": str((out / "model.npz").resolve())}
         raw2["method"] = {"name": other}
         raw2["run"] = {"iterations": runs[other] + 1}
-        compare = Config(raw2, out.resolve(), "demo.toml")
+        compare = parse(raw2, "demo.toml", out.resolve())
         folder = out / f"compare-{other}"
-        sub, sub_rig = lifecycle.start(compare, folder, None)
-        lifecycle.go(sub, compare, rig=sub_rig, progress=progress)
+        sub, sub_built = lifecycle.start(compare, folder, None)
+        lifecycle.go(sub, compare, built=sub_built, progress=progress)
         session.add_comparison(_LABELS[other], folder.name)
     say("writing the report")
     return report.write(Session.open(out), out / "report")

@@ -3,8 +3,8 @@
 and prints.
 
 A campaign never leaves a folder stuck: everything that can be checked is checked before the
-session exists (:mod:`dfid.campaign.spec`, then the method against the identified model); a session
-with no recorded run is replaced by the next :func:`start` in its folder; a campaign that
+session exists (:mod:`dfid.campaign.spec`, then the method against the identified model); a
+session with no recorded run is replaced by the next :func:`start` in its folder; a campaign that
 fails is marked *failed* with its reason, and :func:`resume` goes on from its last run.
 """
 
@@ -19,27 +19,22 @@ from pathlib import Path
 
 from ..progress import ProgressBar
 from ..replicate import ConvergenceWarning, ReplicationResult
-from ..rig import Rig
-from . import replay
-from .build import Config
+from . import build, replay
+from .build import Built
 from .session import Session
-from .spec import ConfigError
+from .spec import AMENDABLE, Campaign, ConfigError, parse
 
-__all__ = ["AMENDABLE", "amend", "go", "resume_config", "start"]
-
-#: The tables ``dfid resume --config`` may change: the budget, the stop criteria, the limits.
-#: (A raised abort level is how a campaign goes on after an abort.)
-AMENDABLE = ("run", "stop", "limits", "response_limits", "gate")
+__all__ = ["amend", "go", "resume_config", "start"]
 
 
 def start(
-    config: Config,
+    config: Campaign,
     folder: str | os.PathLike,
     config_text: str | None = None,
     *,
     progress: bool | None = False,
     say: Callable[[str], None] | None = None,
-) -> tuple[Session, Rig]:
+) -> tuple[Session, Built]:
     """Build what ``config`` describes and create its session in ``folder``.
 
     The rig is made, the target read or recorded, the model read or identified, and the
@@ -49,7 +44,7 @@ def start(
 
     Parameters
     ----------
-    config : Config
+    config : Campaign
     folder : path
     config_text : str, optional
         The configuration file as written, kept as ``config.toml``.
@@ -61,8 +56,8 @@ def start(
     Returns
     -------
     session : Session
-    rig : Rig
-        Ready for :func:`go`.
+    built : Built
+        The rig, the method and the drive limits, ready for :func:`go`.
 
     Raises
     ------
@@ -72,16 +67,15 @@ def start(
     folder = Path(folder)
     if Session.discard(folder) and say is not None:
         say(f"replacing the session in {folder}, which has no recorded run")
-    rig = config.rig()
+    rig = build.rig(config)
     # A [limits] or [response_limits] list of the wrong length, before the rig plays.
-    config.drive_limits(rig)
-    config.response_limits(rig)
-    target = config.target(rig)
-    identified = config.model(rig, progress=progress is not False)
+    limits = build.limits(config, rig)
+    build.response_limits(config, rig)
+    target = build.target(config, rig)
+    identified = build.model(config, rig, progress=progress is not False)
     if identified.record is not None:
         _check_coverage(identified.record[0], target.history, rig.fs)
-    config.method(identified.model)
-    config.limits()
+    method = build.method(config, identified.model)
     session = Session.create(
         folder,
         rig=rig,
@@ -95,7 +89,7 @@ def start(
         target_drive=target.drive,
         compared=identified.compared,
     )
-    return session, rig
+    return session, Built(rig, method, limits)
 
 
 def _check_coverage(drive, target, fs: float) -> None:
@@ -116,9 +110,9 @@ def _check_coverage(drive, target, fs: float) -> None:
 
 def go(
     session: Session,
-    config: Config,
+    config: Campaign,
     *,
-    rig: Rig | None = None,
+    built: Built | None = None,
     iterations: int | None = None,
     progress: bool | None = None,
     verbose: bool = False,
@@ -129,9 +123,10 @@ def go(
     Parameters
     ----------
     session : Session
-    config : Config
-    rig : Rig, optional
-        Default: a new one from ``config``.
+    config : Campaign
+    built : Built, optional
+        What :func:`start` built (default: built now from ``config``, over the session's
+        model).
     iterations : int, optional
         Rig runs in total (default ``[run] iterations``).
     progress : bool, optional
@@ -139,7 +134,8 @@ def go(
     verbose : bool
         Without a bar, a line per run on stderr.
     stop_requested : list, optional
-        Stop after the current run once non-empty (:func:`dfid.campaign.stop_on_interrupt`).
+        Stop after the current run once non-empty
+        (:func:`dfid.campaign.stop_on_interrupt`).
 
     Returns
     -------
@@ -151,16 +147,9 @@ def go(
         Whatever stopped the campaign; a failure during the runs marks the session
         *failed* with the reason (:func:`dfid.campaign.run`).
     """
-    rig = config.rig() if rig is None else rig
-    method = config.method(session.model())
-    if config.align:
-        from ..acoustic import AlignedRig
-
-        rig = AlignedRig(rig, session.model())
-    limits, clip = config.limits()
-    options = config.run_options
-    configured = options.pop("iterations")
-    budget = configured if iterations is None else iterations
+    built = build.built(config, session.model()) if built is None else built
+    rig = build.aligned(config, built.rig, session.model())
+    budget = config.run.iterations if iterations is None else iterations
     bar = ProgressBar(budget, "runs", enabled=progress)
     relaxed = [0]
 
@@ -181,22 +170,22 @@ def go(
             return replay.run(
                 session,
                 rig,
-                method,
+                built.method,
                 iterations=budget,
-                limits=limits,
-                clip=clip,
-                response_limits=config.response_limits(),
-                gate=config.gate(),
-                stop=config.criterion(),
+                limits=built.limits,
+                clip=config.limits.clip,
+                response_limits=build.response_limits(config),
+                gate=build.gate(config),
+                stop=build.criterion(config),
                 on_run=on_run,
                 stop_requested=stop_requested,
-                **options,
+                **build.run_options(config),
             )
         finally:
             bar.close()
 
 
-def resume_config(session: Session) -> Config:
+def resume_config(session: Session) -> Campaign:
     """The configuration ``session`` was started (or last amended) with.
 
     Parameters
@@ -214,10 +203,10 @@ def resume_config(session: Session) -> Config:
     if not raw:
         raise SessionError(f"{session.path} was not started from a configuration")
     base = Path(session.manifest["config_dir"] or session.path)
-    return Config(raw, base, str(session.path / "config.toml"))
+    return parse(raw, session.path / "config.toml", base)
 
 
-def amend(session: Session, config: Config, text: str) -> list[str]:
+def amend(session: Session, config: Campaign, text: str) -> list[str]:
     """Let ``config`` replace the session's configuration for the runs still to come.
 
     Only :data:`AMENDABLE` tables may differ: the rig, the target, the model and the method
@@ -228,7 +217,7 @@ def amend(session: Session, config: Config, text: str) -> list[str]:
     Parameters
     ----------
     session : Session
-    config : Config
+    config : Campaign
         The new configuration (already checked against the schema).
     text : str
         Its file's text.

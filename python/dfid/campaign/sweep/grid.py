@@ -258,7 +258,7 @@ def _combinations(source: str, raw: dict, combine: str) -> list[dict]:
 
 def _points(path: Path, campaign: dict, combos: list[dict]) -> list[Point]:
     """A point per combination, each campaign checked and named by its hash; no two alike."""
-    from ..build import Config
+    from ..spec import parse
 
     source = str(path)
     points: list[Point] = []
@@ -271,7 +271,7 @@ def _points(path: Path, campaign: dict, combos: list[dict]) -> list[Point]:
             raise ConfigError(
                 source, "grid", str(exc), "sets a key inside a value that is not a table"
             ) from None
-        Config(point_campaign, path.resolve().parent, where)
+        parse(point_campaign, where, path.resolve().parent)
         pid = _digest(point_campaign)
         if pid in seen:
             raise ConfigError(

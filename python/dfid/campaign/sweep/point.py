@@ -17,8 +17,9 @@ import numpy as np
 
 from ...exceptions import DfidError, SessionError
 from ...io import atomic_write
-from ..build import dumps
+from ..inputs import BenchRig
 from ..session import Session
+from ..spec import Campaign, dumps, parse
 from .results import COLUMNS
 
 #: Session states a sweep takes as they are; any other resumes.
@@ -78,13 +79,13 @@ def _worst(values, how: str) -> float | None:
     return float(a[np.nanargmax(np.abs(a - 1))])  # farthest from 1
 
 
-def summarize(session, config, tol_db: float | None = None) -> dict:
+def summarize(session, config: Campaign, tol_db: float | None = None) -> dict:
     """What a point's session holds, as one results row plus its NEE history.
 
     Parameters
     ----------
     session : Session
-    config : Config
+    config : Campaign
         The point's campaign (for the noise-free bench of a noisy one).
     tol_db : float, optional
         The study's tolerance: ``runs_to_tol`` is the first run whose worst channel is
@@ -125,11 +126,11 @@ def summarize(session, config, tol_db: float | None = None) -> dict:
     out["pseudo_damage_ratio"] = _worst(metrics["pseudo_damage_ratio"], "one")
     for key in ("global_rms_db", "global_asd_db", "global_srs_db"):
         out[key] = float(acceptance[key]) if key in acceptance else None
-    rig = config.raw["rig"]
-    if "bench" in rig and math.isfinite(rig.get("snr_db", math.inf)):
+    rig = config.rig
+    if isinstance(rig, BenchRig) and rig.snr_db is not None and math.isfinite(rig.snr_db):
         from ...benches import BENCHES
 
-        clean = BENCHES[rig["bench"]].make(**rig.get("options", {}))
+        clean = BENCHES[rig.bench].make(**rig.options)
         target = session.target().data
         y = clean.run(session.drive(best).data)
         out["clean_nee_db"] = float(np.max(nee_of(target - y, target)))
@@ -153,8 +154,7 @@ def run_point(task: dict) -> dict:
         got to write it), ``attempts`` and ``worker``; ``status`` is ``"not started"`` for a
         point the sweep was stopped before.
     """
-    from .. import lifecycle as campaigns
-    from ..build import Config
+    from .. import lifecycle
 
     started = time.perf_counter()
     folder, summary_path = Path(task["folder"]), Path(task["summary"])
@@ -164,7 +164,7 @@ def run_point(task: dict) -> dict:
             previous = json.loads(summary_path.read_text())
         except (OSError, json.JSONDecodeError):
             previous = {}
-    config = Config(task["campaign"], Path(task["base"]), task["source"])
+    config = parse(task["campaign"], task["source"], task["base"])
     session = None
     if (folder / "manifest.json").exists():
         try:
@@ -180,10 +180,10 @@ def run_point(task: dict) -> dict:
     with _one_thread(), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("default")  # once per place and point (filters reset them)
         try:
-            rig = None
+            built = None
             if session is None or not session.runs:
-                session, rig = campaigns.start(config, folder, dumps(task["campaign"]))
-            campaigns.go(session, config, rig=rig, progress=False, stop_requested=stop)  # type: ignore[arg-type]
+                session, built = lifecycle.start(config, folder, dumps(task["campaign"]))
+            lifecycle.go(session, config, built=built, progress=False, stop_requested=stop)  # type: ignore[arg-type]
         except (DfidError, OSError) as exc:  # the point failed; the sweep goes on
             error = f"{type(exc).__name__}: {exc}"
         if session is not None and (folder / "manifest.json").exists():
