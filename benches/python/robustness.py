@@ -68,10 +68,10 @@ def main() -> None:
         metavar="METHOD.KEY=VALUE",
         help="a method option instead of its default (to compare), e.g. newton.refine=true",
     )
-    parser.add_argument("--quick", action="store_true", help="2 targets, no noise, two benches")
+    parser.add_argument("--quick", action="store_true", help="1 target, no noise, two benches")
     args = parser.parse_args()
     if args.quick:
-        args.targets, args.snr, args.benches = 2, ["none"], ["linear", "mild_cubic"]
+        args.targets, args.snr, args.benches = 1, ["none"], ["linear", "mild_cubic"]
     levels = [None if s == "none" else float(s) for s in args.snr]
     chosen: dict[str, list] = {m: [] for m in args.methods}
     for text in args.option:

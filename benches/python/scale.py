@@ -8,7 +8,7 @@ own; the signals themselves are reported beside it. Ratios are against scipy's
 ``oaconvolve`` applying the same 84-path bank once, measured in the same process.
 
     python benches/python/scale.py                 # K = 75 k, 300 k, 1.2 M (about 30 min)
-    python benches/python/scale.py --quick         # K = 10 k, 20 k: keeps the script alive
+    python benches/python/scale.py --quick         # K = 10 k only: keeps the script alive
     python benches/python/scale.py --sizes 300000 --rigs fir --steps lstsq newton
 """
 
@@ -237,7 +237,7 @@ def main() -> None:
     parser.add_argument("--rigs", nargs="+", default=["fir", "seven_post"])
     parser.add_argument("--steps", nargs="+", default=list(STEPS))
     args = parser.parse_args()
-    sizes = args.sizes or ([10_000, 20_000] if args.quick else [75_000, 300_000, 1_200_000])
+    sizes = args.sizes or ([10_000] if args.quick else [75_000, 300_000, 1_200_000])
     steps = [s.replace("_", " ") for s in args.steps]
     if "oaconvolve" not in steps:
         steps.insert(0, "oaconvolve")
