@@ -41,7 +41,7 @@ The distributions (case ``i`` of a bench draws from ``numpy.random.default_rng([
 
     python benches/python/acceptance.py [--suite methods lms] [--benches ...]
         [--methods newton pt] [--targets 10] [--runs 5 10 20] [--seconds 180]
-        [--option newton.regularization=1e-6] [--ridge auto] [--jobs 2] [--json FILE] [--quick]
+        [--option newton.ridge=1e-6] [--ridge auto] [--jobs 2] [--json FILE] [--quick]
 
 ``make acceptance`` runs the full matrix; CI runs ``--quick`` (one short target per bench).
 """
@@ -373,7 +373,7 @@ def main() -> None:
         action="append",
         default=[],
         metavar="METHOD.KEY=VALUE",
-        help="a method option instead of its default, e.g. newton.regularization=1e-6",
+        help="a method option instead of its default, e.g. newton.ridge=1e-6",
     )
     parser.add_argument(
         "--ridge",

@@ -405,3 +405,45 @@ def test_a_target_beyond_the_limits_is_flagged_before_run_1_and_in_the_report(tm
     assert cli.main(["report", str(folder)]) == 0
     summary = (folder / "report" / "summary.md").read_text()
     assert "Before run 1 the model said the target is beyond the drive limits" in summary
+
+
+@pytest.mark.parametrize(
+    "method, now, then",
+    [
+        (
+            "newton",
+            {"ridge": 1e-6},
+            {"regularization": 1e-6},
+        ),
+        (
+            "freq_ilc",
+            {"rule": "tikhonov", "ridge": 0.03 * 0.03},
+            {"regularization": "tikhonov", "lam": 0.03},
+        ),
+    ],
+)
+def test_a_session_with_the_old_names_of_the_regularization_resumes_bit_for_bit(
+    tmp_path, capsys, method, now, then
+):
+    """``regularization`` meant λ to Newton ILC but a rule to frequency ILC (and ``lam`` was
+    relative to s₁, not s₁²): the options are now ``ridge`` and ``rule``. A session an
+    earlier dfid recorded under the old names still opens, and resumes replaying its runs
+    bit for bit; a campaign file with an old name is refused in one line that says what it
+    is now."""
+    options = "".join(f"{k} = {json.dumps(v)}\n" for k, v in now.items())
+    text = BASE.format(iterations=3).replace('name = "newton"', f'name = "{method}"\n{options}')
+    path = tmp_path / "camp.toml"
+    path.write_text(text)
+    assert cli.main(["replicate", str(path), "-q"]) == 0
+    folder = tmp_path / "camp-session"
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["config"]["method"] = {"name": method, **then}  # as the earlier dfid wrote it
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    capsys.readouterr()
+    assert cli.main(["resume", str(folder), "--iterations", "5", "-q"]) == 0, capsys.readouterr()
+    assert len(Session.open(folder).runs) == 5  # 3 replayed, each drive bit for bit, 2 new
+    old = tmp_path / "old.toml"
+    key, value = next(iter(then.items()))
+    old.write_text(text.replace(f"{next(iter(now))} = ", "x_ = ").replace("x_ = ", f"{key} = "))
+    with pytest.raises(ConfigError, match=rf"\[method\] {key}: is now {next(iter(now))}"):
+        load(old)

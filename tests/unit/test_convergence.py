@@ -29,7 +29,7 @@ def test_the_predicted_nee_is_the_measured_one(linear, scale, delay, mu):
     rig, plant, target = linear
     taps = np.concatenate([np.zeros((1, 1, delay)), scale * plant.taps[:, :, : 6000 - delay]], 2)
     model = dfid.FirModel(taps, rig.fs)
-    ilc = dfid.FreqILC(model, gain=mu, regularization="truncate", coherence_min=0.0)
+    ilc = dfid.FreqILC(model, gain=mu, rule="truncate", coherence_min=0.0)
     measured = dfid.replicate(rig, target, ilc, 6, relax=False).nee_db[:, 0]
     freqs = np.fft.rfftfreq(target.shape[0], 1 / rig.fs)
     c = convergence.ilc_contraction(plant, model, freqs, gain=mu, inverse=ilc.pinv)

@@ -44,7 +44,7 @@ def test_the_safeguard_never_ends_a_run_above_where_it_started(setups):
 
 def test_cg_solves_the_normal_equations(setups):
     rig, model, target = setups["linear"]
-    m = dfid.NewtonILC(model, regularization=1e-4)
+    m = dfid.NewtonILC(model, ridge=1e-4)
     m.start(target, FS)
     rhs = m.op.adjoint(target)
     x, iterations, residual, _ = m.solve(rhs)
@@ -159,7 +159,7 @@ def _dense(taps: np.ndarray, k: int) -> np.ndarray:
     return g.reshape(k * n, k * m)
 
 
-def _plain_newton(model, target, regularization, penalize, mask=None):
+def _plain_newton(model, target, ridge, penalize, mask=None):
     """Gauss-Newton without refits or secants, each step solved to round-off, started (and
     planning within the limits its ``bound`` is given)."""
     m = dfid.NewtonILC(
@@ -167,7 +167,7 @@ def _plain_newton(model, target, regularization, penalize, mask=None):
         plan_limits=True,
         refine=False,
         memory=0,
-        regularization=regularization,
+        ridge=ridge,
         cg_tol=1e-13,
         cg_reduction=0,
         penalize=penalize,

@@ -71,10 +71,10 @@ def test_lines_outside_the_band_get_no_drive():
     assert spectrum[outside].max() < 1e-9 * spectrum.max()
     with pytest.raises(ParameterError, match="band"):
         inverse.initial_drive(model, target, rig.fs, band=(40.0, 2.0))
-    with pytest.raises(ParameterError, match="regularization"):
-        dfid.FreqILC(model, regularization="ridge")
-    with pytest.raises(ParameterError, match="lam"):
-        dfid.FreqILC(model, regularization="tikhonov")
+    with pytest.raises(ParameterError, match="rule must be one of"):
+        dfid.FreqILC(model, rule="ridge")
+    with pytest.raises(ParameterError, match="needs ridge"):
+        dfid.FreqILC(model, rule="tikhonov")
 
 
 @pytest.mark.slow
@@ -94,7 +94,7 @@ def test_gcv_regularizes_the_ill_conditioned_quarter_car():
     }
     assert first["truncate"] > -10 and first["gcv"] < -15
     runs = {
-        reg: dfid.replicate(rig, target, dfid.FreqILC(model, regularization=reg), 6)
+        reg: dfid.replicate(rig, target, dfid.FreqILC(model, rule=reg), 6)
         for reg in ("truncate", "gcv")
     }
     # ILC corrects what the first drive missed; the regularized one stays ahead.

@@ -22,7 +22,7 @@ from ..replicate import ConvergenceWarning, ReplicationResult
 from . import build, replay
 from .build import Built
 from .session import Session
-from .spec import AMENDABLE, Campaign, ConfigError, parse
+from .spec import AMENDABLE, Campaign, ConfigError, migrate, parse
 
 __all__ = ["amend", "go", "resume_config", "start"]
 
@@ -203,7 +203,7 @@ def resume_config(session: Session) -> Campaign:
     if not raw:
         raise SessionError(f"{session.path} was not started from a configuration")
     base = Path(session.manifest["config_dir"] or session.path)
-    return parse(raw, session.path / "config.toml", base)
+    return parse(migrate(raw), session.path / "config.toml", base)
 
 
 def amend(session: Session, config: Campaign, text: str) -> list[str]:

@@ -17,6 +17,7 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -67,9 +68,11 @@ __all__ = [
     "Run",
     "ServiceTarget",
     "Stop",
+    "RENAMED",
     "default",
     "dumps",
     "load",
+    "migrate",
     "parse",
 ]
 
@@ -102,6 +105,39 @@ PREPARE: dict[str, Key] = keys_of(Prepare)
 #: The tables ``dfid resume --config`` may change: the budget, the stop criteria, the limits.
 #: (A raised abort level is how a campaign goes on after an abort.)
 AMENDABLE: tuple[str, ...] = tuple(t for t, (kind, *_) in KINDS.items() if kind.AMENDABLE)
+
+
+#: Method options an earlier dfid named otherwise: (method, old key) to the key now, how
+#: the value becomes the new one's, and those words for a campaign file that still uses it.
+RENAMED: dict[tuple[str, str], tuple[str, Callable[[Any], Any], str]] = {
+    ("newton", "regularization"): ("ridge", lambda v: v, "the same value"),
+    ("freq_ilc", "regularization"): ("rule", lambda v: v, "the same value"),
+    ("freq_ilc", "lam"): (
+        "ridge",
+        lambda v: v * v,
+        "its square: λ relative to λmax(ĜᴴĜ), as newton's ridge",
+    ),
+}
+
+
+def migrate(raw: dict) -> dict:
+    """A recorded campaign with its method options under today's names (:data:`RENAMED`),
+    so that a session an earlier dfid wrote opens and resumes, replaying bit for bit.
+
+    Parameters
+    ----------
+    raw : dict
+        The campaign as the session recorded it; not changed.
+    """
+    method = raw.get("method")
+    if not isinstance(method, dict):
+        return raw
+    name = method.get("name", default("method", "name"))
+    renamed = {}
+    for k, v in method.items():
+        new, how, _ = RENAMED.get((name, k), (k, None, ""))
+        renamed[new] = v if how is None else how(v)
+    return {**raw, "method": renamed}
 
 
 def default(table: str, name: str) -> object:
@@ -359,6 +395,9 @@ def _check_method(source: str, spec: dict) -> None:
     for name_, v in spec.items():
         if name_ == "name":
             continue
+        if (name, name_) in RENAMED:
+            new, _, words = RENAMED[(name, name_)]
+            raise ConfigError(source, "method", name_, f"is now {new} ({words})")
         if name_ not in known:
             raise unknown(source, "method", name_, ["name", *known])
         kinds = known[name_].types

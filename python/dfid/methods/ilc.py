@@ -3,6 +3,7 @@ frequency domain with a pseudo-inverse of the FRF (2.4.1)."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -102,15 +103,17 @@ class FreqILC:
         Iteration constant μ in (0, 1]; the thesis uses 0.03 after a full first step.
     coherence_min : float
         Lines where an output's coherence is below this get no correction.
-    regularization : {"gcv", "truncate", "tikhonov", "lcurve"}
-        How the inverse is regularized. GCV (the default) chooses a Tikhonov λ on the
+    rule : {"gcv", "truncate", "tikhonov", "lcurve"}
+        How the inverse is regularized (``regularization`` of
+        :func:`dfid.inverse.line_inverse`). GCV (the default) chooses a Tikhonov λ on the
         target: on the quarter car (an FIR model, a road load) its first step reaches
         -17.3 dB where the thesis's truncation (``"truncate"``, ``rcond``) reaches -8.6, and
         on the SISO benches it ends 1-3 dB lower.
     rcond : float
         For ``"truncate"``: singular values below this fraction of the largest are dropped.
-    lam : float, optional
-        For ``"tikhonov"``: λ relative to the largest singular value.
+    ridge : float, optional
+        For ``"tikhonov"``: λ relative to λmax(ĜᴴĜ), the square of the largest singular
+        value, as :class:`NewtonILC`'s ``ridge`` (the inverse's ``lam`` is its square root).
     band : (float, float), optional
         Hz: only these lines are corrected.
     output_weights : {"target", None} or array_like, shape (N,)
@@ -127,9 +130,9 @@ class FreqILC:
         *,
         gain: float = 0.5,
         coherence_min: float = 0.75,
-        regularization: str = "gcv",
+        rule: str = "gcv",
         rcond: float = 1e-3,
-        lam: float | None = None,
+        ridge: float | None = None,
         band: tuple[float, float] | None = None,
         output_weights: str | np.ndarray | None = "target",
         first_gain: float | None = None,
@@ -138,21 +141,18 @@ class FreqILC:
             checked_model(frf)
         elif not isinstance(frf, Frf) or not np.any(frf.H):
             raise ParameterError("frf must be a dfid.Frf or a dfid.FirModel, not all zeros")
-        if regularization not in REGULARIZATIONS:
-            raise ParameterError(
-                f"regularization must be one of {', '.join(REGULARIZATIONS)}, "
-                f"got {regularization!r}"
-            )
-        if regularization == "tikhonov" and lam is None:
-            raise ParameterError('regularization="tikhonov" needs lam')
+        if rule not in REGULARIZATIONS:
+            raise ParameterError(f"rule must be one of {', '.join(REGULARIZATIONS)}, got {rule!r}")
+        if rule == "tikhonov" and ridge is None:
+            raise ParameterError('rule="tikhonov" needs ridge')
         self.frf = frf
         self.gain = unit_interval(gain, "gain")
         self.coherence_min = positive_float(coherence_min, "coherence_min", allow_zero=True)
         if self.coherence_min > 1:
             raise ParameterError(f"coherence_min is a coherence, in [0, 1], got {coherence_min}")
-        self.regularization = regularization
+        self.rule = rule
         self.rcond = positive_float(rcond, "rcond")
-        self.lam = None if lam is None else positive_float(lam, "lam")
+        self.ridge = None if ridge is None else positive_float(ridge, "ridge")
         self.band = None if band is None else (float(band[0]), float(band[1]))
         self.output_weights = output_weights
         self.first_gain = None if first_gain is None else unit_interval(first_gain, "first_gain")
@@ -174,15 +174,16 @@ class FreqILC:
             d,
             fs,
             band=self.band,
-            regularization=self.regularization,
+            regularization=self.rule,
             rcond=self.rcond,
-            lam=self.lam,
+            # sqrt(x²) is x exactly: a session recorded with the inverse's lam replays.
+            lam=None if self.ridge is None else math.sqrt(self.ridge),
             coherence_min=self.coherence_min,
             output_weights=self.output_weights,
         )
         self.pinv = inv.pinv
         self.lines = inv.kept
-        self.chosen_lam = inv.lam
+        self.chosen_ridge = None if inv.lam is None else inv.lam**2
         self.history = []
 
     def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
@@ -198,7 +199,7 @@ class FreqILC:
         E = scipy.fft.rfft(error, axis=0)
         correction = scipy.fft.irfft(np.einsum("fmn,fn->fm", self.pinv, E), n=self.samples, axis=0)
         self.history.append(
-            {"gain": gain, "band_lines": int(self.lines.sum()), "lam": self.chosen_lam}
+            {"gain": gain, "band_lines": int(self.lines.sum()), "ridge": self.chosen_ridge}
         )
         return drive + gain * correction
 

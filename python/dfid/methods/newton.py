@@ -81,9 +81,10 @@ class NewtonILC:
     model : FirModel
     alpha : float
         Step on the Gauss-Newton direction, in (0, 1].
-    regularization : float
-        λ relative to λmax(ĜᵀĜ): holds back what the model barely transmits (where its
-        inverse would amplify noise and model error; see ``penalize``). The default, 1e-8,
+    ridge : float
+        λ relative to λmax(ĜᵀĜ), as :class:`FreqILC`'s ``ridge``: holds back what the
+        model barely transmits (where its inverse would amplify noise and model error; see
+        ``penalize``). The default, 1e-8,
         is the acceptance matrix's worst-case choice (``benches/python/acceptance.py``):
         at 1e-7 its floor held the quarter car's lap targets at -42.6 / -38.5 dB without
         noise (median / worst; 1e-8: -61.5 dB, 1e-9: -71 dB), and at 1e-9 a 7-post road
@@ -168,7 +169,7 @@ class NewtonILC:
         model: FirModel,
         *,
         alpha: float = 1.0,
-        regularization: float = 1e-8,
+        ridge: float = 1e-8,
         memory: int = 5,
         cg_tol: float = 1e-8,
         cg_reduction: float = 1e-8,
@@ -191,7 +192,7 @@ class NewtonILC:
         self.alpha = positive_float(alpha, "alpha")
         if self.alpha > 1:
             raise ParameterError(f"alpha must be in (0, 1], got {alpha}")
-        self.regularization = positive_float(regularization, "regularization", allow_zero=True)
+        self.ridge = positive_float(ridge, "ridge", allow_zero=True)
         if memory < 0:
             raise ParameterError(f"memory must be ≥ 0, got {memory}")
         self.memory = int(memory)
@@ -272,7 +273,7 @@ class NewtonILC:
         k = self.mask.shape[0]
         self.op = ModelOperator(model, k)
         lam_max = self.op.lambda_max()
-        self.lam = self.regularization * lam_max
+        self.lam = self.ridge * lam_max
         # Preconditioner: (GᴴG + λI)⁻¹ per line, as a windowed block circulant of ~16 model
         # lengths (symmetric positive definite whatever the record).
         size = line_block(model.n_taps, k)

@@ -123,11 +123,11 @@ def _scalars_problem(m: dict) -> str | None:
 def _config_problem(m: dict) -> str | None:
     """The recorded configuration against the schema: what report, export and resume read,
     as the campaign file gave it (a session made from the API, without a file, has none)."""
-    from ..spec import ConfigError, parse
+    from ..spec import ConfigError, migrate, parse
 
     try:
         if m["config"]:
-            parse(_from_json(m["config"]), "its configuration")
+            parse(migrate(_from_json(m["config"])), "its configuration")
     except ConfigError as exc:
         return str(exc)
     return None
