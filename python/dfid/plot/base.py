@@ -1,0 +1,63 @@
+"""What every figure shares: the headless backend, a figure and its legend, and channel names."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..exceptions import DfidError
+
+__all__ = ["available"]
+
+
+def available() -> bool:
+    """Whether matplotlib can be imported."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _figure(rows: int = 1, cols: int = 1, *, size: tuple[float, float] = (8.0, 4.5)):
+    try:
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise DfidError("plots need matplotlib: pip install 'dfid[plot]'") from None
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False)
+    return fig, axes
+
+
+def _legend(ax) -> None:
+    """The legend in a row above the axes, where it covers no data."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(
+            fontsize="small",
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.0),
+            ncol=min(len(handles), 3),
+            frameon=False,
+        )
+
+
+def _whole_runs(ax) -> None:
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _low_content(fs: float, x: np.ndarray) -> bool:
+    """Whether 99 % of ``x``'s energy lies below fs / 20: then a log frequency axis."""
+    spectrum = np.abs(np.fft.rfft(x - x.mean(axis=0), axis=0)) ** 2
+    energy = np.cumsum(spectrum.sum(axis=1))
+    if energy[-1] <= 0:
+        return False
+    f99 = np.searchsorted(energy, 0.99 * energy[-1]) * fs / x.shape[0]
+    return bool(f99 < fs / 20)
+
+
+def _names(names: Sequence[str] | None, n: int, prefix: str) -> list[str]:
+    return list(names) if names is not None else [f"{prefix}{i}" for i in range(n)]
