@@ -47,6 +47,7 @@ MODULES = [
         "progress",
         "reach",
         "scaling",
+        "outcome",
         "replicate",
         "campaign.report",
         "rig",
