@@ -54,7 +54,7 @@ def test_gcv_minimises_the_criterion_evaluated_literally():
             tr += np.trace(np.eye(3) - influence).real
         return res / tr**2
 
-    grid = inverse._LAMBDA_GRID
+    grid = inverse.lines._LAMBDA_GRID
     assert got.lam == grid[int(np.argmin([gcv(r) for r in grid]))]
     assert 1e-8 < got.lam < 1  # noise in the rhs: some damping, not all
 
