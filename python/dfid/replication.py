@@ -11,7 +11,8 @@ import numpy as np
 
 from ._arrays import as_signal, positive_float, positive_int, warn_user
 from .exceptions import DivergenceError, ParameterError, ShapeError
-from .gate import MeasurementGate, lag_of
+from .gate import MeasurementGate
+from .latency import lag_of
 from .limits import ResponseLimits, intersect
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel

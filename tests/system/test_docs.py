@@ -38,6 +38,7 @@ MODULES = [
         "models",
         "io",
         "killable",
+        "latency",
         "limits",
         "metrics",
         "operator",

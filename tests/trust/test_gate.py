@@ -9,7 +9,8 @@ import pytest
 
 import dfid
 from dfid import benches, cli, faults, gate, ident, seven_post
-from dfid.gate import DEFAULT_GATE, MeasurementGate, gains_of, shift_of
+from dfid.gate import DEFAULT_GATE, MeasurementGate, gains_of
+from dfid.latency import shift_of
 
 FS = 1000.0
 
