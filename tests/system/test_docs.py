@@ -21,6 +21,7 @@ MODULES = [
         "campaign",
         "campaign.build",
         "campaign.controls",
+        "campaign.dump",
         "campaign.inputs",
         "campaign.keys",
         "campaign.lifecycle",

@@ -22,10 +22,11 @@ Modules:
 from __future__ import annotations
 
 from .build import Built
+from .dump import dumps
 from .lifecycle import amend, go, resume_config, start
 from .replay import ReplayRig, run, stop_on_interrupt
 from .session import Session
-from .spec import AMENDABLE, Campaign, ConfigError, dumps, load, parse
+from .spec import AMENDABLE, Campaign, ConfigError, load, parse
 
 __all__ = [
     "AMENDABLE",

@@ -15,8 +15,9 @@ from pathlib import Path
 
 from ..exceptions import ParameterError
 from . import lifecycle, report
+from .dump import dumps
 from .session import Session
-from .spec import dumps, parse
+from .spec import parse
 
 __all__ = ["COMPARISON", "DEMO_MARK", "config_text", "run"]
 

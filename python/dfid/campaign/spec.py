@@ -13,9 +13,6 @@ naming the file, the table and the key; it returns a :class:`Campaign`.
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
-import re
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -70,7 +67,6 @@ __all__ = [
     "Stop",
     "RENAMED",
     "default",
-    "dumps",
     "load",
     "migrate",
     "parse",
@@ -305,47 +301,6 @@ def load(path: str | Path) -> Campaign:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(str(path), "", "", f"not valid TOML ({exc})") from None
     return parse(raw, path, path.resolve().parent)
-
-
-def _key(k: str) -> str:
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
-
-
-def _value(v: object) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        return ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)  # a JSON string is a TOML basic string
-    if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"{type(v).__name__} has no TOML form")
-
-
-def dumps(raw: dict) -> str:
-    """A campaign (tables of keys; a table value such as ``[target.prepare]`` or
-    ``[rig.options]`` as a sub-table) as the TOML that :func:`load` reads back equal.
-
-    Parameters
-    ----------
-    raw : dict
-    """
-    lines: list[str] = []
-    for table, keys in raw.items():
-        lines += ["", f"[{_key(table)}]"]
-        nested = {k: v for k, v in keys.items() if isinstance(v, dict)}
-        lines += [f"{_key(k)} = {_value(v)}" for k, v in keys.items() if k not in nested]
-        for k, sub in nested.items():
-            lines += ["", f"[{_key(table)}.{_key(k)}]"]
-            lines += [f"{_key(name)} = {_value(v)}" for name, v in sub.items()]
-    return "\n".join(lines).lstrip() + "\n"
 
 
 def _kind(source: str, table: str, values: dict) -> type[Table]:

@@ -17,9 +17,10 @@ import numpy as np
 
 from ...exceptions import DfidError, SessionError
 from ...io import atomic_write
+from ..dump import dumps
 from ..inputs import BenchRig
 from ..session import Session
-from ..spec import Campaign, dumps, parse
+from ..spec import Campaign, parse
 from .results import COLUMNS
 
 #: Session states a sweep takes as they are; any other resumes.
