@@ -17,17 +17,20 @@ XDIST = -n $(PYTEST_WORKERS) --dist worksteal
 
 .PHONY: venv system-deps demo test test-quick test-wheel wheel bench acceptance
 
-# The real-audio tests' system packages (a private PulseAudio server, PortAudio and ALSA's
-# PulseAudio plugin), from the distribution: installed when this runs as root or with sudo;
-# without them those tests are skipped (outside CI, where they fail).
+# The system packages of the tests against real things, from the distribution: a private
+# PulseAudio server, PortAudio and ALSA's PulseAudio plugin (the real-audio tests), and a
+# headless Chromium (the HTML report in a browser). Installed when this runs as root or with
+# sudo; without them those tests are skipped (outside CI, where they fail).
 AUDIO_DEBS := pulseaudio pulseaudio-utils libportaudio2 libasound2-plugins
+BROWSER_DEBS := chromium-headless-shell
+SYSTEM_DEBS := $(AUDIO_DEBS) $(BROWSER_DEBS)
 system-deps:
-	@if dpkg -s $(AUDIO_DEBS) >/dev/null 2>&1 || ! command -v apt-get >/dev/null; then exit 0; fi; \
+	@if dpkg -s $(SYSTEM_DEBS) >/dev/null 2>&1 || ! command -v apt-get >/dev/null; then exit 0; fi; \
 	  if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO=sudo; \
-	  else echo "dfid: not root: the real-audio tests need apt-get install $(AUDIO_DEBS)"; exit 0; fi; \
-	  echo "dfid: installing $(AUDIO_DEBS) for the real-audio tests"; \
+	  else echo "dfid: not root: the tests against real things need apt-get install $(SYSTEM_DEBS)"; exit 0; fi; \
+	  echo "dfid: installing $(SYSTEM_DEBS) for the real-audio and browser tests"; \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
-	    --no-install-recommends $(AUDIO_DEBS) >/dev/null
+	    --no-install-recommends $(SYSTEM_DEBS) >/dev/null
 
 venv: $(STAMP)
 

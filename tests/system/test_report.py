@@ -133,3 +133,11 @@ def test_a_figure_over_the_svg_limit_is_embedded_as_png(monkeypatch):
     assert '<figure id="f"><img alt="f" src="data:image/png;base64,' in html
     assert "<svg" not in html
     plt.close(fig)
+
+
+def test_the_report_shows_the_campaign_as_toml_and_no_run_nobody_reached(session, tmp_path):
+    assert cli.main(["report", str(session), "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "summary.md").read_text()
+    assert "| [target] | lap | `true` |" in text and "`True`" not in text
+    assert "| method | run 1 | run 2 | last | runs |" in text  # 3 runs: no run 3, 5 or 10
+    assert "Status: **finished**: used the budget" in text

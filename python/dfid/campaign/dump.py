@@ -7,14 +7,20 @@ import json
 import math
 import re
 
-__all__ = ["dumps"]
+__all__ = ["dumps", "literal"]
 
 
 def _key(k: str) -> str:
     return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
 
 
-def _value(v: object) -> str:
+def literal(v: object) -> str:
+    """``v`` as a TOML value (``true``, ``1e-08``, ``"lstsq"``, ``[1.0, 2.0]``).
+
+    Parameters
+    ----------
+    v : bool, int, float, str, list or dict
+    """
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
@@ -26,9 +32,9 @@ def _value(v: object) -> str:
     if isinstance(v, str):
         return json.dumps(v, ensure_ascii=False)  # a JSON string is a TOML basic string
     if isinstance(v, list):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
+        return "[" + ", ".join(literal(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
+        return "{" + ", ".join(f"{_key(k)} = {literal(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"{type(v).__name__} has no TOML form")
 
 
@@ -44,8 +50,8 @@ def dumps(raw: dict) -> str:
     for table, keys in raw.items():
         lines += ["", f"[{_key(table)}]"]
         nested = {k: v for k, v in keys.items() if isinstance(v, dict)}
-        lines += [f"{_key(k)} = {_value(v)}" for k, v in keys.items() if k not in nested]
+        lines += [f"{_key(k)} = {literal(v)}" for k, v in keys.items() if k not in nested]
         for k, sub in nested.items():
             lines += ["", f"[{_key(table)}.{_key(k)}]"]
-            lines += [f"{_key(name)} = {_value(v)}" for name, v in sub.items()]
+            lines += [f"{_key(name)} = {literal(v)}" for name, v in sub.items()]
     return "\n".join(lines).lstrip() + "\n"

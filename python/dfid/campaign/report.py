@@ -15,6 +15,7 @@ from .. import plot
 from ..io import atomic_write
 from ..limits import intersect
 from .build import IDENTIFY
+from .dump import literal
 from .session import Session
 from .spec import default
 
@@ -147,7 +148,7 @@ def _summary(session: Session) -> list[str]:
     lines = [
         f"# dfid session `{session.path.name}`",
         "",
-        f"Status: **{m['status']}**. {m['message']}",
+        f"Status: **{m['status']}**: {m['message']}",
         "",
     ]
     lines += _campaign(m.get("config") or {})
@@ -228,11 +229,12 @@ def _summary(session: Session) -> list[str]:
 
 
 def _replication(session: Session) -> list[str]:
-    picks = (1, 2, 3, 5, 10)
     curves = {_method_label(session): _nee_curve(session)}
     for label, other in session.comparisons().items():
         if other.runs:
             curves[label] = _nee_curve(other)
+    longest = max(c.size for c in curves.values())
+    picks = [i for i in (1, 2, 3, 5, 10) if i < longest]  # no column no method reached
     lines = [
         "## Replication (worst output's NEE in dB per rig run; run 0 plays zeros)",
         "",
@@ -440,7 +442,7 @@ def _campaign(config: dict) -> list[str]:
     lines = ["## The campaign", "", "| table | key | value |", "|---|---|---|"]
     for table, spec in config.items():
         for key, value in _flat(spec):
-            lines.append(f"| [{table}] | {key} | `{_cell(value)}` |")
+            lines.append(f"| [{table}] | {key} | `{_cell(literal(value))}` |")
     return [*lines, ""]
 
 
@@ -452,6 +454,6 @@ def _flat(spec: dict, prefix: str = ""):
             yield f"{prefix}{key}", value
 
 
-def _cell(value: object) -> str:
-    text = str(value).replace("|", "/").replace("`", "'")
+def _cell(text: str) -> str:
+    text = text.replace("|", "/").replace("`", "'")
     return text if len(text) <= 80 else text[:77] + "..."
