@@ -97,4 +97,5 @@ bench: venv
 	$(PY) benches/python/stepping.py
 	$(PY) benches/python/scale.py
 	$(PY) benches/python/robustness.py
+	$(PY) benches/python/watch_idle.py
 	cargo bench -p dfid-benches

@@ -115,7 +115,39 @@ def _replicate(args: argparse.Namespace) -> int:
         )
         return 130
     _say(args, f"rig: {built.rig!r}")
-    return _campaign(session, config, args, built)
+    if args.watch is None:
+        return _campaign(session, config, args, built)
+    with _watching(args, session.path, args.watch):
+        return _campaign(session, config, args, built)
+
+
+def _watching(args: argparse.Namespace, folder: Path, port: int):
+    """The live page of ``folder`` on this machine, served while the campaign runs."""
+    from .campaign.watch import Watch
+
+    watch = Watch(folder, port=port)
+    _say(args, f"watch the runs at {watch.url} (while the campaign runs)")
+    return watch
+
+
+def _watch(args: argparse.Namespace) -> int:
+    from .campaign.watch import Watch, is_loopback
+
+    if not is_loopback(args.host):
+        print(
+            f"dfid: warning: serving on {args.host}: anyone who can reach this machine can "
+            "read the session's runs",
+            file=sys.stderr,
+        )
+    watch = Watch(args.session, host=args.host, port=args.port)
+    print(f"watching {args.session} at {watch.url} (Ctrl-C stops)", flush=True)
+    try:
+        watch.serve()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        watch.close()
+    return 0
 
 
 def _resume(args: argparse.Namespace) -> int:
@@ -267,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     """
     from . import __version__
     from .benches import BENCHES
+    from .campaign.watch import DEFAULT_PORT, LOOPBACK
     from .exceptions import DfidError
 
     parser = argparse.ArgumentParser(
@@ -277,6 +310,7 @@ def main(argv: list[str] | None = None) -> int:
             "dfid replicate campaign.toml                 # identify, iterate, record\n"
             "dfid resume campaign-session                 # after Ctrl-C, a crash or a kill\n"
             "dfid report campaign-session                 # summary.md and figures\n"
+            "dfid watch campaign-session                  # a live page of the runs\n"
             "dfid export campaign-session --out road.drv  # the drive for the controller\n"
             "dfid sweep study.toml --out study            # a grid of campaigns on dask\n"
             "dfid COMMAND --help                          # a command's options"
@@ -330,6 +364,14 @@ def main(argv: list[str] | None = None) -> int:
     rep.add_argument("--iterations", type=int, help="override [run] iterations")
     rep.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")
     rep.add_argument("-v", "--verbose", action="store_true", help="a line per run off a terminal")
+    rep.add_argument(
+        "--watch",
+        nargs="?",
+        type=int,
+        const=DEFAULT_PORT,
+        metavar="PORT",
+        help=f"serve the live page on 127.0.0.1:PORT while it runs ({DEFAULT_PORT})",
+    )
     rep.set_defaults(func=_replicate)
 
     res = sub.add_parser(
@@ -428,6 +470,24 @@ def main(argv: list[str] | None = None) -> int:
         help=f"export a run whose worst NEE is above {EXPORT_NEE_DB:g} dB (it did not replicate)",
     )
     exp.set_defaults(func=_export)
+
+    wat = sub.add_parser(
+        "watch",
+        help="a live page of a session's runs, in a browser, while it runs",
+        epilog=_examples(
+            f"dfid watch campaign-session            # http://127.0.0.1:{DEFAULT_PORT}/\n"
+            "dfid watch campaign-session --port 9000"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    wat.add_argument("session", help="the session folder (one being written is fine)")
+    wat.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"({DEFAULT_PORT})")
+    wat.add_argument(
+        "--host",
+        default=LOOPBACK,
+        help=f"the interface ({LOOPBACK}: this machine only; another one warns)",
+    )
+    wat.set_defaults(func=_watch)
 
     args = parser.parse_args(argv)
     try:

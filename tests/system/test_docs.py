@@ -29,6 +29,7 @@ MODULES = [
         "campaign.replay",
         "campaign.room",
         "campaign.target_file",
+        "campaign.watch",
         "convolution",
         "daq.analog_discovery",
         "campaign.demo",
