@@ -141,3 +141,31 @@ def test_the_report_shows_the_campaign_as_toml_and_no_run_nobody_reached(session
     assert "| [target] | lap | `true` |" in text and "`True`" not in text
     assert "| method | run 1 | run 2 | last | runs |" in text  # 3 runs: no run 3, 5 or 10
     assert "Status: **finished**: used the budget" in text
+
+
+def test_every_run_has_its_acceptance_metrics_in_the_runs_table(session, tmp_path):
+    import json
+
+    assert cli.main(["report", str(session), "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "summary.md").read_text()
+    table = text.split("## Runs\n\n")[1].split("\n\n")[0].splitlines()
+    head = [c.strip() for c in table[0].strip("|").split("|")]
+    assert head[:3] == ["run", "accepted", "clipped"] and "TRAC (worst)" in head
+    runs = json.loads((session / "manifest.json").read_text())["runs"]
+    assert len(table) == 2 + len(runs)
+    assert ("global RMS (dB)" in head) == any(
+        "global_rms_db" in r.get("acceptance", {}) for r in runs
+    )
+    assert "global RMS (dB)" in head  # a bench session scores them
+    for line, run in zip(table[2:], runs, strict=True):
+        row = dict(zip(head, (c.strip() for c in line.strip("|").split("|")), strict=True))
+        worst = min(float(v) for v in run["metrics"]["trac"])
+        assert float(row["TRAC (worst)"]) == pytest.approx(worst, abs=5e-3, nan_ok=True)
+        for key, label in (
+            ("global_rms_db", "global RMS (dB)"),
+            ("global_asd_db", "global ASD (dB)"),
+        ):
+            if key in run.get("acceptance", {}):
+                want = float(run["acceptance"][key])  # none for the zero drive's run 0
+                got = float(row[label]) if row[label] else float("nan")
+                assert got == pytest.approx(want, abs=5e-3, nan_ok=True)

@@ -211,21 +211,44 @@ def _summary(session: Session) -> list[str]:
         lines += ["## Runs", ""]
         if ramped:
             lines += ["NEE and pseudo-damage of a ramp run are against its level's target.", ""]
-        lines += [
-            "| run | accepted | clipped | "
-            + ("level | " if ramped else "")
-            + " | ".join(f"NEE {n} (dB)" for n in names)
-            + " | pseudo-damage |",
-            "|---|---|---|" + ("---|" if ramped else "") + "---|" * len(names) + "---|",
-        ]
-        for r in runs:
-            nee = " | ".join(f"{_float(v):.2f}" for v in r["metrics"]["nee_db"])
-            pd = ", ".join(f"{_float(v):.3f}" for v in r["metrics"]["pseudo_damage_ratio"])
-            ok, cut = ("yes" if r["accepted"] else "no"), ("yes" if r.get("clipped") else "")
-            level = f"{r.get('level', 1.0):g} | " if ramped else ""
-            lines.append(f"| {r['run']} | {ok} | {cut} | {level}{nee} | {pd} |")
-        lines.append("")
+        lines += _runs(runs, names, ramped)
     return lines
+
+
+#: The acceptance metrics of the runs' table: the worst channel's TRAC, and the global errors.
+_PER_RUN = (
+    ("TRAC (worst)", lambda r: min(map(_float, r["metrics"].get("trac", [])), default=None)),
+    *(
+        (f"global {what} (dB)", lambda r, k=key: r.get("acceptance", {}).get(k))
+        for what, key in (
+            ("RMS", "global_rms_db"),
+            ("ASD", "global_asd_db"),
+            ("SRS", "global_srs_db"),
+        )
+    ),
+)
+
+
+def _runs(runs: list[dict], names: list[str], ramped: bool) -> list[str]:
+    """Every run: accepted, clipped, the gate's re-acquisitions, NEE per output, and the
+    acceptance metrics (a column none of the runs has is left out)."""
+    extra = [(label, get) for label, get in _PER_RUN if any(get(r) is not None for r in runs)]
+    gated = any(r.get("retries") for r in runs)
+    head = ["run", "accepted", "clipped", *(["retries"] if gated else [])]
+    head += (["level"] if ramped else []) + [f"NEE {n} (dB)" for n in names]
+    head += ["pseudo-damage", *(label for label, _ in extra)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in runs:
+        cells = [str(r["run"]), "yes" if r["accepted"] else "no", "yes" if r.get("clipped") else ""]
+        cells += [str(r.get("retries") or "")] if gated else []
+        cells += [f"{r.get('level', 1.0):g}"] if ramped else []
+        cells += [f"{_float(v):.2f}" for v in r["metrics"]["nee_db"]]
+        cells.append(", ".join(f"{_float(v):.3f}" for v in r["metrics"]["pseudo_damage_ratio"]))
+        for _, get in extra:
+            value = None if get(r) is None else _float(get(r))
+            cells.append(f"{value:.2f}" if value is not None and np.isfinite(value) else "")
+        lines.append("| " + " | ".join(cells) + " |")
+    return [*lines, ""]
 
 
 def _replication(session: Session) -> list[str]:
