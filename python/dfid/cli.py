@@ -213,16 +213,12 @@ def _report(args: argparse.Namespace) -> int:
     if (Path(args.session) / "sweep.json").exists():
         from .campaign import study
 
-        if args.html:
-            from .exceptions import ParameterError
-
-            raise ParameterError(
-                f"{args.session} is a sweep: --html writes a session's report; a sweep's "
-                "study report is summary.md and its figures (drop --html)"
-            )
         out = Path(args.out) if args.out else Path(args.session) / "report"
-        files = study.write(args.session, out)
-        print(f"study report written to {out}/ ({len(files)} files)")
+        files = study.write(args.session, out, html=args.html)
+        if args.html:
+            print(f"study report written to {files[0]} (one file, figures inside)")
+        else:
+            print(f"study report written to {out}/ ({len(files)} files)")
         _figures_hint(files)
         return 0
     session = Session.open(args.session)

@@ -83,11 +83,12 @@ def test_the_html_report_is_one_page_with_every_figure_inline(session, tmp_path,
     assert any(t == "table" for t, _ in parsed.tags)
 
 
-def test_html_of_a_sweep_is_refused_in_one_line(tmp_path, capsys):
+def test_a_damaged_sweep_is_one_line_in_either_form(tmp_path, capsys):
     (tmp_path / "sweep.json").write_text("{}")
-    assert cli.main(["report", str(tmp_path), "--html"]) == 2
-    err = capsys.readouterr().err
-    assert "is a sweep: --html writes a session's report" in err and "Traceback" not in err
+    for form in ([], ["--html"]):
+        assert cli.main(["report", str(tmp_path), *form]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("dfid: error:") and "Traceback" not in err
 
 
 def test_the_markdown_subset_renders_and_escapes():

@@ -331,6 +331,13 @@ def test_local_cluster_of_two_workers_equals_the_serial_run(tmp_path):
     if sweeps_plot_available():
         assert (tmp_path / "out/report/nee_per_run.png").stat().st_size > 10_000
         assert (tmp_path / "out/report/runs_to_tol.png").exists()
+        assert "![nee_per_run](nee_per_run.png)" in summary
+    # The same study as one page, its figures inside.
+    assert main(["report", str(tmp_path / "out"), "--html", "--out", str(tmp_path / "h")]) == 0
+    assert [p.name for p in (tmp_path / "h").iterdir()] == ["report.html"]
+    page = (tmp_path / "h" / "report.html").read_text()
+    assert "<title>dfid study" in page and "<td>newton</td>" in page
+    assert ('<figure id="nee_per_run">' in page) == sweeps_plot_available()
 
 
 def test_the_local_cluster_takes_no_client_but_its_own(tmp_path):

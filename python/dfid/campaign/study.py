@@ -105,19 +105,22 @@ def _curves(rows: list[dict]) -> np.ndarray:
     return out
 
 
-def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
-    """Write the study report of the sweep in ``folder`` to ``out``.
+def write(folder: str | os.PathLike, out: str | os.PathLike, *, html: bool = False) -> list[Path]:
+    """Write the study report of the sweep in ``folder`` to ``out``: ``summary.md`` and the
+    figures, or with ``html`` one self-contained ``report.html`` (:mod:`dfid.page`).
 
     Parameters
     ----------
     folder : path
         The sweep's folder (``dfid sweep --out``).
     out : path
+    html : bool
 
     Returns
     -------
     list of Path
-        ``summary.md`` first, then the figures (none without matplotlib).
+        ``summary.md`` (or ``report.html``) first, then the figures (none without
+        matplotlib).
 
     Raises
     ------
@@ -147,12 +150,20 @@ def write(folder: str | os.PathLike, out: str | os.PathLike) -> list[Path]:
         lines += [f"- `{r['point']}` ({r['status']}): {r['message'] or ''}" for r in failed]
         lines.append("")
     lines += _points(sweep, rows)
+    drawn = plot.available() and any(r["nee_db"] for r in rows)
+    figures = _figures(rows, grouped, tol) if drawn else {}
+    if figures:
+        lines += ["## Figures", ""] + [f"![{name}]({name}.png)" for name in figures]
+    if html:
+        from .. import page
+
+        path = out / "report.html"
+        atomic_write(path, page.render(f"dfid study {sweep.name}", lines, figures).encode())
+        return [path]
     summary = out / "summary.md"
     atomic_write(summary, "\n".join(lines).encode())
     files = [summary]
-    if not plot.available() or not any(r["nee_db"] for r in rows):
-        return files
-    for name, fig in _figures(rows, grouped, tol).items():
+    for name, fig in figures.items():
         path = out / f"{name}.png"
         atomic_write(path, functools.partial(fig.savefig, dpi=110, format="png"))
         files.append(path)
