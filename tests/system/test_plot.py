@@ -221,3 +221,51 @@ def test_drive_limits_draws_the_limits_and_marks_the_samples_at_one():
     assert len(marked[0].get_xdata()) >= 20
     assert not [line for line in second.lines if line.get_label() == "at a limit"]
     assert first.get_ylabel() == "a (N)" and "at a limit" in legend_texts(first)
+
+
+def test_a_long_record_is_drawn_as_its_envelope_with_every_peak():
+    from dfid.plot.base import LINE_POINTS, _marks, _thinned
+
+    rng = np.random.default_rng(5)
+    x = rng.standard_normal(1_234_567)
+    t, y = _thinned(1000.0, x)
+    assert y.size <= LINE_POINTS and np.all(np.diff(t) >= 0)
+    assert y.max() == x.max() and y.min() == x.min()  # the peaks stay
+    np.testing.assert_array_equal(y, x[np.round(t * 1000.0).astype(int)])  # samples, in order
+    # Each stretch's extremes: a spike anywhere shows.
+    x[777_777] = 50.0
+    assert 50.0 in _thinned(1000.0, x)[1]
+    short = rng.standard_normal(300)
+    t, y = _thinned(100.0, short)
+    np.testing.assert_array_equal(y, short) and np.testing.assert_allclose(t, np.arange(300) / 100)
+    at = np.zeros(100_000, bool)
+    at[::3] = True
+    k = _marks(at)
+    assert k.size <= LINE_POINTS + 1 and at[k].all() and k[0] == 0
+
+
+def test_a_large_rig_shows_each_outputs_dominant_path_only():
+    from dfid.plot.models import ALL_PATHS, dominant_paths
+
+    rng = np.random.default_rng(2)
+    taps = 0.01 * rng.standard_normal((6, 4, 64))
+    for i, j in enumerate([3, 0, 2, 1, 3, 0]):
+        taps[i, j] *= 40  # each output's strongest input
+    model = dfid.FirModel(taps, 1000.0)
+    assert 6 * 4 > ALL_PATHS and dominant_paths(model) == [
+        (0, 3),
+        (1, 0),
+        (2, 2),
+        (3, 1),
+        (4, 3),
+        (5, 0),
+    ]
+    fig = plot.impulse_response({"m": model})
+    drawn = [ax for ax in fig.axes if ax.axison]
+    assert len(drawn) == 6 and "dominant path: 6 of the model's 24" in fig._suptitle.get_text()
+    assert sorted(ax.get_title(loc="right") for ax in drawn)[0] == "y0 / u3"
+    fig = plot.frf({"m": model})
+    assert len([ax for ax in fig.axes if ax.axison]) == 2 * 6  # magnitude and phase per path
+    small = dfid.FirModel(taps[:2, :2], 1000.0)
+    assert dominant_paths(small) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert len(plot.impulse_response({"m": small}).axes) == 4

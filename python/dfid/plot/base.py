@@ -61,3 +61,28 @@ def _low_content(fs: float, x: np.ndarray) -> bool:
 
 def _names(names: Sequence[str] | None, n: int, prefix: str) -> list[str]:
     return list(names) if names is not None else [f"{prefix}{i}" for i in range(n)]
+
+
+#: Points a time history's line is drawn with at most: a longer record is drawn as the
+#: minimum and maximum of each of half as many equal stretches, in the order they come, so
+#: that every peak stays and a 20-minute record costs what a screen can show.
+LINE_POINTS = 2000
+
+
+def _thinned(fs: float, x: np.ndarray, points: int = LINE_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """The times (s) and values of ``x`` (``(samples,)``) as at most ``points`` points."""
+    n = x.shape[0]
+    if n <= points:
+        return np.arange(n) / fs, x
+    bins = points // 2
+    width = -(-n // bins)
+    padded = np.pad(x, (0, bins * width - n), mode="edge").reshape(bins, width)
+    pair = np.sort(np.stack([padded.argmin(axis=1), padded.argmax(axis=1)], axis=1), axis=1)
+    index = np.minimum((pair + width * np.arange(bins)[:, None]).ravel(), n - 1)
+    return index / fs, x[index]
+
+
+def _marks(at: np.ndarray, points: int = LINE_POINTS) -> np.ndarray:
+    """The indices of ``at`` (bool), at most about ``points`` of them, evenly taken."""
+    index = np.flatnonzero(at)
+    return index[:: max(1, -(-index.size // points))]

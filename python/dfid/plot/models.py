@@ -45,9 +45,13 @@ def frf(
     coherence_min : float
     excited : (float, float), optional
         The band the identification drive excited (Hz); the phases are drawn within it.
+
+    A model of more than :data:`ALL_PATHS` paths is drawn path by path for each output's
+    dominant input only (:func:`dominant_paths`): a 12 × 7 grid is 84 panels nobody reads.
     """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
+    paths = dominant_paths(first)
     fmax = first.fs / 2 if fmax is None else fmax
     # Log-spaced from half the first H1 line (or fs / 10^4) up to fmax.
     fmin = fmax / 1e3 if measured is None else max(measured.freqs[1] / 2, fmax / 1e4)
@@ -56,7 +60,10 @@ def frf(
     step = first.fs / (4 * max(mod.n_taps for mod in models.values()))
     dense = np.arange(0.0, fmax + step, step)
     rows = 3 if measured is not None else 2
-    fig, axes = _figure(rows * n, m, size=(5.0 * m + 3.0, 2.6 * rows * n))
+    grid_rows, cols, place = _layout(paths, n, m)
+    fig, axes = _figure(rows * grid_rows, cols, size=(5.0 * cols + 3.0, 2.6 * rows * grid_rows))
+    _hide_unused(axes, len(paths), grid_rows, cols, rows)
+    _say_which(fig, paths, n, m)
     out = _names(output_names, n, "y")
     inp = _names(input_names, m, "u")
     trusted = np.ones((freqs.size, n), bool)
@@ -74,41 +81,41 @@ def frf(
     for label, model in models.items():
         H = model.frf(freqs)
         phase = np.unwrap(np.angle(model.frf(dense)), axis=0)
-        for i in range(n):
-            for j in range(m):
-                axes[rows * i, j].loglog(freqs, np.abs(H[:, i, j]), label=label)
-                ph = np.degrees(np.interp(freqs, dense, phase[:, i, j]))
-                axes[rows * i + 1, j].semilogx(freqs, np.where(trusted[:, i], ph, np.nan))
-    for i in range(n):
-        for j in range(m):
-            mag, ph = axes[rows * i, j], axes[rows * i + 1, j]
-            if measured is not None:
-                h = measured.H[keep, i, j]
-                mag.loglog(f, np.abs(h), color="k", alpha=0.2, linewidth=0.6)
-                mag.loglog(f, np.where(good[:, i], np.abs(h), np.nan), "k:", label="H1 (coherent)")
-                phase = np.degrees(np.unwrap(np.angle(h)))
-                ph.semilogx(f, np.where(good[:, i], phase, np.nan), "k:")
-                if good[:, i].any():
-                    low, high = phase[good[:, i]].min(), phase[good[:, i]].max()
-                    ph.set_ylim(low - 90.0, high + 90.0)
-                coh = axes[rows * i + 2, j]
-                coh.semilogx(f, coherence[:, i], "k", linewidth=0.8)
-                coh.axhline(coherence_min, color="r", linewidth=0.8, linestyle="--")
-                coh.set_ylim(0, 1.05)
-                coh.set_ylabel("coherence")
-                coh.set_xlabel("frequency (Hz)")
-            mag.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
-            unit = ""
-            if output_units and input_units:
-                unit = f" ({output_units[i]}/{input_units[j]})"
-            mag.set_ylabel("|H|" + unit)
-            for ax in axes[rows * i : rows * (i + 1), j]:
-                ax.set_xlim(fmin, fmax)
-                ax.grid(True, which="both", alpha=0.3)
-            ph.set_ylabel("phase, unwrapped (deg)")
-            if measured is None:
-                ph.set_xlabel("frequency (Hz)")
-            _legend(mag)
+        for k, (i, j) in enumerate(paths):
+            row, col = place(k)
+            axes[rows * row, col].loglog(freqs, np.abs(H[:, i, j]), label=label)
+            ph = np.degrees(np.interp(freqs, dense, phase[:, i, j]))
+            axes[rows * row + 1, col].semilogx(freqs, np.where(trusted[:, i], ph, np.nan))
+    for k, (i, j) in enumerate(paths):
+        row, col = place(k)
+        mag, ph = axes[rows * row, col], axes[rows * row + 1, col]
+        if measured is not None:
+            h = measured.H[keep, i, j]
+            mag.loglog(f, np.abs(h), color="k", alpha=0.2, linewidth=0.6)
+            mag.loglog(f, np.where(good[:, i], np.abs(h), np.nan), "k:", label="H1 (coherent)")
+            phase = np.degrees(np.unwrap(np.angle(h)))
+            ph.semilogx(f, np.where(good[:, i], phase, np.nan), "k:")
+            if good[:, i].any():
+                low, high = phase[good[:, i]].min(), phase[good[:, i]].max()
+                ph.set_ylim(low - 90.0, high + 90.0)
+            coh = axes[rows * row + 2, col]
+            coh.semilogx(f, coherence[:, i], "k", linewidth=0.8)
+            coh.axhline(coherence_min, color="r", linewidth=0.8, linestyle="--")
+            coh.set_ylim(0, 1.05)
+            coh.set_ylabel("coherence")
+            coh.set_xlabel("frequency (Hz)")
+        mag.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
+        unit = ""
+        if output_units and input_units:
+            unit = f" ({output_units[i]}/{input_units[j]})"
+        mag.set_ylabel("|H|" + unit)
+        for ax in axes[rows * row : rows * (row + 1), col]:
+            ax.set_xlim(fmin, fmax)
+            ax.grid(True, which="both", alpha=0.3)
+        ph.set_ylabel("phase, unwrapped (deg)")
+        if measured is None:
+            ph.set_xlabel("frequency (Hz)")
+        _legend(mag)
     return fig
 
 
@@ -132,26 +139,76 @@ def impulse_response(
     output_names, input_names : sequence of str, optional
     output_units, input_units : sequence of str, optional
         A tap is in output unit per input unit.
+
+    A model of more than :data:`ALL_PATHS` paths shows each output's dominant path only, as
+    :func:`frf` does.
     """
     first = next(iter(models.values()))
     n, m = first.n_outputs, first.n_inputs
     out = _names(output_names, n, "y")
     inp = _names(input_names, m, "u")
-    fig, axes = _figure(n, m, size=(5.0 * m + 3.0, 2.8 * n + 1.0))
+    paths = dominant_paths(first)
+    grid_rows, cols, place = _layout(paths, n, m)
+    fig, axes = _figure(grid_rows, cols, size=(5.0 * cols + 3.0, 2.8 * grid_rows + 1.0))
+    _hide_unused(axes, len(paths), grid_rows, cols, 1)
+    _say_which(fig, paths, n, m)
     for label, model in models.items():
         t = np.arange(model.n_taps) / model.fs
-        for i in range(n):
-            for j in range(m):
-                axes[i, j].plot(t, model.taps[i, j], linewidth=0.8, label=label)
+        for k, (i, j) in enumerate(paths):
+            axes[place(k)].plot(t, model.taps[i, j], linewidth=0.8, label=label)
     end = max(mod.n_taps for mod in models.values()) / first.fs
-    for i in range(n):
-        for j in range(m):
-            ax = axes[i, j]
-            ax.axvline(end, color="0.5", linestyle="--", linewidth=0.8, label="end of window")
-            ax.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
-            ax.set_xlabel("time (s)")
-            unit = f" ({output_units[i]}/{input_units[j]})" if output_units and input_units else ""
-            ax.set_ylabel("impulse response" + unit)
-            ax.grid(True, alpha=0.3)
+    for k, (i, j) in enumerate(paths):
+        ax = axes[place(k)]
+        ax.axvline(end, color="0.5", linestyle="--", linewidth=0.8, label="end of window")
+        ax.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
+        ax.set_xlabel("time (s)")
+        unit = f" ({output_units[i]}/{input_units[j]})" if output_units and input_units else ""
+        ax.set_ylabel("impulse response" + unit)
+        ax.grid(True, alpha=0.3)
     _legend(axes[0, 0])
     return fig
+
+
+#: Paths a model figure draws all of; beyond, each output's dominant path only.
+ALL_PATHS = 16
+#: Panels side by side when only the dominant paths are drawn.
+_COLUMNS = 3
+
+
+def dominant_paths(model: FirModel) -> list[tuple[int, int]]:
+    """The (output, input) paths a model figure draws: all of them for a model of at most
+    :data:`ALL_PATHS`, else for each output the input whose taps carry the most energy.
+
+    Parameters
+    ----------
+    model : FirModel
+    """
+    n, m = model.n_outputs, model.n_inputs
+    if n * m <= ALL_PATHS:
+        return [(i, j) for i in range(n) for j in range(m)]
+    energy = np.sum(model.taps**2, axis=2)
+    return [(i, int(np.argmax(energy[i]))) for i in range(n)]
+
+
+def _layout(paths: list[tuple[int, int]], n: int, m: int):
+    """The panels' grid (rows, columns) and where path ``k`` goes: the model's own grid for
+    all paths, else :data:`_COLUMNS` to a row."""
+    if len(paths) == n * m:
+        return n, m, lambda k: paths[k]
+    rows = -(-len(paths) // _COLUMNS)
+    return rows, _COLUMNS, lambda k: divmod(k, _COLUMNS)
+
+
+def _hide_unused(axes, used: int, grid_rows: int, cols: int, rows: int) -> None:
+    """Turn off the panels of a last row no path fills."""
+    for k in range(used, grid_rows * cols):
+        row, col = divmod(k, cols)
+        for ax in axes[rows * row : rows * (row + 1), col]:
+            ax.set_axis_off()
+
+
+def _say_which(fig, paths: list[tuple[int, int]], n: int, m: int) -> None:
+    if len(paths) < n * m:
+        fig.suptitle(
+            f"each output's dominant path: {len(paths)} of the model's {n * m} (all are in it)"
+        )

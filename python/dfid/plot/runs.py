@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from .base import _figure, _legend, _names, _whole_runs
+from .base import _figure, _legend, _marks, _names, _thinned, _whole_runs
 
 __all__ = [
     "nee_history",
@@ -73,12 +73,11 @@ def time_histories(
     title : str
     """
     fig, axes = _figure(2, 1, size=(9.0, 5.5))
-    t = np.arange(len(target)) / fs
     top, bottom = axes[0, 0], axes[1, 0]
-    top.plot(t, target, "k", linewidth=1.2, label="target")
+    top.plot(*_thinned(fs, target), "k", linewidth=1.2, label="target")
     for label, y in responses.items():
-        top.plot(t, y, linewidth=0.8, label=label)
-        bottom.plot(t, target - y, linewidth=0.8, label=label)
+        top.plot(*_thinned(fs, y), linewidth=0.8, label=label)
+        bottom.plot(*_thinned(fs, target - y), linewidth=0.8, label=label)
     top.set_ylabel(f"response ({unit})" if unit else "response")
     bottom.set_ylabel(f"error ({unit})" if unit else "error")
     bottom.set_xlabel("time (s)")
@@ -113,14 +112,13 @@ def comparison(
     """
     fig, axes = _figure(1 + len(runs), 1, size=(9.0, 2.4 * (1 + len(runs)) + 0.8))
     top = axes[0, 0]
-    t = np.arange(len(target)) / fs
     peak = max(float(np.max(np.abs(target - y))) for _, y in runs.values())
     for k, (label, (curve, y)) in enumerate(runs.items()):
         color = f"C{k}"
         curve = np.asarray(curve, float)
         top.plot(np.arange(curve.size), curve, marker="o", markersize=3, color=color, label=label)
         ax = axes[k + 1, 0]
-        ax.plot(t, target - y, color=color, linewidth=0.7)
+        ax.plot(*_thinned(fs, target - y), color=color, linewidth=0.7)
         ax.set_ylim(-1.05 * peak, 1.05 * peak)
         ax.set_ylabel(f"error ({unit})" if unit else "error")
         ax.set_title(
@@ -233,13 +231,12 @@ def channels(
     y = np.atleast_2d(np.asarray(response, float).T).T
     c = d.shape[1]
     fig, axes = _figure(c, 2, size=(12.0, 2.4 * c + 0.8))
-    t = np.arange(d.shape[0]) / fs
     units = list(units) if units is not None else [""] * c
     for i, name in enumerate(_names(names, c, "y")):
         left, right = axes[i, 0], axes[i, 1]
-        left.plot(t, d[:, i], "k", linewidth=1.0, label="target")
-        left.plot(t, y[:, i], linewidth=0.7, label="response")
-        right.plot(t, d[:, i] - y[:, i], color="tab:red", linewidth=0.7, label="error")
+        left.plot(*_thinned(fs, d[:, i]), "k", linewidth=1.0, label="target")
+        left.plot(*_thinned(fs, y[:, i]), linewidth=0.7, label="response")
+        right.plot(*_thinned(fs, d[:, i] - y[:, i]), color="tab:red", linewidth=0.7, label="error")
         unit = f" ({units[i]})" if units[i] else ""
         left.set_ylabel(name + unit)
         right.set_ylabel("error" + unit)
@@ -283,8 +280,7 @@ def error_events(
     frames = e.size // n
     fig, axes = _figure(size=(12.0, 3.6))
     ax = axes[0, 0]
-    t = np.arange(e.size) / fs
-    ax.plot(t, e, color="tab:red", linewidth=0.6, label="error")
+    ax.plot(*_thinned(fs, e), color="tab:red", linewidth=0.6, label="error")
     if frames:
         rms = np.sqrt(np.mean(e[: frames * n].reshape(frames, n) ** 2, axis=1))
         worst = np.zeros(frames, bool)
@@ -334,11 +330,10 @@ def drive_limits(
     m = u.shape[1]
     fig, grid = _figure(m, 1, size=(12.0, 2.2 * m + 0.8))
     axes = grid[:, 0]
-    t = np.arange(u.shape[0]) / fs
     units = list(units) if units is not None else [""] * m
     for i, name in enumerate(_names(names, m, "u")):
         ax = axes[i]
-        ax.plot(t, u[:, i], linewidth=0.7, label="drive")
+        ax.plot(*_thinned(fs, u[:, i]), linewidth=0.7, label="drive")
         if limits is not None:
             lo, hi, rate = (
                 None if (v := limits._limit(key, m)) is None else float(v[i])
@@ -356,7 +351,8 @@ def drive_limits(
                 fast = np.abs(np.diff(u[:, i])) * fs >= rate * (1 - 1e-9)
                 at[1:] |= fast
             if at.any():
-                ax.plot(t[at], u[at, i], ".", color="tab:red", markersize=4, label="at a limit")
+                k = _marks(at)
+                ax.plot(k / fs, u[k, i], ".", color="tab:red", markersize=4, label="at a limit")
         ax.set_ylabel(name + (f" ({units[i]})" if units[i] else ""))
         ax.grid(True, alpha=0.3)
         _legend(ax)
