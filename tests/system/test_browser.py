@@ -16,6 +16,8 @@ from test_report import CAMPAIGN
 
 from dfid import cli
 
+from conftest import STRICT
+
 #: The browsers tried, in order (``chromium`` is Debian's full one).
 BROWSERS = ("chromium-headless-shell", "chromium")
 #: A folder to keep the screenshot in (``DFID_SCREENSHOTS``), to look at.
@@ -25,7 +27,10 @@ SHOTS = os.environ.get("DFID_SCREENSHOTS")
 def _browser() -> str:
     found = next((shutil.which(b) for b in BROWSERS if shutil.which(b)), None)
     if found is None:
-        pytest.skip("no Chromium on PATH: make system-deps installs chromium-headless-shell")
+        why = "no Chromium on PATH: make system-deps installs chromium-headless-shell"
+        if STRICT:  # in CI the set-up installs it: missing, the test fails
+            pytest.fail(why)
+        pytest.skip(why)
     return found
 
 
