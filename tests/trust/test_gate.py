@@ -284,3 +284,9 @@ def test_a_campaign_records_and_reports_what_the_gate_measured_again(tmp_path):
     assert cli.main(["report", str(session.path)]) == 0
     summary = (session.path / "report" / "summary.md").read_text()
     assert "measured again after failing the measurement gate" in summary
+    table = summary.split("## Runs\n\n")[1].split("\n\n")[0].splitlines()
+    head = [c.strip() for c in table[0].strip("|").split("|")]
+    column = head.index("measured again")
+    for line, run in zip(table[2:], session.runs, strict=True):
+        cell = line.strip("|").split("|")[column].strip()
+        assert cell == (str(run["gate"]["retries"]) if run.get("gate") else "")

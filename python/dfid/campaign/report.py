@@ -230,17 +230,17 @@ _PER_RUN = (
 
 
 def _runs(runs: list[dict], names: list[str], ramped: bool) -> list[str]:
-    """Every run: accepted, clipped, the gate's re-acquisitions, NEE per output, and the
+    """Every run: accepted, clipped, measured again after failing the gate, NEE per output, the
     acceptance metrics (a column none of the runs has is left out)."""
     extra = [(label, get) for label, get in _PER_RUN if any(get(r) is not None for r in runs)]
-    gated = any(r.get("retries") for r in runs)
-    head = ["run", "accepted", "clipped", *(["retries"] if gated else [])]
+    gated = any(r.get("gate") for r in runs)
+    head = ["run", "accepted", "clipped", *(["measured again"] if gated else [])]
     head += (["level"] if ramped else []) + [f"NEE {n} (dB)" for n in names]
     head += ["pseudo-damage", *(label for label, _ in extra)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in runs:
         cells = [str(r["run"]), "yes" if r["accepted"] else "no", "yes" if r.get("clipped") else ""]
-        cells += [str(r.get("retries") or "")] if gated else []
+        cells += [str((r.get("gate") or {}).get("retries") or "")] if gated else []
         cells += [f"{r.get('level', 1.0):g}"] if ramped else []
         cells += [f"{_float(v):.2f}" for v in r["metrics"]["nee_db"]]
         cells.append(", ".join(f"{_float(v):.3f}" for v in r["metrics"]["pseudo_damage_ratio"]))
