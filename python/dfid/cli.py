@@ -131,22 +131,9 @@ def _watching(args: argparse.Namespace, folder: Path, port: int):
 
 
 def _watch(args: argparse.Namespace) -> int:
-    from .campaign.watch import Watch, is_loopback
+    from .campaign.watch import serve
 
-    if not is_loopback(args.host):
-        print(
-            f"dfid: warning: serving on {args.host}: anyone who can reach this machine can "
-            "read the session's runs",
-            file=sys.stderr,
-        )
-    watch = Watch(args.session, host=args.host, port=args.port)
-    print(f"watching {args.session} at {watch.url} (Ctrl-C stops)", flush=True)
-    try:
-        watch.serve()
-    except KeyboardInterrupt:
-        pass
-    finally:
-        watch.close()
+    serve(args.session, host=args.host, port=args.port)
     return 0
 
 

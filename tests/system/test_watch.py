@@ -178,3 +178,35 @@ def test_replicate_serves_the_page_while_it_runs_and_frees_the_port(tmp_path, ca
     port = int(url.rstrip("/").rsplit(":", 1)[1])
     with pytest.raises(OSError):  # the page went with the campaign
         http.client.HTTPConnection("127.0.0.1", port, timeout=2).request("GET", "/")
+
+
+def test_dfid_watch_warns_off_this_machine_and_stops_on_ctrl_c(session):
+    import signal
+    import subprocess
+    import sys
+
+    from conftest import popen_with_ctrl_c
+
+    command = [sys.executable, "-m", "dfid", "watch", str(session), "--host", "0.0.0.0"]
+    proc = popen_with_ctrl_c(
+        [*command, "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout is not None and proc.stderr is not None
+        said = proc.stdout.readline()
+        port = int(said.split("http://0.0.0.0:")[1].split("/")[0])
+        assert _get_port(port, "/state.json") == 200
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=10) == 0
+        assert "anyone who can reach this machine" in proc.stderr.read()
+    finally:
+        proc.kill()
+
+
+def _get_port(port: int, path: str) -> int:
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
+    try:
+        conn.request("GET", path)
+        return conn.getresponse().status
+    finally:
+        conn.close()

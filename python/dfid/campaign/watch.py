@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import ipaddress
 import json
+import sys
 import threading
 from functools import partial
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -22,7 +23,7 @@ from pathlib import Path
 from ..exceptions import ParameterError, SessionError
 from .session.manifest import _read_manifest
 
-__all__ = ["DEFAULT_PORT", "LOOPBACK", "Watch", "is_loopback"]
+__all__ = ["DEFAULT_PORT", "LOOPBACK", "Watch", "is_loopback", "serve"]
 
 #: Where the page is served unless told otherwise: this machine only.
 LOOPBACK = "127.0.0.1"
@@ -129,6 +130,32 @@ class Watch:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def serve(folder, *, host: str = LOOPBACK, port: int = DEFAULT_PORT) -> None:
+    """Serve the live page of the session in ``folder`` until Ctrl-C (``dfid watch``),
+    saying where on stdout, and warning on stderr when ``host`` is not this machine's.
+
+    Parameters
+    ----------
+    folder : path
+    host : str
+    port : int
+    """
+    if not is_loopback(host):
+        print(
+            f"dfid: warning: serving on {host}: anyone who can reach this machine can read "
+            "the session's runs",
+            file=sys.stderr,
+        )
+    watch = Watch(folder, host=host, port=port)
+    print(f"watching {folder} at {watch.url} (Ctrl-C stops)", flush=True)
+    try:
+        watch.serve()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        watch.close()
 
 
 def _summary(folder: Path, m: dict) -> dict:
