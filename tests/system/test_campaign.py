@@ -447,3 +447,16 @@ def test_a_session_with_the_old_names_of_the_regularization_resumes_bit_for_bit(
     old.write_text(text.replace(f"{next(iter(now))} = ", "x_ = ").replace("x_ = ", f"{key} = "))
     with pytest.raises(ConfigError, match=rf"\[method\] {key}: is now {next(iter(now))}"):
         load(old)
+
+
+def test_a_damaged_old_name_in_a_session_is_refused_not_a_crash():
+    from dfid.campaign import parse
+    from dfid.campaign.spec import migrate
+
+    raw = {"rig": {"bench": "linear"}, "target": {"service": True}}
+    damaged = {**raw, "method": {"name": "freq_ilc", "lam": "x"}}
+    with pytest.raises(ConfigError, match=r"\[method\] ridge"):
+        parse(migrate(damaged))
+    assert migrate(raw) == raw and migrate({**raw, "method": {"name": "pt"}})["method"] == {
+        "name": "pt"
+    }

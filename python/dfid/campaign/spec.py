@@ -132,7 +132,8 @@ def migrate(raw: dict) -> dict:
     renamed = {}
     for k, v in method.items():
         new, how, _ = RENAMED.get((name, k), (k, None, ""))
-        renamed[new] = v if how is None else how(v)
+        number = isinstance(v, (int, float)) and not isinstance(v, bool)
+        renamed[new] = how(v) if how is not None and number else v  # else parse refuses it
     return {**raw, "method": renamed}
 
 
