@@ -47,6 +47,7 @@ __all__ = [
     "Identified",
     "Target",
     "aligned",
+    "built",
     "criterion",
     "gate",
     "limits",
