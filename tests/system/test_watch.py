@@ -98,6 +98,9 @@ def test_a_port_in_use_is_one_line_naming_it(session, capsys):
         assert cli.main(["watch", str(session), "--port", str(port)]) == 2
     err = capsys.readouterr().err
     assert f"cannot serve on 127.0.0.1:{port}" in err and "--port" in err
+    for bad in ("-1", "70000"):
+        assert cli.main(["watch", str(session), "--port", bad]) == 2
+        assert f"cannot serve on 127.0.0.1:{bad}" in capsys.readouterr().err
 
 
 def test_only_loopback_addresses_count_as_this_machine():

@@ -77,9 +77,10 @@ class Watch:
         self.state()  # not a session: refused now, not on the first request
         try:
             self.server = ThreadingHTTPServer((host, int(port)), partial(_Handler, self))
-        except OSError as exc:
+        except (OSError, OverflowError) as exc:  # taken, no such interface, out of range
+            why = getattr(exc, "strerror", None) or exc
             raise ParameterError(
-                f"cannot serve on {host}:{port} ({exc.strerror or exc}): give another --port"
+                f"cannot serve on {host}:{port} ({why}): give another --port"
             ) from None
         self.server.daemon_threads = True
         self._thread: threading.Thread | None = None
