@@ -5,7 +5,7 @@ and prints.
 A campaign never leaves a folder stuck: everything that can be checked is checked before the
 session exists (:mod:`dfid.campaign.spec`, then the method against the identified model); a
 session with no recorded run is replaced by the next :func:`start` in its folder; a campaign that
-fails is marked *failed* with its reason, and :func:`resume` goes on from its last run.
+fails is marked *failed* with its reason, and ``dfid resume`` goes on from its last run.
 """
 
 from __future__ import annotations
