@@ -202,3 +202,20 @@ def test_sigkill_at_random_moments_loses_nothing(tmp_path):
         a, b = done.load_run(i), reference.load_run(i)
         assert all(np.array_equal(a[k], b[k]) for k in a), f"run {i} differs"
     assert np.array_equal(done.drive().data, reference.drive().data)
+
+
+def test_a_session_run_takes_a_single_ramp_level_as_replicate_does(tmp_path):
+    """``ramp=0.5`` is one level to ``dfid.replicate``; the session's run used to fail on it
+    (it made a list of the number)."""
+    from dfid import benches, ident
+    from dfid.io import TimeHistory
+
+    rig = benches.linear()
+    drive = benches.spring_identification_drive(6.0)
+    model = ident.lstsq(drive, rig.run(drive), 200, fs=rig.fs, ridge=1e-4)
+    target = benches.lap_target(rig, 2)[:3000]
+    session = Session.create(
+        tmp_path / "s", rig=rig, target=TimeHistory(target, rig.fs), model=model
+    )
+    campaign.run(session, rig, dfid.NewtonILC(model), iterations=3, ramp=0.5)
+    assert [r["level"] for r in Session.open(tmp_path / "s").runs] == [0.5, 0.5, 1.0]

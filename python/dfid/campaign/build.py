@@ -380,7 +380,7 @@ def criterion(c: Campaign) -> Criterion | None:
     c : Campaign
     """
     given = c.stop.values()
-    return Criterion(**given) if set(given) - {"exponent", "band"} else None
+    return Criterion(**given) if set(given) - c.stop.MEASURES else None
 
 
 def run_options(c: Campaign) -> dict:

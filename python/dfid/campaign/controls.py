@@ -6,6 +6,7 @@ them."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from .. import methods
 from ..gate import DEFAULT_GATE
@@ -178,6 +179,8 @@ class Stop(Table):
     early; empty: none."""
 
     TABLE, AMENDABLE = "stop", True
+    #: The keys that say how a bound is measured: alone, they bound nothing.
+    MEASURES: ClassVar[frozenset[str]] = frozenset({"exponent", "band"})
     nee_db: float | None = key(
         "float", "NEE at or below this on every channel (dB).", check=negative
     )

@@ -147,8 +147,9 @@ def go(
         Whatever stopped the campaign; a failure during the runs marks the session
         *failed* with the reason (:func:`dfid.campaign.run`).
     """
-    built = build.built(config, session.model()) if built is None else built
-    rig = build.aligned(config, built.rig, session.model())
+    model = session.model()
+    built = build.built(config, model) if built is None else built
+    rig = build.aligned(config, built.rig, model)
     budget = config.run.iterations if iterations is None else iterations
     bar = ProgressBar(budget, "runs", enabled=progress)
     relaxed = [0]

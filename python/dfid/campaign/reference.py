@@ -8,7 +8,7 @@ import re
 
 from .. import methods
 from .keys import Table, keys_of
-from .spec import KINDS, PREPARE, Prepare
+from .spec import KINDS, Prepare
 
 __all__ = ["markdown"]
 
@@ -84,7 +84,7 @@ def _table(table: str, kinds: tuple[type[Table], ...]) -> list[str]:
     ]
     seen: set[str] = set()
     for kind in kinds:
-        for key, spec in (PREPARE if kind is Prepare else keys_of(kind)).items():
+        for key, spec in keys_of(kind).items():
             if key in seen:
                 continue
             seen.add(key)

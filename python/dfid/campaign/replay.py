@@ -188,7 +188,7 @@ def run(
         # The recorded runs replay at the levels they were played at; a changed ramp
         # applies to the runs to come.
         done = [float(r.get("level", 1.0)) for r in session.runs[1:]]
-        schedule = list(ramp or [])
+        schedule = [] if ramp is None else [float(v) for v in np.atleast_1d(ramp)]
         if done or schedule:
             options["ramp"] = done + schedule[len(done) :]
 

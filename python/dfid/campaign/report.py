@@ -245,8 +245,9 @@ def _runs(runs: list[dict], names: list[str], ramped: bool) -> list[str]:
         cells += [f"{_float(v):.2f}" for v in r["metrics"]["nee_db"]]
         cells.append(", ".join(f"{_float(v):.3f}" for v in r["metrics"]["pseudo_damage_ratio"]))
         for _, get in extra:
-            value = None if get(r) is None else _float(get(r))
-            cells.append(f"{value:.2f}" if value is not None and np.isfinite(value) else "")
+            value = get(r)
+            shown = value is not None and np.isfinite(_float(value))
+            cells.append(f"{_float(value):.2f}" if shown else "")
         lines.append("| " + " | ".join(cells) + " |")
     return [*lines, ""]
 

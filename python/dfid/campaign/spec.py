@@ -251,7 +251,7 @@ def parse(raw: dict, source: str | Path = "<config>", base: str | Path = ".") ->
     _check_target(source, t["target"], t["rig"], kinds)
     _check_model(source, t["model"], kinds)
     _check_limits(source, t["limits"])
-    if t["stop"] and not set(t["stop"]) - {"exponent", "band"}:
+    if t["stop"] and not set(t["stop"]) - Stop.MEASURES:
         raise ConfigError(
             source,
             "stop",
