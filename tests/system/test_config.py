@@ -592,3 +592,31 @@ def test_a_single_level_ramp_reaches_the_runs_as_a_schedule(tmp_path):
     assert cli.main(["replicate", str(path), "-q"]) == 0
     levels = [r.get("level", 1.0) for r in Session.open(tmp_path / "ramp-session").runs[1:]]
     assert levels == [0.5, 1.0]
+
+
+def test_a_missing_or_broken_file_names_the_key_that_names_it(tmp_path, capsys):
+    (tmp_path / "broken.npz").write_text("x,y\n1,2\n")
+    for table, text, words in (
+        ("target", 'file = "missing.npz"', "no file"),
+        ("target", 'file = "broken.npz"', "malformed"),
+    ):
+        path = _write(
+            tmp_path / "c.toml",
+            f'[rig]\nbench = "linear"\n[{table}]\n{text}\n[model]\ntaps = 64\nseconds = 3.0\n',
+        )
+        assert cli.main(["replicate", str(path), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert f"c.toml: [{table}] file: " in err and words in err, err
+    path = _write(
+        tmp_path / "f.toml",
+        '[rig]\nfactory = "m:f"\n[target]\nfile = "t.npz"\n[model]\ndrive = "missing.csv"\n',
+    )
+    (tmp_path / "m.py").write_text(
+        "from dfid import benches\n\ndef f():\n    return benches.linear()\n"
+    )
+    from dfid import io
+
+    io.write(tmp_path / "t.npz", io.TimeHistory(np.zeros((2000, 1)), benches.linear().fs))
+    assert cli.main(["replicate", str(path), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "f.toml: [model] drive: no file" in err, err

@@ -21,7 +21,6 @@ from ..benches import BENCHES, lap_target, service_target
 from ..exceptions import DriveLimitError, FileFormatError, ParameterError, ShapeError
 from ..gate import MeasurementGate
 from ..io import TimeHistory
-from ..io import read as read_history
 from ..limits import DriveLimits, ResponseLimits, intersect
 from ..metrics import Criterion
 from ..models import FirModel
@@ -39,7 +38,7 @@ from .inputs import (
     ServiceTarget,
 )
 from .spec import Campaign
-from .target_file import read_target
+from .target_file import read_file, read_target
 
 __all__ = [
     "IDENTIFY",
@@ -204,7 +203,7 @@ def model(c: Campaign, rig: Rig, *, progress: bool = False) -> Identified:
         found, drive, response = room.model(rig, spec, taps)
         return Identified(found, (drive, response))
     if spec.drive is not None:
-        drive = read_history(c.path(spec.drive)).data
+        drive = read_file(c, "model", "drive", spec.drive).data
         what, fix = f"[model] drive {spec.drive}", "bring the file within them"
     else:
         assert isinstance(c.rig, BenchRig)  # a factory rig needs [model] drive or file

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import FileFormatError, ParameterError, ShapeError
 from ..io import TimeHistory
 from ..io import read as read_history
 from ..prepare import prepare
@@ -14,7 +14,22 @@ from ..rig import Rig
 from .inputs import FileTarget, Prepare
 from .spec import Campaign
 
-__all__ = ["read_target"]
+__all__ = ["read_file", "read_target"]
+
+
+def read_file(c: Campaign, table: str, name: str, value: str) -> TimeHistory:
+    """The ``dfid.io`` file ``[table] name = value`` names, or this campaign's error on that
+    key: the file is missing, or not one ``dfid.io`` reads.
+
+    Parameters
+    ----------
+    c : Campaign
+    table, name, value : str
+    """
+    try:
+        return read_history(c.path(value))
+    except (FileNotFoundError, FileFormatError, ParameterError, ShapeError) as exc:
+        raise c.error(table, name, str(exc)) from None
 
 
 def read_target(c: Campaign, spec: FileTarget, rig: Rig) -> TimeHistory:
@@ -32,7 +47,7 @@ def read_target(c: Campaign, spec: FileTarget, rig: Rig) -> TimeHistory:
         On ``[target] file``: the file's channels, names, units or rate do not fit the rig,
         or preparing it found a drop-out or a spike.
     """
-    history = read_history(c.path(spec.file))
+    history = read_file(c, "target", "file", spec.file)
     if spec.prepare is not None:
         history = _prepared(c, history, spec.prepare, rig)
     if history.n_channels != rig.n_outputs:
