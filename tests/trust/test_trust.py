@@ -18,7 +18,7 @@ import pytest
 from dfid import campaign as wing
 from dfid import cli
 from dfid.campaign import Session, build
-from dfid.campaign.session import store
+from dfid.campaign.session import files, store
 from dfid.exceptions import SessionError
 
 BASE = """
@@ -135,7 +135,7 @@ def test_manifest_paths_cannot_leave_the_folder(tmp_path, capsys):
     folder = campaign(tmp_path, 2)
     outside = tmp_path / "outside.npz"
     np.savez(outside, drive=np.zeros((3, 1)), response=np.zeros((3, 1)))
-    digest = store._sha256(outside)
+    digest = files.sha256(outside)
     edit_manifest(folder, lambda m: m["runs"][1].update(file="../outside.npz", sha256=digest))
     with pytest.raises(SessionError, match="outside the session"):
         Session.open(folder)
@@ -240,7 +240,7 @@ def test_a_run_file_claiming_more_than_it_holds_is_a_session_error(tmp_path, cap
     with zipfile.ZipFile(run, "w") as z:
         z.write(fake, "drive.npy")
         z.write(fake, "response.npy")
-    digest = store._sha256(run)
+    digest = files.sha256(run)
     edit_manifest(folder, lambda m: m["runs"][1].update(sha256=digest))
     with pytest.raises(SessionError, match="claims"):
         Session.open(folder).load_run(1)
@@ -311,14 +311,14 @@ def test_export_refuses_a_run_file_changed_after_it_was_measured(tmp_path, capsy
         if scaled == "both":
             run["response"] = run["response"] * 100
         np.savez(name, **run)
-        digest = store._sha256(name)
+        digest = files.sha256(name)
         edit_manifest(folder, lambda m, d=digest: m["runs"][best].update(sha256=d))
         capsys.readouterr()
         assert cli.main(["export", str(folder)]) == 2
         assert "changed after it was measured" in capsys.readouterr().err
         assert not (folder / "drive.drv").exists()
         np.savez(name, **original)
-        digest = store._sha256(name)
+        digest = files.sha256(name)
         edit_manifest(folder, lambda m, d=digest: m["runs"][best].update(sha256=d))
     assert cli.main(["export", str(folder)]) == 0
 

@@ -263,11 +263,11 @@ def run(
 @contextmanager
 def _holding(out: Path) -> Iterator[None]:
     """One ``dfid sweep`` at a time in a folder (an ``flock``, dropped if the process dies)."""
-    from ..session.store import _try_lock, open_lock
+    from ..session.files import open_lock, try_lock
 
     fd = open_lock(out / ".sweep.lock")
     try:
-        if not _try_lock(fd):
+        if not try_lock(fd):
             raise SweepError(f"another dfid sweep is running in {out}")
         yield
     finally:
