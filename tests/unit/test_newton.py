@@ -54,16 +54,18 @@ def test_cg_solves_the_normal_equations(setups):
 
 
 def test_anderson_from_the_gram_matrix_equals_the_stacked_least_squares():
+    from dfid.methods.anderson import SecantHistory
+
     rng = np.random.default_rng(0)
-    model = dfid.FirModel(rng.standard_normal((1, 1, 8)), FS)
-    m = dfid.NewtonILC(model, refine=False, memory=3)
-    m._dU = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
-    m._dF = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
+    secants = SecantHistory(3)
+    secants.du = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
+    secants.df = [rng.standard_normal((500, 1)).astype(np.float32) for _ in range(3)]
     f = rng.standard_normal((500, 1))
-    dF = np.hstack(m._dF).astype(float)
-    dU = np.hstack(m._dU).astype(float)
+    dF = np.hstack(secants.df).astype(float)
+    dU = np.hstack(secants.du).astype(float)
     gamma, *_ = np.linalg.lstsq(dF, f.ravel(), rcond=1e-10)
-    np.testing.assert_allclose(m._anderson(f).ravel(), (dU + dF) @ gamma, rtol=1e-6, atol=1e-6)
+    got = secants.correction(f).ravel()
+    np.testing.assert_allclose(got, (dU + dF) @ gamma, rtol=1e-6, atol=1e-6)
 
 
 def test_the_secant_history_keeps_memory_differences():
@@ -76,9 +78,10 @@ def test_the_secant_history_keeps_memory_differences():
     for _ in range(4):
         y = model.simulate(u) + 0.01 * model.simulate(u) ** 3
         u = m.update(u, y, target - y)
-    assert len(m._dU) == len(m._dF) == 2 and m._dU[0].dtype == np.float32
+    secants = m._secants
+    assert len(secants.du) == len(secants.df) == 2 and secants.du[0].dtype == np.float32
     m.relax(0.5)
-    assert m._last is None and not m._dF
+    assert secants.last is None and not secants.df
 
 
 @pytest.mark.slow
@@ -277,9 +280,9 @@ def _over_the_limits():
 def test_a_drive_over_the_limits_is_planned_within_them_by_the_literal_masked_solve(
     monkeypatch,
 ):
-    from dfid.methods import newton
+    from dfid.methods import planning
 
-    monkeypatch.setattr(newton, "PLAN_PASSES", 1)
+    monkeypatch.setattr(planning, "PLAN_PASSES", 1)
     model, target, limits = _over_the_limits()
     k = target.shape[0]
     free_step = _plain_newton(model, target, 1e-3, "step")

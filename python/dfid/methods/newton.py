@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
-from .._arrays import as_signal, positive_float, positive_int
+from .._arrays import as_signal, positive_float, positive_int, whole
 from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
 from ..ident.lstsq import fit_lagged, lagged
@@ -14,15 +12,14 @@ from ..limits import DriveLimits
 from ..models import FirModel
 from ..operator import ModelOperator, line_block, symbol
 from ..scaling import input_scale, output_weights
+from . import planning
+from .anderson import SecantHistory
 from .base import checked_model
+from .cg import inexact_cg
 from .schedule import ScheduledCorrection, Stretch
 
 __all__ = ["NewtonILC"]
 
-#: Solves per update that planning within the limits adds at most (``plan_limits``). On
-#: two 60 s 7-post road loads a second and third changed neither the predicted nor the
-#: measured error, at 1.4 times the computing per update of one.
-PLAN_PASSES = 1
 #: The scheduled correction is dropped for the rest of a campaign once this many of its fits
 #: in a row each explained less than :data:`SCHEDULE_IDLE_DB` of the miss they were
 #: cross-checked on: on the 7-post car (whose tyres and dampers do not follow a measured
@@ -62,10 +59,8 @@ class NewtonILC:
     response change that the refitted model still missed is fitted as a function of the
     response level (:class:`dfid.methods.schedule.ScheduledCorrection`), and the next step
     asks the model for the error less the miss that correction predicts. On the thesis's
-    nonlinear springs it turns the refit's linear rate into a few runs: runs to -50 dB on 20
-    lap targets per bench (median / worst) went from 4 / 4, 5 / 9 and 13 / > 20 to 3 / 4,
-    4 / 4 and 3 / 4 (piecewise, mild, harsh; 3 / 4, 4 / 5 and 3 / 4 with the drive
-    penalized, the default since).
+    nonlinear springs it turns the refit's linear rate into a few runs (the guide's
+    "Choosing a method" has them per bench).
 
     A run whose error grew is rejected by the replication loop, which passes it to
     :meth:`rejected` and calls :meth:`relax`. With ``refine``, every rejected run refits the
@@ -84,12 +79,9 @@ class NewtonILC:
     ridge : float
         λ relative to λmax(ĜᵀĜ), as :class:`FreqILC`'s ``ridge``: holds back what the
         model barely transmits (where its inverse would amplify noise and model error; see
-        ``penalize``). The default, 1e-8,
-        is the acceptance matrix's worst-case choice (``benches/python/acceptance.py``):
-        at 1e-7 its floor held the quarter car's lap targets at -42.6 / -38.5 dB without
-        noise (median / worst; 1e-8: -61.5 dB, 1e-9: -71 dB), and at 1e-9 a 7-post road
-        load at 30 dB SNR ended at -15.7 dB, the noise inverted where the model is weak
-        (1e-8: -27.9 dB, 1e-7: -27.5 dB, the floor -30).
+        ``penalize``). The default, 1e-8, is the acceptance matrix's worst-case choice
+        (``benches/python/acceptance.py``; the guide's section on choosing defaults has the
+        table): 1e-7 held the quarter car at a floor, 1e-9 inverted a noisy 7-post's noise.
     memory : int
         Runs kept for Anderson acceleration; 0 is plain Gauss-Newton.
     cg_tol : float
@@ -126,9 +118,7 @@ class NewtonILC:
         Run-to-run steps its fit takes: each refit adds the step it was fitted to (a
         rejected run's overshoot among them), and the last ``schedule_runs`` are kept (the
         loudest ``FIT_SAMPLES`` of each). The latest alone tracks the harsh cubic's tangent
-        best (-50 dB in 3 runs on its lap targets 1 and 5, against 4 and 5 with two, with
-        the step penalized); on the 7-post rough-road target two end below one (-34.4 dB
-        after 10 runs, against -37.5, both with the step penalized at λ = 1e-6).
+        best.
     penalize : {"drive", "step"}
         What λ holds back. ``"drive"`` (the default): each step ``x`` minimises
         ``‖e - Ĝx‖² + λ‖u + x‖²``, the error the model predicts and the energy of the whole
@@ -138,12 +128,9 @@ class NewtonILC:
         model's gain is ``g`` at ``λ / (g² + λ)`` of the target: hence the small default λ.
         ``"step"`` (the classic norm-optimal ILC): ``‖e - Ĝx‖² + λ‖x‖²``, and the runs
         converge to the exact inverse where the model is exact, but nothing pulls back a
-        drive that wanders where no output sees it. On the 7-post rough-road target the
-        four pans drifted together below 0.1 Hz with ``"step"`` until one reached its
-        stroke. Worst channel on that target after 10 runs (``"drive"`` / ``"step"``):
-        -39.7, -40.3, -40.2, -40.5, -39.5 dB at λ = 3e-8, 1e-7, 3e-7, 1e-6, 1e-5 / -25.5 and
-        -37.5 dB at λ = 1e-7 and 1e-6. On the quarter car's road load the floor shows after
-        5 runs: -49.5 dB at λ = 1e-7 and -32.6 at 1e-6 (``"step"``: -60.2 and -52.2).
+        drive that wanders where no output sees it: on the 7-post rough-road target the
+        four pans drifted together below 0.1 Hz until one reached its stroke (the guide's
+        7-post section has both, λ by λ).
     output_weights : {"target", None} or array_like, shape (N,)
         Per-output weights of the cost (see :func:`dfid.scaling.output_weights`).
     full_error : bool
@@ -155,11 +142,9 @@ class NewtonILC:
         :meth:`bound`): a proposal over them is clipped, and a second solve over the
         samples the clip left free makes up what the model predicts the clip cost; without,
         the loop clips the proposal and that part of the step is lost. Off by default: on
-        the acceptance matrix's 7-post road loads (8 cases, 10 runs) it gave back 2-4 dB of
-        the 5-34 dB of predicted error the clip costs, but the measured worst channel ended
-        at -35.0 / -24.9 dB (median / worst) against -36.7 / -27.4 unplanned at λ = 1e-7
-        (the worst case alone, both at 1e-8: -24.9 planned, -27.9 not), at 1.6 times the
-        computing per update.
+        the acceptance matrix's 7-post road loads it gave back 2-4 dB of the predicted
+        error the clip costs but not of the measured, at 1.6 times the computing (the
+        guide's limits section).
     """
 
     name = "Newton ILC"
@@ -193,18 +178,14 @@ class NewtonILC:
         if self.alpha > 1:
             raise ParameterError(f"alpha must be in (0, 1], got {alpha}")
         self.ridge = positive_float(ridge, "ridge", allow_zero=True)
-        if memory < 0:
-            raise ParameterError(f"memory must be ≥ 0, got {memory}")
-        self.memory = int(memory)
+        self.memory = whole(memory, "memory")
         self.cg_tol = positive_float(cg_tol, "cg_tol")
         self.cg_reduction = positive_float(cg_reduction, "cg_reduction", allow_zero=True)
         self.cg_maxiter = positive_int(cg_maxiter, "cg_maxiter")
         self.refine = bool(refine)
         self.refine_runs = positive_int(refine_runs, "refine_runs")
         self.refine_ridge = positive_float(refine_ridge, "refine_ridge")
-        if isinstance(schedule, bool) or not isinstance(schedule, numbers.Integral) or schedule < 0:
-            raise ParameterError(f"schedule must be a whole number ≥ 0 (0: none), got {schedule!r}")
-        self.schedule: int = int(schedule)
+        self.schedule: int = whole(schedule, "schedule")
         budget = 4000 // ((self.schedule + 1) * self.model.n_outputs)
         self.schedule_taps: int = (
             max(1, min(self.model.n_taps, budget))
@@ -244,9 +225,7 @@ class NewtonILC:
         self.weighted = FirModel(taps * self.scale[None, :, None], self.model.fs)
         self._use(self.weighted)
         self.op_base = self.op
-        self._last: tuple[np.ndarray, np.ndarray] | None = None
-        self._dU: list[np.ndarray] = []
-        self._dF: list[np.ndarray] = []
+        self._secants = SecantHistory(self.memory)
         self._runs: list[tuple[np.ndarray, np.ndarray]] = []
         self._overshoot: tuple[np.ndarray, np.ndarray] | None = None
         self._learned = False
@@ -339,16 +318,8 @@ class NewtonILC:
         drive: np.ndarray | None = None,
         support: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int, float, float | None]:
-        """Preconditioned CG for ``(ĜᵀĜ + λI) x = rhs`` over the adapted samples.
-
-        With ``rhs = Ĝᵀe`` (or ``Ĝᵀe - λu`` and the ``drive`` u) and ``energy = ‖e‖²`` the
-        solve is an inexact Newton step: it also stops once the model predicts the error
-        ``J(x) = ‖e - Ĝx‖² + λ‖x‖²`` (computed from the CG vectors,
-        ``J = ‖e‖² - rhsᵀx - xᵀr - 2λuᵀx``) at ``cg_reduction`` times ``‖e‖²``,
-        or when ``J`` moved by less than 1 % over the last three iterations (the rest of
-        the error is beyond the model's reach: on the 7-post car the last four iterations
-        of the 0.1 %-over-five rule changed the predicted error by under 0.01 dB and the rig's by
-        nothing), whichever comes first.
+        """:func:`dfid.methods.cg.inexact_cg` for ``(ĜᵀĜ + λI) x = rhs`` over the adapted
+        samples, to ``cg_tol`` or an inexact Newton step (``cg_reduction``).
 
         Parameters
         ----------
@@ -377,48 +348,17 @@ class NewtonILC:
                 return self.solve(rhs, energy, drive)
             finally:
                 self._support = outer
-        b = rhs if self._support is None else rhs * self._support
-        norm_b = np.linalg.norm(b)
-        if norm_b == 0:
-            return np.zeros_like(b), 0, 0.0, None if energy is None else 1.0
-        x = self._apply_precond(b)
-        r = b - self._normal(x)
-        z = self._apply_precond(r)
-        p = z.copy()
-        rz = float(np.vdot(r, z))
-        it = 0
-        res = np.linalg.norm(r) / norm_b
-        predicted: list[float] = []
-
-        def done() -> bool:
-            if res <= self.cg_tol or it >= self.cg_maxiter:
-                return True
-            if energy is None or energy <= 0 or self.cg_reduction == 0:
-                return False
-            left = energy - float(np.vdot(b, x)) - float(np.vdot(x, r))
-            if drive is not None:
-                left -= 2 * self.lam * float(np.vdot(drive, x))
-            predicted.append(left / energy)
-            if predicted[-1] <= self.cg_reduction:
-                return True
-            return len(predicted) > 3 and predicted[-4] - predicted[-1] <= 1e-2 * predicted[-1]
-
-        while not done():
-            ap = self._normal(p)
-            step = rz / float(np.vdot(p, ap))
-            x += step * p
-            ap *= step
-            r -= ap
-            del ap
-            res = np.linalg.norm(r) / norm_b
-            it += 1
-            z = self._apply_precond(r)
-            rz_next = float(np.vdot(r, z))
-            p *= rz_next / rz
-            p += z
-            del z
-            rz = rz_next
-        return x, it, float(res), (max(predicted[-1], 0.0) if predicted else None)
+        return inexact_cg(
+            self._normal,
+            self._apply_precond,
+            rhs if self._support is None else rhs * self._support,
+            tol=self.cg_tol,
+            maxiter=self.cg_maxiter,
+            energy=energy,
+            reduction=self.cg_reduction,
+            drive=drive,
+            lam=self.lam,
+        )
 
     def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
         """The next drive: a Gauss-Newton step, Anderson-combined with the last runs.
@@ -459,25 +399,12 @@ class NewtonILC:
         del rhs
         f = step
         f *= self.alpha  # the fixed-point residual g(u) - u
-        used = 0
         if self.memory:
-            # The secant history as run-to-run differences in float32 (the last run in full):
-            # at durability size each is a whole drive, and the differences need no more.
-            if self._last is not None and np.array_equal(self._last[0], drive):
-                if self._dF:  # the same drive again: its residual replaces the last one
-                    self._dF[-1] += (f - self._last[1]).astype(np.float32)
-                self._last = (self._last[0], f)
-            else:
-                if self._last is not None:
-                    self._dU.append((drive - self._last[0]).astype(np.float32))
-                    self._dF.append((f - self._last[1]).astype(np.float32))
-                    del self._dU[: -self.memory]
-                    del self._dF[: -self.memory]
-                self._last = (drive.copy(), f)
+            self._secants.add(drive, f)
         nxt = drive + f
-        if self.memory and self._dF:
-            nxt -= self._anderson(f)
-            used = len(self._dF)
+        used = len(self._secants)
+        if used:
+            nxt -= self._secants.correction(f)
         self.history.append(
             {
                 "cg_iterations": iterations,
@@ -508,13 +435,10 @@ class NewtonILC:
         self._limits = limits
 
     def _within(self, proposal: np.ndarray, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
-        """``proposal`` brought within the limits with the error the model predicts kept
-        low. Clipped (the nearest drive within them), then a solve over the samples the clip
-        left free gives back what it can of the response the clip took away (``‖Ĝr - Ĝx‖² +
-        λ‖x‖²`` for the removed part ``r``, ``x`` zero where clipped), and the sum is clipped
-        again, up to :data:`PLAN_PASSES` times; the drive of these whose predicted error
-        ``‖e - Ĝ(w - u)‖`` is least is played. ``drive`` is the scaled drive ``u`` updated
-        from, ``error`` its weighted error ``e``."""
+        """``proposal`` planned within the limits (:func:`dfid.methods.planning.within`):
+        the error it predicts is ``‖e - Ĝ(w - u)‖²`` and what the clip removed, ``r``, is
+        given back by ``‖Ĝr - Ĝx‖² + λ‖x‖²`` over the free samples. ``drive`` is the scaled
+        drive ``u`` updated from, ``error`` its weighted error ``e``."""
         limits, fs = self._limits, self.model.fs
         if limits is None or not limits.violations(proposal, fs):
             return proposal
@@ -523,56 +447,16 @@ class NewtonILC:
             left = error - self.op.apply(w / self.scale - drive)
             return float(np.vdot(left, left))
 
-        wanted, candidate = proposal, limits.clip(proposal, fs)
-        best, least = candidate, predicted(candidate)
-        clip_only, unbounded = least, predicted(proposal)
-        free = np.ones(proposal.shape, bool)
-        spent = 0
-        for _ in range(PLAN_PASSES):
-            free &= candidate == wanted
-            lost = self.op.apply((wanted - candidate) / self.scale)
+        def give_back(removed: np.ndarray, free: np.ndarray) -> tuple[np.ndarray, int]:
+            lost = self.op.apply(removed / self.scale)
             energy = float(np.vdot(lost, lost))
-            if not free.any() or energy == 0:
-                break
-            back, iterations, _, _ = self.solve(self.op.adjoint(lost), energy, support=free)
-            del lost
-            spent += iterations
-            back *= self.scale
-            wanted = back
-            wanted += candidate
-            candidate = limits.clip(wanted, fs)
-            now = predicted(candidate)
-            if now < least:
-                best, least = candidate, now
-            if not limits.violations(wanted, fs):
-                break
+            x, iterations, _, _ = self.solve(self.op.adjoint(lost), energy, support=free)
+            x *= self.scale
+            return x, iterations
 
-        def db(energy: float) -> float:  # against the unbounded proposal's predicted error
-            return float(10 * np.log10(max(energy, 1e-300) / max(unbounded, 1e-300)))
-
-        self.history[-1].update(clip_db=db(clip_only), limits_db=db(least), plan_iterations=spent)
+        best, record = planning.within(limits, fs, proposal, predicted, give_back)
+        self.history[-1].update(record)
         return best
-
-    def _anderson(self, f: np.ndarray) -> np.ndarray:
-        """``(ΔU + ΔF) γ`` with ``γ = argmin ‖f - ΔF γ‖`` over the secant history, from the
-        small Gram matrix of the differences (never a stack of them: at durability size each
-        difference is a whole drive); products accumulate in float64."""
-
-        def dot(a: np.ndarray, b: np.ndarray) -> float:
-            return float(np.einsum("km,km->", a, b, dtype=np.float64))
-
-        gram = np.array([[dot(a, b) for b in self._dF] for a in self._dF])
-        rhs = np.array([dot(d, f) for d in self._dF])
-        # The least-squares solution with singular values below 1e-10 of the largest cut
-        # (a cut of 1e-20 on the Gram matrix's eigenvalues).
-        lam, vec = np.linalg.eigh(gram)
-        keep = lam > 1e-20 * max(lam.max(), 1e-300)
-        gamma = vec[:, keep] @ ((vec[:, keep].T @ rhs) / lam[keep])
-        out = np.zeros_like(f)
-        for g, du, df in zip(gamma, self._dU, self._dF, strict=True):
-            out += g * du
-            out += g * df
-        return out
 
     def retarget(self, target: np.ndarray) -> None:
         """A level ramp stepped the target up: the weights (set by the target's shape) and
@@ -613,6 +497,4 @@ class NewtonILC:
             self._learned = True
             return
         self.alpha *= factor
-        self._last = None
-        self._dU.clear()
-        self._dF.clear()
+        self._secants.clear()
