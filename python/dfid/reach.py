@@ -27,11 +27,12 @@ if TYPE_CHECKING:
 else:
     scipy = lazy("scipy")
 
-__all__ = ["DAMPING", "MARGIN", "RATE_MARGIN", "Reach", "ReachWarning", "check", "needed_drive"]
+__all__ = ["MARGIN", "RATE_MARGIN", "RIDGE", "Reach", "ReachWarning", "check", "needed_drive"]
 
-#: Lines the model transmits this far below its strongest (relative singular value) are
-#: damped in :func:`needed_drive` (Tikhonov): the needed drive is not the inverse of noise.
-DAMPING = 1e-3
+#: The Tikhonov ridge of :func:`needed_drive` (λ² relative to the largest singular value's
+#: square): lines the model transmits 60 dB below its strongest are damped, so that the
+#: needed drive is not the inverse of noise.
+RIDGE = 1e-6
 
 #: How far (a ratio) the needed drive's extremes or RMS may go over a limit before the
 #: target is flagged: the estimate is a model's (within 25 % of the exact drive's extremes
@@ -47,13 +48,13 @@ class ReachWarning(UserWarning):
     """The model says the target needs a drive beyond the limits."""
 
 
-def needed_drive(model: FirModel, target: object, *, damping: float = DAMPING) -> np.ndarray:
+def needed_drive(model: FirModel, target: object, *, ridge: float = RIDGE) -> np.ndarray:
     """The drive the model says reproduces ``target``: its regularized inverse applied to
     the target (what a frequency-domain controller's first drive is).
 
     The inverse is designed on ``16 n_taps`` lines (at least 4,096), each output weighted by
     the inverse RMS of its target and each input scaled to unit RMS gain, damped
-    (Tikhonov) by ``damping`` times the largest singular value, and applied by overlap-save
+    (Tikhonov, :func:`dfid.inverse.line_inverse`) by ``ridge``, and applied by overlap-save
     blocks (non-causal, centred): the cost is linear in the record and its memory that of
     the signals.
 
@@ -61,8 +62,8 @@ def needed_drive(model: FirModel, target: object, *, damping: float = DAMPING) -
     ----------
     model : FirModel
     target : array_like, shape (samples, n_outputs)
-    damping : float
-        Relative Tikhonov λ, in (0, 1).
+    ridge : float
+        Tikhonov λ² relative to the largest singular value's square, in (0, 1).
 
     Returns
     -------
@@ -72,13 +73,13 @@ def needed_drive(model: FirModel, target: object, *, damping: float = DAMPING) -
     if not isinstance(model, FirModel):
         raise ParameterError(f"model must be a dfid.FirModel, got {type(model).__name__}")
     d = as_signal(target, "target", model.n_outputs)
-    if not (isinstance(damping, (int, float)) and 0 < damping < 1):
-        raise ParameterError(f"damping must be in (0, 1), got {damping!r}")
+    if not (isinstance(ridge, (int, float)) and 0 < ridge < 1):
+        raise ParameterError(f"ridge must be in (0, 1), got {ridge!r}")
     n = max(4096, 1 << int(np.ceil(np.log2(16 * model.n_taps))))
     # The model's response on the n-point DFT's lines (n ≥ n_taps: exact).
     H = scipy.fft.rfft(model.taps, n=n, axis=2).transpose(2, 0, 1)
     w = output_weights(d, "target")
-    pinv = weighted_inverse(H, w, regularization="tikhonov", lam=damping).pinv  # (F, M, N)
+    pinv = weighted_inverse(H, w, rule="tikhonov", ridge=ridge).pinv  # (F, M, N)
     # The inverse's impulse response, centred: half its lines' period of look-ahead.
     kernel = np.roll(scipy.fft.irfft(pinv, n=n, axis=0), n // 2, axis=0)
     return BlockFir(kernel, n // 2, d.shape[0])(d)

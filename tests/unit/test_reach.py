@@ -99,8 +99,8 @@ def test_bad_arguments_are_refused(quarter):
     target = np.ones((100, 3))
     with pytest.raises(ParameterError, match="margin"):
         reach.check(model, target, dfid.DriveLimits(max=1.0), margin=0.5)
-    with pytest.raises(ParameterError, match="damping"):
-        reach.needed_drive(model, target, damping=2.0)
+    with pytest.raises(ParameterError, match="ridge must be in"):
+        reach.needed_drive(model, target, ridge=2.0)
     with pytest.raises(ParameterError, match="FirModel"):
         reach.needed_drive("model", target)
     assert reach.check(model, target, None).reachable

@@ -19,17 +19,18 @@ def random_lines(seed: int = 0, f: int = 40, n: int = 3, m: int = 2) -> np.ndarr
 
 def test_truncation_is_numpys_pinv_line_by_line():
     h = random_lines()
-    got = inverse.line_inverse(h, regularization="truncate", rcond=1e-3)
+    got = inverse.line_inverse(h, rule="truncate", rcond=1e-3)
     for f in range(h.shape[0]):
         np.testing.assert_allclose(got.pinv[f], np.linalg.pinv(h[f], rcond=1e-3), atol=1e-9)
-    assert got.lam is None
+    assert got.ridge is None
 
 
 def test_tikhonov_is_the_damped_normal_equations():
     h = random_lines(1)
-    got = inverse.line_inverse(h, regularization="tikhonov", lam=1e-2)
+    got = inverse.line_inverse(h, rule="tikhonov", ridge=1e-4)
     scale = np.linalg.svd(h, compute_uv=False)[:, 0].max()
-    lam2 = (1e-2 * scale) ** 2
+    lam2 = 1e-4 * scale**2
+    assert got.ridge == 1e-4
     for f in range(h.shape[0]):
         hh = h[f].conj().T
         want = np.linalg.solve(hh @ h[f] + lam2 * np.eye(2), hh)
@@ -41,11 +42,11 @@ def test_gcv_minimises_the_criterion_evaluated_literally():
     rng = np.random.default_rng(3)
     x = rng.standard_normal((h.shape[0], 2)) + 1j * rng.standard_normal((h.shape[0], 2))
     rhs = np.einsum("fnm,fm->fn", h, x) + 0.05 * rng.standard_normal((h.shape[0], 3))
-    got = inverse.line_inverse(h, regularization="gcv", rhs=rhs)
+    got = inverse.line_inverse(h, rule="gcv", rhs=rhs)
     scale = np.linalg.svd(h, compute_uv=False)[:, 0].max()
 
-    def gcv(rel: float) -> float:
-        lam2 = (rel * scale) ** 2
+    def gcv(ridge: float) -> float:
+        lam2 = ridge * scale**2
         res, tr = 0.0, 0.0
         for f in range(h.shape[0]):
             hh = h[f].conj().T
@@ -54,9 +55,10 @@ def test_gcv_minimises_the_criterion_evaluated_literally():
             tr += np.trace(np.eye(3) - influence).real
         return res / tr**2
 
-    grid = inverse.lines._LAMBDA_GRID
-    assert got.lam == grid[int(np.argmin([gcv(r) for r in grid]))]
-    assert 1e-8 < got.lam < 1  # noise in the rhs: some damping, not all
+    grid = np.logspace(-16, 0, 81)  # the ridges searched
+    want = grid[int(np.argmin([gcv(r) for r in grid]))]
+    np.testing.assert_allclose(got.ridge, want, rtol=1e-12)
+    assert 1e-16 < got.ridge < 1  # noise in the rhs: some damping, not all
 
 
 def test_lines_outside_the_band_get_no_drive():
@@ -90,7 +92,7 @@ def test_gcv_regularizes_the_ill_conditioned_quarter_car():
     first = {
         reg: float(np.max(dfid.metrics.nee_db(target - rig.run(drive), target)))
         for reg in ("truncate", "gcv")
-        for drive in [inverse.initial_drive(model, target, rig.fs, regularization=reg)]
+        for drive in [inverse.initial_drive(model, target, rig.fs, rule=reg)]
     }
     assert first["truncate"] > -10 and first["gcv"] < -15
     runs = {

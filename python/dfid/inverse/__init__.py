@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from .fir import cascade, fxlms_inverse, lstsq_inverse, zmetc_inverse
 from .lines import (
-    REGULARIZATIONS,
+    RULES,
     LineInverse,
     initial_drive,
     line_inverse,
@@ -17,7 +17,7 @@ from .lines import (
 )
 
 __all__ = [
-    "REGULARIZATIONS",
+    "RULES",
     "LineInverse",
     "cascade",
     "fxlms_inverse",

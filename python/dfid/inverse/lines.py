@@ -4,6 +4,7 @@ step a TWR controller plays first (:func:`initial_drive`)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -21,7 +22,7 @@ else:
     scipy = lazy("scipy")
 
 __all__ = [
-    "REGULARIZATIONS",
+    "RULES",
     "LineInverse",
     "initial_drive",
     "line_inverse",
@@ -31,9 +32,11 @@ __all__ = [
 ]
 
 
-REGULARIZATIONS = ("truncate", "tikhonov", "gcv", "lcurve")
+#: The regularization rules of :func:`line_inverse`.
+RULES = ("truncate", "tikhonov", "gcv", "lcurve")
 
-#: The λ grid GCV and the L-curve search, relative to the largest singular value.
+#: The λ grid GCV and the L-curve search, relative to the largest singular value (its
+#: squares are the ridges, 1e-16 ... 1).
 _LAMBDA_GRID = np.logspace(-8, 0, 81)
 
 
@@ -45,24 +48,24 @@ class LineInverse:
     ----------
     pinv : ndarray, shape (F, n_inputs, n_outputs), complex
         Zero on the lines left out.
-    lam : float or None
-        The Tikhonov λ used, relative to the largest singular value over the kept lines
-        (None when truncating).
+    ridge : float or None
+        The Tikhonov λ² used, relative to the square of the largest singular value over the
+        kept lines (None when truncating).
     kept : ndarray of bool, shape (F,)
         The lines inverted (the band, and those the caller marked valid).
     """
 
     pinv: np.ndarray
-    lam: float | None
+    ridge: float | None
     kept: np.ndarray
 
 
 def line_inverse(
     H: np.ndarray,
     *,
-    regularization: str = "gcv",
+    rule: str = "gcv",
     rcond: float = 1e-3,
-    lam: float | None = None,
+    ridge: float | None = None,
     rhs: np.ndarray | None = None,
     valid: np.ndarray | None = None,
 ) -> LineInverse:
@@ -73,25 +76,26 @@ def line_inverse(
 
     - ``"truncate"``: ``φᵢ = 1`` for ``sᵢ ≥ rcond · s₁(f)``, else 0 (the thesis's SVD
       inverse, line by line);
-    - ``"tikhonov"``: ``φᵢ = sᵢ² / (sᵢ² + λ²)`` with ``λ = lam · max_f s₁`` one value over
-      the kept lines, so the lines the plant barely transmits are damped most;
-    - ``"gcv"``: Tikhonov with ``lam`` chosen by generalized cross-validation over every
+    - ``"tikhonov"``: ``φᵢ = sᵢ² / (sᵢ² + λ²)`` with ``λ² = ridge · max_f s₁²`` one value
+      over the kept lines, so the lines the plant barely transmits are damped most (the
+      ``ridge`` of :class:`dfid.NewtonILC` and :class:`dfid.FreqILC` alike);
+    - ``"gcv"``: Tikhonov with ``ridge`` chosen by generalized cross-validation over every
       kept line at once, on the right-hand side ``rhs`` (the target's spectrum): it
       minimizes ``Σ_f ‖(I - H H⁺) d‖² / (Σ_f trace(I - H H⁺))²`` (Golub, Heath & Wahba,
       Technometrics 21, 1979);
-    - ``"lcurve"``: Tikhonov with ``lam`` at the corner (largest curvature) of the log
+    - ``"lcurve"``: Tikhonov with ``ridge`` at the corner (largest curvature) of the log
       residual norm against the log solution norm (Hansen, SIAM Review 34, 1992).
 
-    The search runs over ``lam`` in 1e-8 ... 1 (81 points, log spaced).
+    The search runs over ``ridge`` in 1e-16 ... 1 (81 points, log spaced).
 
     Parameters
     ----------
     H : ndarray, shape (F, n_outputs, n_inputs), complex
-    regularization : {"truncate", "tikhonov", "gcv", "lcurve"}
+    rule : {"truncate", "tikhonov", "gcv", "lcurve"}
     rcond : float
         For ``"truncate"``.
-    lam : float, optional
-        For ``"tikhonov"`` (relative to the largest singular value).
+    ridge : float, optional
+        For ``"tikhonov"`` (relative to the square of the largest singular value).
     rhs : ndarray, shape (F, n_outputs), complex, optional
         For ``"gcv"`` and ``"lcurve"``.
     valid : ndarray of bool, shape (F,), optional
@@ -101,31 +105,31 @@ def line_inverse(
     -------
     LineInverse
     """
-    if regularization not in REGULARIZATIONS:
-        raise ParameterError(
-            f"regularization must be one of {', '.join(REGULARIZATIONS)}, got {regularization!r}"
-        )
+    if rule not in RULES:
+        raise ParameterError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
     H = np.asarray(H, dtype=complex)
     if H.ndim != 3:
         raise ShapeError(f"H must be (lines, outputs, inputs), got shape {H.shape}")
     kept = np.ones(H.shape[0], bool) if valid is None else np.asarray(valid, bool).copy()
     U, s, Vh = np.linalg.svd(H, full_matrices=False)
     chosen: float | None = None
-    if regularization == "truncate":
+    if rule == "truncate":
         keep = s > positive_float(rcond, "rcond") * s[:, :1]
         factors = np.where(keep, 1.0, 0.0)
     else:
         scale = float(s[kept, 0].max()) if kept.any() else 1.0
-        if regularization == "tikhonov":
-            if lam is None:
-                raise ParameterError('regularization="tikhonov" needs lam')
-            chosen = positive_float(lam, "lam")
+        if rule == "tikhonov":
+            if ridge is None:
+                raise ParameterError('rule="tikhonov" needs ridge')
+            chosen = positive_float(ridge, "ridge")
+            # sqrt(x²) is x exactly: a session recorded with λ (before the ridge) replays.
+            lam = math.sqrt(chosen)
         else:
             if rhs is None:
-                raise ParameterError(f'regularization="{regularization}" needs rhs')
-            chosen = _choose_lambda(U[kept], s[kept], np.asarray(rhs)[kept], scale, regularization)
-        lam2 = (chosen * scale) ** 2
-        factors = s**2 / (s**2 + lam2)
+                raise ParameterError(f'rule="{rule}" needs rhs')
+            lam = _choose_lambda(U[kept], s[kept], np.asarray(rhs)[kept], scale, rule)
+            chosen = lam**2
+        factors = s**2 / (s**2 + (lam * scale) ** 2)
     with np.errstate(divide="ignore", invalid="ignore"):
         gain = np.where(s > 0, factors / np.where(s > 0, s, 1.0), 0.0)
     pinv = np.einsum("fmk,fk,fnk->fmn", Vh.conj().transpose(0, 2, 1), gain, U.conj())
@@ -204,9 +208,9 @@ def record_inverse(
     fs: float,
     *,
     band: tuple[float, float] | None = None,
-    regularization: str = "gcv",
+    rule: str = "gcv",
     rcond: float = 1e-3,
-    lam: float | None = None,
+    ridge: float | None = None,
     coherence_min: float = 0.75,
     output_weights: str | np.ndarray | None = "target",
 ) -> tuple[LineInverse, np.ndarray]:
@@ -225,11 +229,12 @@ def record_inverse(
         Hz.
     band : (float, float), optional
         Hz: lines outside get no drive.
-    regularization : {"gcv", "truncate", "tikhonov", "lcurve"}
-        See :func:`line_inverse`; GCV and the L-curve choose λ on the target's spectrum.
+    rule : {"gcv", "truncate", "tikhonov", "lcurve"}
+        See :func:`line_inverse`; GCV and the L-curve choose the ridge on the target's
+        spectrum.
     rcond : float
         For ``"truncate"``.
-    lam : float, optional
+    ridge : float, optional
         For ``"tikhonov"``.
     coherence_min : float
         For an estimate (see :func:`response_on_lines`).
@@ -253,8 +258,8 @@ def record_inverse(
             raise ParameterError(f"band must be increasing and ≥ 0 Hz, got {band}")
         ok &= (freqs >= lo) & (freqs <= hi)
     w = weights_of(d, output_weights)
-    rhs = np.fft.rfft(d * w, axis=0) if regularization in ("gcv", "lcurve") else None
-    inv = weighted_inverse(H, w, ok, regularization=regularization, rcond=rcond, lam=lam, rhs=rhs)
+    rhs = np.fft.rfft(d * w, axis=0) if rule in ("gcv", "lcurve") else None
+    inv = weighted_inverse(H, w, ok, rule=rule, rcond=rcond, ridge=ridge, rhs=rhs)
     return inv, w
 
 
@@ -274,7 +279,7 @@ def weighted_inverse(
     ok : ndarray of bool, shape (F,), optional
         The lines to invert (default all).
     **options
-        :func:`line_inverse`'s (``regularization``, ``lam``, ``rcond``, ``rhs``).
+        :func:`line_inverse`'s (``rule``, ``ridge``, ``rcond``, ``rhs``).
     """
     ok = np.ones(H.shape[0], bool) if ok is None else ok
     weighted = H * w[None, :, None]
@@ -286,7 +291,7 @@ def weighted_inverse(
     )
     inv = line_inverse(weighted * scale[None, None, :], valid=ok, **options)
     pinv = scale[None, :, None] * inv.pinv * w[None, None, :]
-    return LineInverse(pinv, inv.lam, inv.kept)
+    return LineInverse(pinv, inv.ridge, inv.kept)
 
 
 def initial_drive(
@@ -297,7 +302,7 @@ def initial_drive(
 ) -> np.ndarray:
     """The frequency-domain first drive ``IDFT(Ĝ⁺ DFT(d))``: the full inverse step from a
     zero drive (the thesis's initial estimate; what a TWR controller plays first), with
-    :func:`record_inverse`'s band and regularization.
+    :func:`record_inverse`'s band and regularization rule.
 
     Parameters
     ----------
@@ -306,7 +311,7 @@ def initial_drive(
     fs : float
         Hz.
     **options
-        :func:`record_inverse`'s (``band``, ``regularization``, ``lam``...).
+        :func:`record_inverse`'s (``band``, ``rule``, ``ridge``...).
 
     Returns
     -------

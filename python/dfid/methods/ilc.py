@@ -3,7 +3,6 @@ frequency domain with a pseudo-inverse of the FRF (2.4.1)."""
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -11,7 +10,7 @@ import numpy as np
 from .._arrays import as_signal, positive_float, unit_interval, whole
 from .._lazy import lazy
 from ..exceptions import ParameterError
-from ..inverse import REGULARIZATIONS, record_inverse
+from ..inverse import RULES, record_inverse
 from ..models import FirModel, Frf
 from .base import checked_model
 
@@ -141,8 +140,8 @@ class FreqILC:
             checked_model(frf)
         elif not isinstance(frf, Frf) or not np.any(frf.H):
             raise ParameterError("frf must be a dfid.Frf or a dfid.FirModel, not all zeros")
-        if rule not in REGULARIZATIONS:
-            raise ParameterError(f"rule must be one of {', '.join(REGULARIZATIONS)}, got {rule!r}")
+        if rule not in RULES:
+            raise ParameterError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
         if rule == "tikhonov" and ridge is None:
             raise ParameterError('rule="tikhonov" needs ridge')
         self.frf = frf
@@ -174,16 +173,15 @@ class FreqILC:
             d,
             fs,
             band=self.band,
-            regularization=self.rule,
+            rule=self.rule,
             rcond=self.rcond,
-            # sqrt(x²) is x exactly: a session recorded with the inverse's lam replays.
-            lam=None if self.ridge is None else math.sqrt(self.ridge),
+            ridge=self.ridge,
             coherence_min=self.coherence_min,
             output_weights=self.output_weights,
         )
         self.pinv = inv.pinv
         self.lines = inv.kept
-        self.chosen_ridge = None if inv.lam is None else inv.lam**2
+        self.chosen_ridge = inv.ridge
         self.history = []
 
     def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
