@@ -266,6 +266,23 @@ fn rainflow_damage(py: Python<'_>, x: PyReadonlyArray1<'_, f64>, exponent: f64) 
         .map_err(CoreError)?)
 }
 
+/// The pseudo-damage of one channel `x (K,)` per window of `window` samples and per
+/// exponent: `(windows, exponents)` (see `dfid_core::rainflow::window_damage`).
+#[pyfunction]
+fn rainflow_window_damage<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    exponents: PyReadonlyArray1<'py, f64>,
+    window: usize,
+) -> PyResult<Arr2<'py>> {
+    let (xs, ms) = (slice("signal", &x)?, slice("exponents", &exponents)?);
+    let d = py
+        .detach(|| rainflow::window_damage(xs, ms, window))
+        .map_err(CoreError)?;
+    let windows = d.len() / ms.len();
+    matrix(py, d, windows, ms.len())
+}
+
 /// The drive nearest to `u (K, C)` within `lo (C,) ≤ u ≤ hi (C,)` and `|Δu| ≤ steps (C,)`.
 #[pyfunction]
 fn nearest_within<'py>(
@@ -563,6 +580,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(era_realize, m)?)?;
     m.add_function(wrap_pyfunction!(rainflow_count, m)?)?;
     m.add_function(wrap_pyfunction!(rainflow_damage, m)?)?;
+    m.add_function(wrap_pyfunction!(rainflow_window_damage, m)?)?;
     m.add_function(wrap_pyfunction!(srs_peaks, m)?)?;
     m.add_function(wrap_pyfunction!(welch_power, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_within, m)?)?;

@@ -51,6 +51,26 @@ def test_rainflow_agrees_with_the_rainflow_package():
         assert pseudo_damage(x[:, None], m)[0] == pytest.approx(expected, rel=1e-12)
 
 
+def test_damage_in_time_puts_each_cycle_at_its_reversals_as_the_rainflow_package_does():
+    rf = pytest.importorskip("rainflow")
+    from dfid.metrics import damage_in_time, pseudo_damage
+
+    rng = np.random.default_rng(4)
+    x = np.column_stack([rng.standard_normal(30_000).cumsum(), rng.standard_normal(30_000)])
+    exponents, window = (3.0, 5.5, 8.0), 700
+    got = damage_in_time(x, window, exponents)
+    assert got.shape == (-(-30_000 // window), 2, 3)
+    for c in range(2):
+        want = np.zeros((got.shape[0], 3))
+        for rng_, _, count, start, end in rf.extract_cycles(x[:, c]):
+            for k, m in enumerate(exponents):
+                want[start // window, k] += 0.5 * count * rng_**m
+                want[end // window, k] += 0.5 * count * rng_**m
+        np.testing.assert_allclose(got[:, c], want, rtol=1e-9, atol=0)
+        for k, m in enumerate(exponents):  # the windows add up to the record's damage
+            assert got[:, c, k].sum() == pytest.approx(pseudo_damage(x[:, [c]], m)[0], rel=1e-12)
+
+
 def test_rainflow_takes_one_channel_only():
     from dfid.metrics import rainflow
 

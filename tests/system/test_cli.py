@@ -364,3 +364,33 @@ def test_ctrl_c_before_the_first_run_says_nothing_was_kept(tmp_path):
     assert proc.returncode == 130, err
     assert "interrupted before the first run: nothing was kept" in err
     assert not (tmp_path / "slow-session").exists()
+
+
+def test_edit_writes_the_shorter_file_and_its_edit_list_and_says_what_it_kept(tmp_path, capsys):
+    import numpy as np
+
+    from dfid import edit, io
+
+    rng = np.random.default_rng(0)
+    fs, n = 200.0, 24_000
+    data = 0.02 * rng.standard_normal((n, 2))
+    for start in (3_000, 11_000, 19_000):  # three 5 s events in 120 s
+        data[start : start + 1000] += rng.standard_normal((1000, 2)) * np.hanning(1000)[:, None]
+    source = tmp_path / "road.npz"
+    io.write(source, io.TimeHistory(data, fs, ["front", "rear"], ["m/s^2", "m/s^2"]))
+    out = tmp_path / "edited" / "short.npz"
+    assert cli.main(["edit", str(source), "--out", str(out), "--keep-damage", "0.9"]) == 0
+    printed = capsys.readouterr().out
+    assert "120.0 s ->" in printed and "front" in printed and "peak and valley kept" in printed
+    short = io.read(out)
+    listed = edit.Edit.read(tmp_path / "edited" / "short.edit.json")
+    assert listed.keep_damage == 0.9 and listed.shortened > 0.5
+    assert np.array_equal(short.data, listed.apply(data))  # anyone can redo the edit
+    assert short.names == ("front", "rear") and short.fs == fs
+    # A missing file, --out over the target and a bad share: one line each, exit 2.
+    assert cli.main(["edit", str(tmp_path / "none.npz")]) == 2
+    assert cli.main(["edit", str(source), "--out", str(source)]) == 2
+    assert cli.main(["edit", str(source), "--keep-damage", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("dfid: error:") for line in err)
+    assert "keep_damage" in err[2] and "target itself" in err[1]

@@ -31,6 +31,7 @@ MODULES = [
         "campaign.target_file",
         "campaign.watch",
         "convolution",
+        "edit",
         "daq.analog_discovery",
         "campaign.demo",
         "daq.room",
@@ -64,6 +65,9 @@ MODULES = [
         "methods.base",
         "methods.ilc",
         "methods.newton",
+        "methods.anderson",
+        "methods.cg",
+        "methods.planning",
         "methods.pulse_train",
     )
 ]

@@ -1,5 +1,5 @@
 """The ``dfid`` command line: ``demo``, ``replicate``, ``resume``, ``sweep``, ``report``,
-``export``, ``watch``."""
+``export``, ``watch``, ``edit``."""
 
 from __future__ import annotations
 

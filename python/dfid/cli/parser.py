@@ -6,7 +6,7 @@ import argparse
 
 from ..benches import BENCHES
 from ..campaign.watch import DEFAULT_PORT, LOOPBACK
-from . import campaigns, files
+from . import campaigns, editing, files
 from .common import examples
 from .files import EXPORT_NEE_DB
 
@@ -26,13 +26,14 @@ def build() -> argparse.ArgumentParser:
             "dfid watch campaign-session                  # a live page of the runs\n"
             "dfid export campaign-session --out road.drv  # the drive for the controller\n"
             "dfid sweep study.toml --out study            # a grid of campaigns on dask\n"
+            "dfid edit road.rsp --out short.rsp           # cut what does no fatigue damage\n"
             "dfid COMMAND --help                          # a command's options"
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"dfid {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_demo, _replicate, _resume, _sweep, _report, _export, _watch):
+    for add in (_demo, _replicate, _resume, _sweep, _report, _export, _watch, _edit):
         add(sub)
     return parser
 
@@ -225,3 +226,49 @@ def _watch(sub) -> None:
         help=f"the interface ({LOOPBACK}: this machine only; another one warns)",
     )
     wat.set_defaults(func=campaigns.watch)
+
+
+def _edit(sub) -> None:
+    """Add the ``edit`` command."""
+    from ..edit import EXPONENTS, JOIN, KEEP_DAMAGE, WINDOW
+
+    ed = sub.add_parser(
+        "edit",
+        help="shorten a target by the stretches that do no fatigue damage on any channel",
+        description="Fatigue-sensitive editing: cut the stretches that carry little rainflow "
+        "pseudo-damage on every channel (the same cut times on all channels), keep every "
+        "channel's peak and valley, join what is left with short crossfades, and write the "
+        "edit list (the kept intervals in the original's samples) beside the edited file.",
+        epilog=examples(
+            "dfid edit road.rsp                 # road-edited.rsp and road-edited.edit.json\n"
+            "dfid edit road.rsp --keep-damage 0.9 --out short.csv\n"
+            "dfid edit road.rsp --exponents 5 --window 1 --join 0.5"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ed.add_argument(
+        "target", help="a time-history file (RPC III, WAV, CSV, NPZ, UFF, TDMS, MDF, netCDF)"
+    )
+    ed.add_argument(
+        "--out", help="the edited file; its format from its extension (TARGET-edited.EXT)"
+    )
+    ed.add_argument(
+        "--keep-damage",
+        type=float,
+        default=KEEP_DAMAGE,
+        help=f"share of every channel's damage kept at every exponent ({KEEP_DAMAGE:g})",
+    )
+    ed.add_argument(
+        "--exponents",
+        type=float,
+        nargs="+",
+        default=list(EXPONENTS),
+        metavar="M",
+        help=f"Basquin exponents ({' '.join(f'{m:g}' for m in EXPONENTS)})",
+    )
+    ed.add_argument("--window", type=float, default=WINDOW, help=f"damage window, s ({WINDOW:g})")
+    ed.add_argument("--join", type=float, default=JOIN, help=f"each join's crossfade, s ({JOIN:g})")
+    ed.add_argument(
+        "--band", type=float, nargs=2, metavar=("LO", "HI"), help="Hz, for the ASD comparison"
+    )
+    ed.set_defaults(func=editing.edit)

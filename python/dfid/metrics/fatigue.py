@@ -9,6 +9,7 @@ import numpy as np
 from .. import _core, threads
 from .._arrays import as_signal, positive_float
 from .._lazy import lazy
+from ..exceptions import ParameterError
 from .errors import _pair, _rows
 
 if TYPE_CHECKING:
@@ -76,3 +77,38 @@ def pseudo_damage_ratio(response: object, target: object, exponent: float = 5.0)
     y, d = _pair(response, target)
     with np.errstate(divide="ignore", invalid="ignore"):
         return pseudo_damage(y, exponent) / pseudo_damage(d, exponent)
+
+
+def damage_in_time(signal: object, window: int, exponents: object = (5.0,)) -> np.ndarray:
+    """Where in time each channel's pseudo-damage falls: per window, the damage of the
+    rainflow cycles that reverse in it (each cycle's split in halves between the windows
+    of its two reversals), for every Basquin exponent (in Rust).
+
+    A window's share is what cutting it out would lose of the cycles that begin or end in
+    it; summed over the windows, each exponent gives :func:`pseudo_damage` exactly.
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples, channels)
+    window : int
+        Samples per window; the last window is shorter.
+    exponents : sequence of float
+        Basquin exponents m.
+
+    Returns
+    -------
+    ndarray, shape (windows, channels, exponents)
+    """
+    x = as_signal(signal, "signal")
+    ms = np.atleast_1d(np.asarray(exponents, dtype=float))
+    if ms.ndim != 1 or ms.size == 0:
+        raise ParameterError(f"exponents must be one or more numbers, got {exponents!r}")
+    for m in ms:
+        positive_float(m, "exponent")
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
+        raise ParameterError(f"window must be a whole number of samples ≥ 1, got {window!r}")
+    rows = _rows(x)
+    per = threads.map_channels(
+        lambda c: _core.rainflow_window_damage(rows[c], ms, int(window)), len(rows)
+    )
+    return np.stack(per, axis=1)
