@@ -45,6 +45,8 @@ from .exceptions import FileFormatError, ParameterError, ShapeError
 from .io import atomic_write
 from .limits import DriveLimits
 from .metrics import damage_in_time, welch
+from .metrics.errors import _rows
+from .metrics.fatigue import damage_of_rows_in_time
 
 if TYPE_CHECKING:
     import scipy.optimize
@@ -158,12 +160,16 @@ class Edit:
             raise ShapeError(
                 f"the edit was made on {self.samples} samples; this record has {x.shape[0]}"
             )
+        return self._assemble(x, 0)
+
+    def _assemble(self, x: np.ndarray, axis: int) -> np.ndarray:
+        """The kept stretches of ``x`` (time along ``axis``) and the joins between them."""
         parts = []
         for i, (start, stop) in enumerate(self.kept):
-            parts.append(x[start:stop])
+            parts.append(np.take(x, np.arange(start, stop), axis=axis))
             if i < len(self.joins):
-                parts.append(_bridge(x, stop, self.kept[i + 1][0], self.joins[i]))
-        return np.concatenate(parts)
+                parts.append(_bridge(x, stop, self.kept[i + 1][0], self.joins[i], axis))
+        return np.concatenate(parts, axis=axis)
 
     def joins_at(self) -> list[tuple[int, int]]:
         """Each join's ``[start, stop)`` in the edited record's samples."""
@@ -270,10 +276,15 @@ def _fade(n: int) -> np.ndarray:
     return 0.5 - 0.5 * np.cos(np.pi * np.arange(n) / (n - 1))
 
 
-def _bridge(x: np.ndarray, stop: int, start: int, join: int) -> np.ndarray:
-    """The crossfade from ``x[stop:stop + join]`` to ``x[start - join:start]``."""
-    w = _fade(join)[:, None]
-    return (1.0 - w) * x[stop : stop + join] + w * x[start - join : start]
+def _bridge(x: np.ndarray, stop: int, start: int, join: int, axis: int = 0) -> np.ndarray:
+    """The crossfade from ``x[stop:stop + join]`` to ``x[start - join:start]`` (time along
+    ``axis``)."""
+    shape = [1] * x.ndim
+    shape[axis] = join
+    w = _fade(join).reshape(shape)
+    after = np.take(x, np.arange(stop, stop + join), axis=axis)
+    before = np.take(x, np.arange(start - join, start), axis=axis)
+    return (1.0 - w) * after + w * before
 
 
 def _intervals(keep: np.ndarray, window: int, samples: int, join: int) -> list[list[int]]:
@@ -293,12 +304,11 @@ def _intervals(keep: np.ndarray, window: int, samples: int, join: int) -> list[l
     return out
 
 
-def _envelope_ok(edit: Edit, joined: np.ndarray) -> list[bool]:
-    """Per join: its values lie within those of the edited record's :data:`CONTEXT` seconds
-    either side of it (per channel), so that a cycle it takes part in is no bigger than
-    the ones around it."""
+def _envelope_ok(edit: Edit, rows: np.ndarray) -> list[bool]:
+    """Per join of the edited record ``rows`` ``(channels, length)``: its values lie within
+    those of the :data:`CONTEXT` seconds either side of it (per channel), so that a cycle it
+    takes part in is no bigger than the ones around it."""
     reach = max(1, round(CONTEXT * edit.fs))
-    rows = np.ascontiguousarray(joined.T)  # per channel, for fast reductions
     ok = []
     for a, b in edit.joins_at():
         left, right, bridge = rows[:, max(a - reach, 0) : a], rows[:, b : b + reach], rows[:, a:b]
@@ -387,7 +397,8 @@ def fatigue_edit(
     if u is not None and u.shape[0] != n:
         raise ShapeError(f"the drive has {u.shape[0]} samples; the signal {n}")
     bound = _join_limits(limits) if u is not None else None
-    damage = damage_in_time(x, w, ms)  # (windows, channels, exponents)
+    rows = _rows(x)  # (channels, samples): every edit below is assembled from these
+    damage = damage_of_rows_in_time(rows, w, np.asarray(ms))  # (windows, channels, exponents)
     total = damage.sum(axis=0)
     live = total > 0  # a constant channel has no damage to keep
     share = np.where(live, damage / np.where(live, total, 1.0), 0.0)
@@ -399,8 +410,8 @@ def fatigue_edit(
     low, high, goal = 0.0, 1.0, keep
     for _ in range(_ATTEMPTS):
         chosen = _select(share[:, live], must, goal)
-        edit = _joined(x, u, bound, fs, chosen, w, j, n, ms, keep)
-        kept = float(_damage_kept(x, edit, ms, total).min())
+        edit, edited = _joined(rows, u, bound, fs, chosen, w, j, n, ms, keep)
+        kept = float(_damage_kept(edited, ms, total).min())
         if kept >= keep:
             if best is None or edit.length < best.length:
                 best = edit
@@ -443,7 +454,7 @@ def _select(share: np.ndarray, must: np.ndarray, goal: float) -> np.ndarray:
 
 
 def _joined(
-    x: np.ndarray,
+    rows: np.ndarray,
     u: np.ndarray | None,
     bound: DriveLimits | None,
     fs: float,
@@ -453,10 +464,10 @@ def _joined(
     samples: int,
     exponents: tuple[float, ...],
     keep: float,
-) -> Edit:
-    """The edit of the windows ``chosen``. A join that would leave its neighbours' values,
-    or over which the drive would break the limits, is made twice as long (up to 8 times
-    ``join``), and its gap kept where no length does."""
+) -> tuple[Edit, np.ndarray]:
+    """The edit of the windows ``chosen``, and the edited ``rows``. A join that would leave
+    its neighbours' values, or over which the drive would break the limits, is made twice as
+    long (up to 8 times ``join``), and its gap kept where no length does."""
 
     def make(intervals: list[list[int]], joins: list[int]) -> Edit:
         kept = tuple((a, b) for a, b in intervals)
@@ -467,11 +478,12 @@ def _joined(
     attempt = 0
     while True:  # ends: from the fifth pass on, every failed join's gap is kept
         edit = make(intervals, joins)
-        bad = [not ok for ok in _envelope_ok(edit, edit.apply(x))]
+        edited = edit._assemble(rows, 1)
+        bad = [not ok for ok in _envelope_ok(edit, edited)]
         if bound is not None and u is not None:
             bad = [a or b for a, b in zip(bad, _join_breaks(u, edit, bound, fs), strict=True)]
         if not any(bad):
-            return edit
+            return edit, edited
         merged: list[list[int]] = [list(intervals[0])]
         lengths: list[int] = []
         for i, failed in enumerate(bad):
@@ -487,13 +499,10 @@ def _joined(
         attempt += 1
 
 
-def _damage_kept(
-    x: np.ndarray, edit: Edit, exponents: tuple[float, ...], total: np.ndarray
-) -> np.ndarray:
-    """The edited record's damage over the original's, ``(channels, exponents)``; 1 for a
-    channel with none."""
-    edited = edit.apply(x)
-    now = damage_in_time(edited, edited.shape[0], exponents)[0]
+def _damage_kept(edited: np.ndarray, exponents: tuple[float, ...], total: np.ndarray) -> np.ndarray:
+    """The damage of the edited record ``edited`` ``(channels, length)`` over the
+    original's, ``(channels, exponents)``; 1 for a channel with none."""
+    now = damage_of_rows_in_time(edited, edited.shape[1], np.asarray(exponents))[0]
     return np.where(total > 0, now / np.where(total > 0, total, 1.0), 1.0)
 
 
@@ -525,9 +534,10 @@ def edit_summary(
     """
     x = as_signal(original, "original")
     edited = edit.apply(x)
+    rows = np.ascontiguousarray(edited.T)
     fs = edit.fs
     total = damage_in_time(x, x.shape[0], edit.exponents)[0]
-    kept = _damage_kept(x, edit, edit.exponents, total)
+    kept = _damage_kept(rows, edit.exponents, total)
     extremes = np.isclose(edited.max(axis=0), x.max(axis=0), rtol=0, atol=0) & np.isclose(
         edited.min(axis=0), x.min(axis=0), rtol=0, atol=0
     )
@@ -544,7 +554,7 @@ def edit_summary(
         "extremes_kept": extremes,
         "asd_level_db": level,
         "asd_shape_db": shape,
-        "joins_within": all(_envelope_ok(edit, edited)),
+        "joins_within": all(_envelope_ok(edit, rows)),
     }
 
 

@@ -107,8 +107,13 @@ def damage_in_time(signal: object, window: int, exponents: object = (5.0,)) -> n
         positive_float(m, "exponent")
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
         raise ParameterError(f"window must be a whole number of samples ≥ 1, got {window!r}")
-    rows = _rows(x)
+    return damage_of_rows_in_time(_rows(x), int(window), ms)
+
+
+def damage_of_rows_in_time(rows: np.ndarray, window: int, exponents: np.ndarray) -> np.ndarray:
+    """:func:`damage_in_time` of the channels ``rows`` ``(channels, samples)``, contiguous,
+    with its arguments checked: ``(windows, channels, exponents)``."""
     per = threads.map_channels(
-        lambda c: _core.rainflow_window_damage(rows[c], ms, int(window)), len(rows)
+        lambda c: _core.rainflow_window_damage(rows[c], exponents, window), len(rows)
     )
     return np.stack(per, axis=1)
