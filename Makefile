@@ -98,4 +98,5 @@ bench: venv
 	$(PY) benches/python/scale.py
 	$(PY) benches/python/robustness.py
 	$(PY) benches/python/watch_idle.py
+	$(PY) benches/python/editing.py
 	cargo bench -p dfid-benches

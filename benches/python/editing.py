@@ -8,7 +8,7 @@ least damage kept over every channel and Basquin exponent 3-8, the in-band ASD's
 (its level, and its shape beyond the level), the joins, whether every global extreme and
 every join stayed within bounds, the computing time. Median and worst over the targets.
 
-    python benches/python/editing.py [--targets 8] [--seconds 1200] [--quick]
+    python benches/python/editing.py [--targets 8] [--seconds 1200] [--keep 0.95] [--quick]
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
+
+from dfid import edit
 
 SETTINGS = [(0.25, 0.1), (0.5, 0.25), (1.0, 0.5)]
 CLASSES = ["ABC", "ABCD", "BCD", "ABCDE", "CDE", "AB"]
@@ -38,23 +40,24 @@ def road(seed: int, seconds: float) -> tuple[str, np.ndarray, np.ndarray]:
     return name, rig.run(drive), drive
 
 
-def _one(job: tuple[int, float, bool]) -> list[dict]:
+def _one(job: tuple[int, float, bool, float, list]) -> list[dict]:
     from threadpoolctl import threadpool_limits
 
     from dfid import benches, edit
 
-    seed, seconds, six = job
+    seed, seconds, six, keep, settings = job
     with threadpool_limits(1):
         name, target, drive = road(seed, seconds)
         if six:  # wheel accelerations and two body channels, as a measured road file has
             target = target[:, [0, 1, 2, 3, 8, 9]]
         limits = benches.seven_post().limits
         out = []
-        for window, join in SETTINGS:
+        for window, join in settings:
             start = time.perf_counter()
             e = edit.fatigue_edit(
                 target,
                 1000.0,
+                keep_damage=keep,
                 window=window,
                 join=join,
                 drive=None if six else drive,
@@ -85,14 +88,21 @@ def main() -> None:
     parser.add_argument("--targets", type=int, default=8)
     parser.add_argument("--seconds", type=float, default=1200.0)
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--keep", type=float, default=0.95, help="keep_damage (0.95)")
+    parser.add_argument("--defaults", action="store_true", help="only the default window, join")
     parser.add_argument("--quick", action="store_true", help="2 targets of 120 s (CI)")
     args = parser.parse_args()
     if args.quick:
         args.targets, args.seconds = 2, 120.0
-    jobs = [(s, args.seconds, six) for s in range(args.targets) for six in (False, True)]
+    settings = [(edit.WINDOW, edit.JOIN)] if args.defaults else SETTINGS
+    jobs = [
+        (s, args.seconds, six, args.keep, settings)
+        for s in range(args.targets)
+        for six in (False, True)
+    ]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = [r for rs in pool.map(_one, jobs) for r in rs]
-    print(f"{len(jobs)} targets of {args.seconds:g} s")
+    print(f"{len(jobs)} targets of {args.seconds:g} s, keep_damage {args.keep:g}")
     print(
         "| target | window, join (s) | cut | least damage kept | ASD level / shape (dB) | joins "
         "| extremes, joins within | s |"
@@ -111,7 +121,7 @@ def main() -> None:
         "| s median / worst |"
     )
     print("|---|---|---|---|---|---|---|---|")
-    for setting in SETTINGS:
+    for setting in settings:
         for six in (False, True):
             sel = [
                 r for r in rows if r["setting"] == setting and r["target"].startswith("6-ch") == six
