@@ -1,5 +1,5 @@
 """The ``dfid`` command line: ``demo``, ``replicate``, ``resume``, ``sweep``, ``report``,
-``export``, ``watch``, ``edit``."""
+``export``, ``watch``, ``edit``, ``programme``, ``play``."""
 
 from __future__ import annotations
 

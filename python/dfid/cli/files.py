@@ -12,6 +12,12 @@ from .common import figures_hint
 def report(args: argparse.Namespace) -> int:
     from ..campaign import Session, report
 
+    if (Path(args.session) / "programme.json").exists():
+        from ..campaign import play
+
+        path = play.report(args.session, args.out)
+        print(f"programme report written to {path}")
+        return 0
     if (Path(args.session) / "sweep.json").exists():
         from ..campaign import study
 

@@ -6,7 +6,7 @@ import argparse
 
 from ..benches import BENCHES
 from ..campaign.watch import DEFAULT_PORT, LOOPBACK
-from . import campaigns, editing, files
+from . import campaigns, editing, files, programmes
 from .common import examples
 from .files import EXPORT_NEE_DB
 
@@ -27,13 +27,26 @@ def build() -> argparse.ArgumentParser:
             "dfid export campaign-session --out road.drv  # the drive for the controller\n"
             "dfid sweep study.toml --out study            # a grid of campaigns on dask\n"
             "dfid edit road.rsp --out short.rsp           # cut what does no fatigue damage\n"
+            "dfid programme week.toml --out week          # iterate events, write a schedule\n"
+            "dfid play week                               # play it; resumable after a kill\n"
             "dfid COMMAND --help                          # a command's options"
         ),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"dfid {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_demo, _replicate, _resume, _sweep, _report, _export, _watch, _edit):
+    for add in (
+        _demo,
+        _replicate,
+        _resume,
+        _sweep,
+        _report,
+        _export,
+        _watch,
+        _edit,
+        _programme,
+        _play,
+    ):
         add(sub)
     return parser
 
@@ -272,3 +285,53 @@ def _edit(sub) -> None:
         "--band", type=float, nargs=2, metavar=("LO", "HI"), help="Hz, for the ASD comparison"
     )
     ed.set_defaults(func=editing.edit)
+
+
+def _programme(sub) -> None:
+    """Add the ``programme`` command."""
+    pr = sub.add_parser(
+        "programme",
+        help="iterate a durability programme's events and write its drives and schedule",
+        description="Run every event of PROGRAMME.toml (a target, edited or not, and its "
+        "campaign) as a session on dask, then write each event's drive (RPC III), the "
+        "schedule (sequence.csv, programme.json) and the programme's pseudo-damage per "
+        "channel against the reference road's. Run the same command again to go on.",
+        epilog=examples(
+            "dfid programme week.toml                  # week-programme/\n"
+            "dfid programme week.toml --out /shared/week --scheduler tcp://head:8786"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    pr.add_argument("programme", help="the programme's TOML file")
+    pr.add_argument("--out", help="its folder (default: PROGRAMME-programme beside it)")
+    pr.add_argument("--scheduler", help="a dask scheduler's address (default: a local cluster)")
+    pr.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
+    pr.add_argument("-q", "--quiet", action="store_true", help="no progress, no messages")
+    pr.add_argument("-v", "--verbose", action="store_true", help="a line per event off a terminal")
+    pr.set_defaults(func=programmes.programme)
+
+
+def _play(sub) -> None:
+    """Add the ``play`` command."""
+    pl = sub.add_parser(
+        "play",
+        help="play a programme's schedule on its rig, every pass recorded and watched",
+        description="Play the passes of FOLDER's schedule not yet played, in order. Killed "
+        "at any point, the same command plays exactly the rest: a pass cut off is played "
+        "again, none is lost or doubled. Each pass's response is checked against its "
+        "event's first pass (RMS and peak per channel), so that a specimen that changes is "
+        "flagged.",
+        epilog=examples("dfid play week-programme\ndfid play week-programme --no-pauses"),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    pl.add_argument("folder", help="a folder dfid programme wrote")
+    pl.add_argument(
+        "--no-pauses", action="store_true", help="do not wait the pauses (a simulated rig)"
+    )
+    pl.add_argument(
+        "--allow-factory",
+        action="store_true",
+        help="let the programme's factory rig (code it names) be imported and run",
+    )
+    pl.add_argument("-q", "--quiet", action="store_true", help="no messages")
+    pl.set_defaults(func=programmes.play_)

@@ -1,0 +1,531 @@
+"""Durability test programmes: road events, each iterated once as a session, then written as
+drive files and a schedule that :mod:`dfid.campaign.play` plays.
+
+A programme file holds a campaign (``[campaign]``, as a sweep's), the events
+(``[events.NAME]``: a target file, optionally edited first by :func:`dfid.edit.fatigue_edit`,
+and the campaign keys that differ for it) and the sequence (``[[sequence]]``: an event,
+its repeats, its level and the pause after each pass):
+
+.. code-block:: toml
+
+    [programme]
+    name = "week 1"
+    join = 0.5                  # s: each pass is tapered in and out over this
+    reference = "road.rsp"      # the measured road the programme stands for (optional)
+    reference_repeats = 100     # how many of that road (1)
+
+    [campaign.rig]
+    bench = "seven_post"
+    [campaign.run]
+    iterations = 10
+
+    [events.pave]
+    target = "pave.rsp"
+    keep_damage = 0.95          # edit it first: cut what does no damage
+    [events.pothole]
+    target = "pothole.rsp"
+    campaign = { "run.iterations" = 15 }
+
+    [[sequence]]
+    event = "pave"
+    repeats = 500
+    [[sequence]]
+    event = "pothole"
+    repeats = 40
+    level = 0.8
+    pause = 2.0
+
+``dfid programme FILE --out DIR`` runs each event's campaign as a sweep point (on dask; a
+session each in ``DIR/events/``, resumed when run again), exports each event's drive as RPC
+III (``DIR/drives/NAME.drv``), and writes ``DIR/programme.json`` (every pass of the schedule,
+each drive's checksum, the rig's campaign) and ``DIR/sequence.csv``. The pseudo-damage of the
+whole programme, per response channel and Basquin exponent, is the sum over its passes of
+``level^m`` times its event's target damage, against the reference road's times its repeats.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io as _io
+import json
+import math
+import os
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import edit as editing
+from .. import io
+from ..exceptions import SessionError
+from ..metrics import damage_in_time
+from . import sweep as sweeps
+from .keys import ConfigError
+from .spec import SCHEMA
+from .sweep.grid import _points
+
+__all__ = ["EXPONENTS", "Event", "Programme", "Step", "build", "load", "opened"]
+
+#: The Basquin exponents of the programme's damage table.
+EXPONENTS = editing.EXPONENTS
+_FORMAT = "dfid programme"
+_VERSION = 1
+_OPTIONS = {"name": "str", "join": "float", "reference": "str", "reference_repeats": "int"}
+_EVENT_KEYS = {"target", "keep_damage", "campaign"}
+_STEP_KEYS = {"event", "repeats", "level", "pause"}
+
+
+@dataclass(frozen=True)
+class Event:
+    """An event of a programme: a target and how its campaign differs."""
+
+    name: str
+    target: Path
+    keep_damage: float | None = None
+    overrides: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Step:
+    """An entry of the sequence: ``repeats`` passes of ``event`` at ``level``, each followed
+    by ``pause`` seconds."""
+
+    event: str
+    repeats: int = 1
+    level: float = 1.0
+    pause: float = 0.0
+
+
+@dataclass(frozen=True)
+class Programme:
+    """A programme file, read and checked (:func:`load`)."""
+
+    source: str
+    base: Path
+    text: str
+    name: str
+    join: float
+    reference: Path | None
+    reference_repeats: int
+    campaign: dict
+    events: dict[str, Event]
+    sequence: list[Step]
+
+    def passes(self) -> list[tuple[str, int, float, float]]:
+        """Every pass of the schedule in order: ``(event, repeat, level, pause)``."""
+        return [
+            (step.event, r, step.level, step.pause)
+            for step in self.sequence
+            for r in range(step.repeats)
+        ]
+
+
+def _bad(source: str, table: str, key: str, message: str) -> ConfigError:
+    return ConfigError(source, table, key, message)
+
+
+def _number(source: str, table: str, key: str, value: object, *, whole: bool = False) -> float:
+    ok = isinstance(value, int) if whole else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok or not math.isfinite(float(value)):  # type: ignore[arg-type]
+        what = "a whole number" if whole else "a number"
+        raise _bad(source, table, key, f"must be {what}, got {value!r}")
+    return float(value)  # type: ignore[arg-type]
+
+
+def load(path: str | os.PathLike) -> Programme:
+    """Read and check a programme file (TOML).
+
+    Parameters
+    ----------
+    path : path
+
+    Returns
+    -------
+    Programme
+
+    Raises
+    ------
+    ConfigError
+        Not readable TOML, an unknown table or key, a value out of range, a sequence entry
+        naming no event, or an event's campaign that breaks the campaign schema.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text()
+        raw = tomllib.loads(text)
+    except FileNotFoundError:
+        raise _bad(source, "", "", "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise _bad(source, "", "", f"cannot be read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise _bad(source, "", "", f"not valid TOML ({exc})") from None
+    for table in raw:
+        if table not in ("programme", "campaign", "events", "sequence"):
+            raise _bad(
+                source,
+                table,
+                "",
+                "unknown table; a programme has [programme], [campaign], "
+                "[events.NAME] and [[sequence]]",
+            )
+    base = path.resolve().parent
+    options = raw.get("programme", {})
+    for key in options:
+        if key not in _OPTIONS:
+            raise _bad(source, "programme", key, f"unknown key; known: {', '.join(_OPTIONS)}")
+    join = _number(source, "programme", "join", options.get("join", 0.5))
+    if join < 0:
+        raise _bad(source, "programme", "join", f"must be ≥ 0 s, got {join}")
+    repeats = int(
+        _number(
+            source,
+            "programme",
+            "reference_repeats",
+            options.get("reference_repeats", 1),
+            whole=True,
+        )
+    )
+    if repeats < 1:
+        raise _bad(source, "programme", "reference_repeats", f"must be ≥ 1, got {repeats}")
+    reference = options.get("reference")
+    if reference is not None and not isinstance(reference, str):
+        raise _bad(source, "programme", "reference", f"must be a file name, got {reference!r}")
+    campaign = raw.get("campaign")
+    if not isinstance(campaign, dict) or "rig" not in campaign:
+        raise _bad(source, "campaign", "", "is missing: a programme needs the rig's campaign")
+    for table in campaign:
+        if table not in SCHEMA:
+            raise _bad(source, f"campaign.{table}", "", "names no campaign table")
+    events = _events(source, base, raw.get("events"))
+    sequence = _sequence(source, raw.get("sequence"), events)
+    # Every event's campaign is checked now, on its target as given, before any is edited.
+    _points(
+        path, campaign, [{"target.file": str(e.target), **e.overrides} for e in events.values()]
+    )
+    return Programme(
+        source,
+        base,
+        text,
+        str(options.get("name", path.stem)),
+        join,
+        None if reference is None else base / reference,
+        repeats,
+        campaign,
+        events,
+        sequence,
+    )
+
+
+def _events(source: str, base: Path, raw: object) -> dict[str, Event]:
+    if not isinstance(raw, dict) or not raw:
+        raise _bad(source, "events", "", "is missing: a programme needs [events.NAME] tables")
+    out = {}
+    for name, spec in raw.items():
+        table = f"events.{name}"
+        if not isinstance(spec, dict):
+            raise _bad(source, table, "", "must be a table")
+        for key in spec:
+            if key not in _EVENT_KEYS:
+                raise _bad(
+                    source, table, key, f"unknown key; known: {', '.join(sorted(_EVENT_KEYS))}"
+                )
+        target = spec.get("target")
+        if not isinstance(target, str):
+            raise _bad(source, table, "target", "must name the event's target file")
+        keep = spec.get("keep_damage")
+        if keep is not None:
+            keep = _number(source, table, "keep_damage", keep)
+            if not 0 < keep <= 1:
+                raise _bad(source, table, "keep_damage", f"is a share, in (0, 1], got {keep}")
+        overrides = spec.get("campaign", {})
+        if not isinstance(overrides, dict):
+            raise _bad(source, table, "campaign", "must be a table of dotted campaign keys")
+        out[name] = Event(name, base / target, keep, dict(overrides))
+    return out
+
+
+def _sequence(source: str, raw: object, events: dict[str, Event]) -> list[Step]:
+    if not isinstance(raw, list) or not raw or not all(isinstance(s, dict) for s in raw):
+        raise _bad(source, "sequence", "", "is missing: a programme needs [[sequence]] entries")
+    out = []
+    for n, spec in enumerate(raw):
+        where = f"sequence {n}"
+        for key in spec:
+            if key not in _STEP_KEYS:
+                raise _bad(
+                    source, where, key, f"unknown key; known: {', '.join(sorted(_STEP_KEYS))}"
+                )
+        event = spec.get("event")
+        if event not in events:
+            raise _bad(
+                source,
+                where,
+                "event",
+                f"{event!r} is not one of the [events] ({', '.join(events)})",
+            )
+        repeats = int(_number(source, where, "repeats", spec.get("repeats", 1), whole=True))
+        level = _number(source, where, "level", spec.get("level", 1.0))
+        pause = _number(source, where, "pause", spec.get("pause", 0.0))
+        if repeats < 1 or not 0 < level <= 1 or pause < 0:
+            raise _bad(source, where, "", "repeats must be ≥ 1, level in (0, 1] and pause ≥ 0 s")
+        out.append(Step(event, repeats, level, pause))
+    return out
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _targets(programme: Programme, out: Path, say: Callable[[str], None]) -> dict[str, Path]:
+    """Each event's target file: as given, or edited into ``out/targets/``."""
+    files = {}
+    for name, event in programme.events.items():
+        if event.keep_damage is None:
+            files[name] = event.target
+            continue
+        history = io.read(event.target)
+        e = editing.fatigue_edit(history.data, history.fs, keep_damage=event.keep_damage)
+        edited = out / "targets" / f"{name}.npz"
+        edited.parent.mkdir(parents=True, exist_ok=True)
+        data = e.apply(history.data)
+        io.write(edited, io.TimeHistory(data, history.fs, history.names, history.units))
+        e.write(edited.with_name(f"{name}.edit.json"))
+        say(f"event {name}: {event.target.name} edited, {e.shortened:.0%} cut")
+        files[name] = edited
+    return files
+
+
+def _sweep(programme: Programme, files: dict[str, Path]) -> sweeps.Sweep:
+    """The events' campaigns as a sweep, a point each."""
+    combos = [
+        {"target.file": str(files[name].resolve()), **event.overrides}
+        for name, event in programme.events.items()
+    ]
+    points = _points(Path(programme.source), programme.campaign, combos)
+    return sweeps.Sweep(
+        programme.source,
+        programme.base,
+        programme.text,
+        programme.name,
+        programme.campaign.get("run", {}).get("tol_db"),
+        ["target.file"],
+        points,
+    )
+
+
+def _taper(n: int, fs: float, seconds: float) -> np.ndarray:
+    """1 in the middle, raised-cosine ramps of ``seconds`` (at most a quarter of ``n``) at
+    both ends: each pass starts and ends at rest."""
+    ramp = min(int(round(seconds * fs)), n // 4)
+    w = np.ones(n)
+    if ramp > 1:
+        up = 0.5 - 0.5 * np.cos(np.pi * np.arange(ramp) / (ramp - 1))
+        w[:ramp], w[n - ramp :] = up, up[::-1]
+    return w
+
+
+def pass_drive(drive: np.ndarray, fs: float, level: float, join: float) -> np.ndarray:
+    """What one pass plays: ``level`` times the event's drive, tapered in and out over
+    ``join`` seconds.
+
+    Parameters
+    ----------
+    drive : ndarray, shape (samples, n_inputs)
+    fs : float
+        Hz.
+    level : float
+    join : float
+        s.
+    """
+    return drive * (level * _taper(drive.shape[0], fs, join))[:, None]
+
+
+def build(
+    programme: Programme,
+    out: str | os.PathLike,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool | None = None,
+    verbose: bool = False,
+    say: Callable[[str], None] | None = None,
+) -> dict:
+    """Iterate every event, then write the programme's drives, schedule and damage table.
+
+    Parameters
+    ----------
+    programme : Programme
+    out : path
+        The programme's folder.
+    scheduler, workers, progress, verbose, say
+        As :func:`dfid.campaign.sweep.run`.
+
+    Returns
+    -------
+    dict
+        What ``programme.json`` holds.
+
+    Raises
+    ------
+    SessionError
+        An event's campaign did not end with a drive to play (its session says why).
+    """
+    out = Path(out).resolve()
+    say = say or (lambda text: None)
+    out.mkdir(parents=True, exist_ok=True)
+    files = _targets(programme, out, say)
+    sweep = _sweep(programme, files)
+    rows = sweeps.run(
+        sweep,
+        out / "events",
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        verbose=verbose,
+        say=say,
+    )
+    name_of = {p.id: name for name, p in zip(programme.events, sweep.points, strict=True)}
+    failed = [r for r in rows if r["status"] != "finished"]
+    if failed:
+        which = ", ".join(name_of[r["point"]] for r in failed)
+        raise SessionError(
+            f"events {which} did not end ({', '.join(sorted({r['status'] for r in failed}))}): "
+            f"see {out / 'events'}; run the same command again to go on"
+        )
+    return _write(programme, out, sweep, files)
+
+
+def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str, Path]) -> dict:
+    from .session import Session
+
+    events, inputs, outputs, fs = {}, None, None, None
+    for name, point in zip(programme.events, sweep.points, strict=True):
+        session = Session.open(out / "events" / point.id)
+        run = session.exportable_run()
+        drive = session.drive(run)
+        for limits in session.limits():
+            limits.check(drive.data, drive.fs)
+        target = session.target()
+        fs = drive.fs
+        inputs, outputs = session.manifest["inputs"], session.manifest["outputs"]
+        path = out / "drives" / f"{name}.drv"
+        path.parent.mkdir(exist_ok=True)
+        io.write(path, drive)
+        damage = damage_in_time(target.data, target.data.shape[0], EXPONENTS)[0]
+        events[name] = {
+            "session": f"events/{point.id}",
+            "run": run,
+            "drive": f"drives/{name}.drv",
+            "sha256": _sha256(path),
+            "samples": int(drive.data.shape[0]),
+            "seconds": drive.data.shape[0] / drive.fs,
+            "peak": np.abs(drive.data).max(axis=0).tolist(),
+            "target": str(files[name]),
+            "damage": damage.tolist(),
+        }
+    passes = programme.passes()
+    total = np.zeros((len(outputs["names"]), len(EXPONENTS)))  # type: ignore[index]
+    ms = np.asarray(EXPONENTS)
+    for event, _, level, _ in passes:
+        total += level**ms * np.asarray(events[event]["damage"])
+    reference = None
+    if programme.reference is not None:
+        road = io.read(programme.reference)
+        reference = (
+            programme.reference_repeats
+            * damage_in_time(road.data, road.data.shape[0], EXPONENTS)[0]
+        )
+    record = {
+        "format": _FORMAT,
+        "version": _VERSION,
+        "name": programme.name,
+        "fs": fs,
+        "join": programme.join,
+        "inputs": inputs,
+        "outputs": outputs,
+        "campaign": programme.campaign,
+        "config_dir": str(programme.base),
+        "exponents": list(EXPONENTS),
+        "events": events,
+        "passes": [list(p) for p in passes],
+        "seconds": sum(events[e]["seconds"] + pause for e, _, _, pause in passes),
+        "peak": np.max(
+            [np.asarray(events[e]["peak"]) * lv for e, _, lv, _ in passes], axis=0
+        ).tolist(),
+        "damage": total.tolist(),
+        "reference_damage": None if reference is None else reference.tolist(),
+    }
+    io.atomic_write(out / "programme.json", json.dumps(record, indent=1).encode())
+    table = _io.StringIO()
+    writer = csv.writer(table)
+    writer.writerow(["pass", "event", "repeat", "level", "pause_s", "drive"])
+    for k, (event, r, level, pause) in enumerate(passes):
+        writer.writerow([k, event, r, level, pause, events[event]["drive"]])
+    io.atomic_write(out / "sequence.csv", table.getvalue().encode())
+    return record
+
+
+def opened(out: str | os.PathLike) -> dict:
+    """A programme folder's ``programme.json``, checked: its drives match their checksums.
+
+    Parameters
+    ----------
+    out : path
+
+    Raises
+    ------
+    SessionError
+        Not a programme folder, or a drive file is missing or changed.
+    """
+    out = Path(out)
+    try:
+        record = json.loads((out / "programme.json").read_text())
+    except FileNotFoundError:
+        raise SessionError(
+            f"{out} holds no programme (no programme.json): "
+            "make one with dfid programme FILE --out DIR"
+        ) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SessionError(f"{out}/programme.json is damaged: {exc}") from None
+    if not isinstance(record, dict) or record.get("format") != _FORMAT:
+        raise SessionError(f"{out}/programme.json is not a dfid programme's")
+    root = out.resolve()
+    for name, event in record["events"].items():
+        path = (out / str(event["drive"])).resolve()
+        if path.parent != root / "drives":
+            raise SessionError(f"{out}: event {name}'s drive {event['drive']!r} is outside drives/")
+        if not path.is_file() or _sha256(path) != event["sha256"]:
+            raise SessionError(f"{path} is missing or does not match its checksum")
+    return record
+
+
+def damage_lines(record: dict) -> list[str]:
+    """The programme's damage table in markdown: per response channel and exponent, the
+    programme's pseudo-damage and, with a reference road, its ratio to the road's.
+
+    Parameters
+    ----------
+    record : dict
+        ``programme.json``.
+    """
+    ms = record["exponents"]
+    names = record["outputs"]["names"]
+    damage = np.asarray(record["damage"])
+    reference = record.get("reference_damage")
+    head = " | ".join(f"m = {m:g}" for m in ms)
+    lines = [f"| channel | {head} |", "|---|" + "---|" * len(ms)]
+    for c, name in enumerate(names):
+        if reference is None:
+            cells = " | ".join(f"{d:.3g}" for d in damage[c])
+        else:
+            ref = np.asarray(reference)[c]
+            cells = " | ".join(
+                f"{d:.3g} ({d / r:.2f} of the road)" if r > 0 else f"{d:.3g}"
+                for d, r in zip(damage[c], ref, strict=True)
+            )
+        lines.append(f"| {name} | {cells} |")
+    return lines

@@ -1,0 +1,257 @@
+"""Durability programmes: events iterated as sessions, a schedule written, played and
+resumed after kills."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dfid import benches, cli, io
+from dfid.campaign import play, programme
+from dfid.exceptions import SessionError
+from dfid.metrics import damage_in_time
+
+pytest.importorskip("dask.distributed")
+
+
+def _events(folder: Path) -> None:
+    """Two event targets on the linear bench (exact drives exist), one with quiet stretches
+    for the edit to cut."""
+    rig = benches.linear()
+    for name, seed in (("pave", 1), ("kerb", 2)):
+        target = benches.lap_target(rig, seed)
+        if name == "pave":  # loud in its middle third only
+            n = target.shape[0]
+            target = (
+                target
+                * np.r_[np.full(n // 3, 0.05), np.ones(n - 2 * (n // 3)), np.full(n // 3, 0.05)][
+                    :, None
+                ]
+            )
+        io.write(
+            folder / f"{name}.npz",
+            io.TimeHistory(target, rig.fs, rig.output_names, rig.output_units),
+        )
+
+
+PROGRAMME = """
+[programme]
+name = "test week"
+join = 0.2
+reference = "kerb.npz"
+reference_repeats = 4
+
+[campaign.rig]
+bench = "linear"
+[campaign.method]
+name = "newton"
+[campaign.run]
+iterations = 3
+
+[events.pave]
+target = "pave.npz"
+keep_damage = 0.95
+[events.kerb]
+target = "kerb.npz"
+campaign = {{ "run.iterations" = 2 }}
+
+[[sequence]]
+event = "pave"
+repeats = {pave}
+[[sequence]]
+event = "kerb"
+repeats = {kerb}
+level = 0.8
+pause = 0.01
+"""
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("programme")
+    _events(folder)
+    (folder / "week.toml").write_text(PROGRAMME.format(pave=3, kerb=2))
+    out = folder / "week"
+    assert (
+        cli.main(
+            ["programme", str(folder / "week.toml"), "--out", str(out), "-q", "--workers", "1"]
+        )
+        == 0
+    )
+    return folder, out
+
+
+def test_a_programme_iterates_each_event_once_and_writes_its_drives_and_schedule(built):
+    folder, out = built
+    record = json.loads((out / "programme.json").read_text())
+    assert set(record["events"]) == {"pave", "kerb"}
+    assert record["passes"] == [
+        ["pave", 0, 1.0, 0.0],
+        ["pave", 1, 1.0, 0.0],
+        ["pave", 2, 1.0, 0.0],
+        ["kerb", 0, 0.8, 0.01],
+        ["kerb", 1, 0.8, 0.01],
+    ]
+    # The edited event's target is the cut one, with its edit list beside it.
+    assert (out / "targets" / "pave.edit.json").exists()
+    edited = io.read(out / "targets" / "pave.npz").data
+    original = io.read(folder / "pave.npz").data
+    assert edited.shape[0] < 0.8 * original.shape[0]
+    for event in record["events"].values():
+        drive = io.read(out / event["drive"])  # RPC III, as a controller takes it
+        assert drive.data.shape == (event["samples"], 1) and drive.names == ("F",)
+    # Each event's campaign is its own: the kerb's ran 2 runs, the pave's 3.
+    runs = {
+        n: len(json.loads((out / e["session"] / "manifest.json").read_text())["runs"])
+        for n, e in record["events"].items()
+    }
+    assert runs == {"pave": 3, "kerb": 2}
+    rows = (out / "sequence.csv").read_text().splitlines()
+    assert rows[0] == "pass,event,repeat,level,pause_s,drive" and len(rows) == 6
+
+
+def test_the_programmes_damage_is_the_sum_over_its_passes_within_one_percent(built):
+    _, out = built
+    record = json.loads((out / "programme.json").read_text())
+    ms = record["exponents"]
+    # The schedule's targets laid end to end, each pass scaled and tapered as played (the
+    # pauses at rest): rainflow over the whole of it.
+    pieces = []
+    for event, _, level, pause in record["passes"]:
+        target = io.read(record["events"][event]["target"]).data
+        pieces.append(programme.pass_drive(target, record["fs"], level, record["join"]))
+        pieces.append(np.zeros((int(round(pause * record["fs"])), 1)))
+    whole = np.concatenate(pieces)
+    measured = damage_in_time(whole, whole.shape[0], ms)[0]
+    np.testing.assert_allclose(record["damage"], measured, rtol=0.01)
+    kerb = io.read(out.parent / "kerb.npz").data
+    np.testing.assert_allclose(
+        record["reference_damage"], 4 * damage_in_time(kerb, kerb.shape[0], ms)[0], rtol=1e-12
+    )
+
+
+def test_play_records_every_pass_flags_a_changed_specimen_and_the_report_shows_it(built, tmp_path):
+    import shutil
+
+    _, source = built
+    out = tmp_path / "week"
+    shutil.copytree(source, out)
+    waited = []
+    rig = benches.linear()
+    done = play.play(out, rig=rig, wait=waited.append)
+    assert [e["pass"] for e in done] == list(range(5)) and waited == [0.01, 0.01]
+    assert not any(e["flags"] for e in done)
+    record = json.loads((out / "programme.json").read_text())
+    assert all(e["sha256"] == record["events"][e["event"]]["sha256"] for e in done)
+    # Played again: nothing is left to play.
+    assert len(play.play(out, rig=rig, wait=waited.append)) == 5 and len(waited) == 2
+    # A specimen that softened: the same drives on a rig 30 % more compliant.
+    (out / "play" / "passes.jsonl").write_text("".join(json.dumps(e) + "\n" for e in done[:1]))
+
+    class Softer:
+        def __init__(self, rig):
+            self.rig, self.fs = rig, rig.fs
+            self.n_inputs, self.n_outputs = rig.n_inputs, rig.n_outputs
+
+        def run(self, drive):
+            return 1.3 * self.rig.run(drive)
+
+    told = []
+    again = play.play(out, rig=Softer(rig), wait=lambda s: None, say=told.append)
+    assert again[1]["flags"] and "y RMS +30%" in again[1]["flags"][0]
+    report = play.report(out).read_text()
+    assert "5 of 5 passes played" in report and "y RMS +30%" in report
+    assert "## Damage" in report and "of the road" in report
+
+
+def test_a_changed_drive_file_and_a_second_player_are_refused(built, tmp_path):
+    import shutil
+
+    from dfid.campaign.session.files import open_lock, try_lock
+
+    _, source = built
+    out = tmp_path / "week"
+    shutil.copytree(source, out)
+    (out / "play").mkdir(exist_ok=True)
+    fd = open_lock(out / "play" / ".lock")
+    assert try_lock(fd)
+    with pytest.raises(SessionError, match="another player"):
+        play.play(out, rig=benches.linear())
+    os.close(fd)
+    drive = out / "drives" / "pave.drv"
+    data = bytearray(drive.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # one byte of the drive's samples
+    drive.write_bytes(bytes(data))
+    with pytest.raises(SessionError, match="checksum"):
+        play.play(out, rig=benches.linear())
+    assert cli.main(["play", str(tmp_path / "nothing")]) == 2
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        (
+            "[campaign.rig]\nbench = 'linear'\n[[sequence]]\nevent = 'x'\n",
+            r"\[events\]: is missing",
+        ),
+        (PROGRAMME.format(pave=0, kerb=1), "repeats must be"),
+        (
+            PROGRAMME.format(pave=1, kerb=1).replace('event = "kerb"', 'event = "curb"'),
+            "'curb' is not one of",
+        ),
+        (PROGRAMME.format(pave=1, kerb=1) + "\n[other]\n", "unknown table"),
+        (
+            PROGRAMME.format(pave=1, kerb=1).replace("keep_damage = 0.95", "keep_damage = 1.5"),
+            "keep_damage",
+        ),
+    ],
+)
+def test_a_bad_programme_is_one_line(tmp_path, capsys, text, match):
+    (tmp_path / "p.toml").write_text(text)
+    assert cli.main(["programme", str(tmp_path / "p.toml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("dfid: error:")
+    assert __import__("re").search(match, err)
+
+
+@pytest.mark.slow
+def test_sigkill_at_random_moments_then_play_again_plays_exactly_the_rest(tmp_path):
+    folder = tmp_path
+    _events(folder)
+    # 3000 passes of a few ms each: about 12 s of schedule, for the kills to land in.
+    (folder / "week.toml").write_text(PROGRAMME.format(pave=1500, kerb=1500))
+    out = folder / "week"
+    assert (
+        cli.main(
+            ["programme", str(folder / "week.toml"), "--out", str(out), "-q", "--workers", "1"]
+        )
+        == 0
+    )
+    total = len(json.loads((out / "programme.json").read_text())["passes"])
+    rng = np.random.default_rng(0)
+    command = [sys.executable, "-m", "dfid", "play", str(out), "--no-pauses", "-q"]
+    kills = 0
+    while kills < 25:
+        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        time.sleep(float(rng.uniform(0.9, 1.5)))  # the interpreter starts in about 0.8 s
+        if proc.poll() is not None:  # it finished before the kill
+            break
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        kills += 1
+    final = subprocess.run(command, capture_output=True, text=True)
+    assert final.returncode == 0, final.stderr
+    done = play.played(out)
+    assert kills >= 20, f"only {kills} kills landed before the schedule ended"
+    assert [e["pass"] for e in done] == list(range(total))  # none lost, none doubled
+    record = json.loads((out / "programme.json").read_text())
+    assert [[e["event"], e["repeat"]] for e in done] == [p[:2] for p in record["passes"]]
+    assert len(done.cut_off) >= 1  # some kills landed mid-pass, and those were played again
