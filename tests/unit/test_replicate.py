@@ -114,6 +114,28 @@ def test_time_slices_leave_the_drive_outside_bit_for_bit(linear_setup):
     assert r.nee_db[-1, 0] < r.nee_db[0, 0] - 20
 
 
+def test_a_clip_inside_a_slice_leaves_the_drive_outside_bit_for_bit(linear_setup):
+    # The clip shares a change out on both sides of a violation; near a slice's edge that
+    # reached outside it, so a clipped proposal changed samples the slices promise to keep.
+    rig, model, target, truth = linear_setup
+    slices = [(5.0, 7.0), (15.0, 20.0)]
+    mask = slice_mask(slices, truth.shape[0], FS)
+    start = truth.copy()
+    start[mask] *= 0.5
+    rate = np.abs(np.diff(truth[:, 0]))[mask[1:]].max() * FS
+    limits = DriveLimits(max_rate=0.5 * rate)  # the exact drive breaks it: the updates clip
+    start = limits.clip(start, FS)
+    spy = SpyRig(rig)
+    with pytest.warns(dfid.ClipWarning):
+        r = dfid.replicate(
+            spy, target, dfid.NewtonILC(model), 4, drive=start, slices=slices, limits=limits
+        )
+    assert r.clipped
+    for played in spy.played:
+        np.testing.assert_array_equal(played[~mask], start[~mask])
+        assert not limits.violations(played, FS)
+
+
 def test_error_outside_the_slices_is_not_used(linear_setup):
     rig, model, target, truth = linear_setup
     mask = slice_mask([(5.0, 7.0)], truth.shape[0], FS)
