@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from dfid import benches, cli, io
-from dfid.campaign import play, programme
+from dfid.campaign import Session, play, programme
 from dfid.exceptions import SessionError
 from dfid.metrics import damage_in_time
 
@@ -106,8 +106,12 @@ def test_a_programme_iterates_each_event_once_and_writes_its_drives_and_schedule
     original = io.read(folder / "pave.npz").data
     assert edited.shape[0] < 0.8 * original.shape[0]
     for event in record["events"].values():
-        drive = io.read(out / event["drive"])  # RPC III, as a controller takes it
+        drive = io.read(out / event["rpc3"])  # RPC III, as a controller takes it
         assert drive.data.shape == (event["samples"], 1) and drive.names == ("F",)
+        exact = io.read(out / event["drive"]).data  # what play plays: the session's drive
+        session = Session.open(out / event["session"])
+        assert np.array_equal(exact, session.drive(event["run"]).data)
+        assert np.abs(drive.data - exact).max() <= np.abs(exact).max() / 32000
     # Each event's campaign is its own: the kerb's ran 2 runs, the pave's 3.
     runs = {
         n: len(json.loads((out / e["session"] / "manifest.json").read_text())["runs"])

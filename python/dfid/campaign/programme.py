@@ -37,8 +37,10 @@ its repeats, its level and the pause after each pass):
 
 ``dfid programme FILE --out DIR`` runs each event's campaign as a sweep point (on dask; a
 session each in ``DIR/events/``, resumed when run again), exports each event's drive as RPC
-III (``DIR/drives/NAME.drv``), and writes ``DIR/programme.json`` (every pass of the schedule,
-each drive's checksum, the rig's campaign) and ``DIR/sequence.csv``. The pseudo-damage of the
+III for the controller (``DIR/drives/NAME.drv``, checked against the limits as written) and
+as the session recorded it (``NAME.npz``, what ``dfid play`` plays), and writes
+``DIR/programme.json`` (every pass of the schedule, each drive's checksum, the rig's
+campaign) and ``DIR/sequence.csv``. The pseudo-damage of the
 whole programme, per response channel and Basquin exponent, is the sum over its passes of
 ``level^m`` times its event's target damage, against the reference road's times its repeats.
 """
@@ -60,7 +62,7 @@ import numpy as np
 
 from .. import edit as editing
 from .. import io
-from ..exceptions import SessionError
+from ..exceptions import DriveLimitError, SessionError
 from ..metrics import damage_in_time
 from . import sweep as sweeps
 from .keys import ConfigError
@@ -399,6 +401,22 @@ def build(
     return _write(programme, out, sweep, files)
 
 
+def _write_rpc3(path: Path, drive: io.TimeHistory, limits: list) -> None:
+    """The drive as RPC III for the controller, 16-bit if its quantisation keeps every
+    limit, else 32-bit floats; refused if neither does (a step at the rate limit that
+    rounding pushes over it)."""
+    for data_type in ("SHORT_INTEGER", "FLOATING_POINT"):
+        io.write(path, drive, data_type=data_type)
+        written = io.read(path).data
+        broken = [v for lim in limits for v in lim.violations(written, drive.fs)]
+        if not broken:
+            return
+    raise DriveLimitError(
+        f"{path}: the drive breaks the limits once written as RPC III ({broken[0]}): "
+        "nothing over them leaves dfid"
+    )
+
+
 def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str, Path]) -> dict:
     from .session import Session
 
@@ -414,13 +432,17 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
         inputs, outputs = session.manifest["inputs"], session.manifest["outputs"]
         path = out / "drives" / f"{name}.drv"
         path.parent.mkdir(exist_ok=True)
-        io.write(path, drive)
+        exact = path.with_suffix(".npz")  # what play plays: the session's drive, bit for bit
+        io.write(exact, drive)
+        _write_rpc3(path, drive, session.limits())
         damage = damage_in_time(target.data, target.data.shape[0], EXPONENTS)[0]
         events[name] = {
             "session": f"events/{point.id}",
             "run": run,
-            "drive": f"drives/{name}.drv",
-            "sha256": _sha256(path),
+            "drive": f"drives/{name}.npz",
+            "sha256": _sha256(exact),
+            "rpc3": f"drives/{name}.drv",
+            "rpc3_sha256": _sha256(path),
             "samples": int(drive.data.shape[0]),
             "seconds": drive.data.shape[0] / drive.fs,
             "peak": np.abs(drive.data).max(axis=0).tolist(),
@@ -464,7 +486,7 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
     writer = csv.writer(table)
     writer.writerow(["pass", "event", "repeat", "level", "pause_s", "drive"])
     for k, (event, r, level, pause) in enumerate(passes):
-        writer.writerow([k, event, r, level, pause, events[event]["drive"]])
+        writer.writerow([k, event, r, level, pause, events[event]["rpc3"]])
     io.atomic_write(out / "sequence.csv", table.getvalue().encode())
     return record
 
@@ -495,11 +517,12 @@ def opened(out: str | os.PathLike) -> dict:
         raise SessionError(f"{out}/programme.json is not a dfid programme's")
     root = out.resolve()
     for name, event in record["events"].items():
-        path = (out / str(event["drive"])).resolve()
-        if path.parent != root / "drives":
-            raise SessionError(f"{out}: event {name}'s drive {event['drive']!r} is outside drives/")
-        if not path.is_file() or _sha256(path) != event["sha256"]:
-            raise SessionError(f"{path} is missing or does not match its checksum")
+        for key, digest in (("drive", "sha256"), ("rpc3", "rpc3_sha256")):
+            path = (out / str(event[key])).resolve()
+            if path.parent != root / "drives":
+                raise SessionError(f"{out}: event {name}'s {key} {event[key]!r} is outside drives/")
+            if not path.is_file() or _sha256(path) != event[digest]:
+                raise SessionError(f"{path} is missing or does not match its checksum")
     return record
 
 
