@@ -259,3 +259,17 @@ def test_sigkill_at_random_moments_then_play_again_plays_exactly_the_rest(tmp_pa
     record = json.loads((out / "programme.json").read_text())
     assert [[e["event"], e["repeat"]] for e in done] == [p[:2] for p in record["passes"]]
     assert len(done.cut_off) >= 1  # some kills landed mid-pass, and those were played again
+
+
+def test_a_drive_at_its_rate_limit_is_written_as_rpc3_within_it(tmp_path):
+    from dfid import DriveLimits
+
+    limits = DriveLimits(min=-0.1, max=0.1, max_rate=2.0)
+    rng = np.random.default_rng(3)
+    drive = limits.clip(np.cumsum(rng.standard_normal((20_000, 2)), axis=0) * 0.01, 1000.0)
+    assert np.isclose(np.abs(np.diff(drive, axis=0)).max() * 1000.0, 2.0)  # at the limit
+    path = tmp_path / "d.drv"
+    programme._write_rpc3(path, io.TimeHistory(drive, 1000.0), [limits])
+    written = io.read(path).data
+    assert not limits.violations(written, 1000.0)
+    assert np.abs(written - drive).max() <= 1e-4 * np.abs(drive).max()

@@ -63,6 +63,7 @@ import numpy as np
 from .. import edit as editing
 from .. import io
 from ..exceptions import DriveLimitError, SessionError
+from ..limits import DriveLimits
 from ..metrics import damage_in_time
 from . import sweep as sweeps
 from .keys import ConfigError
@@ -73,6 +74,9 @@ __all__ = ["EXPONENTS", "Event", "Programme", "Step", "build", "load", "opened"]
 
 #: The Basquin exponents of the programme's damage table.
 EXPONENTS = editing.EXPONENTS
+#: How far inside the limits (a share) the RPC III file's drive is clipped when rounding
+#: to 32-bit floats would put a sample at a limit over it.
+RPC3_MARGIN = 1e-5
 _FORMAT = "dfid programme"
 _VERSION = 1
 _OPTIONS = {"name": "str", "join": "float", "reference": "str", "reference_repeats": "int"}
@@ -401,14 +405,41 @@ def build(
     return _write(programme, out, sweep, files)
 
 
-def _write_rpc3(path: Path, drive: io.TimeHistory, limits: list) -> None:
-    """The drive as RPC III for the controller, 16-bit if its quantisation keeps every
-    limit, else 32-bit floats; refused if neither does (a step at the rate limit that
-    rounding pushes over it)."""
-    for data_type in ("SHORT_INTEGER", "FLOATING_POINT"):
-        io.write(path, drive, data_type=data_type)
-        written = io.read(path).data
-        broken = [v for lim in limits for v in lim.violations(written, drive.fs)]
+def _inside(limits: DriveLimits, margin: float) -> DriveLimits:
+    """``limits`` moved ``margin`` (a share) inside each bound."""
+
+    def shrink(bound: object, toward: float) -> object:
+        if bound is None:
+            return None
+        b = np.asarray(bound, float)
+        return (b - np.sign(b - toward) * margin * np.abs(b)).tolist()
+
+    return DriveLimits(
+        min=shrink(limits.min, np.inf),
+        max=shrink(limits.max, -np.inf),
+        max_rate=shrink(limits.max_rate, 0.0),
+        max_rms=shrink(limits.max_rms, 0.0),
+    )
+
+
+def _write_rpc3(path: Path, drive: io.TimeHistory, limits: list[DriveLimits]) -> None:
+    """The drive as RPC III for the controller, checked against the limits as written:
+    16-bit if its quantisation keeps them, else 32-bit floats, else 32-bit floats of the
+    drive clipped :data:`RPC3_MARGIN` inside them (a step at a limit that rounding would
+    push over it)."""
+    data = drive.data
+    for data_type, margin in (
+        ("SHORT_INTEGER", 0.0),
+        ("FLOATING_POINT", 0.0),
+        ("FLOATING_POINT", RPC3_MARGIN),
+    ):
+        if margin:
+            for lim in limits:
+                data = _inside(lim, margin).clip(data, drive.fs)
+        written = io.TimeHistory(data, drive.fs, drive.names, drive.units)
+        io.write(path, written, data_type=data_type)
+        back = io.read(path).data
+        broken = [v for lim in limits for v in lim.violations(back, drive.fs)]
         if not broken:
             return
     raise DriveLimitError(
