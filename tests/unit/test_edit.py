@@ -115,6 +115,7 @@ def test_the_edit_list_round_trips_and_redoes_the_edit(tmp_path):
         (lambda d: d.update(kept=[[5, 3]]), "damaged"),
         (lambda d: d.update(kept=[[0, 100], [50, 200]], joins=[2]), "damaged"),
         (lambda d: d.update(samples=-1), "damaged"),
+        (lambda d: d.update(fs=0.0), "damaged"),
         (lambda d: d.pop("joins"), "damaged"),
         (lambda d: d.update(joins=["__import__('os')"]), "damaged"),
     ],

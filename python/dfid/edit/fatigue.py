@@ -1,0 +1,261 @@
+"""The fatigue edit of a record: the fewest windows that keep every channel's damage, joined
+within the values around each join and within a drive's limits."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .._arrays import as_signal, positive_float, warn_user
+from .._lazy import lazy
+from ..exceptions import ParameterError, ShapeError
+from ..limits import DriveLimits
+from ..metrics.errors import _rows
+from ..metrics.fatigue import damage_of_rows_in_time
+from .cut import EXPONENTS, KEEP_DAMAGE, Edit
+
+if TYPE_CHECKING:
+    import scipy.optimize
+else:
+    scipy = lazy("scipy")
+
+#: Seconds per damage window, and of each join's crossfade: chosen on the worst case of
+#: ``benches/python/editing.py``'s matrix (16 road loads of 20 minutes, 7-post and 6-channel;
+#: 0.25 s and 0.1 s cut 24.3 % of the hardest road, 0.5 and 0.25 s 21.1 %, 1 and 0.5 s
+#: 22.1 %), at the price of more joins (a median of 195 against 84 and 38).
+WINDOW = 0.25
+
+
+JOIN = 0.1
+
+
+#: Seconds either side of a join whose values it must stay within.
+CONTEXT = 2.0
+
+
+#: Edits made, at most, in the search for the programme's goal.
+_ATTEMPTS = 6
+
+
+class EditWarning(UserWarning):
+    """An edit could not cut the record as asked (it keeps more than it had to)."""
+
+
+def _intervals(keep: np.ndarray, window: int, samples: int, join: int) -> list[list[int]]:
+    """Kept windows as sample intervals, with the record's ends, and the gaps too short for
+    a join (which takes ``join`` samples from each end of its gap) filled."""
+    out: list[list[int]] = [[0, join]]
+    for w in np.flatnonzero(keep):
+        a, b = int(w) * window, min((int(w) + 1) * window, samples)
+        if a - out[-1][1] < 2 * join:
+            out[-1][1] = max(out[-1][1], b)
+        else:
+            out.append([a, b])
+    if samples - join - out[-1][1] < 2 * join:
+        out[-1][1] = samples
+    else:
+        out.append([samples - join, samples])
+    return out
+
+
+def _envelope_ok(edit: Edit, rows: np.ndarray) -> list[bool]:
+    """Per join of the edited record ``rows`` ``(channels, length)``: its values lie within
+    those of the :data:`CONTEXT` seconds either side of it (per channel), so that a cycle it
+    takes part in is no bigger than the ones around it."""
+    reach = max(1, round(CONTEXT * edit.fs))
+    ok = []
+    for a, b in edit.joins_at():
+        left, right, bridge = rows[:, max(a - reach, 0) : a], rows[:, b : b + reach], rows[:, a:b]
+        low = np.minimum(left.min(axis=1), right.min(axis=1))
+        high = np.maximum(left.max(axis=1), right.max(axis=1))
+        ok.append(bool(np.all(bridge.min(axis=1) >= low) and np.all(bridge.max(axis=1) <= high)))
+    return ok
+
+
+def _join_limits(limits: DriveLimits | None) -> DriveLimits | None:
+    """The limits a join must keep: stroke and rate (an RMS over a join means nothing)."""
+    if limits is None:
+        return None
+    return DriveLimits(min=limits.min, max=limits.max, max_rate=limits.max_rate)
+
+
+def _join_breaks(drive: np.ndarray, edit: Edit, limits: DriveLimits, fs: float) -> list[bool]:
+    """Per join: whether the edited drive breaks ``limits`` across it."""
+    joined = edit.apply(drive)
+    out = []
+    for a, b in edit.joins_at():
+        out.append(bool(limits.violations(joined[max(a - 1, 0) : b + 1], fs)))
+    return out
+
+
+def fatigue_edit(
+    signal: object,
+    fs: float,
+    *,
+    keep_damage: float = KEEP_DAMAGE,
+    exponents: object = EXPONENTS,
+    window: float = WINDOW,
+    join: float = JOIN,
+    drive: object | None = None,
+    limits: DriveLimits | None = None,
+) -> Edit:
+    """The fatigue edit of ``signal``: the shortest cut (at the window's resolution) that
+    keeps ``keep_damage`` of every channel's pseudo-damage at every exponent, every
+    channel's global peak and valley, and the record's first and last ``join`` seconds
+    (see the module docstring for the method).
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples, channels)
+        The record to shorten (a target: the responses measured in service).
+    fs : float
+        Hz.
+    keep_damage : float
+        In (0, 1].
+    exponents : sequence of float
+        Basquin exponents; the damage is kept at each.
+    window : float
+        Seconds per damage window: the edit's resolution.
+    join : float
+        Seconds of each join's crossfade.
+    drive : array_like, shape (samples, n_inputs), optional
+        A drive of the same record (one iterated for it) that the edit will be applied to:
+        with ``limits``, a join over which the edited drive would break the limits is made
+        longer, or its gap kept.
+    limits : DriveLimits, optional
+        The rig's limits for ``drive`` (stroke and rate; the RMS is not a join's).
+
+    Returns
+    -------
+    Edit
+
+    Warns
+    -----
+    EditWarning
+        The damage could not be kept by cutting: the record is returned whole or nearly.
+    """
+    x = as_signal(signal, "signal")
+    fs = positive_float(fs, "fs")
+    keep = positive_float(keep_damage, "keep_damage")
+    if keep > 1:
+        raise ParameterError(f"keep_damage is a share, in (0, 1], got {keep_damage}")
+    ms = tuple(float(m) for m in np.atleast_1d(np.asarray(exponents, dtype=float)))
+    n = x.shape[0]
+    w = max(1, round(positive_float(window, "window") * fs))
+    j = max(2, round(positive_float(join, "join") * fs))
+    if n < 8 * j:
+        raise ParameterError(
+            f"the record is {n} samples, too short to edit with joins of {j} samples"
+        )
+    u = None if drive is None else as_signal(drive, "drive")
+    if u is not None and u.shape[0] != n:
+        raise ShapeError(f"the drive has {u.shape[0]} samples; the signal {n}")
+    bound = _join_limits(limits) if u is not None else None
+    rows = _rows(x)  # (channels, samples): every edit below is assembled from these
+    damage = damage_of_rows_in_time(rows, w, np.asarray(ms))  # (windows, channels, exponents)
+    total = damage.sum(axis=0)
+    live = total > 0  # a constant channel has no damage to keep
+    share = np.where(live, damage / np.where(live, total, 1.0), 0.0)
+    must = np.zeros(share.shape[0], bool)
+    must[np.concatenate([x.argmax(axis=0), x.argmin(axis=0)]) // w] = True
+    # The LP's goal is searched for the least that still measures keep_damage: a cut breaks
+    # some cycles (below the goal) and the joins pair others anew (above it).
+    best: Edit | None = None
+    low, high, goal = 0.0, 1.0, keep
+    for _ in range(_ATTEMPTS):
+        chosen = _select(share[:, live], must, goal)
+        edit, edited = _joined(rows, u, bound, fs, chosen, w, j, n, ms, keep)
+        kept = float(_damage_kept(edited, ms, total).min())
+        if kept >= keep:
+            if best is None or edit.length < best.length:
+                best = edit
+            high = goal
+            goal = max(low, goal - (kept - keep)) if kept - keep > 2e-3 else 0.5 * (low + goal)
+        else:
+            if goal >= 1.0:
+                break
+            low = goal
+            goal = min(high, goal + (keep - kept) + 1e-3) if best is None else 0.5 * (goal + high)
+        if high - low < 2e-3:
+            break
+    if best is not None:
+        return best
+    warn_user(
+        f"the edit could not keep {keep:.0%} of every channel's damage by cutting: the "
+        "record is kept whole",
+        EditWarning,
+    )
+    return Edit(fs, n, ((0, n),), (), ms, keep, w)
+
+
+def _select(share: np.ndarray, must: np.ndarray, goal: float) -> np.ndarray:
+    """The fewest windows whose shares ``(windows, constraints)`` each sum to ``goal``,
+    ``must`` among them: the covering LP ``min Σ x`` s.t. ``shareᵀ x ≥ goal``, ``0 ≤ x ≤ 1``
+    (``x = 1`` on ``must``), every window with ``x > 0`` kept."""
+    if share.shape[1] == 0:
+        return must.copy()
+    lower = must.astype(float)
+    result = scipy.optimize.linprog(
+        np.ones(share.shape[0]),
+        A_ub=-share.T,
+        b_ub=np.full(share.shape[1], -goal),
+        bounds=np.column_stack([lower, np.ones(share.shape[0])]),
+        method="highs",
+    )
+    if result.status != 0:  # only a goal above what the windows hold: keep them all
+        return np.ones(share.shape[0], bool)
+    return (result.x > 1e-9) | must
+
+
+def _joined(
+    rows: np.ndarray,
+    u: np.ndarray | None,
+    bound: DriveLimits | None,
+    fs: float,
+    chosen: np.ndarray,
+    window: int,
+    join: int,
+    samples: int,
+    exponents: tuple[float, ...],
+    keep: float,
+) -> tuple[Edit, np.ndarray]:
+    """The edit of the windows ``chosen``, and the edited ``rows``. A join that would leave
+    its neighbours' values, or over which the drive would break the limits, is made twice as
+    long (up to 8 times ``join``), and its gap kept where no length does."""
+
+    def make(intervals: list[list[int]], joins: list[int]) -> Edit:
+        kept = tuple((a, b) for a, b in intervals)
+        return Edit(fs, samples, kept, tuple(joins), exponents, keep, window)
+
+    intervals = _intervals(chosen, window, samples, join)
+    joins = [join] * (len(intervals) - 1)
+    attempt = 0
+    while True:  # ends: from the fifth pass on, every failed join's gap is kept
+        edit = make(intervals, joins)
+        edited = edit._assemble(rows, 1)
+        bad = [not ok for ok in _envelope_ok(edit, edited)]
+        if bound is not None and u is not None:
+            bad = [a or b for a, b in zip(bad, _join_breaks(u, edit, bound, fs), strict=True)]
+        if not any(bad):
+            return edit, edited
+        merged: list[list[int]] = [list(intervals[0])]
+        lengths: list[int] = []
+        for i, failed in enumerate(bad):
+            nxt = list(intervals[i + 1])
+            length = 2 * joins[i] if failed else joins[i]
+            last = attempt >= 4 and failed
+            if last or length > 8 * join or nxt[0] - merged[-1][1] < 2 * length:
+                merged[-1][1] = nxt[1]  # no join will do: the gap stays
+            else:
+                merged.append(nxt)
+                lengths.append(length)
+        intervals, joins = merged, lengths
+        attempt += 1
+
+
+def _damage_kept(edited: np.ndarray, exponents: tuple[float, ...], total: np.ndarray) -> np.ndarray:
+    """The damage of the edited record ``edited`` ``(channels, length)`` over the
+    original's, ``(channels, exponents)``; 1 for a channel with none."""
+    now = damage_of_rows_in_time(edited, edited.shape[1], np.asarray(exponents))[0]
+    return np.where(total > 0, now / np.where(total > 0, total, 1.0), 1.0)
