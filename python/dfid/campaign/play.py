@@ -29,7 +29,7 @@ import numpy as np
 from .. import io
 from ..exceptions import SessionError
 from ..rig import Rig
-from . import build, programme
+from . import build, schedule
 from .session.files import open_lock, try_lock
 from .spec import parse
 
@@ -159,7 +159,7 @@ def play(
     """
     folder = Path(folder)
     say = say or (lambda text: None)
-    record = programme.opened(folder)
+    record = schedule.opened(folder)
     rig = rig if rig is not None else _rig(record, allow_factory)
     (folder / "play").mkdir(exist_ok=True)
     lock = open_lock(folder / "play" / ".lock")
@@ -217,7 +217,7 @@ def _play(folder, record, rig, done, fd, wait, rms_change, peak_change, say) -> 
         spec = record["events"][event]
         if event not in drives:
             drives[event] = io.read(folder / spec["drive"]).data
-        drive = programme.pass_drive(drives[event], record["fs"], level, record["join"])
+        drive = schedule.pass_drive(drives[event], record["fs"], level, record["join"])
         if limits is not None:
             limits.check(drive, record["fs"])
         _append(fd, {"pass": k, "started": _now(), "event": event, "repeat": repeat})
@@ -273,7 +273,7 @@ def report(folder: str | os.PathLike, out: str | os.PathLike | None = None) -> P
         The report.
     """
     folder = Path(folder)
-    record = programme.opened(folder)
+    record = schedule.opened(folder)
     out = Path(out) if out else folder / "report"
     out.mkdir(parents=True, exist_ok=True)
     inputs = record["inputs"]["names"]
@@ -297,7 +297,7 @@ def report(folder: str | os.PathLike, out: str | os.PathLike | None = None) -> P
             f"{count} | {peak} |"
         )
     lines += ["", "## Damage (the targets' pseudo-damage over every pass)", ""]
-    lines += programme.damage_lines(record)
+    lines += schedule.damage_lines(record)
     done = played(folder)
     lines += ["", "## Played", ""]
     lines.append(

@@ -10,7 +10,7 @@ from .common import say
 
 
 def programme(args: argparse.Namespace) -> int:
-    from ..campaign import play, programme
+    from ..campaign import play, programme, schedule
 
     path = Path(args.programme)
     prog = programme.load(path)
@@ -20,7 +20,7 @@ def programme(args: argparse.Namespace) -> int:
         args,
         f"{len(prog.events)} events, {len(passes)} passes; each event a session in {out}/events/",
     )
-    record = programme.build(
+    record = schedule.build(
         prog,
         out,
         scheduler=args.scheduler,
@@ -32,7 +32,7 @@ def programme(args: argparse.Namespace) -> int:
     hours = record["seconds"] / 3600
     drives = out / "drives"
     print(f"programme {record['name']}: {len(passes)} passes, {hours:.2f} h; drives in {drives}/")
-    print("\n".join(programme.damage_lines(record)))
+    print("\n".join(schedule.damage_lines(record)))
     report = play.report(out)
     print(f"schedule {out / 'sequence.csv'}; report {report}; play it with: dfid play {out}")
     return 0
@@ -41,10 +41,10 @@ def programme(args: argparse.Namespace) -> int:
 def play_(args: argparse.Namespace) -> int:
     import time
 
-    from ..campaign import play, programme
+    from ..campaign import play, schedule
 
     folder = Path(args.folder)
-    total = len(programme.opened(folder)["passes"])
+    total = len(schedule.opened(folder)["passes"])
     done = play.play(
         folder,
         allow_factory=args.allow_factory,

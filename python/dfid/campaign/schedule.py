@@ -1,0 +1,351 @@
+"""A programme built: its events iterated as sweep points, their drives written (exact, and
+as RPC III within the limits), the schedule and its damage table in ``programme.json``, and
+that folder opened again, checked."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io as _io
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from .. import edit as editing
+from .. import io
+from ..exceptions import DriveLimitError, SessionError
+from ..limits import DriveLimits
+from ..metrics import damage_in_time
+from . import sweep as sweeps
+from .programme import Programme
+from .sweep.grid import _points
+
+__all__ = ["EXPONENTS", "RPC3_MARGIN", "build", "damage_lines", "opened", "pass_drive"]
+
+#: The Basquin exponents of the programme's damage table.
+EXPONENTS = editing.EXPONENTS
+
+
+#: How far inside the limits (a share) the RPC III file's drive is clipped when rounding
+#: to 32-bit floats would put a sample at a limit over it.
+RPC3_MARGIN = 1e-5
+
+
+_FORMAT = "dfid programme"
+
+
+_VERSION = 1
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _targets(programme: Programme, out: Path, say: Callable[[str], None]) -> dict[str, Path]:
+    """Each event's target file: as given, or edited into ``out/targets/``."""
+    files = {}
+    for name, event in programme.events.items():
+        if event.keep_damage is None:
+            files[name] = event.target
+            continue
+        history = io.read(event.target)
+        e = editing.fatigue_edit(history.data, history.fs, keep_damage=event.keep_damage)
+        edited = out / "targets" / f"{name}.npz"
+        edited.parent.mkdir(parents=True, exist_ok=True)
+        data = e.apply(history.data)
+        io.write(edited, io.TimeHistory(data, history.fs, history.names, history.units))
+        e.write(edited.with_name(f"{name}.edit.json"))
+        say(f"event {name}: {event.target.name} edited, {e.shortened:.0%} cut")
+        files[name] = edited
+    return files
+
+
+def _sweep(programme: Programme, files: dict[str, Path]) -> sweeps.Sweep:
+    """The events' campaigns as a sweep, a point each."""
+    combos = [
+        {"target.file": str(files[name].resolve()), **event.overrides}
+        for name, event in programme.events.items()
+    ]
+    points = _points(Path(programme.source), programme.campaign, combos)
+    return sweeps.Sweep(
+        programme.source,
+        programme.base,
+        programme.text,
+        programme.name,
+        programme.campaign.get("run", {}).get("tol_db"),
+        ["target.file"],
+        points,
+    )
+
+
+def _taper(n: int, fs: float, seconds: float) -> np.ndarray:
+    """1 in the middle, raised-cosine ramps of ``seconds`` (at most a quarter of ``n``) at
+    both ends: each pass starts and ends at rest."""
+    ramp = min(int(round(seconds * fs)), n // 4)
+    w = np.ones(n)
+    if ramp > 1:
+        up = 0.5 - 0.5 * np.cos(np.pi * np.arange(ramp) / (ramp - 1))
+        w[:ramp], w[n - ramp :] = up, up[::-1]
+    return w
+
+
+def pass_drive(drive: np.ndarray, fs: float, level: float, join: float) -> np.ndarray:
+    """What one pass plays: ``level`` times the event's drive, tapered in and out over
+    ``join`` seconds.
+
+    Parameters
+    ----------
+    drive : ndarray, shape (samples, n_inputs)
+    fs : float
+        Hz.
+    level : float
+    join : float
+        s.
+    """
+    return drive * (level * _taper(drive.shape[0], fs, join))[:, None]
+
+
+def build(
+    programme: Programme,
+    out: str | os.PathLike,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool | None = None,
+    verbose: bool = False,
+    say: Callable[[str], None] | None = None,
+) -> dict:
+    """Iterate every event, then write the programme's drives, schedule and damage table.
+
+    Parameters
+    ----------
+    programme : Programme
+    out : path
+        The programme's folder.
+    scheduler : str, optional
+        A dask scheduler's address (default: a local cluster).
+    workers : int, optional
+        Local worker processes.
+    progress : bool, optional
+        A progress bar over the events.
+    verbose : bool
+        Without a bar, a line per event.
+    say : callable, optional
+        ``say(text)`` for what is happening.
+
+    Returns
+    -------
+    dict
+        What ``programme.json`` holds.
+
+    Raises
+    ------
+    SessionError
+        An event's campaign did not end with a drive to play (its session says why).
+    """
+    out = Path(out).resolve()
+    say = say or (lambda text: None)
+    out.mkdir(parents=True, exist_ok=True)
+    files = _targets(programme, out, say)
+    sweep = _sweep(programme, files)
+    rows = sweeps.run(
+        sweep,
+        out / "events",
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        verbose=verbose,
+        say=say,
+    )
+    name_of = {p.id: name for name, p in zip(programme.events, sweep.points, strict=True)}
+    failed = [r for r in rows if r["status"] != "finished"]
+    if failed:
+        which = ", ".join(name_of[r["point"]] for r in failed)
+        raise SessionError(
+            f"events {which} did not end ({', '.join(sorted({r['status'] for r in failed}))}): "
+            f"see {out / 'events'}; run the same command again to go on"
+        )
+    return _write(programme, out, sweep, files)
+
+
+def _inside(limits: DriveLimits, margin: float) -> DriveLimits:
+    """``limits`` moved ``margin`` (a share) inside each bound."""
+
+    def shrink(bound: object, toward: float) -> object:
+        if bound is None:
+            return None
+        b = np.asarray(bound, float)
+        return (b - np.sign(b - toward) * margin * np.abs(b)).tolist()
+
+    return DriveLimits(
+        min=shrink(limits.min, np.inf),
+        max=shrink(limits.max, -np.inf),
+        max_rate=shrink(limits.max_rate, 0.0),
+        max_rms=shrink(limits.max_rms, 0.0),
+    )
+
+
+def _write_rpc3(path: Path, drive: io.TimeHistory, limits: list[DriveLimits]) -> None:
+    """The drive as RPC III for the controller, checked against the limits as written:
+    16-bit if its quantisation keeps them, else 32-bit floats, else 32-bit floats of the
+    drive clipped :data:`RPC3_MARGIN` inside them (a step at a limit that rounding would
+    push over it)."""
+    data = drive.data
+    for data_type, margin in (
+        ("SHORT_INTEGER", 0.0),
+        ("FLOATING_POINT", 0.0),
+        ("FLOATING_POINT", RPC3_MARGIN),
+    ):
+        if margin:
+            for lim in limits:
+                data = _inside(lim, margin).clip(data, drive.fs)
+        written = io.TimeHistory(data, drive.fs, drive.names, drive.units)
+        io.write(path, written, data_type=data_type)
+        back = io.read(path).data
+        broken = [v for lim in limits for v in lim.violations(back, drive.fs)]
+        if not broken:
+            return
+    raise DriveLimitError(
+        f"{path}: the drive breaks the limits once written as RPC III ({broken[0]}): "
+        "nothing over them leaves dfid"
+    )
+
+
+def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str, Path]) -> dict:
+    from .session import Session
+
+    events, inputs, outputs, fs = {}, None, None, None
+    for name, point in zip(programme.events, sweep.points, strict=True):
+        session = Session.open(out / "events" / point.id)
+        run = session.exportable_run()
+        drive = session.drive(run)
+        for limits in session.limits():
+            limits.check(drive.data, drive.fs)
+        target = session.target()
+        fs = drive.fs
+        inputs, outputs = session.manifest["inputs"], session.manifest["outputs"]
+        path = out / "drives" / f"{name}.drv"
+        path.parent.mkdir(exist_ok=True)
+        exact = path.with_suffix(".npz")  # what play plays: the session's drive, bit for bit
+        io.write(exact, drive)
+        _write_rpc3(path, drive, session.limits())
+        damage = damage_in_time(target.data, target.data.shape[0], EXPONENTS)[0]
+        events[name] = {
+            "session": f"events/{point.id}",
+            "run": run,
+            "drive": f"drives/{name}.npz",
+            "sha256": _sha256(exact),
+            "rpc3": f"drives/{name}.drv",
+            "rpc3_sha256": _sha256(path),
+            "samples": int(drive.data.shape[0]),
+            "seconds": drive.data.shape[0] / drive.fs,
+            "peak": np.abs(drive.data).max(axis=0).tolist(),
+            "target": str(files[name]),
+            "damage": damage.tolist(),
+        }
+    passes = programme.passes()
+    total = np.zeros((len(outputs["names"]), len(EXPONENTS)))  # type: ignore[index]
+    ms = np.asarray(EXPONENTS)
+    for event, _, level, _ in passes:
+        total += level**ms * np.asarray(events[event]["damage"])
+    reference = None
+    if programme.reference is not None:
+        road = io.read(programme.reference)
+        reference = (
+            programme.reference_repeats
+            * damage_in_time(road.data, road.data.shape[0], EXPONENTS)[0]
+        )
+    record = {
+        "format": _FORMAT,
+        "version": _VERSION,
+        "name": programme.name,
+        "fs": fs,
+        "join": programme.join,
+        "inputs": inputs,
+        "outputs": outputs,
+        "campaign": programme.campaign,
+        "config_dir": str(programme.base),
+        "exponents": list(EXPONENTS),
+        "events": events,
+        "passes": [list(p) for p in passes],
+        "seconds": sum(events[e]["seconds"] + pause for e, _, _, pause in passes),
+        "peak": np.max(
+            [np.asarray(events[e]["peak"]) * lv for e, _, lv, _ in passes], axis=0
+        ).tolist(),
+        "damage": total.tolist(),
+        "reference_damage": None if reference is None else reference.tolist(),
+    }
+    io.atomic_write(out / "programme.json", json.dumps(record, indent=1).encode())
+    table = _io.StringIO()
+    writer = csv.writer(table)
+    writer.writerow(["pass", "event", "repeat", "level", "pause_s", "drive"])
+    for k, (event, r, level, pause) in enumerate(passes):
+        writer.writerow([k, event, r, level, pause, events[event]["rpc3"]])
+    io.atomic_write(out / "sequence.csv", table.getvalue().encode())
+    return record
+
+
+def opened(out: str | os.PathLike) -> dict:
+    """A programme folder's ``programme.json``, checked: its drives match their checksums.
+
+    Parameters
+    ----------
+    out : path
+
+    Raises
+    ------
+    SessionError
+        Not a programme folder, or a drive file is missing or changed.
+    """
+    out = Path(out)
+    try:
+        record = json.loads((out / "programme.json").read_text())
+    except FileNotFoundError:
+        raise SessionError(
+            f"{out} holds no programme (no programme.json): "
+            "make one with dfid programme FILE --out DIR"
+        ) from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SessionError(f"{out}/programme.json is damaged: {exc}") from None
+    if not isinstance(record, dict) or record.get("format") != _FORMAT:
+        raise SessionError(f"{out}/programme.json is not a dfid programme's")
+    root = out.resolve()
+    for name, event in record["events"].items():
+        for key, digest in (("drive", "sha256"), ("rpc3", "rpc3_sha256")):
+            path = (out / str(event[key])).resolve()
+            if path.parent != root / "drives":
+                raise SessionError(f"{out}: event {name}'s {key} {event[key]!r} is outside drives/")
+            if not path.is_file() or _sha256(path) != event[digest]:
+                raise SessionError(f"{path} is missing or does not match its checksum")
+    return record
+
+
+def damage_lines(record: dict) -> list[str]:
+    """The programme's damage table in markdown: per response channel and exponent, the
+    programme's pseudo-damage and, with a reference road, its ratio to the road's.
+
+    Parameters
+    ----------
+    record : dict
+        ``programme.json``.
+    """
+    ms = record["exponents"]
+    names = record["outputs"]["names"]
+    damage = np.asarray(record["damage"])
+    reference = record.get("reference_damage")
+    head = " | ".join(f"m = {m:g}" for m in ms)
+    lines = [f"| channel | {head} |", "|---|" + "---|" * len(ms)]
+    for c, name in enumerate(names):
+        if reference is None:
+            cells = " | ".join(f"{d:.3g}" for d in damage[c])
+        else:
+            ref = np.asarray(reference)[c]
+            cells = " | ".join(
+                f"{d:.3g} ({d / r:.2f} of the road)" if r > 0 else f"{d:.3g}"
+                for d, r in zip(damage[c], ref, strict=True)
+            )
+        lines.append(f"| {name} | {cells} |")
+    return lines
