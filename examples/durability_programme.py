@@ -103,7 +103,11 @@ def main(argv: list[str] | None = None) -> None:
             ["programme", str(folder / "week.toml"), "--out", str(out), "-q", "--workers", "1"]
         )
         done = play.play(out, wait=lambda seconds: None)
-        print(f"   played {len(done)} passes; flagged: {sum(bool(e['flags']) for e in done)}")
+        report = play.report(out)
+        print(
+            f"   played {len(done)} passes; flagged: {sum(bool(e['flags']) for e in done)}; "
+            f"report {report}"
+        )
 
 
 if __name__ == "__main__":

@@ -47,6 +47,10 @@ class Played(list):
     cut_off: list[int]
 
 
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" if n == 1 else f"{n} {what}es" if what.endswith("s") else f"{n} {what}s"
+
+
 def _now() -> str:
     return datetime.datetime.now(datetime.UTC).isoformat(timespec="milliseconds")
 
@@ -281,7 +285,8 @@ def report(folder: str | os.PathLike, out: str | os.PathLike | None = None) -> P
     passes = record["passes"]
     hours = record["seconds"] / 3600
     lines += [
-        f"{len(record['events'])} events, {len(passes)} passes, {hours:.2f} h of drive and "
+        f"{_count(len(record['events']), 'event')}, {_count(len(passes), 'pass')}, "
+        f"{hours:.2f} h of drive and "
         f"pauses; each pass tapered in and out over {record['join']:g} s.",
         "",
         "## Events",

@@ -222,8 +222,19 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
         session = Session.open(out / "events" / point.id)
         run = session.exportable_run()
         drive = session.drive(run)
+        levels = {step.level for step in programme.sequence if step.event == name}
         for limits in session.limits():
             limits.check(drive.data, drive.fs)
+            for level in sorted(levels):  # each pass as played: scaled and tapered
+                broken = limits.violations(
+                    pass_drive(drive.data, drive.fs, level, programme.join), drive.fs
+                )
+                if broken:
+                    raise DriveLimitError(
+                        f"event {name}'s passes at level {level:g}, tapered over "
+                        f"{programme.join:g} s, break the limits ({broken[0]}): give "
+                        "[programme] join a longer taper"
+                    )
         target = session.target()
         fs = drive.fs
         inputs, outputs = session.manifest["inputs"], session.manifest["outputs"]
