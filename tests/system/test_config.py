@@ -125,7 +125,12 @@ def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
     assert blocks
     for block in blocks:
         raw = tomllib.loads(block)
-        if "campaign" in raw:  # a sweep: every point is checked
+        if "events" in raw:  # a programme: every event's campaign is checked
+            from dfid.campaign import programme
+
+            (tmp_path / "programme.toml").write_text(block)
+            assert programme.load(tmp_path / "programme.toml").passes()
+        elif "campaign" in raw:  # a sweep: every point is checked
             (tmp_path / "sweep.toml").write_text(block)
             assert sweep.load(tmp_path / "sweep.toml").points
         else:

@@ -8,13 +8,15 @@ import dataclasses
 import difflib
 import math
 import numbers
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, ClassVar
 
 from ..exceptions import ParameterError
 
-__all__ = ["ConfigError", "Key", "Table", "key", "keys_of", "required"]
+__all__ = ["ConfigError", "Key", "Table", "key", "keys_of", "read_toml", "required"]
 
 
 class ConfigError(ParameterError):
@@ -36,6 +38,40 @@ class ConfigError(ParameterError):
         super().__init__(
             f"{source}: {where.strip()}: {message}" if where else f"{source}: {message}"
         )
+
+
+def read_toml(path: Path, tables: tuple[str, ...] | None = None, has: str = "") -> tuple[str, dict]:
+    """A TOML file's text and contents, with its tables among ``tables`` (when given).
+
+    Parameters
+    ----------
+    path : Path
+    tables : tuple of str, optional
+        The tables the file may have.
+    has : str
+        What the file has, for the message on another table ("a sweep has [sweep], ...").
+
+    Raises
+    ------
+    ConfigError
+        No such file, a folder, unreadable, not TOML, or a table not in ``tables``.
+    """
+    source = str(path)
+    try:
+        text = path.read_text()
+        raw = tomllib.loads(text)
+    except IsADirectoryError:
+        raise ConfigError(source, "", "", "is a folder, not a TOML file") from None
+    except FileNotFoundError:
+        raise ConfigError(source, "", "", "no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(source, "", "", f"cannot be read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, "", "", f"not valid TOML ({exc})") from None
+    unknown_tables = [t for t in raw if tables is not None and t not in tables]
+    if unknown_tables:
+        raise ConfigError(source, unknown_tables[0], "", f"unknown table; {has}")
+    return text, raw
 
 
 @dataclass(frozen=True)

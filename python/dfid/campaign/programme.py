@@ -49,11 +49,10 @@ from __future__ import annotations
 
 import math
 import os
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .keys import ConfigError
+from .keys import ConfigError, read_toml
 from .spec import SCHEMA
 from .sweep.grid import _points
 
@@ -186,24 +185,11 @@ def load(path: str | os.PathLike) -> Programme:
     """
     path = Path(path)
     source = str(path)
-    try:
-        text = path.read_text()
-        raw = tomllib.loads(text)
-    except FileNotFoundError:
-        raise _bad(source, "", "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise _bad(source, "", "", f"cannot be read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise _bad(source, "", "", f"not valid TOML ({exc})") from None
-    for table in raw:
-        if table not in ("programme", "campaign", "events", "sequence"):
-            raise _bad(
-                source,
-                table,
-                "",
-                "unknown table; a programme has [programme], [campaign], "
-                "[events.NAME] and [[sequence]]",
-            )
+    text, raw = read_toml(
+        path,
+        ("programme", "campaign", "events", "sequence"),
+        "a programme has [programme], [campaign], [events.NAME] and [[sequence]]",
+    )
     base = path.resolve().parent
     options = raw.get("programme", {})
     for key in options:

@@ -13,7 +13,6 @@ naming the file, the table and the key; it returns a :class:`Campaign`.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,7 +38,7 @@ from .inputs import (
     Prepare,
     ServiceTarget,
 )
-from .keys import ConfigError, Key, Table, check_keys, keys_of, unknown
+from .keys import ConfigError, Key, Table, check_keys, keys_of, read_toml, unknown
 
 __all__ = [
     "AMENDABLE",
@@ -289,18 +288,7 @@ def load(path: str | Path) -> Campaign:
         Not a readable TOML file, or it breaks the schema.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except IsADirectoryError:
-        raise ConfigError(str(path), "", "", "is a folder, not a TOML file") from None
-    except FileNotFoundError:
-        raise ConfigError(str(path), "", "", "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(str(path), "", "", f"cannot be read: {exc}") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), "", "", f"not valid TOML ({exc})") from None
+    _, raw = read_toml(path)
     return parse(raw, path, path.resolve().parent)
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ...exceptions import DfidError
+from ..keys import read_toml
 from ..spec import SCHEMA, ConfigError, default
 
 _SWEEP_KEYS = {"name", "tol_db", "combine"}
@@ -185,25 +186,11 @@ def load(path: str | os.PathLike) -> Sweep:
 
 def _read(path: Path) -> tuple[str, dict]:
     """The sweep file's text and its TOML, with its tables known."""
-    import tomllib
-
-    source = str(path)
-    try:
-        text = path.read_text()
-        raw = tomllib.loads(text)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(source, "", "", f"cannot be read: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(source, "", "", f"not valid TOML ({exc})") from None
-    for table in raw:
-        if table not in ("sweep", "campaign", "grid", "cases"):
-            raise ConfigError(
-                source,
-                table,
-                "",
-                "unknown table; a sweep has [sweep], [campaign], [grid], [[cases]]",
-            )
-    return text, raw
+    return read_toml(
+        path,
+        ("sweep", "campaign", "grid", "cases"),
+        "a sweep has [sweep], [campaign], [grid], [[cases]]",
+    )
 
 
 def _options(source: str, raw: dict) -> dict:
