@@ -191,12 +191,21 @@ def test_a_changed_drive_file_and_a_second_player_are_refused(built, tmp_path):
         play.play(out, rig=benches.linear())
     os.close(fd)
     drive = out / "drives" / "pave.drv"
-    data = bytearray(drive.read_bytes())
+    original = drive.read_bytes()
+    data = bytearray(original)
     data[len(data) // 2] ^= 0xFF  # one byte of the drive's samples
     drive.write_bytes(bytes(data))
     with pytest.raises(SessionError, match="checksum"):
         play.play(out, rig=benches.linear())
     assert cli.main(["play", str(tmp_path / "nothing")]) == 2
+    # A record folder that leads elsewhere is refused: play writes nothing outside.
+    shutil.rmtree(out / "play")
+    (tmp_path / "elsewhere").mkdir()
+    (out / "play").symlink_to(tmp_path / "elsewhere")
+    drive.write_bytes(original)
+    with pytest.raises(SessionError, match="symbolic link"):
+        play.play(out, rig=benches.linear())
+    assert not any((tmp_path / "elsewhere").iterdir())
 
 
 @pytest.mark.parametrize(

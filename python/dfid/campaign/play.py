@@ -165,6 +165,8 @@ def play(
     say = say or (lambda text: None)
     record = schedule.opened(folder)
     rig = rig if rig is not None else _rig(record, allow_factory)
+    if (folder / "play").is_symlink():
+        raise SessionError(f"{folder / 'play'} is a symbolic link; dfid never follows one")
     (folder / "play").mkdir(exist_ok=True)
     lock = open_lock(folder / "play" / ".lock")
     try:
