@@ -46,6 +46,7 @@ PROGRAMME = """
 [programme]
 name = "test week"
 join = 0.2
+layout = "one"
 reference = "kerb.npz"
 reference_repeats = 4
 
@@ -120,6 +121,18 @@ def test_a_programme_iterates_each_event_once_and_writes_its_drives_and_schedule
     assert runs == {"pave": 3, "kerb": 2}
     rows = (out / "sequence.csv").read_text().splitlines()
     assert rows[0] == "pass,event,repeat,level,pause_s,drive" and len(rows) == 6
+    # layout = "one": the whole schedule as one drive, each pass as played, pauses at rest.
+    whole = io.read(out / "drives" / "programme.drv").data
+    parts = []
+    for event, _, level, pause in record["passes"]:
+        exact = io.read(out / record["events"][event]["drive"]).data
+        parts += [
+            schedule.pass_drive(exact, record["fs"], level, record["join"]),
+            np.zeros((round(pause * record["fs"]), 1)),
+        ]
+    expected = np.concatenate(parts)
+    assert whole.shape == expected.shape
+    assert np.abs(whole - expected).max() <= np.abs(expected).max() / 32000  # 16-bit
 
 
 def test_the_programmes_damage_is_the_sum_over_its_passes_within_one_percent(built):

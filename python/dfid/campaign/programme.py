@@ -11,6 +11,7 @@ its repeats, its level and the pause after each pass):
     [programme]
     name = "week 1"
     join = 0.5                  # s: each pass is tapered in and out over this
+    layout = "events"           # a drive per event; "one": also the schedule as one file
     reference = "road.rsp"      # the measured road the programme stands for (optional)
     reference_repeats = 100     # how many of that road (1)
 
@@ -56,9 +57,18 @@ from .keys import ConfigError, read_toml
 from .spec import SCHEMA
 from .sweep.grid import _points
 
-__all__ = ["Event", "Programme", "Step", "load"]
+__all__ = ["LAYOUTS", "Event", "Programme", "Step", "load"]
 
-_OPTIONS = {"name": "str", "join": "float", "reference": "str", "reference_repeats": "int"}
+_OPTIONS = {
+    "name": "str",
+    "join": "float",
+    "reference": "str",
+    "reference_repeats": "int",
+    "layout": "str",
+}
+#: What the programme's drive files are: one per event and the sequence, or also the whole
+#: schedule as one long file.
+LAYOUTS = ("events", "one")
 
 
 _EVENT_KEYS = {"target", "keep_damage", "campaign"}
@@ -124,6 +134,9 @@ class Programme:
     name : str
     join : float
         s of taper at each end of a pass.
+    layout : {"events", "one"}
+        A drive file per event and the sequence; ``"one"``: also the whole schedule as one
+        long file, its pauses at rest.
     reference : Path or None
         The road the programme stands for.
     reference_repeats : int
@@ -139,6 +152,7 @@ class Programme:
     text: str
     name: str
     join: float
+    layout: str
     reference: Path | None
     reference_repeats: int
     campaign: dict
@@ -209,6 +223,9 @@ def load(path: str | os.PathLike) -> Programme:
     )
     if repeats < 1:
         raise _bad(source, "programme", "reference_repeats", f"must be ≥ 1, got {repeats}")
+    layout = options.get("layout", "events")
+    if layout not in LAYOUTS:
+        raise _bad(source, "programme", "layout", f"is one of {', '.join(LAYOUTS)}, got {layout!r}")
     reference = options.get("reference")
     if reference is not None and not isinstance(reference, str):
         raise _bad(source, "programme", "reference", f"must be a file name, got {reference!r}")
@@ -230,6 +247,7 @@ def load(path: str | os.PathLike) -> Programme:
         text,
         str(options.get("name", path.stem)),
         join,
+        layout,
         None if reference is None else base / reference,
         repeats,
         campaign,

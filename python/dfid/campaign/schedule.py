@@ -16,6 +16,7 @@ import numpy as np
 
 from .. import edit as editing
 from .. import io
+from .._arrays import check_memory
 from ..exceptions import DriveLimitError, SessionError
 from ..limits import DriveLimits
 from ..metrics import damage_in_time
@@ -218,11 +219,13 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
     from .session import Session
 
     events, inputs, outputs, fs = {}, None, None, None
+    every_limit: list[DriveLimits] = []  # every event's: the one-file schedule keeps them all
     for name, point in zip(programme.events, sweep.points, strict=True):
         session = Session.open(out / "events" / point.id)
         run = session.exportable_run()
         drive = session.drive(run)
         levels = {step.level for step in programme.sequence if step.event == name}
+        every_limit += session.limits()
         for limits in session.limits():
             limits.check(drive.data, drive.fs)
             for level in sorted(levels):  # each pass as played: scaled and tapered
@@ -296,7 +299,28 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
     for k, (event, r, level, pause) in enumerate(passes):
         writer.writerow([k, event, r, level, pause, events[event]["rpc3"]])
     io.atomic_write(out / "sequence.csv", table.getvalue().encode())
+    if programme.layout == "one":
+        _write_one(out, record, every_limit)
     return record
+
+
+def _write_one(out: Path, record: dict, limits: list[DriveLimits]) -> None:
+    """The whole schedule as one RPC III drive, ``drives/programme.drv``: every pass as
+    played, each pause at rest."""
+    fs = record["fs"]
+    samples = sum(
+        record["events"][e]["samples"] + round(pause * fs) for e, _, _, pause in record["passes"]
+    )
+    check_memory(8.0 * samples * len(record["inputs"]["names"]) * 2, "the one-file schedule")
+    drives = {name: io.read(out / e["drive"]).data for name, e in record["events"].items()}
+    parts = []
+    for event, _, level, pause in record["passes"]:
+        parts.append(pass_drive(drives[event], fs, level, record["join"]))
+        parts.append(np.zeros((round(pause * fs), drives[event].shape[1])))
+    whole = io.TimeHistory(
+        np.concatenate(parts), fs, record["inputs"]["names"], record["inputs"]["units"]
+    )
+    _write_rpc3(out / "drives" / "programme.drv", whole, limits)
 
 
 def opened(out: str | os.PathLike) -> dict:
