@@ -46,7 +46,7 @@ PROGRAMME = """
 [programme]
 name = "test week"
 join = 0.2
-layout = "one"
+layout = "{layout}"
 reference = "kerb.npz"
 reference_repeats = 4
 
@@ -79,7 +79,7 @@ pause = 0.01
 def built(tmp_path_factory):
     folder = tmp_path_factory.mktemp("programme")
     _events(folder)
-    (folder / "week.toml").write_text(PROGRAMME.format(pave=3, kerb=2))
+    (folder / "week.toml").write_text(PROGRAMME.format(pave=3, kerb=2, layout="one"))
     out = folder / "week"
     assert (
         cli.main(
@@ -228,14 +228,19 @@ def test_a_changed_drive_file_and_a_second_player_are_refused(built, tmp_path):
             "[campaign.rig]\nbench = 'linear'\n[[sequence]]\nevent = 'x'\n",
             r"\[events\]: is missing",
         ),
-        (PROGRAMME.format(pave=0, kerb=1), "repeats must be"),
+        (PROGRAMME.format(pave=1, kerb=1, layout="long"), "layout"),
+        (PROGRAMME.format(pave=0, kerb=1, layout="events"), "repeats must be"),
         (
-            PROGRAMME.format(pave=1, kerb=1).replace('event = "kerb"', 'event = "curb"'),
+            PROGRAMME.format(pave=1, kerb=1, layout="events").replace(
+                'event = "kerb"', 'event = "curb"'
+            ),
             "'curb' is not one of",
         ),
-        (PROGRAMME.format(pave=1, kerb=1) + "\n[other]\n", "unknown table"),
+        (PROGRAMME.format(pave=1, kerb=1, layout="events") + "\n[other]\n", "unknown table"),
         (
-            PROGRAMME.format(pave=1, kerb=1).replace("keep_damage = 0.95", "keep_damage = 1.5"),
+            PROGRAMME.format(pave=1, kerb=1, layout="events").replace(
+                "keep_damage = 0.95", "keep_damage = 1.5"
+            ),
             "keep_damage",
         ),
     ],
@@ -253,7 +258,7 @@ def test_sigkill_at_random_moments_then_play_again_plays_exactly_the_rest(tmp_pa
     folder = tmp_path
     _events(folder)
     # 3000 passes of a few ms each: about 12 s of schedule, for the kills to land in.
-    (folder / "week.toml").write_text(PROGRAMME.format(pave=1500, kerb=1500))
+    (folder / "week.toml").write_text(PROGRAMME.format(pave=1500, kerb=1500, layout="events"))
     out = folder / "week"
     assert (
         cli.main(
