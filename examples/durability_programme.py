@@ -10,7 +10,7 @@
 4. A programme of the edited road and its repeats, played on the rig (`dfid programme`,
    `dfid play`): every pass recorded, resumable, watched against the first.
 
-    python examples/durability_programme.py [--minutes 3] [--runs 8] [--out DIR]
+    python examples/durability_programme.py [--minutes 3] [--runs 8] [--repeats 20] [--out DIR]
 """
 
 from __future__ import annotations
@@ -39,10 +39,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--minutes", type=float, default=3.0)
     parser.add_argument("--runs", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--identify", type=float, default=120.0, help="s of identification drive")
     parser.add_argument("--out", type=Path)
     args = parser.parse_args(argv)
     rig = benches.seven_post()
-    excite = car.identification_drive(120.0, seed=1)
+    excite = car.identification_drive(args.identify, seed=1)
     model = ident.lstsq(excite, rig.run(excite), 1000, fs=rig.fs, ridge=1e-4)
     road = car.road_load(60 * args.minutes, seed=31, classes=("A", "B", "C", "D"))
     target = rig.run(road)
@@ -87,11 +88,13 @@ def main(argv: list[str] | None = None) -> None:
         names, units = rig.output_names, rig.output_units
         io.write(folder / "road.npz", io.TimeHistory(target, rig.fs, names, units))
         io.write(folder / "edited.npz", io.TimeHistory(short_target, rig.fs, names, units))
+        (folder / "model.npz").write_bytes(model.npz())  # the events' campaigns use it
         (folder / "week.toml").write_text(
             '[programme]\nname = "7-post week"\njoin = 0.5\n'
             'reference = "road.npz"\n'
             f"reference_repeats = {args.repeats}\n"
             '[campaign.rig]\nbench = "seven_post"\n'
+            '[campaign.model]\nfile = "model.npz"\n'
             '[campaign.method]\nname = "newton"\n'
             f"[campaign.run]\niterations = {args.runs + 1}\n"
             '[events.road]\ntarget = "edited.npz"\n'

@@ -23,7 +23,16 @@ def test_an_example_loads(path, monkeypatch):
 SHORT = {
     "acoustic_matrix.py": ["--runs", "2", "--seconds", "4", "--configs", "SISO"],
     "case_study_1.py": ["--runs", "1", "--bench", "linear"],
-    "durability_programme.py": ["--minutes", "0.3", "--runs", "1", "--repeats", "2"],
+    "durability_programme.py": [
+        "--minutes",
+        "0.3",
+        "--runs",
+        "1",
+        "--repeats",
+        "2",
+        "--identify",
+        "20",
+    ],
     "eb_termination.py": ["--runs", "1", "--bench", "mild_cubic"],
     "identify_benches.py": ["--passes", "2", "--taps", "200"],
     "mimo.py": ["--runs", "1", "--newton-runs", "1", "--plant", "2x2"],

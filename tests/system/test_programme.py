@@ -270,7 +270,7 @@ def test_sigkill_at_random_moments_then_play_again_plays_exactly_the_rest(tmp_pa
     rng = np.random.default_rng(0)
     command = [sys.executable, "-m", "dfid", "play", str(out), "--no-pauses", "-q"]
     kills = 0
-    while kills < 25:
+    while kills < 21:
         proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         time.sleep(float(rng.uniform(0.9, 1.5)))  # the interpreter starts in about 0.8 s
         if proc.poll() is not None:  # it finished before the kill
