@@ -269,10 +269,19 @@ def test_sigkill_at_random_moments_then_play_again_plays_exactly_the_rest(tmp_pa
     total = len(json.loads((out / "programme.json").read_text())["passes"])
     rng = np.random.default_rng(0)
     command = [sys.executable, "-m", "dfid", "play", str(out), "--no-pauses", "-q"]
+    log = out / "play" / "passes.jsonl"
+
+    def size() -> int:
+        return log.stat().st_size if log.exists() else 0
+
     kills = 0
     while kills < 21:
+        # A random point of the schedule, whatever the machine's speed: after 0-40 kB more of
+        # the record, about 0-120 passes (0: while the interpreter is still starting).
         proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        time.sleep(float(rng.uniform(0.9, 1.5)))  # the interpreter starts in about 0.8 s
+        goal = size() + int(rng.integers(0, 40_000))
+        while proc.poll() is None and size() < goal:
+            time.sleep(0.001)
         if proc.poll() is not None:  # it finished before the kill
             break
         proc.send_signal(signal.SIGKILL)
