@@ -68,8 +68,8 @@ def main(argv: list[str] | None = None) -> None:
         f"every peak and valley kept: {bool(summary['extremes_kept'].all())}"
     )
     before = worst(rig, short_target, short_drive)
-    slices = cut.slices(margin=model.n_taps / rig.fs)
-    runs = max(2, args.runs // 2)
+    slices = cut.slices(margin=2.0)  # the car's body modes ring for about 2 s after a join
+    runs = args.runs
     joined = dfid.replicate(
         rig, short_target, dfid.NewtonILC(model), runs + 1, drive=short_drive, slices=slices
     )
