@@ -17,10 +17,10 @@ The method is the one the durability literature and nCode's fatigue editing desc
    stretch to the material just before the next (raised cosine): it is continuous with both
    sides, and its values are blends of removed, low-damage samples, so it adds no cycle
    bigger than the ones around it;
-5. the edited record's damage is measured by rainflow again, and the programme's goal is
-   searched (a few edits) for the least that still keeps ``keep_damage`` on every channel
-   at every exponent: a cut can break a cycle whose reversals were kept apart, and a join
-   pairs reversals anew.
+5. the edited record's damage is measured by rainflow again, and the linear programme's
+   goal is searched (a few edits) for the least that still keeps ``keep_damage`` on every
+   channel at every exponent: a cut can break a cycle whose reversals were kept apart, and a
+   join pairs reversals anew.
 
 The edit list (:class:`Edit`, JSON) holds the kept intervals in the original's samples and
 each join's length, so that the same cut can be checked, or applied to another record of

@@ -25,16 +25,10 @@ else:
 #: 0.25 s and 0.1 s cut 24.3 % of the hardest road, 0.5 and 0.25 s 21.1 %, 1 and 0.5 s
 #: 22.1 %), at the price of more joins (a median of 195 against 84 and 38).
 WINDOW = 0.25
-
-
 JOIN = 0.1
-
-
 #: Seconds either side of a join whose values it must stay within.
 CONTEXT = 2.0
-
-
-#: Edits made, at most, in the search for the programme's goal.
+#: Edits made, at most, in the search for the covering LP's goal.
 _ATTEMPTS = 6
 
 
