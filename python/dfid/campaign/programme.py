@@ -59,12 +59,13 @@ from .sweep.grid import _points
 
 __all__ = ["LAYOUTS", "Event", "Programme", "Step", "load"]
 
-_OPTIONS = {
-    "name": "str",
-    "join": "float",
-    "reference": "str",
-    "reference_repeats": "int",
-    "layout": "str",
+#: ``[programme]``'s keys and their defaults (None: none; the name defaults to the file's).
+_OPTIONS: dict[str, object] = {
+    "name": None,
+    "join": 0.5,
+    "reference": None,
+    "reference_repeats": 1,
+    "layout": "events",
 }
 #: What the programme's drive files are: one per event and the sequence, or also the whole
 #: schedule as one long file.
@@ -74,7 +75,8 @@ LAYOUTS = ("events", "one")
 _EVENT_KEYS = {"target", "keep_damage", "campaign"}
 
 
-_STEP_KEYS = {"event", "repeats", "level", "pause"}
+#: A ``[[sequence]]`` entry's keys and their defaults (the event has none).
+_STEP_KEYS: dict[str, object] = {"event": None, "repeats": 1, "level": 1.0, "pause": 0.0}
 
 
 @dataclass(frozen=True)
@@ -209,7 +211,7 @@ def load(path: str | os.PathLike) -> Programme:
     for key in options:
         if key not in _OPTIONS:
             raise _bad(source, "programme", key, f"unknown key; known: {', '.join(_OPTIONS)}")
-    join = _number(source, "programme", "join", options.get("join", 0.5))
+    join = _number(source, "programme", "join", options.get("join", _OPTIONS["join"]))
     if join < 0:
         raise _bad(source, "programme", "join", f"must be ≥ 0 s, got {join}")
     repeats = int(
@@ -217,13 +219,13 @@ def load(path: str | os.PathLike) -> Programme:
             source,
             "programme",
             "reference_repeats",
-            options.get("reference_repeats", 1),
+            options.get("reference_repeats", _OPTIONS["reference_repeats"]),
             whole=True,
         )
     )
     if repeats < 1:
         raise _bad(source, "programme", "reference_repeats", f"must be ≥ 1, got {repeats}")
-    layout = options.get("layout", "events")
+    layout = options.get("layout", _OPTIONS["layout"])
     if layout not in LAYOUTS:
         raise _bad(source, "programme", "layout", f"is one of {', '.join(LAYOUTS)}, got {layout!r}")
     reference = options.get("reference")
@@ -303,9 +305,13 @@ def _sequence(source: str, raw: object, events: dict[str, Event]) -> list[Step]:
                 "event",
                 f"{event!r} is not one of the [events] ({', '.join(events)})",
             )
-        repeats = int(_number(source, where, "repeats", spec.get("repeats", 1), whole=True))
-        level = _number(source, where, "level", spec.get("level", 1.0))
-        pause = _number(source, where, "pause", spec.get("pause", 0.0))
+        repeats = int(
+            _number(
+                source, where, "repeats", spec.get("repeats", _STEP_KEYS["repeats"]), whole=True
+            )
+        )
+        level = _number(source, where, "level", spec.get("level", _STEP_KEYS["level"]))
+        pause = _number(source, where, "pause", spec.get("pause", _STEP_KEYS["pause"]))
         if repeats < 1 or not 0 < level <= 1 or pause < 0:
             raise _bad(source, where, "", "repeats must be ≥ 1, level in (0, 1] and pause ≥ 0 s")
         out.append(Step(event, repeats, level, pause))
