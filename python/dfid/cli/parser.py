@@ -334,4 +334,4 @@ def _play(sub) -> None:
         help="let the programme's factory rig (code it names) be imported and run",
     )
     pl.add_argument("-q", "--quiet", action="store_true", help="no messages")
-    pl.set_defaults(func=programmes.play_)
+    pl.set_defaults(func=programmes.play_programme)

@@ -38,7 +38,7 @@ def programme(args: argparse.Namespace) -> int:
     return 0
 
 
-def play_(args: argparse.Namespace) -> int:
+def play_programme(args: argparse.Namespace) -> int:
     import time
 
     from ..campaign import play, schedule
