@@ -33,6 +33,7 @@ MODULES = [
         "campaign.programme",
         "campaign.schedule",
         "campaign.play",
+        "campaign.drive_file",
         "convolution",
         "edit",
         "edit.cut",

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from dfid import benches, cli, io
-from dfid.campaign import Session, play, schedule
+from dfid.campaign import Session, drive_file, play, schedule
 from dfid.exceptions import SessionError
 from dfid.metrics import damage_in_time
 
@@ -305,7 +305,7 @@ def test_a_drive_at_its_rate_limit_is_written_as_rpc3_within_it(tmp_path):
     drive = limits.clip(np.cumsum(rng.standard_normal((20_000, 2)), axis=0) * 0.01, 1000.0)
     assert np.isclose(np.abs(np.diff(drive, axis=0)).max() * 1000.0, 2.0)  # at the limit
     path = tmp_path / "d.drv"
-    schedule._write_rpc3(path, io.TimeHistory(drive, 1000.0), [limits])
+    drive_file.write_rpc3_within(path, io.TimeHistory(drive, 1000.0), [limits])
     written = io.read(path).data
     assert not limits.violations(written, 1000.0)
     assert np.abs(written - drive).max() <= 1e-4 * np.abs(drive).max()

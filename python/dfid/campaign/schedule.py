@@ -21,18 +21,14 @@ from ..exceptions import DriveLimitError, SessionError
 from ..limits import DriveLimits
 from ..metrics import damage_in_time
 from . import sweep as sweeps
+from .drive_file import write_rpc3_within
 from .programme import Programme
 from .sweep.grid import _points
 
-__all__ = ["EXPONENTS", "RPC3_MARGIN", "build", "damage_lines", "opened", "pass_drive"]
+__all__ = ["EXPONENTS", "build", "damage_lines", "opened", "pass_drive"]
 
 #: The Basquin exponents of the programme's damage table.
 EXPONENTS = editing.EXPONENTS
-
-
-#: How far inside the limits (a share) the RPC III file's drive is clipped when rounding
-#: to 32-bit floats would put a sample at a limit over it.
-RPC3_MARGIN = 1e-5
 
 
 _FORMAT = "dfid programme"
@@ -172,49 +168,6 @@ def build(
     return _write(programme, out, sweep, files)
 
 
-def _inside(limits: DriveLimits, margin: float) -> DriveLimits:
-    """``limits`` moved ``margin`` (a share) inside each bound."""
-
-    def shrink(bound: object, toward: float) -> object:
-        if bound is None:
-            return None
-        b = np.asarray(bound, float)
-        return (b - np.sign(b - toward) * margin * np.abs(b)).tolist()
-
-    return DriveLimits(
-        min=shrink(limits.min, np.inf),
-        max=shrink(limits.max, -np.inf),
-        max_rate=shrink(limits.max_rate, 0.0),
-        max_rms=shrink(limits.max_rms, 0.0),
-    )
-
-
-def _write_rpc3(path: Path, drive: io.TimeHistory, limits: list[DriveLimits]) -> None:
-    """The drive as RPC III for the controller, checked against the limits as written:
-    16-bit if its quantisation keeps them, else 32-bit floats, else 32-bit floats of the
-    drive clipped :data:`RPC3_MARGIN` inside them (a step at a limit that rounding would
-    push over it)."""
-    data = drive.data
-    for data_type, margin in (
-        ("SHORT_INTEGER", 0.0),
-        ("FLOATING_POINT", 0.0),
-        ("FLOATING_POINT", RPC3_MARGIN),
-    ):
-        if margin:
-            for lim in limits:
-                data = _inside(lim, margin).clip(data, drive.fs)
-        written = io.TimeHistory(data, drive.fs, drive.names, drive.units)
-        io.write(path, written, data_type=data_type)
-        back = io.read(path).data
-        broken = [v for lim in limits for v in lim.violations(back, drive.fs)]
-        if not broken:
-            return
-    raise DriveLimitError(
-        f"{path}: the drive breaks the limits once written as RPC III ({broken[0]}): "
-        "nothing over them leaves dfid"
-    )
-
-
 def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str, Path]) -> dict:
     from .session import Session
 
@@ -245,7 +198,7 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
         path.parent.mkdir(exist_ok=True)
         exact = path.with_suffix(".npz")  # what play plays: the session's drive, bit for bit
         io.write(exact, drive)
-        _write_rpc3(path, drive, session.limits())
+        write_rpc3_within(path, drive, session.limits())
         damage = damage_in_time(target.data, target.data.shape[0], EXPONENTS)[0]
         events[name] = {
             "session": f"events/{point.id}",
@@ -320,7 +273,7 @@ def _write_one(out: Path, record: dict, limits: list[DriveLimits]) -> None:
     whole = io.TimeHistory(
         np.concatenate(parts), fs, record["inputs"]["names"], record["inputs"]["units"]
     )
-    _write_rpc3(out / "drives" / "programme.drv", whole, limits)
+    write_rpc3_within(out / "drives" / "programme.drv", whole, limits)
 
 
 def opened(out: str | os.PathLike) -> dict:

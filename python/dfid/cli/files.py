@@ -83,6 +83,11 @@ def export(args: argparse.Namespace) -> int:
     if out.is_dir() or (args.out or "").endswith(("/", os.sep)):  # a folder: the file goes in it
         out = out / f"drive{ext}"
     out.parent.mkdir(parents=True, exist_ok=True)
-    io.write(out, drive, format=args.format)
+    if args.format == "rpc3":  # checked as written: 16-bit rounding can cross a limit
+        from ..campaign.drive_file import write_rpc3_within
+
+        write_rpc3_within(out, drive, session.limits())
+    else:
+        io.write(out, drive, format=args.format)
     print(f"run {run}'s drive ({drive.data.shape[0]} samples x {drive.n_channels}) -> {out}")
     return 0
