@@ -178,8 +178,9 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
         run = session.exportable_run()
         drive = session.drive(run)
         levels = {step.level for step in programme.sequence if step.event == name}
-        every_limit += session.limits()
-        for limits in session.limits():
+        kept = session.limits()
+        every_limit += kept
+        for limits in kept:
             limits.check(drive.data, drive.fs)
             for level in sorted(levels):  # each pass as played: scaled and tapered
                 broken = limits.violations(
