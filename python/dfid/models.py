@@ -179,8 +179,23 @@ class FirModel:
         ndarray, shape (F, n_outputs, n_inputs), complex
         """
         f = as_float_array(freqs, "freqs", 1)
-        z = np.exp(-2j * np.pi * np.outer(f, np.arange(self.n_taps)) / self.fs)
-        return np.einsum("fq,nmq->fnm", z, self.taps)
+        n = _dft_length(f, self.fs)
+        if n is None:
+            return _frf_direct(self.taps, f / self.fs)
+        # Lines on the grid k fs / n: the taps folded modulo n (e^{-j 2π k q / n} has period n
+        # in q), one real FFT per path; H(-f) is conj H(f).
+        k = np.rint(f * n / self.fs).astype(np.int64) % n
+        upper = k > n // 2
+        index = np.where(upper, n - k, k)
+        q = self.n_taps
+        folded = np.pad(self.taps, ((0, 0), (0, 0), (0, -q % n)))
+        folded = folded.reshape(*self.taps.shape[:2], -1, n).sum(axis=2)
+        H = np.empty((f.size, self.n_outputs, self.n_inputs), complex)
+        for i in range(self.n_outputs):
+            for j in range(self.n_inputs):
+                line = np.fft.rfft(folded[i, j])[index]
+                H[:, i, j] = np.where(upper, line.conj(), line)
+        return H
 
     def nee(self, drive: object, response: object) -> np.ndarray:
         """NEE (eq 2.51, linear ratio) of the model output against ``response``, per output.
@@ -196,6 +211,43 @@ class FirModel:
         """
         y = as_signal(response, "response", self.n_outputs)
         return nee(y - self.simulate(drive), y)
+
+
+# The longest DFT grid FirModel.frf evaluates its lines on by FFT; beyond it, directly.
+_MAX_DFT = 1 << 23
+# Complex exponentials per block of the direct evaluation (64 MB).
+_DIRECT_BLOCK = 1 << 22
+
+
+def _dft_length(f: np.ndarray, fs: float) -> int | None:
+    """The length ``n`` of the DFT grid ``k fs / n`` that every line of ``f`` (Hz) lies on
+    (to 1e-8 of a line), or None: lines off any grid up to :data:`_MAX_DFT`."""
+    if f.size == 0 or not np.all(np.isfinite(f)):
+        return None
+    steps = np.diff(np.unique(np.abs(f)))
+    levels = np.unique(np.abs(f))
+    candidates = np.concatenate([steps, levels[levels > 0]])
+    if candidates.size == 0:  # only DC
+        return 1
+    step = candidates.min()
+    n = int(round(fs / step)) if fs / step <= _MAX_DFT else 0
+    if n < 1:
+        return None
+    bins = f * n / fs
+    return n if np.abs(bins - np.rint(bins)).max() <= 1e-8 else None
+
+
+def _frf_direct(taps: np.ndarray, cycles: np.ndarray) -> np.ndarray:
+    """``Σ_q taps[..., q] e^{-j 2π c q}`` for each ``c`` of ``cycles`` (cycles per sample),
+    in blocks of lines that bound the exponentials' memory: ``(F, n_outputs, n_inputs)``."""
+    q = taps.shape[-1]
+    rows = max(1, _DIRECT_BLOCK // max(q, 1))
+    out = np.empty((cycles.size, *taps.shape[:2]), complex)
+    for start in range(0, cycles.size, rows):
+        c = cycles[start : start + rows]
+        z = np.exp(-2j * np.pi * np.outer(c, np.arange(q)))
+        out[start : start + rows] = np.einsum("fq,nmq->fnm", z, taps)
+    return out
 
 
 @dataclass

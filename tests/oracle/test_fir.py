@@ -50,6 +50,32 @@ def test_frf_equals_scipy_freqz(bank):
             np.testing.assert_allclose(H[:, n, m], h, rtol=1e-12, atol=1e-12)
 
 
+def _literal_frf(taps, f, fs):
+    """Eq 2.30 term by term: Σ_q taps[..., q] e^{-j 2π f q / fs}."""
+    q = np.arange(taps.shape[-1])
+    return np.stack([(taps * np.exp(-2j * np.pi * fk * q / fs)).sum(axis=-1) for fk in f])
+
+
+def test_frf_on_a_dft_grid_shorter_than_the_taps_is_the_literal_sum():
+    """Lines on k fs / n with n below the number of taps (the FFT path folds the taps), the
+    negative lines and those past Nyquist too."""
+    rng = np.random.default_rng(3)
+    model = FirModel(rng.standard_normal((2, 3, 300)), fs=200.0)
+    f = np.concatenate([np.fft.rfftfreq(100, 1 / 200.0), -np.arange(1, 40) * 2.0, [150.0, 398]])
+    np.testing.assert_allclose(model.frf(f), _literal_frf(model.taps, f, 200.0), atol=1e-9)
+
+
+def test_frf_off_any_grid_is_the_literal_sum_block_by_block(monkeypatch):
+    import dfid.models
+
+    monkeypatch.setattr(dfid.models, "_DIRECT_BLOCK", 500)  # 5 lines a block of 100 taps
+    rng = np.random.default_rng(4)
+    model = FirModel(rng.standard_normal((1, 2, 100)), fs=50.0)
+    f = np.sort(rng.uniform(0, 25, 23))
+    assert dfid.models._dft_length(f, 50.0) is None
+    np.testing.assert_allclose(model.frf(f), _literal_frf(model.taps, f, 50.0), atol=1e-9)
+
+
 def test_one_dimensional_and_list_inputs_are_one_channel():
     model = FirModel(np.array([[[1.0, 0.5]]]), fs=1.0)
     np.testing.assert_array_equal(model.simulate([1, 0, 0]), [[1.0], [0.5], [0.0]])
