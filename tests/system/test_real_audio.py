@@ -65,7 +65,7 @@ def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_ser
         paths.model,
         target,
         methods.build("newton", paths.model),
-        6,
+        4,
         band=(200.0, 3000.0),
         max_lag=0.1,
     )
@@ -75,7 +75,8 @@ def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_ser
         f"re-acquisitions per acquisition {rig.log}"
     )
     # Measured here: -38 to -154 dB after one to three updates, depending on how well each
-    # acquisition aligns to the model (the loaded CI machine gave the -38).
+    # acquisition aligns to the model (the loaded CI machine gave the -38); each run is 4 s
+    # of the server's time, so three updates are all that is asked for.
     assert spectral[1:].max(axis=1).min() <= -30.0
 
 
