@@ -524,7 +524,10 @@ def test_a_worker_that_dies_while_it_is_checked_leaves_the_others_to_sweep(tmp_p
     assert workers[0].returncode == 1  # it did die
 
 
-def test_an_unreachable_scheduler_is_one_error_line(tmp_path, capsys):
+def test_an_unreachable_scheduler_is_one_error_line(tmp_path, capsys, monkeypatch):
+    from dfid.campaign.sweep import cluster
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT", "1s")  # the same path, 9 s sooner
     path = _write(tmp_path, CAMPAIGN + '[grid]\n"target.seed" = [0]')
     code = main(
         ["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", "tcp://127.0.0.1:9", "-q"]

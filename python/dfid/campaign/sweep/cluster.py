@@ -132,6 +132,9 @@ def _check_workers(client, out: Path) -> int:
 
 
 _TRIM = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+#: How long ``--scheduler`` is tried before the sweep gives up on it (dask retries a refused
+#: connection until then).
+CONNECT_TIMEOUT = "10s"
 
 
 def _trim_threshold() -> str | None:
@@ -193,7 +196,7 @@ def _client(scheduler: str | None, workers: int | None, say: Callable[[str], Non
                 os.environ.update(saved)
         return
     try:
-        client = distributed.Client(scheduler, timeout="10s")
+        client = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         raise SweepError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
     with client:
