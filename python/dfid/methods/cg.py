@@ -67,6 +67,14 @@ def inexact_cg(
         return np.zeros_like(b), 0, 0.0, None if energy is None else 1.0
     x = precond(b)
     r = b - normal(x)
+    gain = float(np.vdot(b, x)) + float(np.vdot(x, r))  # J(0) - J(x)
+    if drive is not None:
+        gain += 2 * lam * float(np.vdot(drive, x))
+    if gain <= 0:
+        # The preconditioner's own solve predicts more error than no step (J(Mb) ≥ J(0)): a
+        # circulant far from the record's operator. Start from zero, where J only falls.
+        x = np.zeros_like(b)
+        r = b.copy()
     z = precond(r)
     p = z.copy()
     rz = float(np.vdot(r, z))
@@ -75,15 +83,14 @@ def inexact_cg(
     predicted: list[float] = []
 
     def done() -> bool:
-        if res <= tol or it >= maxiter:
-            return True
         if energy is None or energy <= 0 or reduction == 0:
-            return False
+            return res <= tol or it >= maxiter
+        # The prediction of every iterate, the last included (it is what the step returns).
         left = energy - float(np.vdot(b, x)) - float(np.vdot(x, r))
         if drive is not None:
             left -= 2 * lam * float(np.vdot(drive, x))
         predicted.append(left / energy)
-        if predicted[-1] <= reduction:
+        if res <= tol or it >= maxiter or predicted[-1] <= reduction:
             return True
         return len(predicted) > 3 and predicted[-4] - predicted[-1] <= 1e-2 * predicted[-1]
 
