@@ -99,4 +99,5 @@ bench: venv
 	$(PY) benches/python/robustness.py
 	$(PY) benches/python/watch_idle.py
 	$(PY) benches/python/editing.py
+	$(PY) benches/python/programme.py
 	cargo bench -p dfid-benches

@@ -71,6 +71,32 @@ def test_damage_in_time_puts_each_cycle_at_its_reversals_as_the_rainflow_package
             assert got[:, c, k].sum() == pytest.approx(pseudo_damage(x[:, [c]], m)[0], rel=1e-12)
 
 
+def test_repeated_damage_is_what_each_pass_of_a_long_repetition_adds():
+    """N passes in a row, counted by the rainflow package, against N times the repeated
+    damage: equal but for the first pass (its largest cycles are half cycles there), so
+    the difference per pass falls as 1/N and is within one pass's largest cycle."""
+    rf = pytest.importorskip("rainflow")
+    from dfid.metrics import pseudo_damage, repeated_damage
+
+    rng = np.random.default_rng(8)
+    x = np.column_stack([rng.standard_normal(3_000).cumsum(), rng.standard_normal(3_000)])
+    exponents = (3.0, 5.0, 8.0)
+    per_pass = repeated_damage(x, exponents)
+    assert per_pass.shape == (2, 3)
+    assert np.all(per_pass > 0)
+    for c in range(2):
+        largest = np.ptp(x[:, c])
+        for k, m in enumerate(exponents):
+            once = pseudo_damage(x[:, [c]], m)[0]
+            assert once < per_pass[c, k]  # the closed largest cycle adds to one pass
+            gaps = []
+            for n in (5, 40):
+                counted = sum(cnt * r**m for r, cnt in rf.count_cycles(np.tile(x[:, c], n)))
+                gaps.append(abs(counted / n - per_pass[c, k]))
+                assert gaps[-1] <= largest**m / n
+            assert gaps[1] < gaps[0] / 4  # as 1/N
+
+
 def test_rainflow_takes_one_channel_only():
     from dfid.metrics import rainflow
 

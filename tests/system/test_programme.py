@@ -149,9 +149,11 @@ def test_the_programmes_damage_is_the_sum_over_its_passes_within_one_percent(bui
     whole = np.concatenate(pieces)
     measured = damage_in_time(whole, whole.shape[0], ms)[0]
     np.testing.assert_allclose(record["damage"], measured, rtol=0.01)
+    # The reference road played its 4 repeats in a row, rainflow over all of them.
     kerb = io.read(out.parent / "kerb.npz").data
+    four = np.concatenate([kerb] * 4)
     np.testing.assert_allclose(
-        record["reference_damage"], 4 * damage_in_time(kerb, kerb.shape[0], ms)[0], rtol=1e-12
+        record["reference_damage"], damage_in_time(four, four.shape[0], ms)[0], rtol=1e-9
     )
 
 

@@ -19,7 +19,7 @@ from .. import io
 from .._arrays import check_memory
 from ..exceptions import DriveLimitError, SessionError
 from ..limits import DriveLimits
-from ..metrics import damage_in_time
+from ..metrics import damage_in_time, repeated_damage
 from . import sweep as sweeps
 from .drive_file import write_rpc3_within
 from .programme import Programme
@@ -200,7 +200,9 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
         exact = path.with_suffix(".npz")  # what play plays: the session's drive, bit for bit
         io.write(exact, drive)
         write_rpc3_within(path, drive, session.limits())
-        damage = damage_in_time(target.data, target.data.shape[0], EXPONENTS)[0]
+        # Per pass as played (tapered) and as repeated: passes in a row close each other's
+        # largest cycles, which one pass alone counts as half cycles.
+        damage = repeated_damage(pass_drive(target.data, fs, 1.0, programme.join), EXPONENTS)
         events[name] = {
             "session": f"events/{point.id}",
             "run": run,
@@ -221,11 +223,9 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
         total += level**ms * np.asarray(events[event]["damage"])
     reference = None
     if programme.reference is not None:
-        road = io.read(programme.reference)
-        reference = (
-            programme.reference_repeats
-            * damage_in_time(road.data, road.data.shape[0], EXPONENTS)[0]
-        )
+        road = io.read(programme.reference).data
+        once = damage_in_time(road, road.shape[0], EXPONENTS)[0]
+        reference = once + (programme.reference_repeats - 1) * repeated_damage(road, EXPONENTS)
     record = {
         "format": _FORMAT,
         "version": _VERSION,

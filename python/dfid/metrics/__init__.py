@@ -5,7 +5,13 @@ global errors (``global_error``), and how a replication scores its runs (``scori
 from __future__ import annotations
 
 from .errors import max_abs_error, nee, nee_db, rms_error, rms_ratio_db, trac
-from .fatigue import damage_in_time, pseudo_damage, pseudo_damage_ratio, rainflow
+from .fatigue import (
+    damage_in_time,
+    pseudo_damage,
+    pseudo_damage_ratio,
+    rainflow,
+    repeated_damage,
+)
 from .global_error import GlobalError, global_asd_error, global_rms_error, global_srs_error
 from .scoring import Criterion, TargetMetrics, summary
 from .shock import SRS_KINDS, default_srs_freqs, srs
@@ -29,6 +35,7 @@ __all__ = [
     "pseudo_damage",
     "pseudo_damage_ratio",
     "rainflow",
+    "repeated_damage",
     "rms_error",
     "rms_ratio_db",
     "spectral_nee",

@@ -100,14 +100,45 @@ def damage_in_time(signal: object, window: int, exponents: object = (5.0,)) -> n
     ndarray, shape (windows, channels, exponents)
     """
     x = as_signal(signal, "signal")
+    ms = _exponents(exponents)
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
+        raise ParameterError(f"window must be a whole number of samples ≥ 1, got {window!r}")
+    return damage_of_rows_in_time(_rows(x), int(window), ms)
+
+
+def repeated_damage(signal: object, exponents: object = (5.0,)) -> np.ndarray:
+    """Each channel's pseudo-damage per pass of ``signal`` played over and over, as a block of
+    a durability schedule is: rainflow over one period rearranged to start and end at the
+    channel's largest ``|value|`` (ASTM E1049-85's repeated history), so that every cycle
+    closes, the largest among them, where :func:`pseudo_damage` of one pass leaves them as
+    half cycles. ``N`` passes in a row have ``N`` times this damage but for their first one.
+
+    Parameters
+    ----------
+    signal : array_like, shape (samples, channels)
+        One pass.
+    exponents : sequence of float
+        Basquin exponents m.
+
+    Returns
+    -------
+    ndarray, shape (channels, exponents)
+    """
+    x = as_signal(signal, "signal")
+    ms = _exponents(exponents)
+    rows = _rows(x)
+    start = np.abs(rows).argmax(axis=1)
+    period = np.stack([np.r_[r[k:], r[: k + 1]] for r, k in zip(rows, start, strict=True)])
+    return damage_of_rows_in_time(period, period.shape[1], ms)[0]
+
+
+def _exponents(exponents: object) -> np.ndarray:
     ms = np.atleast_1d(np.asarray(exponents, dtype=float))
     if ms.ndim != 1 or ms.size == 0:
         raise ParameterError(f"exponents must be one or more numbers, got {exponents!r}")
     for m in ms:
         positive_float(m, "exponent")
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ParameterError(f"window must be a whole number of samples ≥ 1, got {window!r}")
-    return damage_of_rows_in_time(_rows(x), int(window), ms)
+    return ms
 
 
 def damage_of_rows_in_time(rows: np.ndarray, window: int, exponents: np.ndarray) -> np.ndarray:
