@@ -30,6 +30,15 @@ The distributions (case ``i`` of a bench draws from ``numpy.random.default_rng([
   on one case in four.
 - ``random_mimo``: a 6 x 6 random stable minimum-phase plant of order 8 (its seed drawn),
   band-limited noise drives (:func:`dfid.benches.lap_target`).
+- ``road_fir``: a 6-channel measured road file on a 6 x 6 FIR rig, the issue's case without
+  its file: the targets are six channels of a 7-post road load (the four wheel accelerations
+  and two body accelerations, drawn as ``seven_post``'s, ``ROAD_FIR_SECONDS`` long),
+  resampled to 256 Hz and each scaled to unit RMS: a record another system measured, not the
+  rig's response to a drive. The rig is ``random_mimo`` 6 x 6 of order 8 at 256 Hz (its seed
+  drawn; minimum phase, so every target is within reach), identified from 60 s of white
+  noise with 128 taps. A drawn plant whose frequency response has a condition number over
+  ``ROAD_FIR_CONDITION`` on some line is drawn again: ``random_mimo``'s pole placement
+  makes one in a few up to 1e10, which no rig's actuators and sensors have.
 - ``acoustic_room``: the simulated room of chapter 7 (:class:`dfid.daq.AcousticRoom`, its
   noise, latency and clock drift seeded per case), 2 x 2, identified by ``identify_paths``
   and replicated by ``measured_in_the_loop`` (the documented workflow); targets are the
@@ -60,9 +69,14 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 SISO = ("linear", "piecewise_linear", "mild_cubic", "harsh_cubic")
-BENCHES = (*SISO, "quarter_car", "seven_post", "random_mimo", "acoustic_room")
+BENCHES = (*SISO, "quarter_car", "seven_post", "random_mimo", "road_fir", "acoustic_room")
 SNRS = (None, 60.0, 40.0, 30.0)
 ACOUSTIC_SECONDS = 100_000 / 12_000  # the room's target length (s)
+ROAD_FIR_SECONDS = 300.0  # the issue's road file: 300 s at 256 Hz
+ROAD_FIR_FS = 256.0
+ROAD_FIR_CHANNELS = [0, 1, 2, 3, 8, 9]  # the 7-post's wheel and two body accelerations
+ROAD_FIR_IDENTIFICATION = (60.0, 128)  # seconds of white noise, taps
+ROAD_FIR_CONDITION = 1e3
 
 
 @dataclass(frozen=True)
@@ -85,16 +99,18 @@ def draw(bench: str, index: int, snrs: tuple, seconds: float) -> Case:
     rng = np.random.default_rng([BENCHES.index(bench), index])
     ident_seed, target_seed = (int(s) for s in rng.integers(0, 10_000, 2))
     road = plant = band = None
-    if bench == "seven_post":
+    if bench in ("seven_post", "road_fir"):
         first = int(rng.integers(0, 4))
         lo = float(rng.uniform(5, 25))
         road = (
             ("ABCDE"[first], "ABCDE"[first + 1]),
             (lo, float(rng.uniform(lo + 5, 40))),
             float(rng.uniform(0.1, 0.9)),
-            seconds,
+            seconds if bench == "seven_post" else min(seconds, ROAD_FIR_SECONDS),
         )
-    if bench in ("random_mimo", "acoustic_room"):
+    if bench in ("random_mimo", "road_fir", "acoustic_room"):
+        plant = int(rng.integers(0, 10_000))
+    while bench == "road_fir" and road_fir_condition(plant) > ROAD_FIR_CONDITION:
         plant = int(rng.integers(0, 10_000))
     if bench == "acoustic_room":
         band = (float(rng.uniform(150, 400)), float(rng.uniform(1500, 3500)))
@@ -119,13 +135,18 @@ def make_rig(case: Case):
         return AcousticRoom(seed=case.plant_seed)
     if case.bench == "random_mimo":
         return benches.random_mimo(6, 6, 8, seed=case.plant_seed)
+    if case.bench == "road_fir":
+        return benches.random_mimo(6, 6, 8, seed=case.plant_seed, fs=ROAD_FIR_FS)
     return benches.BENCHES[case.bench].make()
 
 
 def target_of(case: Case, clean) -> np.ndarray:
-    """The case's target: the clean rig's response to an exact drive."""
+    """The case's target: the clean rig's response to an exact drive; for ``road_fir``, a
+    record of another rig (see the module docstring)."""
     from dfid import benches, seven_post
 
+    if case.bench == "road_fir":
+        return road_file(case)
     if case.road is not None:
         classes, speed, coherence, seconds = case.road
         drive = seven_post.road_load(
@@ -138,6 +159,36 @@ def target_of(case: Case, clean) -> np.ndarray:
     if case.reversed:
         drive = np.ascontiguousarray(drive[::-1])
     return clean.run(drive)
+
+
+def road_fir_condition(seed: int) -> float:
+    """The largest condition number of ``road_fir``'s plant ``seed`` over 257 lines."""
+    from dfid import benches
+
+    p = benches.random_mimo(6, 6, 8, seed=seed, fs=ROAD_FIR_FS).plant
+    z = np.exp(2j * np.pi * np.linspace(0, 0.5, 257))
+    eye = np.eye(p.A.shape[0])
+    H = np.stack([p.C @ np.linalg.solve(zk * eye - p.A, p.B) + p.D for zk in z])
+    s = np.linalg.svd(H, compute_uv=False)
+    return float((s[:, 0] / s[:, -1]).max())
+
+
+def road_file(case: Case) -> np.ndarray:
+    """``road_fir``'s target: six channels of a 7-post road load at 256 Hz, unit RMS each."""
+    import scipy.signal
+
+    from dfid import benches, seven_post
+
+    classes, speed, coherence, seconds = case.road
+    drive = seven_post.road_load(
+        seconds, case.target_seed, speed=speed, classes=classes, coherence=coherence
+    )
+    car = benches.seven_post()
+    y = car.run(drive)[:, ROAD_FIR_CHANNELS]
+    y = scipy.signal.resample_poly(y, int(ROAD_FIR_FS), int(car.fs), axis=0)
+    if case.reversed:
+        y = y[::-1]
+    return np.ascontiguousarray(y / np.sqrt(np.mean(y**2, axis=0)))
 
 
 def band_noise(fs: float, band: tuple, seed: int, seconds: float = ACOUSTIC_SECONDS) -> np.ndarray:
@@ -157,10 +208,15 @@ def identify(case: Case, rig, ridge: float | str | None = None):
     ridge (:data:`dfid.ident.CAMPAIGN_RIDGE`) unless given one."""
     from dfid import benches, ident
 
-    spec = benches.BENCHES[case.bench]
-    drive = spec.drive(rig, spec.seconds, case.ident_seed)
+    if case.bench == "road_fir":
+        spec = benches.BENCHES["random_mimo"]
+        seconds, taps = ROAD_FIR_IDENTIFICATION
+    else:
+        spec = benches.BENCHES[case.bench]
+        seconds, taps = spec.seconds, spec.taps
+    drive = spec.drive(rig, seconds, case.ident_seed)
     chosen = ident.CAMPAIGN_RIDGE if ridge is None else ridge
-    return ident.lstsq(drive, rig.run(drive), spec.taps, fs=rig.fs, ridge=chosen)
+    return ident.lstsq(drive, rig.run(drive), taps, fs=rig.fs, ridge=chosen)
 
 
 class TimedRig:
