@@ -8,9 +8,11 @@ at levels 1, 0.9 and 0.8 in turn, with a pause after every fifth event. Then eve
 played on the car (`dfid.campaign.play`, pauses skipped).
 
 Printed: the time of each step; the event campaigns' worst-channel NEE (median / worst);
-the programme's damage table (the sum over passes of level^m times each event's damage)
-against rainflow over the whole schedule laid out as played (each pass tapered and scaled,
-the pauses at rest), per channel and Basquin exponent 3-8: its worst relative difference;
+the programme's damage table (`schedule_damage`: a row's first two passes laid out, the
+rest as repeated) against rainflow over the whole schedule laid out as played (each pass
+tapered and scaled, the pauses at rest), per channel and Basquin exponent 3-8: its worst
+relative difference; and the sum over the passes of each one's damage as repeated against
+the table (what the cycles between events add);
 whether every join and pass of the laid-out drive is within the rig's limits; and what the
 player recorded.
 
@@ -34,7 +36,7 @@ def main() -> None:
     parser.add_argument("--events", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=50)
     parser.add_argument("--seconds", type=float, default=10.0, help="each event's length (s)")
-    parser.add_argument("--runs", type=int, default=5, help="Newton updates per event")
+    parser.add_argument("--runs", type=int, default=10, help="Newton updates per event")
     parser.add_argument("--identify", type=float, default=120.0, help="s of identification")
     parser.add_argument("--out", type=Path, help="keep the programme here")
     parser.add_argument("--quick", action="store_true", help="3 events x 4 repeats of 5 s (CI)")
@@ -126,16 +128,23 @@ def run(folder: Path, args: argparse.Namespace) -> None:
     del targets
     measured = damage_in_time(laid, laid.shape[0], ms)[0]
     del laid
-    summed = np.asarray(record["damage"])
-    worst_gap = float(np.max(np.abs(summed / measured - 1)))
+    table = np.asarray(record["damage"])
+    worst_gap = float(np.max(np.abs(table / measured - 1)))
+    passes = sum(
+        level**ms * np.asarray(record["events"][event]["damage"])
+        for event, _, level, _ in record["passes"]
+    )
+    between = table / passes - 1  # what the cycles between events add
     whole = np.concatenate(drives)
     del drives
     broken = rig.limits.violations(whole, fs)
     del whole
     print(
         f"damage table against rainflow over the laid-out schedule ({len(ms)} exponents x "
-        f"{summed.shape[0]} channels): worst relative difference {worst_gap:.2e}; the "
-        f"laid-out drive within the rig's limits: {not broken} ({time.perf_counter() - t:.0f} s)"
+        f"{table.shape[0]} channels): worst relative difference {worst_gap:.1e}; the sum over "
+        f"the passes of each one's damage as repeated, against the table: {between.min():+.2%} "
+        f"to {between.max():+.2%} (the cycles between events); the laid-out drive within the "
+        f"rig's limits: {not broken} ({time.perf_counter() - t:.0f} s)"
     )
     if broken:
         print("  " + "; ".join(broken[:3]))

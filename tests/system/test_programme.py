@@ -135,7 +135,7 @@ def test_a_programme_iterates_each_event_once_and_writes_its_drives_and_schedule
     assert np.abs(whole - expected).max() <= np.abs(expected).max() / 32000  # 16-bit
 
 
-def test_the_programmes_damage_is_the_sum_over_its_passes_within_one_percent(built):
+def test_the_programmes_damage_is_rainflow_over_the_schedule_as_played(built):
     _, out = built
     record = json.loads((out / "programme.json").read_text())
     ms = record["exponents"]
@@ -148,12 +148,38 @@ def test_the_programmes_damage_is_the_sum_over_its_passes_within_one_percent(bui
         pieces.append(np.zeros((int(round(pause * record["fs"])), 1)))
     whole = np.concatenate(pieces)
     measured = damage_in_time(whole, whole.shape[0], ms)[0]
-    np.testing.assert_allclose(record["damage"], measured, rtol=0.01)
+    np.testing.assert_allclose(record["damage"], measured, rtol=1e-9)
     # The reference road played its 4 repeats in a row, rainflow over all of them.
     kerb = io.read(out.parent / "kerb.npz").data
     four = np.concatenate([kerb] * 4)
     np.testing.assert_allclose(
         record["reference_damage"], damage_in_time(four, four.shape[0], ms)[0], rtol=1e-9
+    )
+
+
+def test_the_schedules_damage_counts_every_pass_without_laying_them_all_out():
+    """Rows of 1, 2 and 7 passes alike, levels, pauses and two events whose means differ (so
+    that cycles between events count): rainflow over the schedule laid out whole."""
+    rng = np.random.default_rng(12)
+    targets = {
+        "a": rng.standard_normal((900, 2)).cumsum(axis=0) * 0.1,
+        "b": 3.0 + rng.standard_normal((700, 2)),
+    }
+    passes = [("a", r, 1.0, 0.0) for r in range(7)]
+    passes += [("b", 0, 0.8, 0.05), ("a", 0, 0.9, 0.0), ("a", 1, 0.9, 0.0)]
+    passes += [("b", r, 1.0, 0.02) for r in range(3)] + [("b", 3, 1.0, 0.0)]
+    fs, join = 100.0, 0.5
+    whole = []
+    for event, _, level, pause in passes:
+        whole += [
+            schedule.pass_drive(targets[event], fs, level, join),
+            np.zeros((int(round(pause * fs)), 2)),
+        ]
+    laid = np.concatenate(whole)
+    np.testing.assert_allclose(
+        schedule.schedule_damage(passes, targets, fs, join),
+        damage_in_time(laid, laid.shape[0], schedule.EXPONENTS)[0],
+        rtol=1e-9,
     )
 
 

@@ -42,10 +42,10 @@ III for the controller (``DIR/drives/NAME.drv``, checked against the limits as w
 as the session recorded it (``NAME.npz``, what ``dfid play`` plays), and writes
 ``DIR/programme.json`` (every pass of the schedule, each drive's checksum, the rig's
 campaign) and ``DIR/sequence.csv``. The pseudo-damage of the
-whole programme, per response channel and Basquin exponent, is the sum over its passes of
-``level^m`` times its event's target damage per pass as played (tapered over ``join``, and
-repeated: :func:`dfid.metrics.repeated_damage`), against the reference road played its
-repeats in a row.
+whole programme, per response channel and Basquin exponent, is rainflow over the schedule of
+the events' targets as played (each pass scaled and tapered, the pauses at rest), the cycles
+between passes and between events included (:func:`dfid.campaign.schedule.schedule_damage`),
+against the reference road played its repeats in a row.
 """
 
 from __future__ import annotations

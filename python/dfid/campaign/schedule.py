@@ -25,7 +25,7 @@ from .drive_file import write_rpc3_within
 from .programme import Programme
 from .sweep.grid import _points
 
-__all__ = ["EXPONENTS", "build", "damage_lines", "opened", "pass_drive"]
+__all__ = ["EXPONENTS", "build", "damage_lines", "opened", "pass_drive", "schedule_damage"]
 
 #: The Basquin exponents of the programme's damage table.
 EXPONENTS = editing.EXPONENTS
@@ -105,6 +105,52 @@ def pass_drive(drive: np.ndarray, fs: float, level: float, join: float) -> np.nd
     return drive * (level * _taper(drive.shape[0], fs, join))[:, None]
 
 
+def schedule_damage(
+    passes: list[tuple[str, int, float, float]],
+    targets: dict[str, np.ndarray],
+    fs: float,
+    join: float,
+) -> np.ndarray:
+    """The pseudo-damage of the whole schedule as played (each pass of its event's target
+    scaled and tapered, each pause at rest), per channel and exponent of :data:`EXPONENTS`:
+    rainflow over all of it, without laying all of it out. Of each row of passes alike
+    (event, level and pause), the first two are laid out with the rest of the schedule; each
+    further one closes the same cycles as the one before it and adds its pass's
+    :func:`dfid.metrics.repeated_damage` (exact to rounding: the rows' cycles with each
+    other, between events, are counted as played).
+
+    Parameters
+    ----------
+    passes : list of (event, repeat, level, pause)
+        :meth:`Programme.passes`.
+    targets : dict of ndarray, shape (samples, channels)
+        Each event's target.
+    fs : float
+        Hz.
+    join : float
+        The passes' taper, s.
+
+    Returns
+    -------
+    ndarray, shape (channels, exponents)
+    """
+    rows: list[list] = []
+    for event, _, level, pause in passes:
+        if rows and rows[-1][0] == (event, level, pause):
+            rows[-1][1] += 1
+        else:
+            rows.append([(event, level, pause), 1])
+    pieces, further = [], 0.0
+    for (event, level, pause), count in rows:
+        played = pass_drive(targets[event], fs, level, join)
+        rest = np.zeros((int(round(pause * fs)), played.shape[1]))
+        pieces += [played, rest] * min(count, 2)
+        if count > 2:
+            further = further + (count - 2) * repeated_damage(played, EXPONENTS)
+    laid = np.concatenate(pieces)
+    return damage_in_time(laid, laid.shape[0], EXPONENTS)[0] + further
+
+
 def build(
     programme: Programme,
     out: str | os.PathLike,
@@ -172,6 +218,7 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
     from .session import Session
 
     events, inputs, outputs, fs = {}, None, None, None
+    targets: dict[str, np.ndarray] = {}
     every_limit: list[DriveLimits] = []  # every event's: the one-file schedule keeps them all
     for name, point in zip(programme.events, sweep.points, strict=True):
         session = Session.open(out / "events" / point.id)
@@ -200,8 +247,7 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
         exact = path.with_suffix(".npz")  # what play plays: the session's drive, bit for bit
         io.write(exact, drive)
         write_rpc3_within(path, drive, session.limits())
-        # Per pass as played (tapered) and as repeated: passes in a row close each other's
-        # largest cycles, which one pass alone counts as half cycles.
+        targets[name] = target.data
         damage = repeated_damage(pass_drive(target.data, fs, 1.0, programme.join), EXPONENTS)
         events[name] = {
             "session": f"events/{point.id}",
@@ -217,10 +263,8 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
             "damage": damage.tolist(),
         }
     passes = programme.passes()
-    total = np.zeros((len(outputs["names"]), len(EXPONENTS)))  # type: ignore[index]
-    ms = np.asarray(EXPONENTS)
-    for event, _, level, _ in passes:
-        total += level**ms * np.asarray(events[event]["damage"])
+    assert fs is not None  # a programme has an event, whose drive gave it
+    total = schedule_damage(passes, targets, fs, programme.join)
     reference = None
     if programme.reference is not None:
         road = io.read(programme.reference).data

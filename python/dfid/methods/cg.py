@@ -84,7 +84,7 @@ def inexact_cg(
 
     def done() -> bool:
         if energy is None or energy <= 0 or reduction == 0:
-            return res <= tol or it >= maxiter
+            return bool(res <= tol) or it >= maxiter
         # The prediction of every iterate, the last included (it is what the step returns).
         left = energy - float(np.vdot(b, x)) - float(np.vdot(x, r))
         if drive is not None:
