@@ -7,6 +7,9 @@ such a road. For each edit setting (window, join): the share of the duration cut
 least damage kept over every channel and Basquin exponent 3-8, the in-band ASD's change
 (its level, and its shape beyond the level), the joins, whether every global extreme and
 every join stayed within bounds, the computing time. Median and worst over the targets.
+Beside them, what the record allows: the share of 0.05 s windows that need not be kept
+(the same covering LP, every extreme kept, no joins), a bound on any cut at that
+resolution.
 
     python benches/python/editing.py [--targets 8] [--seconds 1200] [--keep 0.95] [--quick]
 """
@@ -40,6 +43,32 @@ def road(seed: int, seconds: float) -> tuple[str, np.ndarray, np.ndarray]:
     return name, rig.run(drive), drive
 
 
+BOUND_WINDOW = 0.05  # s
+
+
+def bound(target: np.ndarray, fs: float, keep: float) -> float:
+    """The share of ``BOUND_WINDOW`` windows a cut could drop and still keep ``keep`` of every
+    channel's damage at every exponent 3-8, every extreme kept: the covering LP with no
+    joins (the windows with any share of the LP's solution kept)."""
+    import scipy.optimize
+
+    from dfid.metrics import damage_in_time
+
+    w = round(BOUND_WINDOW * fs)
+    damage = damage_in_time(target, w, [3, 4, 5, 6, 7, 8])
+    share = (damage / damage.sum(axis=0)).reshape(damage.shape[0], -1)
+    lower = np.zeros(share.shape[0])
+    lower[np.concatenate([target.argmax(axis=0), target.argmin(axis=0)]) // w] = 1.0
+    x = scipy.optimize.linprog(
+        np.ones(share.shape[0]),
+        A_ub=-share.T,
+        b_ub=np.full(share.shape[1], -keep),
+        bounds=np.column_stack([lower, np.ones_like(lower)]),
+        method="highs",
+    ).x
+    return float(np.mean(x <= 1e-9))
+
+
 def _one(job: tuple[int, float, bool, float, list]) -> list[dict]:
     from threadpoolctl import threadpool_limits
 
@@ -51,6 +80,7 @@ def _one(job: tuple[int, float, bool, float, list]) -> list[dict]:
         if six:  # wheel accelerations and two body channels, as a measured road file has
             target = target[:, [0, 1, 2, 3, 8, 9]]
         limits = benches.seven_post().limits
+        allowed = bound(target, 1000.0, keep)
         out = []
         for window, join in settings:
             start = time.perf_counter()
@@ -78,6 +108,7 @@ def _one(job: tuple[int, float, bool, float, list]) -> list[dict]:
                     "extremes": bool(s["extremes_kept"].all()),
                     "joins_within": s["joins_within"] and within,
                     "seconds": spent,
+                    "bound": allowed,
                 }
             )
     return out
@@ -116,11 +147,12 @@ def main() -> None:
         )
     print()
     print(
-        "| window, join (s) | targets | cut median / worst | least damage kept worst "
+        "| window, join (s) | targets | cut median / worst | bound median / worst "
+        "| least damage kept worst "
         "| ASD shape worst (dB) | joins median | all extremes and joins within "
         "| s median / worst |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for setting in settings:
         for six in (False, True):
             sel = [
@@ -128,9 +160,11 @@ def main() -> None:
             ]
             cut = np.array([r["shortened"] for r in sel])
             spent = np.array([r["seconds"] for r in sel])
+            most = np.array([r["bound"] for r in sel])
             print(
                 f"| {setting[0]:g}, {setting[1]:g} | {'6-ch' if six else '7-post'} | "
-                f"{np.median(cut):.1%} / {cut.min():.1%} | {min(r['kept'] for r in sel):.3f} | "
+                f"{np.median(cut):.1%} / {cut.min():.1%} | "
+                f"{np.median(most):.1%} / {most.min():.1%} | {min(r['kept'] for r in sel):.3f} | "
                 f"{max(r['asd_shape'] for r in sel):.2f} | "
                 f"{np.median([r['joins'] for r in sel]):.0f} | "
                 f"{all(r['extremes'] and r['joins_within'] for r in sel)} | "
