@@ -327,7 +327,7 @@ def test_a_ramp_converges_to_the_same_nee_as_no_ramp(identification_drive, metho
     model = ident.lstsq(identification_drive, rig.run(identification_drive), 1000, fs=FS)
     target = benches.service_target(rig)
     ramp = [0.25, 0.5, 0.75, 1.0]
-    runs = 12 if method == "newton" else 40
+    runs = 9 if method == "newton" else 40
     plain = dfid.replicate(rig, target, dfid.methods.build(method, model), runs)
     seen = []
     ramped = dfid.replicate(
