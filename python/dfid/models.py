@@ -182,18 +182,19 @@ class FirModel:
         n = _dft_length(f, self.fs)
         if n is None:
             return _frf_direct(self.taps, f / self.fs)
-        # Lines on the grid k fs / n: the taps folded modulo n (e^{-j 2π k q / n} has period n
-        # in q), one real FFT per path; H(-f) is conj H(f).
+        # Lines on the grid k fs / n: one real FFT of n points per path, the taps folded
+        # modulo n when there are more (e^{-j 2π k q / n} has period n in q); H(-f) = conj H(f).
         k = np.rint(f * n / self.fs).astype(np.int64) % n
         upper = k > n // 2
         index = np.where(upper, n - k, k)
         q = self.n_taps
-        folded = np.pad(self.taps, ((0, 0), (0, 0), (0, -q % n)))
-        folded = folded.reshape(*self.taps.shape[:2], -1, n).sum(axis=2)
         H = np.empty((f.size, self.n_outputs, self.n_inputs), complex)
         for i in range(self.n_outputs):
             for j in range(self.n_inputs):
-                line = np.fft.rfft(folded[i, j])[index]
+                h = self.taps[i, j]
+                if q > n:
+                    h = np.pad(h, (0, -q % n)).reshape(-1, n).sum(axis=0)
+                line = np.fft.rfft(h, n=n)[index]
                 H[:, i, j] = np.where(upper, line.conj(), line)
         return H
 
@@ -224,9 +225,8 @@ def _dft_length(f: np.ndarray, fs: float) -> int | None:
     (to 1e-8 of a line), or None: lines off any grid up to :data:`_MAX_DFT`."""
     if f.size == 0 or not np.all(np.isfinite(f)):
         return None
-    steps = np.diff(np.unique(np.abs(f)))
     levels = np.unique(np.abs(f))
-    candidates = np.concatenate([steps, levels[levels > 0]])
+    candidates = np.concatenate([np.diff(levels), levels[levels > 0]])
     if candidates.size == 0:  # only DC
         return 1
     step = candidates.min()
