@@ -109,14 +109,26 @@ def test_a_child_that_dies_is_an_error_that_says_so(plant, monkeypatch):
     not a result or a hang."""
     import signal
 
+    import threading
+
     popen = killable.subprocess.Popen
+    children = []
 
     def killed_soon(*args, **kwargs):
         child = popen(*args, **kwargs)
         child.send_signal(signal.SIGKILL)
+        children.append(child)
         return child
 
     monkeypatch.setattr(killable.subprocess, "Popen", killed_soon)
     monkeypatch.setattr(killable, "IN_PROCESS_WORK", 0.0)
-    with pytest.raises(dfid.DfidError, match="killed by signal 9"):
+    try:
         ident.era(plant.markov(60), fs=FS, order=4, rows=8, cols=8)
+    except dfid.DfidError as exc:
+        assert "killed by signal 9" in str(exc)
+    else:  # seen once in CI, not reproduced: say which way the call went
+        pytest.fail(
+            f"no error: {len(children)} children, return codes "
+            f"{[c.returncode for c in children]}, in the main thread: "
+            f"{threading.current_thread() is threading.main_thread()}"
+        )
