@@ -108,7 +108,6 @@ def test_a_child_that_dies_is_an_error_that_says_so(plant, monkeypatch):
     """A child killed from outside (the OOM killer, say) is a DfidError naming the signal,
     not a result or a hang."""
     import signal
-
     import threading
 
     popen = killable.subprocess.Popen
