@@ -38,7 +38,8 @@ The distributions (case ``i`` of a bench draws from ``numpy.random.default_rng([
   drawn; minimum phase, so every target is within reach), identified from 60 s of white
   noise with 128 taps. A drawn plant whose frequency response has a condition number over
   ``ROAD_FIR_CONDITION`` on some line is drawn again: ``random_mimo``'s pole placement
-  makes one in a few up to 1e10, which no rig's actuators and sensors have.
+  gave one of the first ten draws a condition of 1.4e10, which no rig's actuators and
+  sensors have.
 - ``acoustic_room``: the simulated room of chapter 7 (:class:`dfid.daq.AcousticRoom`, its
   noise, latency and clock drift seeded per case), 2 x 2, identified by ``identify_paths``
   and replicated by ``measured_in_the_loop`` (the documented workflow); targets are the
