@@ -164,12 +164,10 @@ def target_of(case: Case, clean) -> np.ndarray:
 
 def road_fir_condition(seed: int) -> float:
     """The largest condition number of ``road_fir``'s plant ``seed`` over 257 lines."""
-    from dfid import benches
+    from dfid import StateSpace, benches
 
     p = benches.random_mimo(6, 6, 8, seed=seed, fs=ROAD_FIR_FS).plant
-    z = np.exp(2j * np.pi * np.linspace(0, 0.5, 257))
-    eye = np.eye(p.A.shape[0])
-    H = np.stack([p.C @ np.linalg.solve(zk * eye - p.A, p.B) + p.D for zk in z])
+    H = StateSpace(p.A, p.B, p.C, p.D, ROAD_FIR_FS).frf(np.linspace(0, ROAD_FIR_FS / 2, 257))
     s = np.linalg.svd(H, compute_uv=False)
     return float((s[:, 0] / s[:, -1]).max())
 

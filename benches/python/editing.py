@@ -48,25 +48,17 @@ BOUND_WINDOW = 0.05  # s
 
 def bound(target: np.ndarray, fs: float, keep: float) -> float:
     """The share of ``BOUND_WINDOW`` windows a cut could drop and still keep ``keep`` of every
-    channel's damage at every exponent 3-8, every extreme kept: the covering LP with no
-    joins (the windows with any share of the LP's solution kept)."""
-    import scipy.optimize
-
+    channel's damage at every exponent of the edit, every extreme kept: the edit's own
+    covering LP with no joins."""
+    from dfid.edit.fatigue import _select
     from dfid.metrics import damage_in_time
 
     w = round(BOUND_WINDOW * fs)
-    damage = damage_in_time(target, w, [3, 4, 5, 6, 7, 8])
+    damage = damage_in_time(target, w, edit.EXPONENTS)
     share = (damage / damage.sum(axis=0)).reshape(damage.shape[0], -1)
-    lower = np.zeros(share.shape[0])
-    lower[np.concatenate([target.argmax(axis=0), target.argmin(axis=0)]) // w] = 1.0
-    x = scipy.optimize.linprog(
-        np.ones(share.shape[0]),
-        A_ub=-share.T,
-        b_ub=np.full(share.shape[1], -keep),
-        bounds=np.column_stack([lower, np.ones_like(lower)]),
-        method="highs",
-    ).x
-    return float(np.mean(x <= 1e-9))
+    must = np.zeros(share.shape[0], bool)
+    must[np.concatenate([target.argmax(axis=0), target.argmin(axis=0)]) // w] = True
+    return float(1 - _select(share, must, keep).mean())
 
 
 def _one(job: tuple[int, float, bool, float, list]) -> list[dict]:
