@@ -349,6 +349,29 @@ def road_load(
     rng = rng_from(seed)
     fs = positive_float(fs, "fs")
     n = int(round(positive_float(seconds, "seconds") * fs))
+    v, ax = _speed_profile(rng, n, fs, speed)
+    distance = np.concatenate([[0.0], np.cumsum(v[:-1]) * (1.0 / fs)])
+    road = _wheel_profiles(rng, distance, classes, section, coherence)
+    sos = scipy.signal.butter(2, band, "bandpass", fs=fs, output="sos")
+    road = scipy.signal.sosfiltfilt(sos, road, axis=0)
+    # Lateral acceleration of curves: curvature from a smooth random heading rate.
+    curvature = 0.5 * G / speed[1] ** 2 * np.tanh(1.5 * _smooth(rng, n, fs, 0.05))
+    drive = _within_rig(np.hstack([road, _loader_forces(v, ax, v**2 * curvature)]), fs)
+    ramp = min(2.0, seconds / 8)
+    window = np.ones(n)
+    r = int(ramp * fs)
+    if r:
+        edge = 0.5 - 0.5 * np.cos(np.pi * np.arange(r) / r)
+        window[:r] = edge
+        window[n - r :] = edge[::-1]
+    return drive * window[:, None]
+
+
+def _speed_profile(
+    rng: np.random.Generator, n: int, fs: float, speed: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Speed (m/s) and longitudinal acceleration (m/s²) over ``n`` samples, smooth within
+    ``speed``, braking and accelerating at up to about 0.8 g."""
     dt = 1.0 / fs
     lo, hi = speed
     v = lo + (hi - lo) * (0.5 + 0.5 * np.tanh(_smooth(rng, n, fs, 0.02)))
@@ -356,8 +379,18 @@ def road_load(
     scale = min(1.0, 0.8 * G / max(1e-9, np.abs(ax).max()))
     # Keep the speed profile but limit its accelerations to what a car does.
     v = v.mean() + scale * (v - v.mean())
-    ax = np.gradient(v, dt)
-    distance = np.concatenate([[0.0], np.cumsum(v[:-1]) * dt])
+    return v, np.gradient(v, dt)
+
+
+def _wheel_profiles(
+    rng: np.random.Generator,
+    distance: np.ndarray,
+    classes: tuple[str, ...],
+    section: float,
+    coherence: float,
+) -> np.ndarray:
+    """The four wheels' ISO 8608 road heights (m) at the travelled ``distance`` (m),
+    ``(samples, 4)``: FL, FR, RL, RR."""
     wheelbase = CG_TO_FRONT + CG_TO_REAR
     # Spatial road over the whole route (rear wheels start a wheelbase behind).
     dx = 0.02
@@ -386,12 +419,12 @@ def road_load(
     wheels = []
     for offset, side in ((0.0, "L"), (0.0, "R"), (-wheelbase, "L"), (-wheelbase, "R")):
         wheels.append(np.interp(distance + offset, x_grid, profiles[side]))
-    road = np.column_stack(wheels)
-    sos = scipy.signal.butter(2, band, "bandpass", fs=fs, output="sos")
-    road = scipy.signal.sosfiltfilt(sos, road, axis=0)
-    # Lateral acceleration of curves: curvature from a smooth random heading rate.
-    curvature = 0.5 * G / hi**2 * np.tanh(1.5 * _smooth(rng, n, fs, 0.05))
-    ay = v**2 * curvature
+    return np.column_stack(wheels)
+
+
+def _loader_forces(v: np.ndarray, ax: np.ndarray, ay: np.ndarray) -> np.ndarray:
+    """The three aero loaders' forces (N), ``(samples, 3)``: the downforce at speed ``v``
+    (m/s) and the pitch and roll moments of accelerations ``ax``, ``ay`` (m/s²)."""
     fz = 0.5 * 1.2 * 0.3 * v**2
     # Load transfer: braking (ax < 0) presses the front down, a left turn (ay > 0) the
     # right side. Loader forces f (down) with Σ f = fz, Σ x f = pitch (front down) and
@@ -399,9 +432,12 @@ def road_load(
     pitch = -MASS * CG_HEIGHT * ax
     roll = -MASS * CG_HEIGHT * ay
     geometry = np.array([[1.0] * 3, [x for x, _ in LOADERS], [y for _, y in LOADERS]])
-    forces = np.linalg.solve(geometry, np.vstack([fz, pitch, roll])).T
-    drive = np.hstack([road, forces])
-    # Within 90 % of the rig's stroke, velocity and force wherever the route asks for more.
+    return np.linalg.solve(geometry, np.vstack([fz, pitch, roll])).T
+
+
+def _within_rig(drive: np.ndarray, fs: float) -> np.ndarray:
+    """``drive`` scaled, posts and loaders apart, within 90 % of the rig's stroke, velocity
+    and force wherever the route asks for more."""
     for cols in (slice(0, 4), slice(4, 7)):
         use = max(
             np.abs(drive[:, cols]).max() / np.max(_LIMIT_MAX[cols]),
@@ -409,11 +445,4 @@ def road_load(
         )
         if use > 0.9:
             drive[:, cols] *= 0.9 / use
-    ramp = min(2.0, seconds / 8)
-    window = np.ones(n)
-    r = int(ramp * fs)
-    if r:
-        edge = 0.5 - 0.5 * np.cos(np.pi * np.arange(r) / r)
-        window[:r] = edge
-        window[n - r :] = edge[::-1]
-    return drive * window[:, None]
+    return drive

@@ -185,10 +185,10 @@ def test_layouts_and_selection():
 
 def test_image_sources_match_pyroomacoustics():
     pra = pytest.importorskip("pyroomacoustics")
-    from dfid.daq.room import _image_sources
+    from dfid.daq.layout import image_sources
 
     lay = LAYOUTS["unshifted"]
-    ours = _image_sources(lay, 0.8, 2)
+    ours = image_sources(lay, 0.8, 2)
     for s, (pos, amp) in enumerate(ours):
         room = pra.ShoeBox(
             list(lay.chamber), fs=FS, materials=pra.Material(1 - 0.8**2), max_order=2

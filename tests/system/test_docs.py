@@ -41,6 +41,7 @@ MODULES = [
         "edit.summary",
         "daq.analog_discovery",
         "campaign.demo",
+        "daq.layout",
         "daq.room",
         "daq.sound_device",
         "ident",

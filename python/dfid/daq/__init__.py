@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from . import analog_discovery, sound_device
 from .analog_discovery import AnalogDiscoveryRig
-from .room import CONFIGURATIONS, LAYOUTS, AcousticRoom, Layout
+from .layout import LAYOUTS, Layout
+from .room import CONFIGURATIONS, AcousticRoom
 from .sound_device import SoundDeviceRig
 
 __all__ = [

@@ -22,25 +22,25 @@ Drives are in volts at the generator, responses in volts at the ADC.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._arrays import as_float_array, positive_float, rng_from
+from .._arrays import positive_float, rng_from
 from .._lazy import lazy
 from ..alignment import HALF_TAPS, resample, sinc_kernel
-from ..exceptions import ParameterError, ShapeError
+from ..exceptions import ParameterError
 from ..limits import DriveLimits
 from ..models import FirModel
 from ..rig import checked_drive
+from .layout import Layout, image_sources, resolve
 
 if TYPE_CHECKING:
     from scipy import signal as sps
 else:
     sps = lazy("scipy.signal")
 
-__all__ = ["CONFIGURATIONS", "LAYOUTS", "AcousticRoom", "Layout"]
+__all__ = ["CONFIGURATIONS", "AcousticRoom"]
 
 #: Table 7.1: (speakers, microphones) of each configuration of the room.
 CONFIGURATIONS = {
@@ -54,78 +54,29 @@ SPEED_OF_SOUND = 343.0  # m/s at 20 °C
 P_REF = 20e-6  # Pa, 0 dB SPL
 
 
-@dataclass(frozen=True)
-class Layout:
-    """Where the speakers and microphones stand, in metres, in a shoebox chamber.
-
-    Parameters
-    ----------
-    speakers : array_like, shape (S, 3)
-        Acoustic centres of the speakers.
-    mics : array_like, shape (M, 3)
-        Microphone diaphragms.
-    mic_axes : array_like, shape (M, 3)
-        The direction each microphone points (its axis of highest sensitivity); normalised.
-    chamber : (float, float, float)
-        Inside dimensions of the chamber (m), for the image sources of the reflections;
-        every transducer must be inside.
-    """
-
-    speakers: np.ndarray
-    mics: np.ndarray
-    mic_axes: np.ndarray
-    chamber: tuple[float, float, float] = (3.0, 2.5, 2.4)
-    _checked: bool = field(default=False, init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        s = as_float_array(self.speakers, "speakers", 2)
-        m = as_float_array(self.mics, "mics", 2)
-        a = as_float_array(self.mic_axes, "mic_axes", 2)
-        for name, arr in (("speakers", s), ("mics", m), ("mic_axes", a)):
-            if arr.shape[1] != 3:
-                raise ShapeError(f"{name} must have shape (n, 3), got {arr.shape}")
-        if a.shape != m.shape:
-            raise ShapeError(f"mic_axes has shape {a.shape} but mics has {m.shape}")
-        norms = np.linalg.norm(a, axis=1)
-        if np.any(norms == 0):
-            raise ParameterError("a microphone axis is the zero vector")
-        box = np.array([positive_float(x, "chamber") for x in self.chamber])
-        if box.shape != (3,):
-            raise ShapeError("chamber must be three dimensions (m)")
-        for name, arr in (("speaker", s), ("microphone", m)):
-            outside = np.any((arr <= 0) | (arr >= box), axis=1)
-            if outside.any():
-                i = int(np.argmax(outside))
-                raise ParameterError(f"{name} {i} at {arr[i]} m is outside the {box} m chamber")
-        for i in range(m.shape[0]):
-            if np.any(np.linalg.norm(s - m[i], axis=1) < 0.05):
-                raise ParameterError(f"microphone {i} is within 5 cm of a speaker")
-        object.__setattr__(self, "speakers", s)
-        object.__setattr__(self, "mics", m)
-        object.__setattr__(self, "mic_axes", a / norms[:, None])
-        object.__setattr__(self, "chamber", tuple(float(x) for x in box))
-
-    def distances(self) -> np.ndarray:
-        """Direct-path distances (m), shape ``(M, S)``."""
-        return np.linalg.norm(self.mics[:, None, :] - self.speakers[None, :, :], axis=2)
-
-
-# Fig 7.6 of the thesis: two speakers on one wall facing two free-field microphones; after the
-# targets were recorded the microphones moved, mic 1 nearer speaker 1 and turned toward it,
-# mic 2 farther from speaker 2. Our copy of the figure has no legible dimensions, so these
-# positions keep its geometry and the direction of each move, not its centimetres.
-LAYOUTS = {
-    "unshifted": Layout(
-        speakers=np.array([[0.5, 0.85, 1.0], [0.5, 1.65, 1.0]]),
-        mics=np.array([[1.6, 0.95, 1.05], [1.6, 1.55, 1.05]]),
-        mic_axes=np.array([[-1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]]),
-    ),
-    "shifted": Layout(
-        speakers=np.array([[0.5, 0.85, 1.0], [0.5, 1.65, 1.0]]),
-        mics=np.array([[1.25, 1.05, 1.05], [2.05, 1.85, 1.1]]),
-        mic_axes=np.array([[-1.0, -0.27, -0.07], [-1.0, -0.13, -0.06]]),
-    ),
-}
+def _filters(
+    fs: float, resonance: float, resonance_q: float, rolloff: float, rolloff_q: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The speaker's band (its resonance's high-pass and its roll-off) and the microphone
+    chain's (a 20 Hz high-pass and the anti-alias low-pass), as second-order sections."""
+    nyquist = fs / 2
+    for name, f in (("resonance", resonance), ("rolloff", rolloff)):
+        if not 0 < f < nyquist:
+            raise ParameterError(f"{name} must be in (0, {nyquist:g}) Hz, got {f}")
+    speaker = np.vstack(
+        [
+            _biquad("highpass", resonance, resonance_q, fs),
+            _biquad("lowpass", rolloff, rolloff_q, fs),
+        ]
+    )
+    anti_alias = min(5000.0, 0.45 * fs)
+    mic = np.vstack(
+        [
+            sps.butter(1, 20.0, "highpass", fs=fs, output="sos"),
+            sps.butter(4, anti_alias, "lowpass", fs=fs, output="sos"),
+        ]
+    )
+    return speaker, mic
 
 
 class AcousticRoom:
@@ -230,16 +181,8 @@ class AcousticRoom:
         reflection_order: int = 1,
         temperature: float = 20.0,
     ) -> None:
-        if isinstance(layout, str):
-            if layout not in LAYOUTS:
-                raise ParameterError(f"layout must be one of {sorted(LAYOUTS)} or a Layout")
-            self.layout_name = layout
-            layout = LAYOUTS[layout]
-        elif isinstance(layout, Layout):
-            self.layout_name = "custom"
-        else:
-            raise ParameterError("layout must be a preset name or a dfid.daq.Layout")
-        self.layout = layout
+        self.layout_name, self.layout = resolve(layout)
+        layout = self.layout
         self.speakers = _selection(speakers, layout.speakers.shape[0], "speakers")
         self.mics = _selection(mics, layout.mics.shape[0], "mics")
         self.fs = positive_float(fs, "fs")
@@ -269,26 +212,11 @@ class AcousticRoom:
             raise ParameterError("reflection_order must be 0 or more")
         self.reflection_order = int(reflection_order)
         self.speed_of_sound = 331.3 * np.sqrt(1.0 + float(temperature) / 273.15)
-        nyquist = self.fs / 2
-        for name, f in (("resonance", resonance), ("rolloff", rolloff)):
-            if not 0 < f < nyquist:
-                raise ParameterError(f"{name} must be in (0, {nyquist:g}) Hz, got {f}")
-
+        self._speaker_sos, self._mic_sos = _filters(
+            self.fs, resonance, resonance_q, rolloff, rolloff_q
+        )
         self._rng = rng_from(seed)
         self.drift = self._rng.uniform(-drift, drift) * 1e-6
-        self._speaker_sos = np.vstack(
-            [
-                _biquad("highpass", resonance, resonance_q, self.fs),
-                _biquad("lowpass", rolloff, rolloff_q, self.fs),
-            ]
-        )
-        anti_alias = min(5000.0, 0.45 * self.fs)
-        self._mic_sos = np.vstack(
-            [
-                sps.butter(1, 20.0, "highpass", fs=self.fs, output="sos"),
-                sps.butter(4, anti_alias, "lowpass", fs=self.fs, output="sos"),
-            ]
-        )
         self.free_field = self._propagation()
         self._propagate = FirModel(self.free_field, self.fs)
 
@@ -315,7 +243,7 @@ class AcousticRoom:
     def _propagation(self) -> np.ndarray:
         """Free-field impulse responses (Pa at the mic per Pa at 1 m), shape ``(M, S, taps)``."""
         lay = self.layout
-        images = _image_sources(lay, self.reflection, self.reflection_order)
+        images = image_sources(lay, self.reflection, self.reflection_order)
         delays, gains = [], []
         for j in self.mics:
             row_d, row_g = [], []
@@ -467,30 +395,3 @@ def _distort(v: np.ndarray, harmonics_db: float) -> np.ndarray:
     """
     h = 10 ** (harmonics_db / 20)
     return v + 2 * h * v**2 + 4 * h * v**3
-
-
-def _image_sources(
-    layout: Layout, reflection: float, order: int
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per speaker: image positions ``(n, 3)`` and amplitudes ``(n,)``, the direct path first."""
-    box = np.array(layout.chamber)
-    out = []
-    for src in layout.speakers:
-        pos, amp = [src], [1.0]
-        if reflection > 0 and order > 0:
-            rng = range(-order, order + 1)
-            for nx in rng:
-                for ny in rng:
-                    for nz in rng:
-                        for px in (0, 1):
-                            for py in (0, 1):
-                                for pz in (0, 1):
-                                    n, p = np.array([nx, ny, nz]), np.array([px, py, pz])
-                                    bounces = int(np.abs(n - p).sum() + np.abs(n).sum())
-                                    if bounces == 0 or bounces > order:
-                                        continue
-                                    image = 2 * n * box + np.where(p == 1, -src, src)
-                                    pos.append(image)
-                                    amp.append(reflection**bounces)
-        out.append((np.array(pos), np.array(amp)))
-    return out

@@ -88,35 +88,39 @@ def frf(
             axes[rows * row + 1, col].semilogx(freqs, np.where(trusted[:, i], ph, np.nan))
     for k, (i, j) in enumerate(paths):
         row, col = place(k)
-        mag, ph = axes[rows * row, col], axes[rows * row + 1, col]
+        panels = axes[rows * row : rows * (row + 1), col]
         if measured is not None:
-            h = measured.H[keep, i, j]
-            mag.loglog(f, np.abs(h), color="k", alpha=0.2, linewidth=0.6)
-            mag.loglog(f, np.where(good[:, i], np.abs(h), np.nan), "k:", label="H1 (coherent)")
-            phase = np.degrees(np.unwrap(np.angle(h)))
-            ph.semilogx(f, np.where(good[:, i], phase, np.nan), "k:")
-            if good[:, i].any():
-                low, high = phase[good[:, i]].min(), phase[good[:, i]].max()
-                ph.set_ylim(low - 90.0, high + 90.0)
-            coh = axes[rows * row + 2, col]
-            coh.semilogx(f, coherence[:, i], "k", linewidth=0.8)
-            coh.axhline(coherence_min, color="r", linewidth=0.8, linestyle="--")
-            coh.set_ylim(0, 1.05)
-            coh.set_ylabel("coherence")
-            coh.set_xlabel("frequency (Hz)")
-        mag.set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
+            _measured(panels, f, measured.H[keep, i, j], good[:, i], coherence[:, i], coherence_min)
         unit = ""
         if output_units and input_units:
             unit = f" ({output_units[i]}/{input_units[j]})"
-        mag.set_ylabel("|H|" + unit)
-        for ax in axes[rows * row : rows * (row + 1), col]:
+        panels[0].set_title(f"{out[i]} / {inp[j]}", loc="right", fontsize="medium")
+        panels[0].set_ylabel("|H|" + unit)
+        for ax in panels:
             ax.set_xlim(fmin, fmax)
             ax.grid(True, which="both", alpha=0.3)
-        ph.set_ylabel("phase, unwrapped (deg)")
+        panels[1].set_ylabel("phase, unwrapped (deg)")
         if measured is None:
-            ph.set_xlabel("frequency (Hz)")
-        _legend(mag)
+            panels[1].set_xlabel("frequency (Hz)")
+        _legend(panels[0])
     return fig
+
+
+def _measured(panels, f, h, good, coherence, coherence_min: float) -> None:
+    """One path's H1 estimate on its magnitude and phase panels (faded where incoherent) and
+    its coherence on the third."""
+    mag, ph, coh = panels
+    mag.loglog(f, np.abs(h), color="k", alpha=0.2, linewidth=0.6)
+    mag.loglog(f, np.where(good, np.abs(h), np.nan), "k:", label="H1 (coherent)")
+    phase = np.degrees(np.unwrap(np.angle(h)))
+    ph.semilogx(f, np.where(good, phase, np.nan), "k:")
+    if good.any():
+        ph.set_ylim(phase[good].min() - 90.0, phase[good].max() + 90.0)
+    coh.semilogx(f, coherence, "k", linewidth=0.8)
+    coh.axhline(coherence_min, color="r", linewidth=0.8, linestyle="--")
+    coh.set_ylim(0, 1.05)
+    coh.set_ylabel("coherence")
+    coh.set_xlabel("frequency (Hz)")
 
 
 def impulse_response(

@@ -290,7 +290,6 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) ->
     write_results(sweep, out, known)
     if not todo:
         return results(sweep, out, known)
-    distributed = _dask()
     bar = ProgressBar(len(sweep.points), "point", enabled=progress)
     counts: dict[str, int] = {}
     for point in sweep.points:
@@ -308,36 +307,48 @@ def _run(sweep: Sweep, out: Path, scheduler, workers, progress, verbose, say) ->
         )
         task_of = dict(zip(futures, tasks, strict=True))
         pending = set(futures)
+
+        def ended(done: set) -> None:
+            for future in done:
+                row = _collect(future, task_of[future])
+                known[row["point"]] = row
+                counts[row["status"]] = counts.get(row["status"], 0) + 1
+                if verbose and not bar.enabled:
+                    say(_line(row, task_of[future]))
+            write_results(sweep, out, known)
+            bar.update(
+                sum(counts.values()), ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+            )
+
         try:
-            with stop_on_interrupt() as stops:
-                asked = False
-                while pending:
-                    try:
-                        distributed.wait(pending, timeout=0.5, return_when="FIRST_COMPLETED")
-                    except TimeoutError:
-                        pass
-                    done = {f for f in pending if f.done()}
-                    pending -= done
-                    if stops and not asked:
-                        asked = True
-                        distributed.Event(event, client=client).set()
-                        say("stopping: every point ends after its current run (Ctrl-C again: now)")
-                    for future in done:
-                        row = _collect(future, task_of[future])
-                        known[row["point"]] = row
-                        counts[row["status"]] = counts.get(row["status"], 0) + 1
-                        if verbose and not bar.enabled:
-                            say(_line(row, task_of[future]))
-                    if done:
-                        write_results(sweep, out, known)
-                        ended = sum(counts.values())
-                        bar.update(ended, ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
+            _wait(client, pending, event, ended, say)
         finally:
             if pending:
                 client.cancel(list(pending))
             bar.close()
             write_results(sweep, out, known)
     return results(sweep, out, known)
+
+
+def _wait(client, pending: set, event: str, ended, say) -> None:
+    """Until no future in ``pending`` is left, hand each batch that finishes to ``ended``;
+    on the first Ctrl-C, set ``event`` so every point stops after its current run."""
+    distributed = _dask()
+    with stop_on_interrupt() as stops:
+        asked = False
+        while pending:
+            try:
+                distributed.wait(pending, timeout=0.5, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                pass
+            done = {f for f in pending if f.done()}
+            pending -= done
+            if stops and not asked:
+                asked = True
+                distributed.Event(event, client=client).set()
+                say("stopping: every point ends after its current run (Ctrl-C again: now)")
+            if done:
+                ended(done)
 
 
 def _line(row: dict, task: dict) -> str:
