@@ -20,7 +20,7 @@ import numpy as np
 from _thesis import bench, header, row
 
 import dfid
-from dfid.methods.pulse_train import fast_eb_stops
+from dfid.methods.estimation import fast_eb_stops
 from dfid.operator import ModelOperator
 
 

@@ -77,6 +77,8 @@ MODULES = [
         "methods.cg",
         "methods.planning",
         "methods.pulse_train",
+        "methods.line_steps",
+        "methods.estimation",
     )
 ]
 

@@ -7,7 +7,7 @@ import dfid
 from dfid import FirModel, ParameterError, benches, ident, signals
 from dfid.methods import online_pass
 from dfid.methods.base import gradient_step
-from dfid.methods.pulse_train import LINE_FLOOR
+from dfid.methods.line_steps import FLOOR_RANGE, FLOOR_STEP, LINE_FLOOR, TRUST
 from dfid.operator import ModelOperator
 
 from conftest import FS, random_fir
@@ -124,7 +124,7 @@ def test_the_per_line_step_keeps_the_whole_band_step_where_the_target_has_nothin
     target[:, 0] = np.sin(2 * np.pi * 30 * t)
     pt = dfid.PTFxLMS(model, step="line", band="whole", output_weights=None)
     pt.start(target, FS)
-    spectrum = pt.per_line.spectrum[:, 0, 0].real
+    spectrum = pt.per_line.operator.spectrum[:, 0, 0].real
     freqs = np.fft.rfftfreq(pt.per_line.size, 1 / FS)
     lam = pt.op.lambda_max()
     on = np.abs(freqs - 30) < 1
@@ -132,17 +132,23 @@ def test_the_per_line_step_keeps_the_whole_band_step_where_the_target_has_nothin
     np.testing.assert_allclose(spectrum[freqs > 100], 1.0 / lam, rtol=1e-12)
 
 
-def test_the_per_line_step_reaches_the_lines_the_largest_one_starved():
+@pytest.fixture(scope="module")
+def six_by_six():
+    """An identified 6 × 6 rig whose lines span a condition of about 160, and a target of
+    its own response."""
     rig = benches.random_mimo(6, 6, 12, seed=4, fs=256.0)
     x = signals.white_pink_noise(60.0, rig.fs, f1=0.5, f2=100.0, channels=6, seed=1)
     model = ident.lstsq(x, rig.run(x), 256, fs=rig.fs)
     truth = signals.white_pink_noise(100.0, rig.fs, f1=0.5, f2=100.0, channels=6, seed=6)
-    target = rig.run(truth)
+    return rig, model, rig.run(truth)
+
+
+def test_the_per_line_step_reaches_the_lines_the_largest_one_starved(six_by_six):
+    rig, model, target = six_by_six
     worst = {}
     for rule in ("svd", "line", "gram"):
         r = dfid.replicate(rig, target, dfid.PTFxLMS(model, step=rule), iterations=31)
-        # The gram step is a damped Gauss-Newton step per line: it overshot once here.
-        assert np.count_nonzero(~r.accepted) <= (1 if rule == "gram" else 0), rule
+        assert r.accepted.all(), rule
         worst[rule] = r.nee_db[r.accepted][-1].max()
     assert worst["svd"] > -10 and worst["line"] < -25, worst
     assert worst["gram"] < worst["line"] - 10, worst  # within a line too
@@ -168,6 +174,93 @@ def test_the_gram_step_is_the_inverse_gram_matrix_of_each_line():
     np.testing.assert_allclose(
         gram.pass_(drive, error) - drive, gradient @ p.T, rtol=1e-9, atol=1e-12
     )
+
+
+def test_the_per_line_step_at_the_records_start_is_the_step_inside(six_by_six):
+    # A drive impulse in the model's weakest direction, at the start and inside: one step
+    # from the error it makes takes back about as much of it at either place. With the
+    # gradient cut at the record's start, the step at the start came back 10⁴ times as
+    # large (the inverse of a cut gradient is not the cut inverse).
+    _, model, target = six_by_six
+    pt = dfid.PTFxLMS(model, line_floor=1e-6, band="whole", output_weights=None)
+    pt.start(target, 256.0)
+    weak = np.linalg.svd(pt.op.model.taps.sum(axis=2))[2][-1]
+    back = {}
+    for where in (0, 8000):
+        v = np.zeros_like(target)
+        v[where] = weak
+        step = pt.per_line(pt.op.apply(v))
+        back[where] = (np.linalg.norm(step), step[where] @ weak)
+        if where == 0:
+            cut = pt.per_line.operator(pt.op.adjoint(pt.op.apply(v)))
+            assert np.linalg.norm(cut) > 100
+    assert back[0][0] < 1.2 and back[8000][0] < 1.2, back
+    assert back[0][1] == pytest.approx(back[8000][1], abs=0.05)
+
+
+def test_the_adaptive_floor_carries_a_6x6_where_the_fixed_one_starves(six_by_six):
+    rig, model, target = six_by_six
+    worst = {}
+    for floor in ("adaptive", LINE_FLOOR):
+        pt = dfid.PTFxLMS(model, line_floor=floor)
+        r = dfid.replicate(rig, target, pt, iterations=11)
+        assert r.accepted.all(), floor
+        worst[floor] = r.nee_db[-1].max()
+    assert worst["adaptive"] < -40 and worst[LINE_FLOOR] > -35, worst
+    floors = [h["floor"] for h in pt.history]
+    assert floors == [LINE_FLOOR] * len(floors)
+
+
+def _steps(floor="adaptive"):
+    taps = np.zeros((3, 2, 8))
+    g = np.random.default_rng(7).standard_normal((3, 2))
+    taps[:, :, 1] = g
+    pt = dfid.PTFxLMS(
+        FirModel(taps, FS), line_floor=floor, band="whole", output_weights=None, scale_inputs=False
+    )
+    pt.start(np.ones((3000, 3)), FS)
+    return pt.per_line, g
+
+
+def test_the_trust_region_moves_the_floor_by_how_well_the_model_predicted_the_run():
+    lines, g = _steps()
+    assert lines.floor == LINE_FLOOR
+    lines.judge(achieved=0.8, predicted=1.0)  # borne out
+    assert lines.floor == pytest.approx(LINE_FLOOR / FLOOR_STEP)
+    lines.judge(achieved=0.5, predicted=1.0)  # between TRUST's bounds: stays
+    assert lines.floor == pytest.approx(LINE_FLOOR / FLOOR_STEP)
+    lines.judge(achieved=0.1, predicted=1.0)  # the model promised more than the run gave
+    assert lines.floor == pytest.approx(LINE_FLOOR)
+    lines.rejected()
+    assert lines.floor == pytest.approx(LINE_FLOOR * FLOOR_STEP)
+    lines.judge(achieved=-1.0, predicted=0.0)  # nothing predicted: nothing learnt
+    assert lines.floor == pytest.approx(LINE_FLOOR * FLOOR_STEP)
+    for _ in range(20):
+        lines.judge(achieved=1.0, predicted=1.0)
+    assert lines.floor == FLOOR_RANGE[0]
+    for _ in range(20):
+        lines.rejected()
+    assert lines.floor == FLOOR_RANGE[1]
+    # The step follows the floor: one tap, so the same matrix on every line.
+    lam = lines.lam
+    want = 0.5 * 2 * np.linalg.inv(g.T @ g + FLOOR_RANGE[1] * lam * np.eye(2))
+    np.testing.assert_allclose(lines.operator.spectrum[5], want, rtol=1e-9)
+    assert TRUST[0] > TRUST[1]
+
+
+def test_a_fixed_floor_stays_where_it_is_put():
+    lines, _ = _steps(1e-3)
+    lines.judge(achieved=1.0, predicted=1.0)
+    lines.rejected()
+    assert lines.floor == 1e-3 and not lines.adaptive
+
+
+@pytest.mark.parametrize("bad", ["measured", 0.0, -1e-3])
+def test_a_line_floor_that_is_neither_adaptive_nor_positive_is_refused(bad):
+    taps = np.zeros((2, 2, 8))
+    taps[:, :, 1] = np.eye(2)
+    with pytest.raises(ParameterError, match="line_floor"):
+        dfid.PTFxLMS(FirModel(taps, FS), line_floor=bad)
 
 
 @pytest.fixture(scope="module")
@@ -215,7 +308,7 @@ def test_fast_eb_stops_early_and_loses_at_most_3_db(bench_models):
 
 
 def test_fast_eb_stops_when_the_slope_has_decayed_whichever_its_sign():
-    from dfid.methods.pulse_train import fast_eb_stops
+    from dfid.methods.estimation import fast_eb_stops
 
     growing = [1.0, 2.0, 3.0, 3.5]  # slopes 3.0, 1.8, 0.7 dB per pass: below 0.3 x 3.0 at 4
     assert not fast_eb_stops(growing[:3], 0.3) and fast_eb_stops(growing, 0.3)

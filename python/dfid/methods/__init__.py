@@ -15,9 +15,10 @@ from ..exceptions import ParameterError
 from ..inverse import lstsq_inverse
 from ..models import FirModel
 from .base import Method
+from .estimation import EBPTFxLMS
 from .ilc import FreqILC, TimeILC
 from .newton import NewtonILC
-from .pulse_train import EBPTFxLMS, PTFxLMS, online_pass
+from .pulse_train import PTFxLMS, online_pass
 
 __all__ = [
     "METHODS",

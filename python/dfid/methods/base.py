@@ -76,6 +76,20 @@ class Method(Protocol):
         ...
 
 
+def started(method: object) -> tuple[ModelOperator, np.ndarray]:
+    """A gradient method's operator and step (its ``op`` and ``mu``), once its ``start``
+    has made them.
+
+    Parameters
+    ----------
+    method : PTFxLMS or EBPTFxLMS
+    """
+    op, mu = getattr(method, "op", None), getattr(method, "mu", None)
+    if op is None or mu is None:
+        raise ParameterError("call start(target, fs) first")
+    return op, mu
+
+
 def checked_model(model: object) -> FirModel:
     """``model`` if it is a :class:`~dfid.FirModel` with a path that is not all zeros.
 

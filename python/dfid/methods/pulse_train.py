@@ -1,23 +1,22 @@
-"""Pulse-train Fx-LMS (thesis chapter 4, MIMO chapter 6) and its estimation-based variant
-(chapter 5), with the Fast EB termination criterion."""
+"""Pulse-train Fx-LMS (thesis chapter 4, MIMO chapter 6)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .. import _core
-from .._arrays import as_signal, positive_float, positive_int, unit_interval
-from ..convolution import BlockFir, WindowedCirculant
+from .._arrays import as_signal, positive_float, unit_interval
+from ..convolution import BlockFir
 from ..exceptions import ParameterError, ShapeError
 from ..metrics import welch
 from ..models import FirModel
-from ..operator import ModelOperator, line_block, symbol
+from ..operator import ModelOperator
 from ..plants import Plant
-from ..progress import ProgressBar
 from ..scaling import input_scale, output_weights
-from .base import checked_model, given_step, gradient_step
+from .base import checked_model, given_step, gradient_step, started
+from .line_steps import LINE_FLOOR, LineSteps
 
-__all__ = ["EBPTFxLMS", "PTFxLMS", "fast_eb_stops", "online_pass", "target_band_edge"]
+__all__ = ["PTFxLMS", "online_pass", "target_band_edge"]
 
 
 def target_band_edge(target: np.ndarray, fs: float, floor_db: float = -60.0) -> float:
@@ -30,8 +29,6 @@ def target_band_edge(target: np.ndarray, fs: float, floor_db: float = -60.0) -> 
     fs : float
     floor_db : float
     """
-    from ..metrics import welch
-
     f, p = welch(target, fs, min(4096, target.shape[0]))
     peak = p.max(axis=0)
     level = (p / np.where(peak > 0, peak, 1.0)).max(axis=1)
@@ -50,56 +47,6 @@ def _zero_phase_lowpass(edge: float, fs: float, samples: int) -> np.ndarray:
     h = np.sinc(2 * edge / fs * n) * np.hanning(length + 2)[1:-1]
     h /= h.sum()
     return np.convolve(h, h)
-
-
-def _started(method: PTFxLMS | EBPTFxLMS) -> tuple[ModelOperator, np.ndarray]:
-    """The method's operator and step, once :meth:`start` has made them."""
-    if method.op is None or method.mu is None:
-        raise ParameterError("call start(target, fs) first")
-    return method.op, method.mu
-
-
-def fast_eb_stops(deltas: list[float], c: float) -> bool:
-    """Eq 5.9: whether the slope of ``Δ`` (dB per pass) has decayed below ``c`` times its
-    initial slope.
-
-    The thesis states it as ``m_s < c m_i`` for a Δ that grows from the measured response,
-    ``m_i > 0``. When Δ shrinks at first (``m_i < 0``) that form inverts: it never holds
-    while the slope decays toward zero, and holds at once when it steepens. The decay of
-    the slope's magnitude, ``|m_s| < c |m_i|``, is what the criterion means either way.
-
-    Parameters
-    ----------
-    deltas : list of float
-        ``Δ_1 .. Δ_s`` of the sequence so far (at least three).
-    c : float
-        The ratio, in (0, 1).
-    """
-    if len(deltas) < 3 or min(deltas[0], deltas[1], deltas[-2], deltas[-1]) <= 0:
-        return False
-    m_i = 10 * np.log10(deltas[1] / deltas[0])
-    m_s = 10 * np.log10(deltas[-1] / deltas[-2])
-    return bool(abs(m_s) < c * abs(m_i))
-
-
-#: The per-line step's floor under ``σmax(Ĝ(f))²``, relative to λmax: lines the model
-#: transmits 20 dB below its strongest take at most 10² times the strongest line's step.
-LINE_FLOOR = 1e-2
-#: Lines whose target power is below this share of the target's strongest line keep the
-#: whole-band step: where the target asks for nothing a larger step only amplifies the
-#: model's errors (and a target's onset, which is broadband).
-LINE_TARGET_SHARE = 1e-4
-
-
-def _target_lines(target: np.ndarray, weights: np.ndarray, size: int, fs: float) -> np.ndarray:
-    """The power of the target, output ``i`` weighted by ``weights[i]``, on the
-    ``size // 2 + 1`` lines, summed over outputs, relative to its largest line."""
-    if target.shape[0] >= size:
-        power = welch(target, fs, size)[1] @ weights**2
-    else:
-        power = (np.abs(np.fft.rfft(target, n=size, axis=0)) ** 2) @ weights**2
-    top = power.max()
-    return power / top if top > 0 else np.ones_like(power)
 
 
 class PTFxLMS:
@@ -124,18 +71,26 @@ class PTFxLMS:
         The default step rule. ``"svd"``: one step from the model's largest singular value,
         ``safety · 2 / λmax(ĜᵀĜ)`` (see :func:`dfid.methods.base.gradient_step`), the
         thesis's kind of step. ``"line"``: a step per frequency line,
-        ``safety · 2 / (σmax(Ĝ(f))² + 10⁻² λmax)`` where the target has energy (the
-        whole-band step elsewhere), applied to each gradient as a windowed
-        block circulant (:class:`dfid.convolution.WindowedCirculant`, symmetric positive
-        definite, so still a descent direction): the lines where the model is weak are no
-        longer starved by the one where it is strongest. ``"gram"``: a matrix per line,
-        ``safety · 2 (Ĝ(f)ᴴĜ(f) + 10⁻² λmax I)⁻¹``, so that within a line the directions the
-        model transmits weakly are no longer starved by the strongest either: each pass is
-        then a damped Gauss-Newton step line by line, a departure from the thesis's
-        gradient (still a descent direction). ``"auto"`` (the default) is ``"gram"`` on a
-        MIMO model and ``"svd"`` on a SISO one (and with ``fast=False``, whose literal loop
-        takes one step per path). The thesis's eq 6.1 (``"eq6.1"``) is available but
-        fragile.
+        ``safety · 2 / (σmax(Ĝ(f))² + floor · λmax)`` where the target has energy (the
+        whole-band step elsewhere): the lines where the model is weak are no longer starved
+        by the one where it is strongest. ``"gram"``: a matrix per line,
+        ``safety · 2 (Ĝ(f)ᴴĜ(f) + floor · λmax I)⁻¹``, so that within a line the directions
+        the model transmits weakly are no longer starved by the strongest either: each pass
+        is then a damped Gauss-Newton step line by line, a departure from the thesis's
+        gradient. Both act as a windowed block circulant
+        (:class:`dfid.convolution.WindowedCirculant`) on the gradient, taken over the record
+        extended by half a block before its start
+        (:class:`dfid.methods.line_steps.LineSteps`). The floor is ``line_floor``'s.
+        ``"auto"`` (the default) is ``"gram"`` on a MIMO model and ``"svd"`` on a SISO one
+        (and with ``fast=False``, whose literal loop takes one step per path). The thesis's
+        eq 6.1 (``"eq6.1"``) is available but fragile.
+    line_floor : "adaptive" or float
+        The floor of the per-line steps, relative to λmax. ``"adaptive"`` (the default)
+        starts at 10⁻² and moves it by a trust region
+        (:class:`dfid.methods.line_steps.LineSteps`): down tenfold after a run whose error
+        fell by more than 3/4 of what the model predicted for the drive played, up tenfold
+        after one that fell by less than 1/4 or was rejected, within 10⁻⁸..1. A number
+        fixes it there.
     fos : float
         Factor of safety of eq 6.1.
     wrap : bool
@@ -172,6 +127,7 @@ class PTFxLMS:
         *,
         safety: float = 0.5,
         step: str = "auto",
+        line_floor: str | float = "adaptive",
         fos: float = 50.0,
         wrap: bool = False,
         fast: bool = True,
@@ -201,13 +157,21 @@ class PTFxLMS:
         if step in ("line", "gram") and not fast:
             raise ParameterError(f"the per-line step {step!r} needs the FFT pass (fast=True)")
         self.rule = step
+        if line_floor != "adaptive":
+            if isinstance(line_floor, str):
+                raise ParameterError(
+                    f"line_floor must be 'adaptive' or a number, got {line_floor!r}"
+                )
+            line_floor = positive_float(line_floor, "line_floor")
+        self.line_floor = line_floor
         self.fos = positive_float(fos, "fos")
         self.wrap = bool(wrap)
         self.fast = bool(fast)
         self.output_weights = output_weights
         self.mu: np.ndarray | None = None
         self.op: ModelOperator | None = None
-        self.per_line: WindowedCirculant | None = None
+        self.per_line: LineSteps | None = None
+        self._played: tuple[np.ndarray, np.ndarray] | None = None
         self.history: list[dict] = []
 
     def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
@@ -231,7 +195,17 @@ class PTFxLMS:
         adapted = d if mask is None else d[mask]  # the samples adapted
         if self.rule in ("line", "gram") and self._mu_given is None:
             self.mu = np.ones((self.model.n_outputs, self.model.n_inputs))
-            self.per_line = self._line_steps(self.op, adapted, fs)
+            adaptive = self.line_floor == "adaptive"
+            self.per_line = LineSteps(
+                self.op,
+                adapted,
+                self.weights,
+                fs,
+                self.rule,
+                self.safety,
+                LINE_FLOOR if isinstance(self.line_floor, str) else float(self.line_floor),
+                adaptive,
+            )
         else:
             rule = "svd" if self.rule in ("line", "gram") else self.rule
             self.mu = gradient_step(self.op, self._mu_given, self.safety, rule, self.fos)
@@ -244,28 +218,9 @@ class PTFxLMS:
                 self._lowpass = BlockFir(h[:, None, None], h.size // 2, d.shape[0])
                 if self._mu_given is None and self.rule == "svd":
                     self.mu = self.mu * (self.op.lambda_max() / self.op.lambda_max(edge))
+        self.mask = mask
+        self._played = None
         self.history = []
-
-    def _line_steps(self, op: ModelOperator, target: np.ndarray, fs: float) -> WindowedCirculant:
-        """``safety · 2 / (σmax(Ĝ(f))² + floor)`` on the lines that carry the target's
-        energy, the whole-band step ``safety · 2 / λmax`` on the others, as an operator on
-        drives."""
-        size = line_block(self.model.n_taps, op.samples)
-        g = symbol(op.model.taps, size)
-        gram = np.einsum("fnm,fnk->fmk", g.conj(), g)
-        lam = op.lambda_max()
-        carried = _target_lines(target, self.weights, size, fs) >= LINE_TARGET_SHARE
-        if self.rule == "gram":
-            eye = np.eye(gram.shape[1])
-            steps = np.broadcast_to(self.safety * 2.0 / lam * eye, gram.shape).astype(complex)
-            steps[carried] = (
-                self.safety * 2.0 * np.linalg.inv(gram[carried] + LINE_FLOOR * lam * eye)
-            )
-            return WindowedCirculant(steps, size)
-        largest = np.linalg.eigvalsh(gram)[:, -1]
-        step = np.full(largest.shape, self.safety * 2.0 / lam)
-        step[carried] = self.safety * 2.0 / (largest[carried] + LINE_FLOOR * lam)
-        return WindowedCirculant(step[:, None, None], size)
 
     def pass_(self, drive: np.ndarray, error: np.ndarray) -> np.ndarray:
         """One pass: the drive updated by the error it produced.
@@ -275,13 +230,14 @@ class PTFxLMS:
         drive : ndarray, shape (samples, n_inputs)
         error : ndarray, shape (samples, n_outputs)
         """
-        op, mu = _started(self)
+        op, mu = started(self)
         error = error * self.weights
         v = drive / self.scale
         if self.fast:
-            step = op.adjoint(error, weights=mu)
             if self.per_line is not None:
-                step = self.per_line(step)
+                step = self.per_line(error) * float(mu.max())
+            else:
+                step = op.adjoint(error, weights=mu)
             if self.edge is not None:
                 step = self._lowpass(step)
             v = v + step
@@ -298,9 +254,53 @@ class PTFxLMS:
         response : ndarray, shape (samples, n_outputs)
         error : ndarray, shape (samples, n_outputs)
         """
+        op, mu = started(self)
+        if self.per_line is not None:
+            self._judge(op, drive, error)
         # With the per-line step, mu is its gain (1 until relaxed): the steps are per line.
-        self.history.append({"mu": float(_started(self)[1].max()), "step": self.rule})
+        entry: dict = {"mu": float(mu.max()), "step": self.rule}
+        if self.per_line is not None:
+            entry["floor"] = self.per_line.floor
+            self._played = (drive, error * self.weights)
+        self.history.append(entry)
         return self.pass_(drive, error)
+
+    def _judge(self, op: ModelOperator, drive: np.ndarray, error: np.ndarray) -> None:
+        """Tell the per-line steps how the run just played bore out the model: the fall of
+        the (weighted) error it achieved from the run before, and the fall the model
+        predicted for the drive it played."""
+        if self._played is None or self.per_line is None:
+            return
+        before, e_before = self._played
+        change = op.apply((drive - before) / self.scale)
+        if self.mask is not None:
+            change[~self.mask] = 0.0
+        start = float(np.sum(e_before**2))
+        predicted = start - float(np.sum((e_before - change) ** 2))
+        if predicted > 1e-12 * start:
+            self.per_line.judge(start - float(np.sum((error * self.weights) ** 2)), predicted)
+
+    def rejected(self, proposal: np.ndarray, response: np.ndarray) -> None:
+        """The run of ``proposal`` made the error grow: the per-line floor rises (the
+        replication loop halves the step as well).
+
+        Parameters
+        ----------
+        proposal : ndarray, shape (samples, n_inputs)
+        response : ndarray, shape (samples, n_outputs)
+        """
+        if self.per_line is not None:
+            self.per_line.rejected()
+
+    def retarget(self, target: np.ndarray) -> None:
+        """A level ramp stepped the target up: the next run's error is not comparable with
+        the last one's, so the trust region skips it.
+
+        Parameters
+        ----------
+        target : ndarray, shape (samples, n_outputs)
+        """
+        self._played = None
 
     def relax(self, factor: float) -> None:
         """Scale the step by ``factor``.
@@ -309,7 +309,7 @@ class PTFxLMS:
         ----------
         factor : float
         """
-        self.mu = _started(self)[1] * positive_float(factor, "factor")
+        self.mu = started(self)[1] * positive_float(factor, "factor")
 
 
 def online_pass(
@@ -350,148 +350,3 @@ def online_pass(
     )
     plant.reset()
     return _core.pt_online_pass(plant._handle, model.taps, steps, u, d, bool(wrap))
-
-
-class EBPTFxLMS:
-    """Estimation-based PT-Fx-LMS (chapter 5): between rig runs, ``sims`` passes against the
-    FIR model, toward the target augmented by the model's last miss.
-
-    Before run p's simulations, ``δ_p = ε_{p-1} - γ_{p-1} = Ĝ u_{p-1} - y_{p-1}`` (eq 5.1) and
-    the simulations chase ``D_p = d + δ_p`` (eq 5.2): ``u ← u + μ_s Ĝᵀ (D_p - Ĝ u)`` (5.5). With
-    ``stop_ratio = c`` (Fast EB, eqs 5.7-5.9) a sequence stops at the first s > 2 where the slope
-    ``m_s = 10 log10(Δ_s / Δ_{s-1})`` of ``Δ_s = ‖z_s - y_{p-1}‖²`` has decayed below ``c`` times
-    the initial slope ``m_i = 10 log10(Δ_2 / Δ_1)`` (:func:`fast_eb_stops`); never in the first
-    sequence.
-
-    Parameters
-    ----------
-    model : FirModel
-    mu_s : float or array_like, shape (N, M), optional
-        Simulation step; default ``safety · 2 / λmax(ĜᵀĜ)``.
-    sims : int
-        Simulation passes per rig run, S.
-    stop_ratio : float, optional
-        c in (0, 1): enables the Fast EB termination.
-    safety : float
-        The fraction of the stability limit ``2 / λmax(ĜᵀĜ)`` the default step takes, in
-        (0, 1].
-    wrap : bool
-        Treat the record as one period (see :class:`PTFxLMS`).
-    output_weights : {"target", None} or array_like, shape (N,)
-        Per-output weights of the cost (MIMO).
-    progress : bool
-        A progress bar over each sequence's simulation passes (on a terminal).
-    """
-
-    name = "EB-PT-Fx-LMS"
-
-    def __init__(
-        self,
-        model: FirModel,
-        mu_s: float | np.ndarray | None = None,
-        *,
-        sims: int = 20,
-        stop_ratio: float | None = None,
-        safety: float = 0.5,
-        wrap: bool = False,
-        output_weights: str | np.ndarray | None = "target",
-        progress: bool = False,
-    ) -> None:
-        self.model = checked_model(model)
-        self.output_weights = output_weights
-        self.progress = bool(progress)
-        self._mu_given = mu_s
-        self.sims = positive_int(sims, "sims")
-        if stop_ratio is not None and not 0 < float(stop_ratio) < 1:
-            raise ParameterError(f"stop_ratio must be in (0, 1), got {stop_ratio}")
-        self.stop_ratio = None if stop_ratio is None else float(stop_ratio)
-        self.safety = unit_interval(safety, "safety")
-        self.wrap = bool(wrap)
-        self.mu: np.ndarray | None = None
-        self.op: ModelOperator | None = None
-        self.target: np.ndarray | None = None
-        self.history: list[dict] = []
-
-    def start(self, target: np.ndarray, fs: float, mask: np.ndarray | None = None) -> None:
-        """Prepare for ``target``.
-
-        Parameters
-        ----------
-        target : ndarray, shape (samples, n_outputs)
-        fs : float
-        mask : ndarray of bool, shape (samples,), optional
-            The adapted samples: the simulations change the drive and chase the target only
-            there.
-        """
-        d = as_signal(target, "target", self.model.n_outputs)
-        # The whole sequence runs in weighted output space: W d, W y, W Ĝ.
-        self.weights = output_weights(d, self.output_weights)
-        self.target = d * self.weights
-        k = self.target.shape[0]
-        self.mask = np.ones(k, bool) if mask is None else np.asarray(mask, bool)
-        weighted = FirModel(self.model.taps * self.weights[:, None, None], self.model.fs)
-        self.op = ModelOperator(weighted, self.target.shape[0], wrap=self.wrap)
-        self.mu = gradient_step(self.op, self._mu_given, self.safety, "svd", 1.0)
-        self.history = []
-
-    def update(self, drive: np.ndarray, response: np.ndarray, error: np.ndarray) -> np.ndarray:
-        """Run one simulation sequence from the played drive.
-
-        Parameters
-        ----------
-        drive : ndarray, shape (samples, n_inputs)
-        response : ndarray, shape (samples, n_outputs)
-        error : ndarray, shape (samples, n_outputs)
-            Target minus response, zero outside the adapted slices.
-        """
-        op, mu = _started(self)
-        keep = self.mask[:, None]
-        response = response * self.weights
-        z = op.apply(drive)
-        delta = z - response  # ε_{p-1} - γ_{p-1}
-        first = not self.history
-        goal = np.where(keep, self.target + delta, z)  # D_p; outside the slices, no pull
-        u = drive
-        deltas: list[float] = []
-        sim_nee: list[float] = []
-        energy = float(np.sum(goal**2)) or 1.0
-        stop_at = None
-        bar = ProgressBar(self.sims, "simulation pass", enabled=None if self.progress else False)
-        for s in range(1, self.sims + 1):
-            u = np.where(keep, u + op.adjoint(goal - z, weights=mu), drive)
-            z = op.apply(u)
-            sim_nee.append(float(np.sum((goal - z) ** 2)) / energy)
-            deltas.append(float(np.sum((z - response) ** 2)))
-            bar.update(s, f"NEE_s {10 * np.log10(max(sim_nee[-1], 1e-300)):7.2f} dB")
-            if self.stop_ratio and not first and s > 2 and fast_eb_stops(deltas, self.stop_ratio):
-                stop_at = s
-                break
-        bar.close()
-        self.history.append(
-            {
-                "sims": len(deltas),
-                "stopped_early": stop_at is not None,
-                "nee_sim_db": 10 * np.log10(max(sim_nee[-1], 1e-300)),
-                "delta_db": [10 * np.log10(max(v, 1e-300)) for v in deltas],
-            }
-        )
-        return u
-
-    def retarget(self, target: np.ndarray) -> None:
-        """A level ramp stepped the target up: the weights and the step stay.
-
-        Parameters
-        ----------
-        target : ndarray, shape (samples, n_outputs)
-        """
-        _started(self)
-        self.target = as_signal(target, "target", self.model.n_outputs) * self.weights
-
-    def relax(self, factor: float) -> None:
-        """Scale the simulation step by ``factor``.
-
-        Parameters
-        ----------
-        factor : float
-        """
-        self.mu = _started(self)[1] * positive_float(factor, "factor")
