@@ -1,0 +1,167 @@
+"""Path-by-path identification of a room (thesis D.1): one speaker at a time, every
+microphone recorded."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import ident
+from .._arrays import as_signal, positive_float, positive_int
+from ..exceptions import ParameterError
+from ..gate import DEFAULT_GATE, MeasurementGate
+from ..limits import DriveLimits
+from ..models import FirModel, Frf
+from ..rig import Rig, checked_rig
+from ..signals import chirp, taper
+from .targets import BAND
+
+__all__ = ["PathIdentification", "identify_paths"]
+
+
+@dataclass
+class PathIdentification:
+    """What :func:`identify_paths` measured and fitted.
+
+    Attributes
+    ----------
+    model : FirModel
+        Taps ``(n_outputs, n_inputs, taps)``, output units per input unit.
+    frf : Frf
+        Per speaker, the H1 estimate from its own chirp; ``H`` and the coherences stacked to
+        ``(F, n_outputs, n_inputs)``.
+    drive, response : ndarray
+        The acquisition: ``(samples, n_inputs)`` played, ``(samples, n_outputs)`` recorded.
+    blocks : list of slice
+        Where each speaker's chirp sits in the acquisition.
+    nee_db : ndarray, shape (n_outputs, n_inputs)
+        The fitted path's NEE over its own block (dB).
+    """
+
+    model: FirModel
+    frf: Frf
+    drive: np.ndarray
+    response: np.ndarray
+    blocks: list[slice]
+    nee_db: np.ndarray = field(repr=False)
+
+
+def identify_paths(
+    rig: Rig,
+    *,
+    taps: int = 512,
+    seconds: float = 40.0,
+    f0: float = BAND[0],
+    f1: float = BAND[1],
+    amplitude: float | None = None,
+    gap: float = 0.5,
+    method: str = "lstsq",
+    passes: int = 20,
+    safety: float = 0.005,
+    ridge: float = 1e-6,
+    nperseg: int = 2048,
+    gate: MeasurementGate | None = DEFAULT_GATE,
+) -> PathIdentification:
+    """Identify every speaker-to-microphone path, one speaker at a time (thesis D.1).
+
+    Each speaker in turn plays a linear chirp from ``f0`` to ``f1`` while the others are
+    silent and every microphone records. The chirps go out in one acquisition, ``gap`` seconds
+    apart: a batch DAQ starts every acquisition after its own unknown latency, and paths
+    identified in separate acquisitions would disagree by it, which ruins a MIMO model. One
+    acquisition gives every path the same latency, and the replication is blind to a delay
+    common to all paths.
+
+    Parameters
+    ----------
+    rig : Rig
+    taps : int
+        FIR length per path (512 at 12 kHz is 43 ms: the woofer's ring and the propagation).
+    seconds : float
+        Length of each chirp (the thesis: 40 s).
+    f0, f1 : float
+        Sweep band (Hz).
+    amplitude : float, optional
+        Chirp amplitude in drive units. Default 1 (V), or less where the rig's limits ask
+        for it (90 % of the largest chirp they admit: a sound card's ±0.9 full scale gives
+        0.81); an amplitude given over the limits is refused.
+    gap : float
+        Silence after each chirp (s), longer than the room's ring plus the DAQ latency.
+    method : {"lstsq", "lms"}
+        Exact least squares, or LMS (eq 2.25).
+    passes : int
+        LMS passes over each block.
+    safety : float
+        LMS step as a fraction of the eq 2.28 bound. A chirp excites one frequency at a time,
+        and a step near the bound tracks the sweep instead of averaging over it: the frozen
+        model then fits only the last frequencies (0.5 gives ~0 dB NEE on the room, 0.005
+        with 20 passes ~-33 dB; least squares ~-44 dB).
+    ridge : float
+        Least-squares regularisation relative to the drive's energy: a chirp leaves the band
+        above ``f1`` unexcited, which makes the exact normal equations singular.
+    nperseg : int
+        Welch segment length of the H1 check.
+    gate : MeasurementGate, optional
+        The checks the recording passes (:class:`dfid.MeasurementGate`; None: none).
+
+    Returns
+    -------
+    PathIdentification
+    """
+    if method not in ("lstsq", "lms"):
+        raise ParameterError(f"method must be 'lstsq' or 'lms', got {method!r}")
+    rig = checked_rig(rig)
+    taps = positive_int(taps, "taps")
+    fs = float(rig.fs)
+    limits: DriveLimits | None = getattr(rig, "limits", None)
+    if amplitude is None:
+        amplitude = 1.0
+        if limits is not None:
+            amplitude = min(amplitude, float(limits.sine_amplitude(rig.n_inputs, f1).min()))
+        if not amplitude > 0:
+            raise ParameterError("the rig's limits leave no room for an identification chirp")
+    sweep = chirp(seconds, fs, f0, f1, amplitude=amplitude)[:, 0]
+    sweep = taper(sweep, fs, 0.05)[:, 0]
+    silence = int(round(positive_float(gap, "gap") * fs))
+    if silence < taps:
+        raise ParameterError(f"gap must be at least the model length ({taps / fs:.3f} s)")
+    m, n = rig.n_inputs, rig.n_outputs
+    block = sweep.size + silence
+    drive = np.zeros((m * block, m))
+    blocks = []
+    for i in range(m):
+        drive[i * block : i * block + sweep.size, i] = sweep
+        blocks.append(slice(i * block, (i + 1) * block))
+    if limits is not None:
+        limits.check(drive, fs)
+    if gate is None:
+        response = as_signal(rig.run(drive), "response", n)
+    else:
+        response, _ = gate.acquire(rig, drive, what="the path identification")
+    h = np.zeros((n, m, taps))
+    fit_nee = np.zeros((n, m))
+    frfs = []
+    for i, b in enumerate(blocks):
+        u, y = drive[b, i : i + 1], response[b]
+        if method == "lstsq":
+            path = ident.lstsq(u, y, taps, fs=fs, ridge=ridge)
+        else:
+            path = ident.lms(u, y, taps, fs=fs, passes=passes, safety=safety, score_passes=False)
+        h[:, i, :] = path.taps[:, 0, :]
+        with np.errstate(divide="ignore"):  # a microphone the speaker never reaches: -inf
+            fit_nee[:, i] = 10 * np.log10(path.nee(u, y))
+        frfs.append(ident.h1(u, y, fs, nperseg=nperseg))
+    frf = Frf(
+        freqs=frfs[0].freqs,
+        H=np.concatenate([f.H for f in frfs], axis=2),
+        coherence=np.stack([f.coherence for f in frfs], axis=2).min(axis=2),
+        ordinary=np.concatenate([f.ordinary for f in frfs], axis=2),
+    )
+    return PathIdentification(
+        model=FirModel(h, fs),
+        frf=frf,
+        drive=drive,
+        response=response,
+        blocks=blocks,
+        nee_db=fit_nee,
+    )
