@@ -5,6 +5,7 @@ import pytest
 
 import dfid
 from dfid import acoustic
+from dfid.alignment import resample
 from dfid.daq import AcousticRoom
 
 SEED = 0
@@ -37,31 +38,39 @@ def replicate(rig, model, target, runs=RUNS):
 
 
 @pytest.mark.slow
-def test_identification_recovers_the_room():
-    # Without clock drift the fit is limited by noise and distortion only; with drift, the
-    # delay grows along the sweep, so the high (late) frequencies come out with a phase error.
+def test_identification_recovers_the_room_and_its_clock_drift():
+    # Without clock drift the fit is limited by noise and distortion only. With drift the
+    # delay grows along the sweep, so one chirp per speaker leaves the high (late)
+    # frequencies with a phase error; two find the drift, and the fit is as without it.
     errors = {}
-    for drift in (0.0, 5.0):
+    for drift, repeats in ((0.0, 2), (5.0, 2), (5.0, 1)):
         rig = AcousticRoom(drift_ppm=drift, seed=SEED)
-        pid = acoustic.identify_paths(rig, seconds=20.0)
+        pid = acoustic.identify_paths(rig, seconds=20.0, repeats=repeats)
         assert pid.model.taps.shape == (2, 2, 512)
         assert [b.start for b in pid.blocks] == [0, pid.blocks[0].stop]
-        assert np.all(pid.nee_db < -30)
+        if repeats == 1:
+            assert pid.drift == 0.0
+        else:
+            assert abs(pid.drift - rig.drift) < 1e-8, (pid.drift, rig.drift)
         f = np.linspace(100, 3500, 200)
         true = dfid.FirModel(rig.impulse_response(1024), rig.fs).frf(f)
         true = true * np.exp(-2j * np.pi * f * pid_latency(rig, pid))[:, None, None]
         rel = np.abs(pid.model.frf(f) - true) ** 2 / np.abs(true) ** 2
-        errors[drift] = 10 * np.log10(rel.mean(axis=0)).max()
+        errors[drift, repeats] = 10 * np.log10(rel.mean(axis=0)).max()
         band = (pid.frf.freqs > 100) & (pid.frf.freqs < 3500)
         assert pid.frf.coherence[band].min() > 0.9
-    assert errors[0.0] < -30
-    assert errors[5.0] > errors[0.0] + 10
+        assert np.all(pid.nee_db < -30)
+    assert abs(rig.drift) * 1e6 > 1.0  # a drift the single chirp cannot survive
+    assert errors[0.0, 2] < -30 and errors[5.0, 2] < -30, errors
+    assert errors[5.0, 1] > errors[0.0, 2] + 10, errors
 
 
 def pid_latency(rig, pid):
-    """The delay the identification saw, from the model itself against the true chain."""
+    """The delay the identification saw, from its response on the drive's clock (the drift
+    it found removed) against the true chain."""
     truth = rig.linear_response(pid.drive)
-    return dfid.align(pid.response, truth, fs=rig.fs).seconds
+    steady = resample(pid.response, np.arange(pid.response.shape[0]) / (1.0 + pid.drift))
+    return dfid.align(steady, truth, fs=rig.fs).seconds
 
 
 def test_identification_arguments_are_checked():
