@@ -161,8 +161,10 @@ class MeasurementGate:
       sound card, a held sample from a DAQ) where the reference moves (its steps there
       average at least 1 % of their average over the record, 50 % for a drive, which the
       response lags); a flat start shorter than half the record, or end shorter than 0.1 s,
-      is the rig's latency or rest, not a dropout. Without a model, a rig of several inputs
-      is checked only for dead channels: which input reaches which output is not known.
+      is the rig's latency or rest, and a stretch where every input holds its value too (a
+      drive held at a limit) is a rig that settled, not a dropout. Without a model, a rig
+      of several inputs is checked only for dead channels: which input reaches which
+      output is not known.
     - **full-scale**: two samples in a row at the converter's full scale (``full_scale``,
       default the rig's ``full_scale`` attribute), a clipped or railed converter.
     - **latency**: the measurement is shifted from the prediction from the last run
@@ -289,6 +291,8 @@ class MeasurementGate:
             # moving input does not reach may be still (a loopback's silence).
             typical = np.where(np.all(y == y[:1], axis=0), typical, 0.0)
         shortest = max(4, int(round(self.dropout * fs)))
+        # Where every input holds the value it had the sample before.
+        held = np.r_[False, np.all(drive[1:] == drive[:-1], axis=1)]
         found = []
         for ch in range(c):
             if typical[ch] == 0:
@@ -303,6 +307,10 @@ class MeasurementGate:
                     continue  # the rig's latency, or its rest before the response arrives
                 if b == k - 1 and b - a < LATE * fs:
                     continue  # a record cut short by a latency longer than the model's
+                if held[a + 1 : b].all():
+                    # The drive holds one value over samples a..b-1 (at a limit, say; the
+                    # response answers its move a sample late): a settled rig holds too.
+                    continue
                 if motion[a:b, ch].mean() >= quiet * typical[ch]:
                     found.append(
                         Finding(

@@ -75,6 +75,22 @@ def test_a_held_drive_may_hold_the_response_but_a_moving_one_may_not():
     assert finding.check == "dropout" and "from sample 1000" in finding.detail
 
 
+def test_a_drive_held_at_a_limit_passes_though_the_model_predicts_a_ripple():
+    """A drive planned to rest at a limit holds a settled rig's response exactly, while an
+    FIR model's prediction ripples there (its tail still rings): a rig that settled, not a
+    dropout. The same flat response while the drive moves is one, the ripple or not."""
+    t = np.arange(4000) / FS
+    drive = np.sin(2 * np.pi * 3 * t)[:, None]
+    drive[1000:1500] = -1.0  # at the limit
+    response = 2 * drive
+    response[1000:1501] = -2.0  # answers the drive's move off the limit a sample late
+    ripple = 2 * drive + 0.05 * np.sin(2 * np.pi * 40 * t)[:, None]
+    assert DEFAULT_GATE.inspect(drive, response, FS, prediction=ripple) == []
+    moving = np.sin(2 * np.pi * 3 * t)[:, None]
+    (finding,) = DEFAULT_GATE.inspect(moving, response, FS, prediction=ripple)
+    assert finding.check == "dropout" and "from sample 1000" in finding.detail
+
+
 def test_leading_silence_is_latency_not_a_dropout():
     t = np.arange(4000) / FS
     drive = np.sin(2 * np.pi * 5 * t)[:, None]

@@ -48,3 +48,25 @@ def test_it_solves_the_normal_equation_and_predicts_the_error_it_leaves(problem)
             reduction=reduction,
         )
         assert predicted == pytest.approx(_J(G, e, x), rel=1e-9)
+
+
+@pytest.mark.parametrize("maxiter", [1, 2, 3, 8])
+def test_a_preconditioner_whose_own_step_is_worse_than_none_is_not_the_start(problem, maxiter):
+    """A preconditioner 1000× too strong predicts far more error than no step at all; CG
+    from it used to stop (stalled, or out of iterations) with the model predicting the run
+    to be worse than the last, +24 dB on a 6 × 6 road rig. From zero, every iterate predicts
+    no more error than none."""
+    G, e, A, normal, b = problem
+    diag = np.diag(A).reshape(20, 2)
+
+    def strong(r):
+        return 1e3 * r / diag
+
+    assert _J(G, e, strong(b)) > 1  # the start refused
+    x, _, _, predicted = inexact_cg(
+        normal, strong, b, tol=1e-12, maxiter=maxiter, energy=float(e @ e), reduction=1e-9
+    )
+    assert predicted == pytest.approx(_J(G, e, x), rel=1e-9)
+    assert predicted < 1
+    solved = inexact_cg(normal, strong, b, tol=1e-12, maxiter=400)[0]
+    np.testing.assert_allclose(solved.ravel(), np.linalg.solve(A, b.ravel()), atol=1e-9)

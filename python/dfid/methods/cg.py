@@ -67,6 +67,14 @@ def inexact_cg(
         return np.zeros_like(b), 0, 0.0, None if energy is None else 1.0
     x = precond(b)
     r = b - normal(x)
+    gain = float(np.vdot(b, x)) + float(np.vdot(x, r))  # J(0) - J(x)
+    if drive is not None:
+        gain += 2 * lam * float(np.vdot(drive, x))
+    if gain <= 0:
+        # The preconditioner's own solve predicts more error than no step (J(Mb) ≥ J(0)): a
+        # circulant far from the record's operator. Start from zero, where J only falls.
+        x = np.zeros_like(b)
+        r = b.copy()
     z = precond(r)
     p = z.copy()
     rz = float(np.vdot(r, z))
