@@ -162,7 +162,8 @@ class MeasurementGate:
       average at least 1 % of their average over the record, 50 % for a drive, which the
       response lags); a flat start shorter than half the record, or end shorter than 0.1 s,
       is the rig's latency or rest, and a stretch where every input holds its value too (a
-      drive held at a limit) is a rig that settled, not a dropout. Without a model, a rig
+      drive held at a limit) is a rig that settled, as is one whose prediction stays within
+      the converter's step (a rig's ``resolution``) of the held value. Without a model, a rig
       of several inputs is checked only for dead channels: which input reaches which
       output is not known.
     - **full-scale**: two samples in a row at the converter's full scale (``full_scale``,
@@ -220,6 +221,7 @@ class MeasurementGate:
         prediction: np.ndarray | None = None,
         local: Local | None = None,
         full_scale: object = None,
+        resolution: object = None,
     ) -> list[Finding]:
         """Every check ``response`` fails.
 
@@ -239,6 +241,10 @@ class MeasurementGate:
             more than a fault would).
         full_scale : float or array_like, optional
             The converter's full scale, when ``full_scale`` is not set on the gate.
+        resolution : float or array_like, optional
+            The converter's step per output channel or for all, in the response's unit (a
+            rig's ``resolution``): a flat stretch the prediction leaves by no more than a
+            step is a quiet signal the converter rounds to one value, not a dropout.
 
         Returns
         -------
@@ -253,7 +259,7 @@ class MeasurementGate:
             return [
                 Finding(col, "non-finite", f"{int(bad[:, col].sum())} samples, from sample {first}")
             ]
-        found = self._flat(drive, y, fs, prediction)
+        found = self._flat(drive, y, fs, prediction, resolution)
         scale = self.full_scale if self.full_scale is not None else full_scale
         if scale is not None:
             top = np.broadcast_to(np.asarray(scale, dtype=float), (c,)) * (1 - 1e-4)
@@ -272,10 +278,19 @@ class MeasurementGate:
         return found
 
     def _flat(
-        self, drive: np.ndarray, y: np.ndarray, fs: float, prediction: np.ndarray | None
+        self,
+        drive: np.ndarray,
+        y: np.ndarray,
+        fs: float,
+        prediction: np.ndarray | None,
+        resolution: object = None,
     ) -> list[Finding]:
         """The dead and dropped-out channels."""
         k, c = y.shape
+        step = np.zeros(c)
+        reference = np.zeros_like(y) if prediction is None else np.asarray(prediction, float)
+        if resolution is not None and prediction is not None:
+            step = np.broadcast_to(np.asarray(resolution, dtype=float), (c,))
         # How much the response is expected to move at each sample: the prediction's steps,
         # or without a model the drive's (a held drive holds a static rig's response too).
         if prediction is not None:
@@ -307,6 +322,8 @@ class MeasurementGate:
                     continue  # the rig's latency, or its rest before the response arrives
                 if b == k - 1 and b - a < LATE * fs:
                     continue  # a record cut short by a latency longer than the model's
+                if step[ch] > 0 and np.abs(reference[a : b + 1, ch] - x[a]).max() <= step[ch]:
+                    continue  # a signal within the converter's step of one value: rounded
                 if held[a + 1 : b].all():
                     # The drive holds one value over samples a..b-1 (at a limit, say; the
                     # response answers its move a sample late): a settled rig holds too.
@@ -453,6 +470,7 @@ class MeasurementGate:
                 prediction=prediction,
                 local=local,
                 full_scale=getattr(rig, "full_scale", None),
+                resolution=getattr(rig, "resolution", None),
             )
             if not findings:
                 return y, {"retries": attempt, "failed": failed}

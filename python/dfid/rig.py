@@ -108,9 +108,10 @@ def checked_rig(rig: object, name: str = "rig") -> Rig:
 
 
 def channels_of(rig: Rig) -> dict:
-    """The protocol's attributes of ``rig`` (sample rate, channel counts, names, units) and
-    its ``limits`` (None if it has none) and whether it says its measurements are
-    ``aligned`` to the model, for a wrapper that stands in for it.
+    """The protocol's attributes of ``rig`` (sample rate, channel counts, names, units), its
+    ``limits`` (None if it has none), its converter's ``full_scale`` and ``resolution``
+    where it has them (what the measurement gate reads) and whether it says its
+    measurements are ``aligned`` to the model, for a wrapper that stands in for it.
 
     Parameters
     ----------
@@ -118,6 +119,9 @@ def channels_of(rig: Rig) -> dict:
     """
     out = {name: getattr(rig, name) for name in CHANNEL_ATTRIBUTES}
     out["limits"] = getattr(rig, "limits", None)
+    for name in ("full_scale", "resolution"):  # its converter's, which the gate reads
+        if getattr(rig, name, None) is not None:
+            out[name] = getattr(rig, name)
     out["aligned"] = bool(getattr(rig, "aligned", False))
     return out
 

@@ -91,6 +91,36 @@ def test_a_drive_held_at_a_limit_passes_though_the_model_predicts_a_ripple():
     assert finding.check == "dropout" and "from sample 1000" in finding.detail
 
 
+def test_a_quiet_stretch_the_converter_rounds_to_zero_is_not_a_dropout():
+    """A 14-bit converter reads a speech pause under half a step as exact zeros while the
+    model predicts a ripple a third of a step high: the converter could not show it. A
+    dropout to zeros in the loud part is still one, the converter's step known or not."""
+    step = 5.0 / 2**14
+    t = np.arange(4000) / FS
+    drive = np.sin(2 * np.pi * 3 * t)[:, None]
+    prediction = 0.01 * drive  # 33 steps
+    prediction[1000:1500] = step / 3 * np.sin(2 * np.pi * 50 * t[1000:1500])[:, None]
+    response = np.round(prediction / step) * step
+    assert not response[1000:1500].any()
+    assert DEFAULT_GATE.inspect(drive, response, FS, prediction=prediction, resolution=step) == []
+    (finding,) = DEFAULT_GATE.inspect(drive, response, FS, prediction=prediction)
+    assert finding.check == "dropout"
+    dropped = response.copy()
+    dropped[2500:2700] = 0.0
+    (finding,) = DEFAULT_GATE.inspect(drive, dropped, FS, prediction=prediction, resolution=step)
+    assert finding.check == "dropout" and "from sample 2500" in finding.detail
+
+
+def test_a_stand_in_reads_through_to_its_rigs_converter():
+    from dfid.acoustic import AlignedRig
+    from dfid.daq import AcousticRoom
+
+    room = AcousticRoom(seed=0)
+    model = dfid.FirModel(room.impulse_response(64), room.fs)
+    assert AlignedRig(room, model).resolution == room.resolution == 5.0 / 2**14
+    assert not hasattr(AlignedRig(dfid.benches.linear(), model), "resolution")
+
+
 def test_leading_silence_is_latency_not_a_dropout():
     t = np.arange(4000) / FS
     drive = np.sin(2 * np.pi * 5 * t)[:, None]

@@ -148,6 +148,8 @@ class AcousticRoom:
         axis, including directivity and reflections.
     drift : float
         The recording clock's rate error drawn for this device (a fraction, not ppm).
+    resolution : float or None
+        The ADC's step (V), which the measurement gate reads; None without ``adc_bits``.
     last_latency : float or None
         The start latency of the last acquisition (s).
     """
@@ -227,6 +229,7 @@ class AcousticRoom:
         self.output_names = tuple(f"mic {j + 1}" for j in self.mics)
         self.output_units = ("V",) * self.n_outputs
         self.limits = DriveLimits(min=-self.soft_limit, max=self.soft_limit)
+        self.resolution = None if self.adc_bits is None else 2 * self.adc_range / 2**self.adc_bits
         self.last_latency: float | None = None
 
     def __repr__(self) -> str:
