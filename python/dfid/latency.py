@@ -68,6 +68,11 @@ SHIFT_CORRELATION = 0.05
 #: flagged, at 1.6 a 10 ms jump on a lap target's low-frequency response is missed).
 SHIFT_CUT = 1.3
 
+#: A shift at which the prediction's steps come back to correlate with themselves above
+#: this is not placed: a record of sines repeats itself there (two tones at 100 and 440 Hz,
+#: 245 samples at 12 kHz), and the least change of its phases picks one period or another.
+PERIODIC = 0.9
+
 #: The largest share of the prediction from the last run that the change of drive may
 #: have for the shift to be placed: a large change's response is the model's guess.
 SHIFT_SHARE = 0.25
@@ -100,7 +105,8 @@ def shift_of(
     Returns
     -------
     float or None
-        None when the steps correlate below :data:`SHIFT_CORRELATION` at every shift.
+        None when the steps correlate below :data:`SHIFT_CORRELATION` at every shift, or
+        the prediction's come back to themselves at the one found (:data:`PERIODIC`).
     """
     from .alignment import align
 
@@ -126,7 +132,22 @@ def shift_of(
         return None
     if found.lag != 0 and (1 - at_zero) < SHIFT_CUT * (1 - found.correlation):
         return 0.0  # the shift explains too little of the miss: the model's, not a latency
+    if _repeats_at(p, abs(int(found.lag))):
+        return None  # the prediction repeats itself at that shift: a sine's periods
     return float(found.lag)
+
+
+def _repeats_at(p: np.ndarray, lag: int) -> bool:
+    """Whether ``p`` ``(samples, channels)`` comes back at ``lag``: its autocorrelation
+    there is above :data:`PERIODIC` and fell at least half as far below it in between (a
+    smooth record's only decays)."""
+    if lag < 2:
+        return False
+    n = p.shape[0]
+    spectrum = np.fft.rfft(p, n=2 * n, axis=0)
+    r = np.fft.irfft(np.einsum("fc,fc->f", spectrum, spectrum.conj()).real, n=2 * n)[: lag + 1]
+    c = r / r[0]
+    return bool(c[lag] > PERIODIC and c[1:lag].min() < c[lag] - 0.5)
 
 
 def _steps(x: np.ndarray, width: int) -> np.ndarray:

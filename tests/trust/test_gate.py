@@ -151,6 +151,22 @@ def test_gains_and_shifts_against_their_definitions():
     assert shift_of(p, p, FS) == 0
 
 
+def test_a_shift_by_whole_periods_of_a_sine_record_is_not_placed():
+    """Two tones repeat themselves every 245 samples at 12 kHz (2.04 periods of 100 Hz,
+    8.98 of 440 Hz): a measurement whose phases moved a little can correlate best there,
+    which is no latency (the acoustic matrix's MIMO sine stopped on it). The same mixture
+    with noise in it places its true shift."""
+    fs = 12_000.0
+    t = np.arange(60_000) / fs
+    tones = np.sin(2 * np.pi * 100 * t) + 0.6 * np.sin(2 * np.pi * 440 * t)
+    p = np.column_stack([tones, tones])
+    moved = np.column_stack([np.roll(tones, 245), np.roll(tones, 245)])
+    assert shift_of(moved, p, fs) is None
+    noise = np.random.default_rng(5).standard_normal(p.shape)
+    q = p + noise
+    assert shift_of(np.roll(q, 245, axis=0), q, fs) == 245
+
+
 def test_predict_says_how_well_the_model_predicted_the_last_measurement(linear):
     rig, model, u, last = linear
     p, local = MeasurementGate.predict(model, u, last)
