@@ -231,13 +231,16 @@ def test_the_trust_region_moves_the_floor_by_how_well_the_model_predicted_the_ru
     assert lines.floor == pytest.approx(LINE_FLOOR / FLOOR_STEP)
     lines.judge(achieved=0.1, predicted=1.0)  # the model promised more than the run gave
     assert lines.floor == pytest.approx(LINE_FLOOR)
-    lines.rejected()
-    assert lines.floor == pytest.approx(LINE_FLOOR * FLOOR_STEP)
-    lines.judge(achieved=-1.0, predicted=0.0)  # nothing predicted: nothing learnt
-    assert lines.floor == pytest.approx(LINE_FLOOR * FLOOR_STEP)
     for _ in range(20):
         lines.judge(achieved=1.0, predicted=1.0)
     assert lines.floor == FLOOR_RANGE[0]
+    lines.judge(achieved=0.1, predicted=1.0)
+    lines.rejected()  # the step at 10 FLOOR_RANGE[0] went too far
+    assert lines.floor == pytest.approx(FLOOR_RANGE[0] * FLOOR_STEP**2)
+    lines.judge(achieved=-1.0, predicted=0.0)  # nothing predicted: nothing learnt
+    for _ in range(20):  # borne out again, but never back to the floor rejected
+        lines.judge(achieved=1.0, predicted=1.0)
+    assert lines.floor == pytest.approx(FLOOR_RANGE[0] * FLOOR_STEP**2)
     for _ in range(20):
         lines.rejected()
     assert lines.floor == FLOOR_RANGE[1]
@@ -246,6 +249,26 @@ def test_the_trust_region_moves_the_floor_by_how_well_the_model_predicted_the_ru
     want = 0.5 * 2 * np.linalg.inv(g.T @ g + FLOOR_RANGE[1] * lam * np.eye(2))
     np.testing.assert_allclose(lines.operator.spectrum[5], want, rtol=1e-9)
     assert TRUST[0] > TRUST[1]
+
+
+def test_a_direction_no_line_transmits_takes_the_whole_band_step():
+    # Two inputs, one output, one tap: ĜᴴĜ = gᵀg is of rank 1 on every line. Its null
+    # direction takes the whole-band step safety · 2 / λmax, not 1 / floor (what the
+    # windows leak into it from the neighbouring lines would be blown up).
+    taps = np.zeros((1, 2, 8))
+    g = np.array([[0.8, -0.6]])
+    taps[:, :, 1] = g
+    pt = dfid.PTFxLMS(
+        FirModel(taps, FS), line_floor=1e-8, band="whole", output_weights=None, scale_inputs=False
+    )
+    pt.start(np.ones((3000, 1)), FS)
+    lines = pt.per_line
+    lam = lines.lam
+    along, null = g[0] / np.linalg.norm(g), np.array([0.6, 0.8])
+    step = lines.operator.spectrum[7].real
+    assert along @ step @ along == pytest.approx(1.0 / (1.0 + 1e-8 * lam), rel=1e-9)
+    assert null @ step @ null == pytest.approx(1.0 / lam, rel=1e-9)
+    assert null @ step @ along == pytest.approx(0.0, abs=1e-12)
 
 
 def test_a_fixed_floor_stays_where_it_is_put():

@@ -9,7 +9,15 @@ from ..convolution import WindowedCirculant
 from ..metrics import welch
 from ..operator import ModelOperator, line_block, symbol
 
-__all__ = ["FLOOR_RANGE", "FLOOR_STEP", "LINE_FLOOR", "LINE_TARGET_SHARE", "LineSteps", "TRUST"]
+__all__ = [
+    "FLOOR_RANGE",
+    "FLOOR_STEP",
+    "LINE_FLOOR",
+    "LINE_TARGET_SHARE",
+    "NULL_SHARE",
+    "LineSteps",
+    "TRUST",
+]
 
 #: The floor under ``σ(Ĝ(f))²`` a campaign starts from, relative to λmax: lines (and, with
 #: ``"gram"``, directions within a line) the model transmits 20 dB below its strongest take
@@ -22,6 +30,10 @@ FLOOR_STEP = 10.0
 #: The share of the error's predicted fall that a run must achieve for the floor to fall
 #: (above the first) or that it must miss for the floor to rise (below the second).
 TRUST = (0.75, 0.25)
+#: A direction of a line whose ``σ²`` is at most this share of the line's largest is one
+#: the line does not transmit (a rig of more inputs than outputs has such a direction on
+#: every line).
+NULL_SHARE = 1e-9
 #: Lines whose target power is below this share of the target's strongest line keep the
 #: whole-band step: where the target asks for nothing a larger step only amplifies the
 #: model's errors (and a target's onset, which is broadband).
@@ -48,7 +60,8 @@ class LineSteps:
     each accepted run, :meth:`judge` compares the fall of the error the run achieved with
     the fall the model predicted for the drive it played. Where the model is borne out the
     floor falls by :data:`FLOOR_STEP` and the weak directions get longer steps; where it is
-    not, or the run was rejected, it rises. A fixed floor either starves the directions a
+    not, or the run was rejected, it rises; after a rejection it never falls to the floor
+    of the step rejected again. A fixed floor either starves the directions a
     plant transmits weakly (a 6 × 6 road stalls at -2 dB) or, set low, lets a model's error
     there break a nonlinear car's runs.
 
@@ -93,6 +106,7 @@ class LineSteps:
         self.carried = _target_lines(target, weights, self.size, fs) >= LINE_TARGET_SHARE
         self.rule, self.safety = rule, safety
         self.floor, self.adaptive = float(floor), bool(adaptive)
+        self.lowest = FLOOR_RANGE[0]
         if rule == "gram":
             self.values, self.vectors = np.linalg.eigh(gram[self.carried])
         else:
@@ -107,6 +121,11 @@ class LineSteps:
     def _operator(self) -> WindowedCirculant:
         whole = self.safety * 2.0 / self.lam
         shrunk = self.safety * 2.0 / (self.values + self.floor * self.lam)
+        # Directions a line does not transmit at all (a rig of more inputs than outputs)
+        # take the whole-band step: the gradient has nothing there but what the windows
+        # leak from the neighbouring lines, which 1 / floor would blow up.
+        null = self.values <= NULL_SHARE * self.values.max(axis=1, keepdims=True)
+        shrunk = np.where(null, whole, shrunk)
         if self.rule == "gram":
             eye = np.eye(self.n_inputs)
             steps = np.broadcast_to(whole * eye, (self.carried.size, *eye.shape)).astype(complex)
@@ -150,12 +169,14 @@ class LineSteps:
             self._move(FLOOR_STEP)
 
     def rejected(self) -> None:
-        """The run made the error grow: the floor rises."""
+        """The run made the error grow: the floor rises, and never falls back to where it
+        was (a step at that floor went further than the model could back)."""
         if self.adaptive:
             self._move(FLOOR_STEP)
+            self.lowest = self.floor
 
     def _move(self, factor: float) -> None:
-        floor = float(np.clip(self.floor * factor, *FLOOR_RANGE))
+        floor = float(np.clip(self.floor * factor, self.lowest, FLOOR_RANGE[1]))
         if floor != self.floor:
             self.floor = floor
             self.operator = self._operator()

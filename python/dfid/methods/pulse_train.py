@@ -89,8 +89,10 @@ class PTFxLMS:
         starts at 10⁻² and moves it by a trust region
         (:class:`dfid.methods.line_steps.LineSteps`): down tenfold after a run whose error
         fell by more than 3/4 of what the model predicted for the drive played, up tenfold
-        after one that fell by less than 1/4 or was rejected, within 10⁻⁸..1. A number
-        fixes it there.
+        after one that fell by less than 1/4 or was rejected (and never back down to the
+        floor of a rejected step), within 10⁻⁸..1. A number fixes it there. A direction a
+        line does not transmit at all (a rig of more inputs than outputs) takes the
+        whole-band step whatever the floor.
     fos : float
         Factor of safety of eq 6.1.
     wrap : bool
