@@ -112,7 +112,6 @@ class LineSteps:
         else:
             self.values = np.linalg.eigvalsh(gram)[self.carried, -1:]
         self.n_inputs = gram.shape[1]
-        self.op = op
         # A periodic record has no start to extend.
         self.lead = 0 if op.wrap else self.size // 2
         self.extended = ModelOperator(op.model, op.samples + self.lead, wrap=op.wrap)
