@@ -139,8 +139,8 @@ def shift_of(
 
 def _repeats_at(p: np.ndarray, lag: int) -> bool:
     """Whether ``p`` ``(samples, channels)`` comes back at ``lag``: its autocorrelation
-    there is above :data:`PERIODIC` and fell at least half as far below it in between (a
-    smooth record's only decays)."""
+    there is above :data:`PERIODIC`, after dipping more than 0.5 below that somewhere in
+    between (a smooth record's only decays)."""
     if lag < 2:
         return False
     n = p.shape[0]
