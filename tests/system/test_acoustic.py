@@ -79,6 +79,9 @@ def test_identification_arguments_are_checked():
         acoustic.identify_paths(rig, method="rls")
     with pytest.raises(dfid.ParameterError, match="gap"):
         acoustic.identify_paths(rig, seconds=1.0, gap=0.01)
+    for repeats in (0, 1.5):
+        with pytest.raises(dfid.ParameterError, match="repeats"):
+            acoustic.identify_paths(rig, seconds=1.0, repeats=repeats)
     with pytest.raises(dfid.DriveLimitError):
         acoustic.identify_paths(rig, seconds=1.0, amplitude=4.0)
 
