@@ -117,8 +117,11 @@ def test_a_stand_in_reads_through_to_its_rigs_converter():
 
     room = AcousticRoom(seed=0)
     model = dfid.FirModel(room.impulse_response(64), room.fs)
-    assert AlignedRig(room, model).resolution == room.resolution == 5.0 / 2**14
-    assert not hasattr(AlignedRig(dfid.benches.linear(), model), "resolution")
+    aligned = AlignedRig(room, model)
+    assert aligned.resolution == room.resolution == 5.0 / 2**14
+    assert aligned.full_scale == room.full_scale == 2.5
+    bench = AlignedRig(dfid.benches.linear(), model)
+    assert not hasattr(bench, "resolution") and not hasattr(bench, "full_scale")
 
 
 def test_leading_silence_is_latency_not_a_dropout():

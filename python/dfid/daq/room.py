@@ -148,6 +148,9 @@ class AcousticRoom:
         axis, including directivity and reflections.
     drift : float
         The recording clock's rate error drawn for this device (a fraction, not ppm).
+    full_scale : float
+        The ADC's range (V): two samples in a row there are a railed converter to the
+        measurement gate.
     resolution : float or None
         The ADC's step (V), which the measurement gate reads; None without ``adc_bits``.
     last_latency : float or None
@@ -229,6 +232,7 @@ class AcousticRoom:
         self.output_names = tuple(f"mic {j + 1}" for j in self.mics)
         self.output_units = ("V",) * self.n_outputs
         self.limits = DriveLimits(min=-self.soft_limit, max=self.soft_limit)
+        self.full_scale = self.adc_range
         self.resolution = None if self.adc_bits is None else 2 * self.adc_range / 2**self.adc_bits
         self.last_latency: float | None = None
 
