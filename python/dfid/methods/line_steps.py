@@ -69,7 +69,7 @@ class LineSteps:
     the gradient before it (what the error just after the start asks of the drive just
     before it), and the inverse of a cut gradient is not the cut inverse: on a 6 × 6 plant
     of condition 160, a drive impulse at the start came back from one step 10⁴ times as
-    large at a floor of 10⁻⁶, and 200 times at 10⁻⁴ (a run 30 dB worse). So the gradient
+    large at a floor of 10⁻⁶, and 350 times at 10⁻⁴ (a run 36 dB worse). So the gradient
     is taken over the record extended by half a block before its start, the step is
     computed over that, and the extension is dropped (a drive is at rest before it starts).
 
