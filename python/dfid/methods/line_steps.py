@@ -112,9 +112,11 @@ class LineSteps:
         else:
             self.values = np.linalg.eigvalsh(gram)[self.carried, -1:]
         self.n_inputs = gram.shape[1]
-        # A periodic record has no start to extend.
+        self.op = op
+        # A periodic record has no start to extend. Before the start, the gradient reaches
+        # back one model length: a record of lead + taps samples holds all of it.
         self.lead = 0 if op.wrap else self.size // 2
-        self.extended = ModelOperator(op.model, op.samples + self.lead, wrap=op.wrap)
+        self.head = ModelOperator(op.model, self.lead + op.model.n_taps)
         self.operator = self._operator()
 
     def _operator(self) -> WindowedCirculant:
@@ -147,9 +149,13 @@ class LineSteps:
         ndarray, shape (samples, n_inputs)
             In the operator's scaled drive units.
         """
-        lead = self.lead
-        padded = np.concatenate([np.zeros((lead, error.shape[1])), error])
-        return self.operator(self.extended.adjoint(padded))[lead:]
+        lead, q = self.lead, self.op.model.n_taps
+        gradient = self.op.adjoint(error)
+        if lead:
+            start = np.zeros((lead + q, error.shape[1]))
+            start[lead : lead + min(q, error.shape[0])] = error[:q]
+            gradient = np.concatenate([self.head.adjoint(start)[:lead], gradient])
+        return self.operator(gradient)[lead:]
 
     def judge(self, achieved: float, predicted: float) -> None:
         """Move the floor after an accepted run: the error's energy fell by ``achieved``

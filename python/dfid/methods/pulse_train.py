@@ -263,7 +263,8 @@ class PTFxLMS:
         entry: dict = {"mu": float(mu.max()), "step": self.rule}
         if self.per_line is not None:
             entry["floor"] = self.per_line.floor
-            self._played = (drive, error * self.weights)
+            # The replication loop hands read-only arrays it never changes: kept as they are.
+            self._played = (_kept(drive), _kept(error))
         self.history.append(entry)
         return self.pass_(drive, error)
 
@@ -274,13 +275,18 @@ class PTFxLMS:
         if self._played is None or self.per_line is None:
             return
         before, e_before = self._played
-        change = op.apply((drive - before) / self.scale)
+        change = op.apply((drive - before) / self.scale)  # weighted, like the error's fall
         if self.mask is not None:
             change[~self.mask] = 0.0
-        start = float(np.sum(e_before**2))
-        predicted = start - float(np.sum((e_before - change) ** 2))
+        w = self.weights
+        # ‖W e‖² and ‖W e‖² - ‖W e - c‖² = 2 (W e)ᵀc - ‖c‖², channel by channel: no copy.
+        start = float(np.einsum("kn,kn->n", e_before, e_before) @ w**2)
+        predicted = 2 * float(np.einsum("kn,kn->n", e_before, change) @ w) - float(
+            np.einsum("kn,kn->", change, change)
+        )
         if predicted > 1e-12 * start:
-            self.per_line.judge(start - float(np.sum((error * self.weights) ** 2)), predicted)
+            now = float(np.einsum("kn,kn->n", error, error) @ w**2)
+            self.per_line.judge(start - now, predicted)
 
     def rejected(self, proposal: np.ndarray, response: np.ndarray) -> None:
         """The run of ``proposal`` made the error grow: the per-line floor rises (the
@@ -312,6 +318,11 @@ class PTFxLMS:
         factor : float
         """
         self.mu = started(self)[1] * positive_float(factor, "factor")
+
+
+def _kept(x: np.ndarray) -> np.ndarray:
+    """``x`` itself if nobody can write to it, else a copy."""
+    return x if isinstance(x, np.ndarray) and not x.flags.writeable else np.array(x)
 
 
 def online_pass(
