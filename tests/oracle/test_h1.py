@@ -164,3 +164,17 @@ def test_uncovered_finds_target_energy_the_drive_never_excited():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         lifecycle._check_coverage(drive, TimeHistory(target[:, 1:], fs), fs)
+
+
+def test_uncovered_names_a_band_when_the_energy_is_spread_thin():
+    """Target energy spread over hundreds of unexcited lines, none holding 1 % of it (a
+    road load's broad band above a narrow identification drive), has a band too."""
+    fs = 1000.0
+    rng = np.random.default_rng(1)
+    sos = scipy.signal.butter(6, [20.0, 40.0], "bandpass", fs=fs, output="sos")
+    drive = scipy.signal.sosfiltfilt(sos, rng.standard_normal((20_000, 1)), axis=0)
+    wide = scipy.signal.butter(4, [100.0, 400.0], "bandpass", fs=fs, output="sos")
+    target = scipy.signal.sosfiltfilt(wide, rng.standard_normal((20_000, 1)), axis=0)
+    fraction, band = ident.uncovered(drive, target, fs)
+    assert fraction > 0.99
+    assert 80.0 <= band[0] <= 110.0 and 390.0 <= band[1] <= 420.0

@@ -109,7 +109,8 @@ def uncovered(
     fraction : float
         Of the target's energy (summed over outputs) on unexcited lines, 0 to 1.
     band : (float, float) or None
-        The lowest and highest unexcited line holding 1 % or more of that energy (Hz).
+        The unexcited lines between which 98 % of that energy lies (its 1st and 99th
+        percentiles in frequency, Hz).
     """
     from ..metrics import welch
 
@@ -125,10 +126,13 @@ def uncovered(
     if total <= 0 or excitation.max() <= 0:
         return 0.0, None
     dead = excitation < excitation.max() * 10 ** (floor_db / 10)
-    fraction = float(energy[dead].sum() / total)
-    heavy = np.flatnonzero(dead & (energy >= 0.01 * energy[dead].sum()))
-    band = (float(freqs[heavy[0]]), float(freqs[heavy[-1]])) if fraction > 0 else None
-    return fraction, band
+    unexcited = np.where(dead, energy, 0.0)
+    fraction = float(unexcited.sum() / total)
+    if fraction <= 0:
+        return fraction, None
+    share = np.cumsum(unexcited) / unexcited.sum()
+    lo, hi = np.searchsorted(share, [0.01, 0.99])
+    return fraction, (float(freqs[lo]), float(freqs[min(hi, len(freqs) - 1)]))
 
 
 class WeakDriveWarning(UserWarning):
