@@ -5,7 +5,7 @@
 2. Its drive iterated by Newton ILC, the way a lab gets the drive for the whole road.
 3. `dfid.edit.fatigue_edit`: the road cut by what does no damage (every channel keeping 95 %
    of its pseudo-damage at every Basquin exponent 3-8), the drive cut at the same times,
-   then only the joins iterated (`replicate(..., slices=edit.slices())`), the rest of the
+   then only the joins iterated (`replicate(..., slices=edit.slices(margin))`), the rest of the
    drive bit for bit.
 4. A programme of the edited road and its repeats, played on the rig (`dfid programme`,
    `dfid play`): every pass recorded, resumable, watched against the first.
@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> None:
         f"every peak and valley kept: {bool(summary['extremes_kept'].all())}"
     )
     before = worst(rig, short_target, short_drive)
-    slices = cut.slices(margin=2.0)  # the car's body modes ring for about 2 s after a join
+    slices = cut.slices(edit.join_margin(model.n_taps, rig.fs))  # ± 2 s: the body modes ring
     runs = args.runs
     joined = dfid.replicate(
         rig, short_target, dfid.NewtonILC(model), runs + 1, drive=short_drive, slices=slices

@@ -49,9 +49,11 @@ __all__ = [
     "built",
     "criterion",
     "gate",
+    "initial_drive",
     "limits",
     "method",
     "model",
+    "model_taps",
     "response_limits",
     "rig",
     "run_options",
@@ -196,9 +198,7 @@ def model(c: Campaign, rig: Rig, *, progress: bool = False) -> Identified:
     spec = c.model
     if isinstance(spec, FileModel):
         return Identified(_file_model(c, spec, rig))
-    taps = spec.taps
-    if taps is None:
-        taps = BENCHES[c.rig.bench].taps if isinstance(c.rig, BenchRig) else DEFAULT_TAPS
+    taps = model_taps(c, rig)
     if isinstance(c.rig, AcousticRig):
         found, drive, response = room.model(rig, spec, taps)
         return Identified(found, (drive, response))
@@ -237,6 +237,23 @@ def model(c: Campaign, rig: Rig, *, progress: bool = False) -> Identified:
 
     compared = {IDENTIFY[how]: identify(how) for how in spec.compare}
     return Identified(identify(spec.identify), (drive, response), compared)
+
+
+def model_taps(c: Campaign, rig: Rig) -> int:
+    """The model's length in taps: the model file's, ``[model] taps``, or the default (the
+    bench's, else :data:`~dfid.campaign.inputs.DEFAULT_TAPS`).
+
+    Parameters
+    ----------
+    c : Campaign
+    rig : Rig
+    """
+    spec = c.model
+    if isinstance(spec, FileModel):
+        return _file_model(c, spec, rig).n_taps
+    if spec.taps is not None:
+        return int(spec.taps)
+    return BENCHES[c.rig.bench].taps if isinstance(c.rig, BenchRig) else DEFAULT_TAPS
 
 
 def _file_model(c: Campaign, spec: FileModel, rig: Rig) -> FirModel:
@@ -323,6 +340,52 @@ def _check_drive(c: Campaign, rig: Rig, drive: np.ndarray, what: str, fix: str) 
                 + "; ".join(str(v) for v in found)
                 + f" ({fix})"
             )
+
+
+def initial_drive(c: Campaign, rig: Rig, target: TimeHistory) -> np.ndarray | None:
+    """``[run] drive``: the drive run 0 plays, or None for zeros.
+
+    Parameters
+    ----------
+    c : Campaign
+    rig : Rig
+    target : TimeHistory
+        The campaign's target, whose length the drive must have.
+
+    Raises
+    ------
+    ConfigError
+        On ``[run] drive``: the file is missing or unreadable, or its channels, units, rate
+        or length do not fit the rig and the target.
+    DriveLimitError
+        It breaks the rig's limits or ``[limits]`` (nothing is played).
+    """
+    if c.run.drive is None:
+        return None
+    history = read_file(c, "run", "drive", c.run.drive)
+    if history.n_channels != rig.n_inputs:
+        raise c.error(
+            "run",
+            "drive",
+            f"the drive has {history.n_channels} channels but the rig has {rig.n_inputs} inputs",
+        )
+    for name, got, want in zip(history.names, history.units, rig.input_units, strict=True):
+        if got and want and got != want:
+            raise c.error(
+                "run", "drive", f"its channel {name!r} is in {got!r}, the rig's input in {want!r}"
+            )
+    if not np.isclose(history.fs, rig.fs, rtol=1e-9):
+        raise c.error(
+            "run", "drive", f"the drive is sampled at {history.fs:g} Hz, the rig at {rig.fs:g}"
+        )
+    if len(history.data) != len(target.data):
+        raise c.error(
+            "run",
+            "drive",
+            f"the drive has {len(history.data)} samples, the target {len(target.data)}",
+        )
+    _check_drive(c, rig, history.data, f"[run] drive {c.run.drive}", "bring the file within them")
+    return history.data
 
 
 def gate(c: Campaign) -> MeasurementGate | None:

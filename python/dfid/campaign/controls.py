@@ -152,6 +152,13 @@ class Run(Table):
         words="none",
         check=negative,
     )
+    drive: str | None = key(
+        "str",
+        "A drive file (any `dfid.io` format: one channel per rig input, at the rig's rate, "
+        "as long as the target) that run 0 plays instead of zeros: a drive iterated "
+        "before, or one cut by an edit. The session keeps a copy; it cannot be amended.",
+        words="zeros",
+    )
     slices: tuple[tuple[float, float], ...] | None = key(
         "intervals", "Adapt only within these time intervals (s).", words="the whole record"
     )

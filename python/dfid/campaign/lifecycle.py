@@ -72,6 +72,7 @@ def start(
     limits = build.limits(config, rig)
     build.response_limits(config, rig)
     target = build.target(config, rig)
+    initial = build.initial_drive(config, rig, target.history)  # before the rig plays
     identified = build.model(config, rig, progress=progress is not False)
     if identified.record is not None:
         _check_coverage(identified.record[0], target.history, rig.fs)
@@ -88,6 +89,7 @@ def start(
         identification=identified.record,
         target_drive=target.drive,
         compared=identified.compared,
+        initial_drive=initial,
     )
     return session, Built(rig, method, limits)
 
@@ -244,6 +246,14 @@ def amend(session: Session, config: Campaign, text: str) -> list[str]:
                 f"differs from the session's; resuming may change only "
                 f"{', '.join(f'[{t}]' for t in AMENDABLE)} (start a new session for the rest)",
             )
+    if old.get("run", {}).get("drive") != new.get("run", {}).get("drive"):
+        raise ConfigError(
+            config.source,
+            "run",
+            "drive",
+            "differs from the session's: run 0 played the session's initial drive "
+            "(start a new session to start from another)",
+        )
     changed = [t for t in AMENDABLE if old.get(t, {}) != new.get(t, {})]
     if changed:
         session.amend(

@@ -23,6 +23,7 @@ its repeats, its level and the pause after each pass):
     [events.pave]
     target = "pave.rsp"
     keep_damage = 0.95          # edit it first: cut what does no damage
+    drive = "pave.drv"          # iterated for pave.rsp before: cut too, only joins iterated
     [events.pothole]
     target = "pothole.rsp"
     campaign = { "run.iterations" = 15 }
@@ -55,6 +56,10 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from .. import io
+from ..exceptions import FileFormatError, ParameterError, ShapeError
 from .keys import ConfigError, read_toml
 from .spec import SCHEMA
 from .sweep.grid import _points
@@ -74,7 +79,7 @@ _OPTIONS: dict[str, object] = {
 LAYOUTS = ("events", "one")
 
 
-_EVENT_KEYS = {"target", "keep_damage", "campaign"}
+_EVENT_KEYS = {"target", "keep_damage", "drive", "campaign"}
 
 
 #: A ``[[sequence]]`` entry's keys and their defaults (the event has none).
@@ -94,12 +99,18 @@ class Event:
         Edit the target first, keeping this share of every channel's damage.
     overrides : dict
         Dotted campaign keys to their values for this event.
+    drive : Path or None
+        A drive already iterated for the target as given (before any edit). The event's
+        campaign starts from it (``[run] drive``); edited, from it cut by the same edit,
+        adapting only around the joins (``[run] slices``, each join ±
+        :func:`dfid.edit.join_margin` of the model, unless its campaign sets them).
     """
 
     name: str
     target: Path
     keep_damage: float | None = None
     overrides: dict = field(default_factory=dict)
+    drive: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -284,8 +295,36 @@ def _events(source: str, base: Path, raw: object) -> dict[str, Event]:
         overrides = spec.get("campaign", {})
         if not isinstance(overrides, dict):
             raise _bad(source, table, "campaign", "must be a table of dotted campaign keys")
-        out[name] = Event(name, base / target, keep, dict(overrides))
+        drive = spec.get("drive")
+        if drive is not None:
+            if not isinstance(drive, str):
+                raise _bad(source, table, "drive", f"must name a drive file, got {drive!r}")
+            if "run.drive" in overrides:
+                raise _bad(source, table, "drive", "and its campaign's run.drive: give one")
+            _check_drive(source, table, base / target, base / drive)
+        out[name] = Event(
+            name, base / target, keep, dict(overrides), None if drive is None else base / drive
+        )
     return out
+
+
+def _check_drive(source: str, table: str, target: Path, drive: Path) -> None:
+    """Refuse an event's drive file unless it is of its target's length and rate."""
+    read = {}
+    for key, path in (("target", target), ("drive", drive)):
+        try:
+            read[key] = io.read(path)
+        except (FileNotFoundError, FileFormatError, ParameterError, ShapeError) as exc:
+            raise _bad(source, table, key, str(exc)) from None
+    a, b = read["target"], read["drive"]
+    if len(a.data) != len(b.data) or not np.isclose(a.fs, b.fs, rtol=1e-9):
+        raise _bad(
+            source,
+            table,
+            "drive",
+            f"has {len(b.data)} samples at {b.fs:g} Hz, its target {len(a.data)} at "
+            f"{a.fs:g}: it must be the drive iterated for that target",
+        )
 
 
 def _sequence(source: str, raw: object, events: dict[str, Event]) -> list[Step]:

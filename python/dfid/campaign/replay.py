@@ -212,6 +212,7 @@ def run(
                 limits=limits,
                 clip=clip,
                 response_limits=response_limits,
+                drive=session.initial_drive(),
                 reject=[r["run"] for r in session.runs if r.get("aborted")],
                 stop=stop,
                 callback=callback,

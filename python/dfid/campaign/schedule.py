@@ -20,9 +20,12 @@ from .._arrays import check_memory
 from ..exceptions import DriveLimitError, SessionError
 from ..limits import DriveLimits
 from ..metrics import damage_in_time, repeated_damage
+from ..rig import Rig
+from . import build as builders
 from . import sweep as sweeps
 from .drive_file import write_rpc3_within
-from .programme import Programme
+from .programme import Event, Programme
+from .spec import Campaign, parse
 from .sweep.grid import _points
 
 __all__ = ["EXPONENTS", "build", "damage_lines", "opened", "pass_drive", "schedule_damage"]
@@ -41,31 +44,60 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _targets(programme: Programme, out: Path, say: Callable[[str], None]) -> dict[str, Path]:
-    """Each event's target file: as given, or edited into ``out/targets/``."""
-    files = {}
+def _targets(programme: Programme, out: Path, say: Callable[[str], None]) -> dict[str, dict]:
+    """Each event's campaign keys beyond its own: its target file, as given or edited into
+    ``out/targets/``, and the drive its run 0 plays (its ``drive``, cut by the same edit, and
+    then only the joins adapted)."""
+    keys: dict[str, dict[str, object]] = {}
     for name, event in programme.events.items():
+        keys[name] = {"target.file": str(event.target.resolve())}
         if event.keep_damage is None:
-            files[name] = event.target
+            if event.drive is not None:
+                keys[name]["run.drive"] = str(event.drive.resolve())
             continue
         history = io.read(event.target)
-        e = editing.fatigue_edit(history.data, history.fs, keep_damage=event.keep_damage)
+        drive = None if event.drive is None else io.read(event.drive)  # checked by load()
+        c, rig = _campaign(programme, event)
+        e = editing.fatigue_edit(
+            history.data,
+            history.fs,
+            keep_damage=event.keep_damage,
+            drive=None if drive is None else drive.data,
+            limits=None if drive is None else builders.limits(c, rig),
+        )
         edited = out / "targets" / f"{name}.npz"
         edited.parent.mkdir(parents=True, exist_ok=True)
         data = e.apply(history.data)
         io.write(edited, io.TimeHistory(data, history.fs, history.names, history.units))
         e.write(edited.with_name(f"{name}.edit.json"))
-        say(f"event {name}: {event.target.name} edited, {e.shortened:.0%} cut")
-        files[name] = edited
-    return files
+        keys[name]["target.file"] = str(edited)
+        said = f"event {name}: {event.target.name} edited, {e.shortened:.0%} cut"
+        if drive is not None:
+            cut = edited.with_name(f"{name}.drive.npz")
+            io.write(cut, io.TimeHistory(e.apply(drive.data), drive.fs, drive.names, drive.units))
+            keys[name]["run.drive"] = str(cut)
+            if "run.slices" not in event.overrides:
+                margin = editing.join_margin(builders.model_taps(c, rig), rig.fs)
+                keys[name]["run.slices"] = [list(pair) for pair in e.slices(margin)]
+                said += f"; its drive cut, the joins ± {margin:g} s to iterate"
+        say(said)
+    return keys
 
 
-def _sweep(programme: Programme, files: dict[str, Path]) -> sweeps.Sweep:
+def _campaign(programme: Programme, event: Event) -> tuple[Campaign, Rig]:
+    """``event``'s campaign, parsed, and its rig (for the limits and the model's length)."""
+    (point,) = _points(
+        Path(programme.source),
+        programme.campaign,
+        [{"target.file": str(event.target), **event.overrides}],
+    )
+    c = parse(point.campaign, programme.source, programme.base)
+    return c, builders.rig(c)
+
+
+def _sweep(programme: Programme, keys: dict[str, dict]) -> sweeps.Sweep:
     """The events' campaigns as a sweep, a point each."""
-    combos = [
-        {"target.file": str(files[name].resolve()), **event.overrides}
-        for name, event in programme.events.items()
-    ]
+    combos = [{**keys[name], **event.overrides} for name, event in programme.events.items()]
     points = _points(Path(programme.source), programme.campaign, combos)
     return sweeps.Sweep(
         programme.source,
@@ -192,8 +224,8 @@ def build(
     out = Path(out).resolve()
     say = say or (lambda text: None)
     out.mkdir(parents=True, exist_ok=True)
-    files = _targets(programme, out, say)
-    sweep = _sweep(programme, files)
+    keys = _targets(programme, out, say)
+    sweep = _sweep(programme, keys)
     rows = sweeps.run(
         sweep,
         out / "events",
@@ -211,10 +243,10 @@ def build(
             f"events {which} did not end ({', '.join(sorted({r['status'] for r in failed}))}): "
             f"see {out / 'events'}; run the same command again to go on"
         )
-    return _write(programme, out, sweep, files)
+    return _write(programme, out, sweep, keys)
 
 
-def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str, Path]) -> dict:
+def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, keys: dict[str, dict]) -> dict:
     from .session import Session
 
     events, inputs, outputs, fs = {}, None, None, None
@@ -259,7 +291,7 @@ def _write(programme: Programme, out: Path, sweep: sweeps.Sweep, files: dict[str
             "samples": int(drive.data.shape[0]),
             "seconds": drive.data.shape[0] / drive.fs,
             "peak": np.abs(drive.data).max(axis=0).tolist(),
-            "target": str(files[name]),
+            "target": keys[name]["target.file"],
             "damage": damage.tolist(),
         }
     passes = programme.passes()

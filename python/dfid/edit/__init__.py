@@ -25,12 +25,13 @@ The method is the one the durability literature and nCode's fatigue editing desc
 The edit list (:class:`Edit`, JSON) holds the kept intervals in the original's samples and
 each join's length, so that the same cut can be checked, or applied to another record of
 the same length: the drive iterated for the original (:meth:`Edit.apply`), whose joins are
-then iterated alone (:meth:`Edit.slices` for :func:`dfid.replicate`).
+then iterated alone (:meth:`Edit.slices` for :func:`dfid.replicate`, each join ± twice the
+model's length, :func:`join_margin`).
 """
 
 from __future__ import annotations
 
-from .cut import EXPONENTS, KEEP_DAMAGE, Edit
+from .cut import EXPONENTS, KEEP_DAMAGE, MARGIN_MODELS, Edit, join_margin
 from .fatigue import CONTEXT, JOIN, WINDOW, EditWarning, fatigue_edit
 from .summary import edit_summary
 
@@ -39,9 +40,11 @@ __all__ = [
     "EXPONENTS",
     "JOIN",
     "KEEP_DAMAGE",
+    "MARGIN_MODELS",
     "WINDOW",
     "Edit",
     "EditWarning",
     "edit_summary",
     "fatigue_edit",
+    "join_margin",
 ]

@@ -20,6 +20,12 @@ EXPONENTS = (3.0, 4.0, 5.0, 6.0, 7.0, 8.0)
 #: The share of every channel's pseudo-damage, at every exponent, that an edit keeps.
 KEEP_DAMAGE = 0.95
 
+#: How far either side of a join its re-iteration adapts, in the model's lengths: a join's
+#: drive rings in the response for one model length, and the drive that undoes it reaches
+#: about one more. On the 7-post (1 s model, guide section 10) ± 1 s left the joins at
+#: -22.4 dB, ± 2 s at -23.5 and ± 3 s at -19.5, against the full campaign's -24.5.
+MARGIN_MODELS = 2.0
+
 _FORMAT = "dfid edit"
 
 
@@ -119,7 +125,7 @@ class Edit:
             at += join
         return out
 
-    def slices(self, margin: float = 0.5) -> list[tuple[float, float]]:
+    def slices(self, margin: float) -> list[tuple[float, float]]:
         """The joins with ``margin`` seconds either side, merged where they meet, in the
         edited record's seconds: the slices to iterate after the edit
         (``replicate(..., slices=...)``), the drive outside them left bit for bit.
@@ -127,7 +133,7 @@ class Edit:
         Parameters
         ----------
         margin : float
-            Seconds; a model's settling time is a good choice.
+            Seconds: :func:`join_margin` of the model the joins are iterated with.
         """
         margin = positive_float(margin, "margin", allow_zero=True)
         end = self.length / self.fs
@@ -202,6 +208,19 @@ class Edit:
             )
         except (KeyError, TypeError, ValueError, ParameterError) as exc:
             raise FileFormatError(f"{path}: a damaged edit list ({exc})") from None
+
+
+def join_margin(taps: int, fs: float) -> float:
+    """The margin (s) either side of each join that :meth:`Edit.slices` is given for a model
+    of ``taps`` taps at ``fs``: :data:`MARGIN_MODELS` of its lengths.
+
+    Parameters
+    ----------
+    taps : int
+    fs : float
+        Hz.
+    """
+    return MARGIN_MODELS * positive_float(taps, "taps") / positive_float(fs, "fs")
 
 
 def _count(value: object) -> int:

@@ -9,6 +9,7 @@ A session folder holds::
     model.npz            the FIR model (taps, fs)
     identification.npz   the identification drive and response (when identified)
     target_drive.npz     the drive that makes the target exactly (a bench's service target)
+    initial_drive.npz    the drive run 0 plays, when it is not zeros ([run] drive)
     compare-lms.npz      models identified beside the model, for the report
     runs/run-0003.npz    per rig run: drive and response (the error is target - response)
 

@@ -136,6 +136,12 @@ class SessionFolder:
             return None
         return self._arrays("target_drive.npz", ("drive",))["drive"]
 
+    def initial_drive(self) -> np.ndarray | None:
+        """The drive run 0 plays, or None for zeros."""
+        if "initial_drive.npz" not in self.manifest["files"]:
+            return None
+        return self._arrays("initial_drive.npz", ("drive",))["drive"]
+
     def compared(self) -> dict[str, FirModel]:
         """The models identified beside the session's model, by label."""
         out = {}

@@ -48,6 +48,7 @@ class Session(SessionFolder):
         identification: tuple[np.ndarray, np.ndarray] | None = None,
         target_drive: np.ndarray | None = None,
         compared: dict[str, FirModel] | None = None,
+        initial_drive: np.ndarray | None = None,
     ) -> Session:
         """Start a session in ``path`` (created; it must not hold a session already).
 
@@ -73,6 +74,9 @@ class Session(SessionFolder):
             The drive that makes the target exactly, where it is known (to validate models).
         compared : dict of str to FirModel, optional
             Models identified beside ``model`` by other methods, for the report.
+        initial_drive : ndarray, shape (samples, n_inputs), optional
+            The drive run 0 plays (default zeros), kept so that a resumed session replays
+            it whatever became of the file it came from.
 
         Returns
         -------
@@ -94,6 +98,9 @@ class Session(SessionFolder):
         if target_drive is not None:
             atomic_write(path / "target_drive.npz", npz_bytes(drive=target_drive))
             files.append("target_drive.npz")
+        if initial_drive is not None:
+            atomic_write(path / "initial_drive.npz", npz_bytes(drive=initial_drive))
+            files.append("initial_drive.npz")
         labels: dict[str, str] = {}
         for label, other in (compared or {}).items():
             name = f"compare-{len(labels)}.npz"
