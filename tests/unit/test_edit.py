@@ -95,6 +95,27 @@ def test_a_join_that_would_break_the_drives_rate_limit_is_lengthened_or_kept_out
     assert bound.shortened > 0.3
 
 
+def test_a_join_no_crossfade_length_mends_takes_more_of_its_gap_not_all_of_it():
+    from dfid.edit.fatigue import _envelope_ok, _joined
+
+    # Loud noise in the first and last 20 s; between them a quiet gap whose first and last
+    # 1.5 s sit at +3, above anything around: a crossfade of up to 0.8 s made of the gap's
+    # ends leaves its neighbours' values, so the stretches must take in the offset.
+    rng = np.random.default_rng(0)
+    n, w, j = int(60 * FS), int(0.25 * FS), int(0.1 * FS)
+    rows = rng.uniform(-1.0, 1.0, (1, n))
+    rows[:, int(20 * FS) : int(40 * FS)] = 0.01 * rng.standard_normal(int(20 * FS))
+    rows[:, int(20 * FS) : int(21.5 * FS)] = 3.0
+    rows[:, int(38.5 * FS) : int(40 * FS)] = 3.0
+    chosen = np.zeros(n // w, bool)
+    chosen[: int(20 * FS) // w] = chosen[int(40 * FS) // w :] = True
+    e, edited = _joined(rows, None, None, FS, chosen, w, j, n, (3.0,), 0.95)
+    assert all(_envelope_ok(e, edited))
+    # The gap was kept whole before (60 s); now about 40 s and the offsets' 3 s.
+    assert e.length < 45 * FS
+    assert e.kept[0][0] == 0 and e.kept[-1][1] == n and len(e.joins) >= 1
+
+
 def test_the_edit_list_round_trips_and_redoes_the_edit(tmp_path):
     x, _ = events_record(seed=4)
     e = edit.fatigue_edit(x, FS, exponents=(4.0,))

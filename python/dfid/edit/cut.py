@@ -111,7 +111,7 @@ class Edit:
         """The kept stretches of ``x`` (time along ``axis``) and the joins between them."""
         parts = []
         for i, (start, stop) in enumerate(self.kept):
-            parts.append(np.take(x, np.arange(start, stop), axis=axis))
+            parts.append(x[(slice(None),) * axis + (slice(start, stop),)])
             if i < len(self.joins):
                 parts.append(_bridge(x, stop, self.kept[i + 1][0], self.joins[i], axis))
         return np.concatenate(parts, axis=axis)
@@ -240,6 +240,7 @@ def _bridge(x: np.ndarray, stop: int, start: int, join: int, axis: int = 0) -> n
     shape = [1] * x.ndim
     shape[axis] = join
     w = _fade(join).reshape(shape)
-    after = np.take(x, np.arange(stop, stop + join), axis=axis)
-    before = np.take(x, np.arange(start - join, start), axis=axis)
+    lead = (slice(None),) * axis
+    after = x[lead + (slice(stop, stop + join),)]
+    before = x[lead + (slice(start - join, start),)]
     return (1.0 - w) * after + w * before

@@ -13,7 +13,7 @@ from ..exceptions import ParameterError, ShapeError
 from ..limits import DriveLimits
 from ..metrics.errors import _rows
 from ..metrics.fatigue import damage_of_rows_in_time
-from .cut import EXPONENTS, KEEP_DAMAGE, Edit
+from .cut import EXPONENTS, KEEP_DAMAGE, Edit, _bridge
 
 if TYPE_CHECKING:
     import scipy.optimize
@@ -28,6 +28,8 @@ WINDOW = 0.25
 JOIN = 0.1
 #: Seconds either side of a join whose values it must stay within.
 CONTEXT = 2.0
+#: The longest join, in joins: a join that still fails takes more of its gap instead.
+_LONGEST = 8
 #: Edits made, at most, in the search for the covering LP's goal.
 _ATTEMPTS = 6
 
@@ -74,12 +76,21 @@ def _join_limits(limits: DriveLimits | None) -> DriveLimits | None:
     return DriveLimits(min=limits.min, max=limits.max, max_rate=limits.max_rate)
 
 
-def _join_breaks(drive: np.ndarray, edit: Edit, limits: DriveLimits, fs: float) -> list[bool]:
-    """Per join: whether the edited drive breaks ``limits`` across it."""
-    joined = edit.apply(drive)
+def _join_breaks(
+    drive: np.ndarray, edit: Edit, limits: DriveLimits, fs: float, seen: dict
+) -> list[bool]:
+    """Per join: whether the edited drive breaks ``limits`` across it: over the crossfade
+    and the steps into and out of it, which depend on the join's own gap and length only
+    (so each is judged once, in ``seen``)."""
     out = []
-    for a, b in edit.joins_at():
-        out.append(bool(limits.violations(joined[max(a - 1, 0) : b + 1], fs)))
+    for (_, stop), join, (start, _) in zip(edit.kept, edit.joins, edit.kept[1:], strict=False):
+        key = (stop, start, join)
+        if key not in seen:
+            piece = np.concatenate(
+                [drive[stop - 1 : stop], _bridge(drive, stop, start, join), drive[start : start + 1]]
+            )
+            seen[key] = bool(limits.violations(piece, fs))
+        out.append(seen[key])
     return out
 
 
@@ -216,7 +227,9 @@ def _joined(
 ) -> tuple[Edit, np.ndarray]:
     """The edit of the windows ``chosen``, and the edited ``rows``. A join that would leave
     its neighbours' values, or over which the drive would break the limits, is made twice as
-    long (up to 8 times ``join``), and its gap kept where no length does."""
+    long (up to :data:`_LONGEST` times ``join``); past that, the stretches either side of it
+    keep more of its gap (one window, then two, four...), and the gap is kept whole only
+    once too little of it is left for the join."""
 
     def make(intervals: list[list[int]], joins: list[int]) -> Edit:
         kept = tuple((a, b) for a, b in intervals)
@@ -224,28 +237,35 @@ def _joined(
 
     intervals = _intervals(chosen, window, samples, join)
     joins = [join] * (len(intervals) - 1)
-    attempt = 0
-    while True:  # ends: from the fifth pass on, every failed join's gap is kept
+    grown = [0] * len(joins)  # how often each join's stretches took more of its gap
+    judged: dict = {}
+    while True:  # ends: every failed join lengthens, or its gap shrinks by 2 windows or more
         edit = make(intervals, joins)
         edited = edit._assemble(rows, 1)
         bad = [not ok for ok in _envelope_ok(edit, edited)]
         if bound is not None and u is not None:
-            bad = [a or b for a, b in zip(bad, _join_breaks(u, edit, bound, fs), strict=True)]
+            bad = [a or b for a, b in zip(bad, _join_breaks(u, edit, bound, fs, judged), strict=True)]
         if not any(bad):
             return edit, edited
         merged: list[list[int]] = [list(intervals[0])]
         lengths: list[int] = []
+        grows: list[int] = []
         for i, failed in enumerate(bad):
             nxt = list(intervals[i + 1])
-            length = 2 * joins[i] if failed else joins[i]
-            last = attempt >= 4 and failed
-            if last or length > 8 * join or nxt[0] - merged[-1][1] < 2 * length:
+            length, g = joins[i], grown[i]
+            if failed and 2 * length <= _LONGEST * join:
+                length *= 2
+            elif failed:
+                merged[-1][1] += window << g
+                nxt[0] -= window << g
+                g += 1
+            if nxt[0] - merged[-1][1] < 2 * length:
                 merged[-1][1] = nxt[1]  # no join will do: the gap stays
             else:
                 merged.append(nxt)
                 lengths.append(length)
-        intervals, joins = merged, lengths
-        attempt += 1
+                grows.append(g)
+        intervals, joins, grown = merged, lengths, grows
 
 
 def _damage_kept(edited: np.ndarray, exponents: tuple[float, ...], total: np.ndarray) -> np.ndarray:
