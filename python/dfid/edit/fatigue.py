@@ -22,8 +22,8 @@ else:
 
 #: Seconds per damage window, and of each join's crossfade: chosen on the worst case of
 #: ``benches/python/editing.py``'s matrix (16 road loads of 20 minutes, 7-post and 6-channel;
-#: 0.25 s and 0.1 s cut 24.3 % of the hardest road, 0.5 and 0.25 s 21.1 %, 1 and 0.5 s
-#: 22.1 %), at the price of more joins (a median of 195 against 84 and 38).
+#: 0.25 s and 0.1 s cut 24.5 % of the hardest road, 0.5 and 0.25 s 22.7 %, 1 and 0.5 s
+#: 22.1 %), at the price of more joins (a median of 190 against 88 and 39).
 WINDOW = 0.25
 JOIN = 0.1
 #: Seconds either side of a join whose values it must stay within.
