@@ -9,27 +9,10 @@ import os
 import stat
 
 import pytest
+from campaigns import LINEAR as BASE
 
 from dfid import DriveLimits, cli
 from dfid.campaign import ConfigError, Session, load, start
-
-BASE = """
-[rig]
-bench = "linear"
-
-[target]
-service = true
-
-[model]
-taps = 200
-seconds = 6.0
-
-[method]
-name = "newton"
-
-[run]
-iterations = {iterations}
-"""
 
 FLAKY = """
 from dfid import benches

@@ -5,28 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from campaigns import LINEAR as BASE
 
 from dfid import DriveLimitError, cli, io
 from dfid.campaign import ConfigError, Session, load, start
 from dfid.rig import SimulatedRig
-
-BASE = """
-[rig]
-bench = "linear"
-
-[target]
-service = true
-
-[model]
-taps = 200
-seconds = 6.0
-
-[method]
-name = "newton"
-
-[run]
-iterations = {iterations}
-"""
 
 
 def _first_campaign(tmp_path) -> np.ndarray:
