@@ -7,8 +7,10 @@
    of its pseudo-damage at every Basquin exponent 3-8), the drive cut at the same times,
    then only the joins iterated (`replicate(..., slices=edit.slices(margin))`), the rest of the
    drive bit for bit.
-4. A programme of the edited road and its repeats, played on the rig (`dfid programme`,
-   `dfid play`): every pass recorded, resumable, watched against the first.
+4. The same as a programme (`dfid programme`): its event is the road, edited, with the
+   road's drive (`drive = ...`), which the programme cuts by the same edit, iterating only the
+   joins; then its repeats played on the rig (`dfid play`): every pass recorded, resumable,
+   watched against the first.
 
     python examples/durability_programme.py [--minutes 3] [--runs 8] [--repeats 20] [--out DIR]
 """
@@ -25,7 +27,7 @@ import numpy as np
 import dfid
 from dfid import benches, cli, edit, ident, io
 from dfid import seven_post as car
-from dfid.campaign import play
+from dfid.campaign import Session, play, schedule
 from dfid.outcome import slice_mask
 
 
@@ -87,7 +89,7 @@ def main(argv: list[str] | None = None) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         names, units = rig.output_names, rig.output_units
         io.write(folder / "road.npz", io.TimeHistory(target, rig.fs, names, units))
-        io.write(folder / "edited.npz", io.TimeHistory(short_target, rig.fs, names, units))
+        io.write(folder / "drive.npz", io.TimeHistory(full.drive, rig.fs, rig.input_names))
         (folder / "model.npz").write_bytes(model.npz())  # the events' campaigns use it
         (folder / "week.toml").write_text(
             '[programme]\nname = "7-post week"\njoin = 0.5\n'
@@ -97,13 +99,21 @@ def main(argv: list[str] | None = None) -> None:
             '[campaign.model]\nfile = "model.npz"\n'
             '[campaign.method]\nname = "newton"\n'
             f"[campaign.run]\niterations = {args.runs + 1}\n"
-            '[events.road]\ntarget = "edited.npz"\n'
+            # The programme edits the road as step 3 did, cuts the road's drive with it
+            # and iterates only the joins.
+            '[events.road]\ntarget = "road.npz"\nkeep_damage = 0.95\ndrive = "drive.npz"\n'
             f'[[sequence]]\nevent = "road"\nrepeats = {args.repeats}\n'
         )
         out = folder / "week"
-        print(f"4. the programme ({args.repeats} passes of the edited road):")
+        print(f"4. the programme ({args.repeats} passes of the road edited):")
         cli.main(
             ["programme", str(folder / "week.toml"), "--out", str(out), "-q", "--workers", "1"]
+        )
+        event = schedule.opened(out)["events"]["road"]
+        nee = [max(r["metrics"]["nee_db"]) for r in Session.open(out / event["session"]).runs]
+        print(
+            f"   its event: the road's drive cut by the same edit at {nee[0]:.1f} dB, its "
+            f"joins iterated to {min(nee):.1f} dB"
         )
         done = play.play(out, wait=lambda seconds: None)
         report = play.report(out)
