@@ -126,8 +126,16 @@ def test_the_toml_in_the_docs_follows_the_schema(tmp_path):
     for block in blocks:
         raw = tomllib.loads(block)
         if "events" in raw:  # a programme: every event's campaign is checked
+            import numpy as np
+
+            from dfid import io
             from dfid.campaign import programme
 
+            for event in raw["events"].values():  # an event's drive is read with its target
+                if "drive" in event:
+                    record = io.TimeHistory(np.zeros((1000, 1)), 1000.0)
+                    for name in (event["target"], event["drive"]):
+                        io.write(tmp_path / name, record)
             (tmp_path / "programme.toml").write_text(block)
             assert programme.load(tmp_path / "programme.toml").passes()
         elif "campaign" in raw:  # a sweep: every point is checked

@@ -9,6 +9,7 @@ from campaigns import LINEAR as BASE
 
 from dfid import DriveLimitError, cli, io
 from dfid.campaign import ConfigError, Session, load, start
+from dfid.exceptions import SessionError
 from dfid.rig import SimulatedRig
 
 
@@ -134,3 +135,19 @@ def test_resume_refuses_another_initial_drive(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "[run] drive: differs from the session's" in err and "Traceback" not in err
     assert len(Session.open(tmp_path / "c-session").runs) == 2
+
+
+def test_run_0_of_a_given_drive_is_exportable_and_of_zeros_is_not(tmp_path):
+    drive = _first_campaign(tmp_path)
+    zero = tmp_path / "zero.toml"
+    zero.write_text(BASE.format(iterations=1))
+    assert cli.main(["replicate", str(zero), "-q"]) == 0
+    with pytest.raises(SessionError, match=r"no accepted run after run 0 \(the zero drive\)"):
+        Session.open(tmp_path / "zero-session").exportable_run()
+    _write_drive(tmp_path / "start.npz", drive)
+    given = tmp_path / "given.toml"
+    given.write_text(BASE.format(iterations=1) + 'drive = "start.npz"\n')
+    assert cli.main(["replicate", str(given), "-q"]) == 0
+    session = Session.open(tmp_path / "given-session")
+    assert session.exportable_run() == 0
+    np.testing.assert_array_equal(session.drive(0).data, drive)

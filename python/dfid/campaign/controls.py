@@ -144,7 +144,7 @@ class Run(Table):
 
     TABLE, AMENDABLE = "run", True
     iterations: int = key(
-        "int", "Rig runs in total, the first (zero drive) included.", 20, check=at_least(1)
+        "int", "Rig runs in total, the first (the initial drive) included.", 20, check=at_least(1)
     )
     tol_db: float | None = key(
         "float",

@@ -87,7 +87,11 @@ def _join_breaks(
         key = (stop, start, join)
         if key not in seen:
             piece = np.concatenate(
-                [drive[stop - 1 : stop], _bridge(drive, stop, start, join), drive[start : start + 1]]
+                [
+                    drive[stop - 1 : stop],
+                    _bridge(drive, stop, start, join),
+                    drive[start : start + 1],
+                ]
             )
             seen[key] = bool(limits.violations(piece, fs))
         out.append(seen[key])
@@ -244,7 +248,9 @@ def _joined(
         edited = edit._assemble(rows, 1)
         bad = [not ok for ok in _envelope_ok(edit, edited)]
         if bound is not None and u is not None:
-            bad = [a or b for a, b in zip(bad, _join_breaks(u, edit, bound, fs, judged), strict=True)]
+            bad = [
+                a or b for a, b in zip(bad, _join_breaks(u, edit, bound, fs, judged), strict=True)
+            ]
         if not any(bad):
             return edit, edited
         merged: list[list[int]] = [list(intervals[0])]

@@ -220,8 +220,9 @@ class SessionFolder:
         return accepted[-1]
 
     def exportable_run(self) -> int:
-        """:meth:`best_run`, refusing run 0 (it plays the initial, zero drive, which no one
-        means to export) and a run of a level ramp below full level.
+        """:meth:`best_run`, refusing a run of a level ramp below full level, and run 0 when
+        it played zeros (which no one means to export; a drive given with ``[run] drive``
+        is one, such as an edited road's drive whose joins no update bettered).
 
         Raises
         ------
@@ -236,7 +237,7 @@ class SessionFolder:
                 "go on with `dfid resume` until a full-level run is accepted, or pick a run "
                 "with --run"
             )
-        if best == 0:
+        if best == 0 and self.initial_drive() is None:
             raise SessionError(
                 f"{self.path} has no accepted run after run 0 (the zero drive): nothing to "
                 f"export; status {self.manifest['status']}: {self.manifest['message']}"
