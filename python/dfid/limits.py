@@ -11,7 +11,15 @@ from . import _core
 from ._arrays import as_signal, positive_float
 from .exceptions import DriveLimitError, ParameterError, ShapeError
 
-__all__ = ["DriveLimits", "ResponseLimits", "ResponseViolation", "Violation", "intersect"]
+__all__ = [
+    "CLIP_PASSES",
+    "DriveLimits",
+    "ResponseLimits",
+    "ResponseViolation",
+    "Violation",
+    "intersect",
+    "within_slices",
+]
 
 
 @dataclass(frozen=True)
@@ -280,6 +288,76 @@ def intersect(*sets: DriveLimits | None, channels: int) -> DriveLimits | None:
                 f"{float(np.asarray(hi)[ch]):.6g}"
             )
     return DriveLimits(**joined)
+
+
+#: Alternations of the clip with the drive outside the slices, at most, before
+#: :func:`within_slices` shortens each slice's change instead.
+CLIP_PASSES = 20
+
+
+def within_slices(
+    drive: np.ndarray, base: np.ndarray, mask: np.ndarray, limits: DriveLimits, fs: float
+) -> np.ndarray:
+    """``drive``, which differs from ``base`` only where ``mask`` is set, brought within
+    ``limits`` without changing a sample outside the mask.
+
+    The clip shares a change out on both sides of where it acts, past a slice's edge too.
+    The clip and the drive outside are alternated (projections onto two convex sets) up to
+    :data:`CLIP_PASSES` times. Where a step at a slice's edge still breaks a limit, that
+    slice's change from ``base`` is shortened, by bisection, until the slice keeps the
+    stroke and rate limits; the other slices keep theirs. An RMS limit, which every slice
+    shares, shortens all of them together last.
+
+    Parameters
+    ----------
+    drive : ndarray, shape (samples, channels)
+        The drive proposed (or already clipped).
+    base : ndarray, shape (samples, channels)
+        A drive within ``limits`` (the one played last): the result's samples outside the
+        mask.
+    mask : ndarray of bool, shape (samples,)
+        The samples that may change (the time slices).
+    limits : DriveLimits
+    fs : float
+        Hz.
+
+    Returns
+    -------
+    ndarray, shape (samples, channels)
+    """
+    keep = mask[:, None]
+    u = drive
+    for _ in range(CLIP_PASSES):
+        u = np.where(keep, u, base)
+        if not limits.violations(u, fs):
+            return u
+        u = limits.clip(u, fs)
+    u = np.where(keep, u, base)
+    local = DriveLimits(min=limits.min, max=limits.max, max_rate=limits.max_rate)
+    edges = np.flatnonzero(np.diff(np.r_[False, mask, False]))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        lo_i, hi_i = max(a - 1, 0), min(b + 1, len(u))  # the steps into and out of the slice
+        if not local.violations(u[lo_i:hi_i], fs):
+            continue
+        u[a:b] = base[a:b] + _longest(local, base[lo_i:hi_i], u[lo_i:hi_i], fs) * (
+            u[a:b] - base[a:b]
+        )
+    if limits.violations(u, fs):
+        u = base + _longest(limits, base, u, fs) * (u - base)
+    return u
+
+
+def _longest(limits: DriveLimits, base: np.ndarray, drive: np.ndarray, fs: float) -> float:
+    """The largest share (to 2⁻⁴⁰) of the change from ``base`` (within ``limits``) to
+    ``drive`` that keeps ``limits``."""
+    lo, hi = 0.0, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if limits.violations(base + mid * (drive - base), fs):
+            hi = mid
+        else:
+            lo = mid
+    return lo
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from ._arrays import as_signal, positive_float, positive_int, warn_user
 from .exceptions import DivergenceError, ParameterError, ShapeError
 from .gate import MeasurementGate
 from .latency import lag_of
-from .limits import DriveLimits, ResponseLimits, intersect
+from .limits import ResponseLimits, intersect, within_slices
 from .metrics import Criterion, max_abs_error, nee_db
 from .models import FirModel
 from .outcome import (
@@ -29,10 +29,6 @@ from .rig import Rig
 from .threads import alongside
 
 __all__ = ["Replication"]
-
-#: Alternations of the clip with the drive outside the slices, at most, before a drive that
-#: still breaks the limits is refused.
-CLIP_PASSES = 20
 
 
 def _forward_model(method) -> FirModel | None:
@@ -312,10 +308,9 @@ class Replication:
         if self.clip is False or (self.clip == "updates" and run == 0):
             limits.check(u, fs)
         broken = "; ".join(map(str, limits.violations(u, fs)[:3]))
-        given = u
         u = limits.clip(u, fs)
         if not self.whole:
-            u = self._within_slices(u, given, limits)
+            u = within_slices(u, self.u, self.mask, limits, fs)
         limits.check(u, fs)  # a clip that cannot satisfy every limit still refuses
         if not self.clipped:
             warn_user(
@@ -325,30 +320,6 @@ class Replication:
             )
         self.clipped.append(run)
         return u
-
-    def _within_slices(self, u: np.ndarray, given: np.ndarray, limits: DriveLimits) -> np.ndarray:
-        """The clipped ``u`` with the drive outside the slices as it was (``given``'s).
-
-        The clip shares a change out on both sides of where it acts, past a slice's edge
-        too. The clip and the drive outside are alternated (projections onto two convex
-        sets) up to :data:`CLIP_PASSES` times; if a step at a slice's edge still breaks a
-        limit, the change from the drive played last (within the limits, and the same
-        outside) is shortened, by bisection, until none does."""
-        fs = self.fs
-        for _ in range(CLIP_PASSES):
-            u = np.where(self.keep, u, given)
-            if not limits.violations(u, fs):
-                return u
-            u = limits.clip(u, fs)
-        u = np.where(self.keep, u, given)
-        base, lo, hi = self.u, 0.0, 1.0
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            if limits.violations(base + mid * (u - base), fs):
-                hi = mid
-            else:
-                lo = mid
-        return base + lo * (u - base)
 
     def screen(self, run: int, y: np.ndarray) -> bool:
         """Check the response limits; True when the run must abort."""

@@ -121,3 +121,45 @@ def test_no_drive_over_the_rigs_the_campaigns_or_the_calls_limits_reaches_the_ri
         proposals += rig.played - 1
         assert rig.played == len(result.nee_db)
     assert proposals >= 10_000
+
+
+def test_a_slice_whose_edge_breaks_a_limit_is_shortened_alone(monkeypatch):
+    # Two slices of a drive resting at 0: the first proposes a jump at its edge far over the
+    # rate limit, the second a change within every limit. Only the first is held back; the
+    # second keeps its whole change (one factor for all slices froze every slice of an
+    # edited 20-minute road whenever one of its 194 joins broke a limit).
+    from dfid import limits as lim
+
+    monkeypatch.setattr(lim, "CLIP_PASSES", 0)  # straight to the shortening
+    fs, n = 100.0, 1000
+    base = np.zeros((n, 1))
+    mask = np.zeros(n, bool)
+    mask[100:200] = mask[600:700] = True
+    drive = base.copy()
+    drive[100:200] = 5.0  # a step of 5 in one sample at the edge: 500 /s
+    drive[600:700, 0] = 0.5 * np.sin(np.pi * np.arange(100) / 100)  # at most 1.6 /s
+    limits = dfid.DriveLimits(min=-10.0, max=10.0, max_rate=50.0)
+    out = lim.within_slices(drive, base, mask, limits, fs)
+    assert not limits.violations(out, fs)
+    np.testing.assert_array_equal(out[~mask], base[~mask])
+    np.testing.assert_array_equal(out[600:700], drive[600:700])
+    share = out[150, 0] / 5.0
+    assert 0.05 < share < 0.11  # 0.5 per sample at most: a tenth of the step
+    np.testing.assert_allclose(out[100:200], share * drive[100:200])
+
+
+def test_an_rms_limit_shortens_every_slice_together():
+    from dfid import limits as lim
+
+    fs, n = 100.0, 1000
+    base = np.zeros((n, 1))
+    mask = np.zeros(n, bool)
+    mask[100:300] = mask[600:800] = True
+    drive = base.copy()
+    drive[mask, 0] = np.sin(np.linspace(0, 20 * np.pi, mask.sum()))
+    limits = dfid.DriveLimits(max_rms=0.2)
+    out = lim.within_slices(drive, base, mask, limits, fs)
+    assert not limits.violations(out, fs)
+    np.testing.assert_array_equal(out[~mask], base[~mask])
+    ratio = out[mask, 0][drive[mask, 0] != 0] / drive[mask, 0][drive[mask, 0] != 0]
+    np.testing.assert_allclose(ratio, ratio[0])  # one factor, both slices
