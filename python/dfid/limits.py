@@ -111,6 +111,11 @@ class DriveLimits:
         for name in self._arrays:
             self._limit(name, channels)
 
+    def local(self) -> DriveLimits:
+        """These limits but the RMS: the ones a stretch of a drive keeps on its own (a
+        join, a time slice), which an RMS over a stretch says nothing of."""
+        return DriveLimits(min=self.min, max=self.max, max_rate=self.max_rate)
+
     def _limit(self, name: str, channels: int) -> np.ndarray | None:
         arr = self._arrays[name]
         if arr is None:
@@ -333,7 +338,7 @@ def within_slices(
             return u
         u = limits.clip(u, fs)
     u = np.where(keep, u, base)
-    local = DriveLimits(min=limits.min, max=limits.max, max_rate=limits.max_rate)
+    local = limits.local()
     edges = np.flatnonzero(np.diff(np.r_[False, mask, False]))
     for a, b in zip(edges[::2], edges[1::2], strict=True):
         lo_i, hi_i = max(a - 1, 0), min(b + 1, len(u))  # the steps into and out of the slice

@@ -69,13 +69,6 @@ def _envelope_ok(edit: Edit, rows: np.ndarray) -> list[bool]:
     return ok
 
 
-def _join_limits(limits: DriveLimits | None) -> DriveLimits | None:
-    """The limits a join must keep: stroke and rate (an RMS over a join means nothing)."""
-    if limits is None:
-        return None
-    return DriveLimits(min=limits.min, max=limits.max, max_rate=limits.max_rate)
-
-
 def _join_breaks(
     drive: np.ndarray, edit: Edit, limits: DriveLimits, fs: float, seen: dict
 ) -> list[bool]:
@@ -160,7 +153,7 @@ def fatigue_edit(
     u = None if drive is None else as_signal(drive, "drive")
     if u is not None and u.shape[0] != n:
         raise ShapeError(f"the drive has {u.shape[0]} samples; the signal {n}")
-    bound = _join_limits(limits) if u is not None else None
+    bound = limits.local() if u is not None and limits is not None else None
     rows = _rows(x)  # (channels, samples): every edit below is assembled from these
     damage = damage_of_rows_in_time(rows, w, np.asarray(ms))  # (windows, channels, exponents)
     total = damage.sum(axis=0)
