@@ -303,8 +303,8 @@ CLIP_PASSES = 20
 def within_slices(
     drive: np.ndarray, base: np.ndarray, mask: np.ndarray, limits: DriveLimits, fs: float
 ) -> np.ndarray:
-    """``drive``, which differs from ``base`` only where ``mask`` is set, brought within
-    ``limits`` without changing a sample outside the mask.
+    """``drive`` brought within ``limits``, its samples outside ``mask`` those of ``base``
+    (the drive outside the time slices left as it was).
 
     The clip shares a change out on both sides of where it acts, past a slice's edge too.
     The clip and the drive outside are alternated (projections onto two convex sets) up to
