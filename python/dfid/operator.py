@@ -19,7 +19,7 @@ import numpy as np
 
 from ._arrays import as_signal, positive_int
 from ._lazy import lazy
-from .convolution import BlockFir
+from .convolution import BlockFir, WindowedCirculant
 from .exceptions import ShapeError
 from .models import FirModel
 
@@ -216,3 +216,19 @@ class ModelOperator:
             return self._lambda_max
         freqs = np.arange(self._largest.size) * self.model.fs / (2 * (self._largest.size - 1))
         return float(self._largest[freqs <= fmax].max()) * 1.01
+
+    def preconditioner(self, floor: float) -> WindowedCirculant:
+        """``(Ĝ(f)ᴴ Ĝ(f) + floor I)⁻¹`` per line, as a windowed block circulant of about 16
+        model lengths (:func:`line_block`): symmetric positive definite on any record, an
+        approximate inverse of :meth:`normal` with ``shift = floor``.
+
+        Parameters
+        ----------
+        floor : float
+            Added to every line's ``ĜᴴĜ``, > 0.
+        """
+        size = line_block(self.model.n_taps, self.samples)
+        g = symbol(self.model.taps, size)
+        normal = np.einsum("fnm,fnk->fmk", g.conj(), g)
+        normal += floor * np.eye(self.n_inputs)
+        return WindowedCirculant(np.linalg.inv(normal), size)

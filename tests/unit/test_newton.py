@@ -5,6 +5,7 @@ import pytest
 
 import dfid
 from dfid import benches, ident
+from dfid.outcome import slice_mask
 
 from conftest import FS
 
@@ -263,6 +264,26 @@ def test_the_drive_penalty_inside_time_slices_is_the_literal_masked_step():
     v[cols] += np.linalg.solve(g.T @ g + m.lam * np.eye(cols.sum()), rhs)
     literal = v.reshape(k, 2) * m.scale
     np.testing.assert_allclose(got, literal, rtol=0, atol=1e-9 * np.abs(literal).max())
+
+
+def test_a_solve_inside_time_slices_gets_most_of_its_step_in_a_few_iterations(setups):
+    # Cut at the slices' edges, a preconditioner inverting the lines the model barely
+    # transmits (the campaign's λ) is mostly edge: 5 iterations predicted -1.7 dB where 40
+    # reach -32.6, and on a 20-minute 7-post road CG stopped at a null step.
+    rig, model, target = setups["linear"]
+    k = target.shape[0]
+    mask = slice_mask([(5.0, 7.0), (15.0, 20.0)], k, FS)
+    truth = dfid.replicate(rig, target, dfid.NewtonILC(model, refine=False), 3).drive
+    start = np.where(mask[:, None], 0.5 * truth, truth)
+    y = rig.run(start)
+    predicted = {}
+    for iterations in (5, 40):
+        m = dfid.NewtonILC(model, refine=False, memory=0, cg_maxiter=iterations)
+        m.start(target, FS, mask)
+        m.update(start, y, (target - y) * mask[:, None])
+        predicted[iterations] = m.history[-1]["predicted_db"]
+    assert predicted[40] < -25
+    assert predicted[5] < predicted[40] + 10
 
 
 def _over_the_limits():

@@ -80,6 +80,21 @@ def test_nothing_is_corrected_before_a_fit():
     np.testing.assert_array_equal(error, np.arange(10.0)[:, None])
 
 
+def test_a_step_that_moved_one_half_of_its_stretch_is_no_correction():
+    # A time-slice campaign's step can move the response in one half of the stretch only:
+    # the other half's fit had no regressor, and the fit raised "the drive is all zeros".
+    rng = np.random.default_rng(8)
+    level, change = rng.standard_normal((2, 4000, 1))
+    change[2000:] = 0.0
+    miss = 0.3 * change
+    fit = ScheduledCorrection(np.zeros(1), np.ones(1), 2, 4, 1e-4, FS)
+    assert fit.fit([(level, change, miss)]) == 0.0
+    assert fit.gain == 0.0 and fit.filters is None
+    error = np.arange(10.0)[:, None]
+    fit.subtract(np.ones((10, 1)), error)
+    np.testing.assert_array_equal(error, np.arange(10.0)[:, None])
+
+
 def test_a_long_change_is_fitted_where_it_moved_most(monkeypatch):
     monkeypatch.setattr(schedule, "FIT_SAMPLES", 1000)
     change = np.zeros((10_000, 1))

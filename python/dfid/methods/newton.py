@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._arrays import as_signal, positive_float, positive_int, whole
-from ..convolution import WindowedCirculant
 from ..exceptions import ParameterError
 from ..ident.lstsq import fit_lagged, lagged
 from ..limits import DriveLimits
 from ..models import FirModel
-from ..operator import ModelOperator, line_block, symbol
+from ..operator import ModelOperator
 from ..scaling import input_scale, output_weights
 from . import planning
 from .anderson import SecantHistory
@@ -27,6 +26,11 @@ __all__ = ["NewtonILC"]
 SCHEDULE_PATIENCE = 2
 #: dB of the miss (see :meth:`dfid.methods.schedule.ScheduledCorrection.fit`).
 SCHEDULE_IDLE_DB = -0.1
+#: The floor under each line's ``ĜᴴĜ`` in the preconditioner of a solve confined to time
+#: slices, relative to λmax: cut at a slice's edges, the inverse of a line the model barely
+#: transmits is mostly edge (on a 20-minute 7-post road's 25 join slices, 3 CG iterations
+#: predicted -0.2 dB with the campaign's λ, -14.9 dB with this floor).
+SLICE_FLOOR = 1e-4
 
 
 class NewtonILC:
@@ -253,15 +257,8 @@ class NewtonILC:
         self.op = ModelOperator(model, k)
         lam_max = self.op.lambda_max()
         self.lam = self.ridge * lam_max
-        # Preconditioner: (GᴴG + λI)⁻¹ per line, as a windowed block circulant of ~16 model
-        # lengths (symmetric positive definite whatever the record).
-        size = line_block(model.n_taps, k)
-        g = symbol(model.taps, size)
-        normal = np.einsum("fnm,fnk->fmk", g.conj(), g)
-        floor = max(self.lam, 1e-12 * lam_max)
-        self._precond = WindowedCirculant(
-            np.linalg.inv(normal + floor * np.eye(self.model.n_inputs)), size
-        )
+        masked = SLICE_FLOOR if self._support is not None else 1e-12
+        self._precond = self.op.preconditioner(max(self.lam, masked * lam_max))
 
     def _refit(self, steps: list[tuple[tuple, tuple]] | None = None) -> None:
         """Fit the model, then the scheduled correction, to run-to-run steps between runs

@@ -127,14 +127,18 @@ class ScheduledCorrection:
             (slice(0, half), slice(half, None), x[half - taps + 1 : half]),
             (slice(half, None), slice(0, half), None),
         ):
+            if not np.any(x[fitted]):  # a step that moved one half only: it predicts nothing
+                continue
             taps_half = lstsq_taps(x[fitted], m[fitted], taps, self.ridge, silent=True)
             predicted = FirModel(taps_half, self.fs).simulate(x[tested], before)
             along += float(np.vdot(m[tested], predicted))
             power += float(np.vdot(predicted, predicted))
         total = float(np.vdot(m, m))
         self.gain = float(np.clip(along / power, 0.0, 1.0)) if power > 0 else 0.0
-        self.filters = FirModel(
-            self.gain * lstsq_taps(x, m, taps, self.ridge, silent=True), self.fs
+        self.filters = (
+            FirModel(self.gain * lstsq_taps(x, m, taps, self.ridge, silent=True), self.fs)
+            if self.gain > 0
+            else None
         )
         if total == 0:
             return 0.0
