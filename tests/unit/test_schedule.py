@@ -131,6 +131,22 @@ def test_the_schedule_reaches_minus_50_db_in_four_runs_where_the_refit_alone_can
         assert fits[0] is None and all(f < -3 for f in fits[1:])
 
 
+@pytest.mark.filterwarnings("ignore::dfid.ConvergenceWarning")
+def test_a_rejected_run_drops_the_correction(identification_drive):
+    # Fitted to one step, a correction a run overshot with did not carry over to the next
+    # (on a 20-minute 7-post road's joins, kept, every later run was rejected).
+    rig = benches.harsh_cubic()
+    model = ident.lstsq(identification_drive, rig.run(identification_drive), 1000, fs=FS)
+    target = benches.lap_target(rig, 1)
+    kept, dropped = dfid.NewtonILC(model), dfid.NewtonILC(model)
+    dfid.replicate(rig, target, kept, 5)
+    r = dfid.replicate(rig, target, dropped, 5, reject=[3])
+    assert not r.accepted[3]
+    assert kept.history[3]["schedule_db"] < -3  # the run it ran on, kept, was explained
+    assert all(h["schedule_db"] is None for h in dropped.history[3:])
+    assert kept._schedule is not None and dropped._schedule is None
+
+
 def test_schedule_options_are_checked():
     model = dfid.FirModel(np.ones((1, 1, 4)), FS)
     with pytest.raises(dfid.ParameterError, match="schedule"):

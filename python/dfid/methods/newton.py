@@ -26,10 +26,9 @@ __all__ = ["NewtonILC"]
 SCHEDULE_PATIENCE = 2
 #: dB of the miss (see :meth:`dfid.methods.schedule.ScheduledCorrection.fit`).
 SCHEDULE_IDLE_DB = -0.1
-#: The floor under each line's ``ĜᴴĜ`` in the preconditioner of a solve confined to time
-#: slices, relative to λmax: cut at a slice's edges, the inverse of a line the model barely
-#: transmits is mostly edge (on a 20-minute 7-post road's 25 join slices, 3 CG iterations
-#: predicted -0.2 dB with the campaign's λ, -14.9 dB with this floor).
+#: The floor under each line's ``ĜᴴĜ`` (relative to λmax) preconditioning a solve inside time
+#: slices: cut at their edges, a barely transmitted line's inverse is mostly edge (a 20-minute
+#: 7-post road's joins: 3 CG iterations predicted -0.2 dB with λ, -14.9 with this floor).
 SLICE_FLOOR = 1e-4
 
 
@@ -101,8 +100,7 @@ class NewtonILC:
         Re-identify the model from the runs (see above); turns Anderson acceleration off.
         The default: on targets nobody tuned for it is what converges (a race-lap target on
         the mild cubic with an LMS model: -83.6 dB in 10 runs, against -27.1 dB without).
-        ``refine=False`` is Gauss-Newton with Anderson acceleration, and with ``memory=0``
-        plain Gauss-Newton.
+        Without, Gauss-Newton with Anderson acceleration (plain with ``memory=0``).
     refine_runs : int
         Run-to-run differences used by each refit; the latest alone tracks the tangent best
         on the thesis benches.
@@ -113,7 +111,10 @@ class NewtonILC:
         leaves the time-invariant refit alone. A campaign drops the correction once two
         fits in a row explained nothing (``history``'s ``schedule_db`` above -0.1 dB; None
         after; ``dfid.methods.newton.SCHEDULE_PATIENCE`` and ``SCHEDULE_IDLE_DB``): on the
-        7-post car it never did, and its fit took up to a third of an update.
+        7-post car it never did, and its fit took up to a third of an update. A rejected run
+        drops it too: fitted to one step, it did not carry over to the next (kept, on a
+        20-minute 7-post road's joins, every later run was rejected: -25.7 dB after 8
+        updates, against -30.6 dropped).
     schedule_taps : int, optional
         Length of its filters; by default the model's, capped at 4000 taps in all
         (``4000 // ((schedule + 1) n_outputs)``), which keeps its fit a few seconds at
@@ -466,7 +467,7 @@ class NewtonILC:
         self.target = as_signal(target, "target", self.model.n_outputs)
 
     def rejected(self, drive: np.ndarray, response: np.ndarray) -> None:
-        """Keep a rejected run for the next refit (with ``refine``).
+        """Keep a rejected run for the next refit (with ``refine``); drop the scheduled correction.
 
         Parameters
         ----------
@@ -475,6 +476,8 @@ class NewtonILC:
         response : ndarray, shape (samples, n_outputs)
             Its measured response.
         """
+        self._schedule = None
+        self._stretches.clear()
         if self.refine and self._runs:
             u = drive / self.scale
             if np.any(u != self._runs[-1][0]):  # a null step teaches nothing
