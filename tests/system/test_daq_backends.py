@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import dfid
-from dfid import benches
+from dfid import benches, signals
 from dfid.daq import (
     AcousticRoom,
     AnalogDiscoveryRig,
@@ -46,7 +46,9 @@ class FakeSoundDevice:
 
     ``overflow``: True, every acquisition overflows in every callback after its start; an
     int, that many acquisitions do. Every acquisition also flags input underflow in its first
-    callbacks, as ALSA's PulseAudio plugin does while the stream starts.
+    callbacks, as ALSA's PulseAudio plugin does while the stream starts. ``hole``, likewise:
+    acquisitions whose input is silent for one callback at frame ``hole_at``, unflagged, as
+    PulseAudio on a busy machine leaves them.
     """
 
     class PortAudioError(Exception):
@@ -55,9 +57,10 @@ class FakeSoundDevice:
     class CallbackStop(Exception):  # noqa: N818 - sounddevice's name
         pass
 
-    def __init__(self, overflow=False, fail=False, stall=False):
+    def __init__(self, overflow=False, fail=False, stall=False, hole=False, hole_at=36_096):
         self.calls = []
         self.overflow = overflow
+        self.hole, self.hole_at = hole, hole_at
         self.fail = fail
         self.stall = stall
 
@@ -70,6 +73,9 @@ class FakeSoundDevice:
         over = self.overflow
         if over is not True and over:
             self.overflow -= 1
+        hole = self.hole
+        if hole is not True and hole:
+            self.hole -= 1
         n_in, n_out = channels
         late = 1024  # after the start-up's underflows
 
@@ -86,7 +92,7 @@ class FakeSoundDevice:
                     while True:
                         out = np.zeros((256, n_out), np.float32)
                         loop = np.zeros((256, n_in), np.float32)
-                        common = min(n_in, n_out)
+                        common = 0 if hole and frame == fake.hole_at else min(n_in, n_out)
 
                         status = _Flags(
                             input_underflow=frame < 256,
@@ -122,6 +128,38 @@ def test_sound_device_rig_plays_and_records_in_one_stream():
     # Speaker 2 loops to mic 2; the start-up's input underflow is no gap.
     np.testing.assert_allclose(y[:, 0], 0.5 * u[:, 1], atol=1e-7)
     assert rig.last_retries == 0
+
+
+def _band_noise(seconds, fs=48_000, seed=0):
+    x = signals.white_pink_noise(seconds, fs, f1=100.0, f2=4000.0, rms=0.1, seed=seed)
+    return signals.taper(x, fs, 0.05)
+
+
+def test_a_loopback_catches_a_stretch_of_silence_no_flag_told():
+    u = _band_noise(0.5)
+    # Unflagged, the hole reaches the record: only a loopback can tell.
+    blind = SoundDeviceRig(48_000, backend=FakeSoundDevice(hole=1))
+    y = blind.run(u)
+    assert blind.last_retries == 0 and not np.any(y[12_096:12_352])
+    rig = SoundDeviceRig(48_000, backend=FakeSoundDevice(hole=1), loopback=(1, 1))
+    np.testing.assert_allclose(rig.run(u), 0.5 * u, atol=1e-7)
+    assert rig.last_retries == 1
+    # Every acquisition holed: refused, saying why.
+    stuck = SoundDeviceRig(48_000, backend=FakeSoundDevice(hole=True), loopback=(1, 1), retries=1)
+    with pytest.raises(dfid.DaqError, match="loopback did not follow the drive in 1 of"):
+        stuck.run(u)
+
+
+def test_a_loopback_input_besides_the_mics_is_recorded_and_not_returned():
+    sd = FakeSoundDevice()
+    rig = SoundDeviceRig(48_000, speakers=[1, 2], mics=[2], loopback=(1, 1), backend=sd)
+    u = np.column_stack([_band_noise(0.5, seed=1), _band_noise(0.5, seed=2)])
+    y = rig.run(u)
+    assert sd.calls[0][2] == (2, 2) and y.shape == (u.shape[0], 1)
+    np.testing.assert_allclose(y[:, 0], 0.5 * u[:, 1], atol=1e-7)
+    for wrong in ((3, 1), (1, 0), (1,), "1,1", (1.0, 1), (True, 1)):
+        with pytest.raises(dfid.ParameterError, match="loopback must be"):
+            SoundDeviceRig(48_000, speakers=[1, 2], loopback=wrong, backend=sd)
 
 
 def test_sound_device_faults_become_daq_errors():

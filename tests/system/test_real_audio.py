@@ -23,8 +23,10 @@ class _Logged(SoundDeviceRig):
 
 
 def _rig(channels: int) -> _Logged:
+    """Every microphone is its speaker's loopback (the sink's monitor); the first is checked
+    as one: on a busy machine the server drops frames without a flag."""
     chans = tuple(range(1, channels + 1))
-    rig = _Logged(RATE, speakers=chans, mics=chans, device="pulse")
+    rig = _Logged(RATE, speakers=chans, mics=chans, device="pulse", loopback=(1, 1))
     rig.log = []
     return rig
 
@@ -151,6 +153,41 @@ def test_no_silent_bad_record_on_a_busy_machine(pulse_server, busy, sink, rate):
             outcomes.append(round(aligned_correlation(y, x, rate), 7))
         print(f"{rate:g} Hz on the {sink or audio_server.RATE} Hz sink: {outcomes}")
         assert all(isinstance(o, str) or o >= 0.999 for o in outcomes), outcomes
+        assert sum(not isinstance(o, str) for o in outcomes) >= 3  # the card mostly works
+    finally:
+        audio_server.use(None, pulse_server)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rate", [48_000, 44_100], ids=["48k", "44.1k"])
+def test_with_a_loopback_every_record_on_a_busy_machine_is_the_drive_exactly(
+    pulse_server, busy, rate
+):
+    """Band noise through the server at its usual rates with both cores busy: the sink's
+    monitor is the speaker's loopback, so every record that comes back is the drive late by
+    the latency, sample for sample (frames the server dropped unflagged are re-acquired), or
+    the run is refused. Without the loopback, 6 of 60 one-second records beside eight busy
+    processes had frames missing (the 16 kHz sink; ``dfid.daq.loopback``)."""
+    import audio_server
+
+    from dfid import DaqError
+
+    audio_server.use(rate, pulse_server)
+    try:
+        rig = SoundDeviceRig(rate, device="pulse", loopback=(1, 1), retries=4)
+        x = signals.white_pink_noise(1.0, rate, f1=100.0, f2=4000.0, rms=0.1, seed=5)
+        x = signals.taper(x, rate, 0.05)
+        outcomes = []
+        for _ in range(6):
+            try:
+                y = rig.run(x)
+            except DaqError as exc:
+                outcomes.append(f"refused: {exc}")
+                continue
+            lag = int(round(dfid.align(y, x, fs=rate, max_lag=0.2, fractional=False).lag))
+            outcomes.append(float(np.abs(y[lag:, 0] - x[: len(x) - lag, 0]).max()))
+        print(f"{rate} Hz, busy: {outcomes}")
+        assert all(isinstance(o, str) or o <= 1e-6 for o in outcomes), outcomes
         assert sum(not isinstance(o, str) for o in outcomes) >= 3  # the card mostly works
     finally:
         audio_server.use(None, pulse_server)

@@ -13,6 +13,7 @@ from ..exceptions import DaqError, ParameterError
 from ..limits import DriveLimits
 from ..rig import checked_drive
 from .base import driver_available, load_driver
+from .loopback import breaks
 
 __all__ = ["SoundDeviceRig", "available"]
 
@@ -116,6 +117,13 @@ class SoundDeviceRig:
     timeout : float
         How long past the record's own length a run may take (s) before the card is taken
         for stuck (``DaqError``).
+    loopback : (int, int), optional
+        ``(speaker, input)``: an input wired straight to one of the speakers' outputs (a
+        cable, or a server's monitor), recorded with every run. An acquisition whose loopback
+        the drive does not explain (:func:`dfid.daq.loopback.breaks`: frames dropped or
+        repeated, or silence, which PulseAudio on a busy machine gives without flagging an
+        xrun) is replayed like an xrun. The input may be one of ``mics``. Without it, only
+        what PortAudio flags is caught.
     backend : module, optional
         Stands in for ``sounddevice`` (tests pass a fake).
     """
@@ -132,6 +140,7 @@ class SoundDeviceRig:
         retries: int = 3,
         preroll: float = 0.5,
         timeout: float = 10.0,
+        loopback: tuple[int, int] | None = None,
         backend: ModuleType | None = None,
     ) -> None:
         self.fs = positive_float(fs, "fs")
@@ -148,6 +157,20 @@ class SoundDeviceRig:
         if not (isinstance(preroll, (int, float)) and 0 <= preroll < 60):
             raise ParameterError(f"preroll must be 0-60 s, got {preroll!r}")
         self.preroll = float(preroll)
+        self.loopback: tuple[int, int] | None = None
+        if loopback is not None:
+            pair = tuple(loopback) if isinstance(loopback, (tuple, list)) else ()
+            if (
+                len(pair) != 2
+                or not all(isinstance(c, int) and not isinstance(c, bool) for c in pair)
+                or pair[0] not in self.speakers
+                or pair[1] < 1
+            ):
+                raise ParameterError(
+                    f"loopback must be (speaker, input): one of the speakers {list(self.speakers)} "
+                    f"and an input channel number from 1; got {loopback!r}"
+                )
+            self.loopback = (int(pair[0]), int(pair[1]))
         self.last_retries = 0
         self._sd = load_driver("sounddevice", _HINT) if backend is None else backend
         if backend is None and device in (None, "pulse", "default"):
@@ -226,7 +249,9 @@ class SoundDeviceRig:
         total = pre + n
         outs = [c - 1 for c in self.speakers]
         ins = [c - 1 for c in self.mics]
-        y = np.zeros((total, self.n_outputs), np.float32)
+        if self.loopback is not None:
+            ins.append(self.loopback[1] - 1)
+        y = np.zeros((total, len(ins)), np.float32)
         played = [0]
         events: list[tuple[int, object]] = []
         finished = threading.Event()
@@ -250,7 +275,7 @@ class SoundDeviceRig:
             stream = sd.Stream(
                 samplerate=self.fs,
                 device=self.device,
-                channels=(max(self.mics), max(self.speakers)),
+                channels=(max(ins) + 1, max(self.speakers)),
                 dtype="float32",
                 latency=self.latency,
                 callback=callback,
@@ -269,6 +294,9 @@ class SoundDeviceRig:
                 "lists the devices)"
             ) from exc
         if not np.isfinite(y).all():  # a driver that handed over an unfilled buffer
-            return y[pre:], ["samples that are not numbers in the record"]
+            return y[pre:, : self.n_outputs], ["samples that are not numbers in the record"]
         gaps = [f"{s} at frame {max(i, 0)}" for i, s in events if _xrun(s)]
-        return y[pre:], gaps
+        if self.loopback is not None:
+            drive = data[:, self.speakers.index(self.loopback[0])]
+            gaps += breaks(drive, y[pre:, -1], self.fs)
+        return y[pre:, : self.n_outputs], gaps
