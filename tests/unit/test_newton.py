@@ -268,8 +268,8 @@ def test_the_drive_penalty_inside_time_slices_is_the_literal_masked_step():
 
 def test_a_solve_inside_time_slices_gets_most_of_its_step_in_a_few_iterations(setups):
     # Cut at the slices' edges, a preconditioner inverting the lines the model barely
-    # transmits (the campaign's λ) is mostly edge: 5 iterations predicted -1.7 dB where 40
-    # reach -32.6, and on a 20-minute 7-post road CG stopped at a null step.
+    # transmits (the campaign's λ) is mostly edge: here 5 iterations predicted -1.7 dB where
+    # 40 reach -30.1, and on a 20-minute 7-post road CG stopped at a null step.
     rig, model, target = setups["linear"]
     k = target.shape[0]
     mask = slice_mask([(5.0, 7.0), (15.0, 20.0)], k, FS)
