@@ -3,7 +3,7 @@ drive itself, so a stream that dropped or repeated frames shows as a lag that mo
 the record, and a stretch the card left silent as one the loopback no longer explains.
 
 PulseAudio on a busy machine does both without flagging an over- or underrun: with the
-test suite's server, 4 to 6 in 60 one-second acquisitions beside eight busy processes had
+test suite's server, 2 to 6 in 60 one-second acquisitions beside eight busy processes had
 12 or so frames missing mid-record, and neither PortAudio nor ALSA said so.
 """
 
