@@ -166,7 +166,7 @@ def test_with_a_loopback_every_record_on_a_busy_machine_is_the_drive_exactly(
     """Band noise through the server at its usual rates with both cores busy: the sink's
     monitor is the speaker's loopback, so every record that comes back is the drive late by
     the latency, sample for sample (frames the server dropped unflagged are re-acquired), or
-    the run is refused. Without the loopback, 6 of 60 one-second records beside eight busy
+    the run is refused. Without the loopback, 2-6 of 60 one-second records beside eight busy
     processes had frames missing (the 16 kHz sink; ``dfid.daq.loopback``)."""
     import audio_server
 
