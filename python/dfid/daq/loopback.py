@@ -79,8 +79,7 @@ def breaks(played: np.ndarray, recorded: np.ndarray, fs: float) -> list[str]:
     auto[0] *= 1 + 1e-9
     h = scipy.linalg.solve_toeplitz(auto, cross[first : first + taps])
     predicted = np.zeros(n)
-    if first < n:
-        predicted[first:] = scipy.signal.oaconvolve(played, h)[: n - first]
+    predicted[first:] = scipy.signal.oaconvolve(played, h)[: n - first]
     left = recorded - predicted
     block = max(TAPS, round(BLOCK * fs))
     rms = float(np.sqrt(np.mean(played**2)))
