@@ -99,5 +99,6 @@ bench: venv
 	$(PY) benches/python/robustness.py
 	$(PY) benches/python/watch_idle.py
 	$(PY) benches/python/editing.py
+	$(PY) benches/python/joins.py
 	$(PY) benches/python/programme.py
 	cargo bench -p dfid-benches

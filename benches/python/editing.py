@@ -12,6 +12,7 @@ Beside them, what the record allows: the share of 0.05 s windows that need not b
 resolution.
 
     python benches/python/editing.py [--targets 8] [--seconds 1200] [--keep 0.95] [--quick]
+                                     [--defaults | --window 0.25 0.5 --join 0.1 0.8]
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 
 from dfid import edit
 
-SETTINGS = [(0.25, 0.1), (0.5, 0.25), (1.0, 0.5)]
+SETTINGS = [(0.25, 0.1), (0.25, 0.5), (0.25, 0.8), (0.5, 0.8), (1.0, 0.8)]
 CLASSES = ["ABC", "ABCD", "BCD", "ABCDE", "CDE", "AB"]
 
 
@@ -113,11 +114,15 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--keep", type=float, default=0.95, help="keep_damage (0.95)")
     parser.add_argument("--defaults", action="store_true", help="only the default window, join")
+    parser.add_argument("--window", type=float, nargs="+", help="these windows (s)")
+    parser.add_argument("--join", type=float, nargs="+", help="these join lengths (s)")
     parser.add_argument("--quick", action="store_true", help="2 targets of 120 s (CI)")
     args = parser.parse_args()
     if args.quick:
         args.targets, args.seconds = 2, 120.0
     settings = [(edit.WINDOW, edit.JOIN)] if args.defaults else SETTINGS
+    if args.window or args.join:  # each window with each join, the defaults where not given
+        settings = [(w, j) for w in args.window or [edit.WINDOW] for j in args.join or [edit.JOIN]]
     jobs = [
         (s, args.seconds, six, args.keep, settings)
         for s in range(args.targets)

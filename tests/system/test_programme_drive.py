@@ -107,12 +107,13 @@ def test_the_edited_events_drive_is_the_iterated_one_cut_and_only_its_joins_chan
     assert not np.array_equal(last[mask], started[mask])
     # The cut drive starts far below the zero drive's 0 dB (its joins are what is off), and
     # as many updates of the joins alone as the full campaign made bring it within 1 dB of
-    # that campaign's NEE (measured: -15.4, then -41.5 against -40.2).
+    # that campaign's NEE (measured: -33.0, then -40.2 against -40.2; with 0.1 s joins it
+    # started at -15.4).
     worst = [max(r["metrics"]["nee_db"]) for r in session.runs]
     whole = max(full.runs[best]["metrics"]["nee_db"])
     assert worst[0] < -10
     assert len(session.runs) == len(full.runs) and min(worst) <= whole + 1.0
-    assert min(worst) < worst[0] - 20
+    assert min(worst) < worst[0] - 5
 
 
 def test_an_events_drive_of_another_length_is_one_line(iterated, tmp_path, capsys):

@@ -16,7 +16,8 @@ The method is the one the durability literature and nCode's fatigue editing desc
 4. each join is a crossfade over ``join`` seconds from the material just after the kept
    stretch to the material just before the next (raised cosine): it is continuous with both
    sides, and its values are blends of removed, low-damage samples, so it adds no cycle
-   bigger than the ones around it;
+   bigger than the ones around it; by default (:data:`JOIN`) it is slow enough for the rig
+   to follow, so that the joins can be iterated as far as the rest;
 5. the edited record's damage is measured by rainflow again, and the linear programme's
    goal is searched (a few edits) for the least that still keeps ``keep_damage`` on every
    channel at every exponent: a cut can break a cycle whose reversals were kept apart, and a

@@ -20,12 +20,17 @@ if TYPE_CHECKING:
 else:
     scipy = lazy("scipy")
 
-#: Seconds per damage window, and of each join's crossfade: chosen on the worst case of
-#: ``benches/python/editing.py``'s matrix (16 road loads of 20 minutes, 7-post and 6-channel;
-#: 0.25 s and 0.1 s cut 24.5 % of the hardest road, 0.5 and 0.25 s 22.7 %, 1 and 0.5 s
-#: 22.1 %), at the price of more joins (a median of 190 against 88 and 39).
+#: Seconds per damage window: chosen on the worst case of ``benches/python/editing.py``'s
+#: matrix (16 road loads of 20 minutes, 7-post and 6-channel; with 0.1 s joins, 0.25 s
+#: windows cut 24.5 % of the hardest road, 0.5 s 22.7 %, 1 s 22.1 %).
 WINDOW = 0.25
-JOIN = 0.1
+#: Seconds of each join's crossfade: a crossfade of responses is one the rig can follow only
+#: if it is slow against the specimen's dynamics. Chosen on the worst case of
+#: ``benches/python/joins.py`` (6 road loads of 10 minutes, the joins iterated as often as
+#: the whole road): the joins end 14.2 dB above the whole road's NEE in the median at 0.1 s,
+#: 1.5 dB at 0.5 s and 0.2 dB at 0.8 s (worst 31.1, 18.0, 14.2 dB), for a cut of 48.8, 45.2
+#: and 43.5 % in the median of ``editing.py`` (worst 24.5, 19.2, 20.0 %; 1 s: 42.3 / 18.1 %).
+JOIN = 0.8
 #: Seconds either side of a join whose values it must stay within.
 CONTEXT = 2.0
 #: The longest join, in joins: a join that still fails takes more of its gap instead.
