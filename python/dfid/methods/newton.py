@@ -113,7 +113,7 @@ class NewtonILC:
         after; ``dfid.methods.newton.SCHEDULE_PATIENCE`` and ``SCHEDULE_IDLE_DB``): on the
         7-post car it never did, and its fit took up to a third of an update. A rejected run
         drops it too: fitted to one step, it did not carry over to the next (kept, on a
-        20-minute 7-post road's joins, every later run was rejected: -25.7 dB after 8
+        20-minute 7-post road's 0.1 s joins, every later run was rejected: -25.7 dB after 8
         updates, against -30.6 dropped).
     schedule_taps : int, optional
         Length of its filters; by default the model's, capped at 4000 taps in all
