@@ -21,8 +21,8 @@ else:
     scipy = lazy("scipy")
 
 #: Seconds per damage window: chosen on the worst case of ``benches/python/editing.py``'s
-#: matrix (16 road loads of 20 minutes, 7-post and 6-channel; with 0.1 s joins, 0.25 s
-#: windows cut 24.5 % of the hardest road, 0.5 s 22.7 %, 1 s 22.1 %).
+#: matrix (16 road loads of 20 minutes, 7-post and 6-channel; with 0.8 s joins, 0.25 s
+#: windows cut 20.0 % of the hardest 7-post road, 0.5 s 18.8 %, 1 s 17.3 %).
 WINDOW = 0.25
 #: Seconds of each join's crossfade: a crossfade of responses is one the rig can follow only
 #: if it is slow against the specimen's dynamics. Chosen on the worst case of
