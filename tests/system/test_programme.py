@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dfid import benches, cli, io
+from dfid import benches, cli, edit, io
 from dfid.campaign import Session, drive_file, play, schedule
 from dfid.exceptions import SessionError
 from dfid.metrics import damage_in_time
@@ -60,6 +60,7 @@ iterations = 3
 [events.pave]
 target = "pave.npz"
 keep_damage = 0.95
+edit_join = 0.3
 [events.kerb]
 target = "kerb.npz"
 campaign = {{ "run.iterations" = 2 }}
@@ -106,6 +107,8 @@ def test_a_programme_iterates_each_event_once_and_writes_its_drives_and_schedule
     edited = io.read(out / "targets" / "pave.npz").data
     original = io.read(folder / "pave.npz").data
     assert edited.shape[0] < 0.8 * original.shape[0]
+    joins = edit.Edit.read(out / "targets" / "pave.edit.json").joins  # edit_join's, or doubled
+    assert joins and {j // 300 for j in joins} <= {1, 2, 4, 8} and min(joins) == 300
     for event in record["events"].values():
         drive = io.read(out / event["rpc3"])  # RPC III, as a controller takes it
         assert drive.data.shape == (event["samples"], 1) and drive.names == ("F",)
@@ -271,6 +274,18 @@ def test_a_changed_drive_file_and_a_second_player_are_refused(built, tmp_path):
             ),
             "keep_damage",
         ),
+        (
+            PROGRAMME.format(pave=1, kerb=1, layout="events").replace(
+                'target = "kerb.npz"', 'target = "kerb.npz"\nedit_join = 0.3'
+            ),
+            "edit_join: needs keep_damage",
+        ),
+        (
+            PROGRAMME.format(pave=1, kerb=1, layout="events").replace(
+                "edit_join = 0.3", "edit_join = -1"
+            ),
+            "edit_join",
+        ),
     ],
 )
 def test_a_bad_programme_is_one_line(tmp_path, capsys, text, match):
@@ -279,6 +294,18 @@ def test_a_bad_programme_is_one_line(tmp_path, capsys, text, match):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("dfid: error:")
     assert __import__("re").search(match, err)
+
+
+def test_an_event_too_short_for_its_joins_is_one_line_before_any_campaign(tmp_path, capsys):
+    _events(tmp_path)
+    text = PROGRAMME.format(pave=1, kerb=1, layout="events")
+    (tmp_path / "p.toml").write_text(text.replace("edit_join = 0.3", "edit_join = 100"))
+    args = ["programme", str(tmp_path / "p.toml"), "--out", str(tmp_path / "o"), "-q"]
+    assert cli.main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("dfid: error: [events.pave]: ")
+    assert "too short to edit with joins of 100 s" in err and "shorter join" in err
+    assert not list(tmp_path.glob("o/**/manifest.json"))  # no campaign began
 
 
 @pytest.mark.slow

@@ -23,6 +23,7 @@ its repeats, its level and the pause after each pass):
     [events.pave]
     target = "pave.rsp"
     keep_damage = 0.95          # edit it first: cut what does no damage
+    edit_join = 0.8             # s of each of the edit's joins (dfid.edit.JOIN)
     drive = "pave.drv"          # iterated for pave.rsp before: cut too, only joins iterated
     [events.pothole]
     target = "pothole.rsp"
@@ -79,7 +80,7 @@ _OPTIONS: dict[str, object] = {
 LAYOUTS = ("events", "one")
 
 
-_EVENT_KEYS = {"target", "keep_damage", "drive", "campaign"}
+_EVENT_KEYS = {"target", "keep_damage", "edit_join", "drive", "campaign"}
 
 
 #: A ``[[sequence]]`` entry's keys and their defaults (the event has none).
@@ -97,6 +98,8 @@ class Event:
         Its target file.
     keep_damage : float or None
         Edit the target first, keeping this share of every channel's damage.
+    edit_join : float or None
+        s of each of that edit's joins; None: :data:`dfid.edit.JOIN`.
     overrides : dict
         Dotted campaign keys to their values for this event.
     drive : Path or None
@@ -111,6 +114,7 @@ class Event:
     keep_damage: float | None = None
     overrides: dict = field(default_factory=dict)
     drive: Path | None = None
+    edit_join: float | None = None
 
 
 @dataclass(frozen=True)
@@ -292,6 +296,11 @@ def _events(source: str, base: Path, raw: object) -> dict[str, Event]:
             keep = _number(source, table, "keep_damage", keep)
             if not 0 < keep <= 1:
                 raise _bad(source, table, "keep_damage", f"is a share, in (0, 1], got {keep}")
+        join = spec.get("edit_join")
+        if join is not None:
+            join = _number(source, table, "edit_join", join)
+            if keep is None or not join > 0:
+                raise _bad(source, table, "edit_join", "needs keep_damage, and is > 0 s")
         overrides = spec.get("campaign", {})
         if not isinstance(overrides, dict):
             raise _bad(source, table, "campaign", "must be a table of dotted campaign keys")
@@ -303,7 +312,12 @@ def _events(source: str, base: Path, raw: object) -> dict[str, Event]:
                 raise _bad(source, table, "drive", "and its campaign's run.drive: give one")
             _check_drive(source, table, base / target, base / drive)
         out[name] = Event(
-            name, base / target, keep, dict(overrides), None if drive is None else base / drive
+            name,
+            base / target,
+            keep,
+            dict(overrides),
+            None if drive is None else base / drive,
+            join,
         )
     return out
 

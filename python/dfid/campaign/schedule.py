@@ -17,7 +17,7 @@ import numpy as np
 from .. import edit as editing
 from .. import io
 from .._arrays import check_memory
-from ..exceptions import DriveLimitError, SessionError
+from ..exceptions import DriveLimitError, ParameterError, SessionError
 from ..limits import DriveLimits
 from ..metrics import damage_in_time, repeated_damage
 from ..rig import Rig
@@ -58,13 +58,17 @@ def _targets(programme: Programme, out: Path, say: Callable[[str], None]) -> dic
         history = io.read(event.target)
         drive = None if event.drive is None else io.read(event.drive)  # checked by load()
         c, rig = _campaign(programme, event)
-        e = editing.fatigue_edit(
-            history.data,
-            history.fs,
-            keep_damage=event.keep_damage,
-            drive=None if drive is None else drive.data,
-            limits=None if drive is None else builders.limits(c, rig),
-        )
+        try:
+            e = editing.fatigue_edit(
+                history.data,
+                history.fs,
+                keep_damage=event.keep_damage,
+                join=editing.JOIN if event.edit_join is None else event.edit_join,
+                drive=None if drive is None else drive.data,
+                limits=None if drive is None else builders.limits(c, rig),
+            )
+        except ParameterError as exc:
+            raise ParameterError(f"[events.{name}]: {exc}") from None
         edited = out / "targets" / f"{name}.npz"
         edited.parent.mkdir(parents=True, exist_ok=True)
         data = e.apply(history.data)

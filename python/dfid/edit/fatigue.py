@@ -153,7 +153,8 @@ def fatigue_edit(
     j = max(2, round(positive_float(join, "join") * fs))
     if n < 8 * j:
         raise ParameterError(
-            f"the record is {n} samples, too short to edit with joins of {j} samples"
+            f"the record is {n / fs:g} s, too short to edit with joins of {j / fs:g} s (it "
+            f"needs {8 * j / fs:g} s): give a shorter join"
         )
     u = None if drive is None else as_signal(drive, "drive")
     if u is not None and u.shape[0] != n:
