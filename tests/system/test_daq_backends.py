@@ -150,6 +150,33 @@ def test_a_loopback_catches_a_stretch_of_silence_no_flag_told():
         stuck.run(u)
 
 
+def test_a_loopback_per_speaker_catches_a_hole_while_only_the_second_plays():
+    """One speaker at a time, as identify_paths plays: the first speaker's loopback is quiet
+    while the second plays, so only the second's can see a hole there."""
+    half = _band_noise(0.25)
+    u = np.zeros((2 * half.shape[0], 2))
+    u[: half.shape[0], 0], u[half.shape[0] :, 1] = half[:, 0], half[:, 0]
+    hole = 164 * 256  # a callback past the preroll (24,000) that carries only speaker 2
+    first = SoundDeviceRig(
+        48_000,
+        speakers=[1, 2],
+        mics=[1, 2],
+        loopback=(1, 1),
+        backend=FakeSoundDevice(hole=1, hole_at=hole),
+    )
+    first.run(u)
+    assert first.last_retries == 0  # unseen
+    both = SoundDeviceRig(
+        48_000,
+        speakers=[1, 2],
+        mics=[1, 2],
+        loopback=[(1, 1), (2, 2)],
+        backend=FakeSoundDevice(hole=1, hole_at=hole),
+    )
+    np.testing.assert_allclose(both.run(u), 0.5 * u, atol=1e-7)
+    assert both.last_retries == 1 and both.loopback == ((1, 1), (2, 2))
+
+
 def test_a_loopback_input_besides_the_mics_is_recorded_and_not_returned():
     sd = FakeSoundDevice()
     rig = SoundDeviceRig(48_000, speakers=[1, 2], mics=[2], loopback=(1, 1), backend=sd)
@@ -157,7 +184,7 @@ def test_a_loopback_input_besides_the_mics_is_recorded_and_not_returned():
     y = rig.run(u)
     assert sd.calls[0][2] == (2, 2) and y.shape == (u.shape[0], 1)
     np.testing.assert_allclose(y[:, 0], 0.5 * u[:, 1], atol=1e-7)
-    for wrong in ((3, 1), (1, 0), (1,), "1,1", (1.0, 1), (True, 1)):
+    for wrong in ((3, 1), (1, 0), (1,), "1,1", (1.0, 1), (True, 1), [], [(1, 1), (3, 3)], 5):
         with pytest.raises(dfid.ParameterError, match="loopback must be"):
             SoundDeviceRig(48_000, speakers=[1, 2], loopback=wrong, backend=sd)
 

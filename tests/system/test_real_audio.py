@@ -23,10 +23,14 @@ class _Logged(SoundDeviceRig):
 
 
 def _rig(channels: int) -> _Logged:
-    """Every microphone is its speaker's loopback (the sink's monitor); the first is checked
-    as one: on a busy machine the server drops frames without a flag."""
+    """Every microphone is its speaker's loopback (the sink's monitor), and each is checked
+    as one: on a busy machine the server drops frames without a flag, and identify_paths
+    plays one speaker at a time. Six re-acquisitions: with six busy processes beside it, 10
+    of 40 two-second acquisitions came back broken (silent, underflowed or with frames
+    dropped), and CI's own load once broke four in a row."""
     chans = tuple(range(1, channels + 1))
-    rig = _Logged(RATE, speakers=chans, mics=chans, device="pulse", loopback=(1, 1))
+    pairs = [(c, c) for c in chans]
+    rig = _Logged(RATE, speakers=chans, mics=chans, device="pulse", loopback=pairs, retries=6)
     rig.log = []
     return rig
 

@@ -117,12 +117,14 @@ class SoundDeviceRig:
     timeout : float
         How long past the record's own length a run may take (s) before the card is taken
         for stuck (``DaqError``).
-    loopback : (int, int), optional
+    loopback : (int, int) or sequence of them, optional
         ``(speaker, input)``: an input wired straight to one of the speakers' outputs (a
         cable, or a server's monitor), recorded with every run. An acquisition whose loopback
         the drive does not explain (:func:`dfid.daq.loopback.breaks`: frames dropped or
         repeated, or silence, which PulseAudio on a busy machine gives without flagging an
-        xrun) is replayed like an xrun. The input may be one of ``mics``. Without it, only
+        xrun) is replayed like an xrun. The input may be one of ``mics``. A loopback is
+        checked only while its speaker plays: for drives that play one speaker at a time
+        (:func:`dfid.acoustic.identify_paths`), give one pair per speaker. Without one, only
         what PortAudio flags is caught.
     backend : module, optional
         Stands in for ``sounddevice`` (tests pass a fake).
@@ -140,7 +142,7 @@ class SoundDeviceRig:
         retries: int = 3,
         preroll: float = 0.5,
         timeout: float = 10.0,
-        loopback: tuple[int, int] | None = None,
+        loopback: tuple[int, int] | Sequence[tuple[int, int]] | None = None,
         backend: ModuleType | None = None,
     ) -> None:
         self.fs = positive_float(fs, "fs")
@@ -157,20 +159,7 @@ class SoundDeviceRig:
         if not (isinstance(preroll, (int, float)) and 0 <= preroll < 60):
             raise ParameterError(f"preroll must be 0-60 s, got {preroll!r}")
         self.preroll = float(preroll)
-        self.loopback: tuple[int, int] | None = None
-        if loopback is not None:
-            pair = tuple(loopback) if isinstance(loopback, (tuple, list)) else ()
-            if (
-                len(pair) != 2
-                or not all(isinstance(c, int) and not isinstance(c, bool) for c in pair)
-                or pair[0] not in self.speakers
-                or pair[1] < 1
-            ):
-                raise ParameterError(
-                    f"loopback must be (speaker, input): one of the speakers {list(self.speakers)} "
-                    f"and an input channel number from 1; got {loopback!r}"
-                )
-            self.loopback = (int(pair[0]), int(pair[1]))
+        self.loopback = _loopbacks(loopback, self.speakers)
         self.last_retries = 0
         self._sd = load_driver("sounddevice", _HINT) if backend is None else backend
         if backend is None and device in (None, "pulse", "default"):
@@ -249,8 +238,7 @@ class SoundDeviceRig:
         total = pre + n
         outs = [c - 1 for c in self.speakers]
         ins = [c - 1 for c in self.mics]
-        if self.loopback is not None:
-            ins.append(self.loopback[1] - 1)
+        ins += [c - 1 for _, c in self.loopback]
         y = np.zeros((total, len(ins)), np.float32)
         played = [0]
         events: list[tuple[int, object]] = []
@@ -296,7 +284,34 @@ class SoundDeviceRig:
         if not np.isfinite(y).all():  # a driver that handed over an unfilled buffer
             return y[pre:, : self.n_outputs], ["samples that are not numbers in the record"]
         gaps = [f"{s} at frame {max(i, 0)}" for i, s in events if _xrun(s)]
-        if self.loopback is not None:
-            drive = data[:, self.speakers.index(self.loopback[0])]
-            gaps += breaks(drive, y[pre:, -1], self.fs)
+        for k, (speaker, _) in enumerate(self.loopback):
+            drive = data[:, self.speakers.index(speaker)]
+            gaps += breaks(drive, y[pre:, self.n_outputs + k], self.fs)
         return y[pre:, : self.n_outputs], gaps
+
+
+def _loopbacks(value: object, speakers: tuple[int, ...]) -> tuple[tuple[int, int], ...]:
+    """``loopback`` as ``(speaker, input)`` pairs (none for None), each checked."""
+    if value is None:
+        return ()
+    seq = value if isinstance(value, (tuple, list)) else None
+    pairs: list[object]
+    if seq is not None and len(seq) == 2 and all(isinstance(c, int) for c in seq):
+        pairs = [seq]
+    else:
+        pairs = list(seq) if seq else [None]
+    out = []
+    for pair in pairs:
+        if not (
+            isinstance(pair, (tuple, list))
+            and len(pair) == 2
+            and all(isinstance(c, int) and not isinstance(c, bool) for c in pair)
+            and pair[0] in speakers
+            and pair[1] >= 1
+        ):
+            raise ParameterError(
+                f"loopback must be (speaker, input), or a list of them: one of the speakers "
+                f"{list(speakers)} and an input channel number from 1; got {value!r}"
+            )
+        out.append((int(pair[0]), int(pair[1])))
+    return tuple(out)
