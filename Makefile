@@ -50,11 +50,14 @@ $(STAMP): pyproject.toml build_backend/dfid_build.py $(RUST)
 demo: venv
 	$(VENV)/bin/dfid demo --out dfid-report
 
-# The whole suite: the Rust tests, the slow tier against the editable install, then the quick
-# tier against the installed wheel (test-wheel).
+# The whole suite: the Rust tests, the slow tier against the editable install (its tests
+# through the real sound server alone, one at a time: beside the parallel tier's numeric load
+# the server dropped frames in every acquisition of a run), then the quick tier against the
+# installed wheel (test-wheel). pytest's 5 is "no tests selected".
 test: venv system-deps
 	cargo test --release
-	$(VENV)/bin/pytest -m slow $(XDIST)
+	$(VENV)/bin/pytest -m "slow and not audio" $(XDIST)
+	$(VENV)/bin/pytest -m "slow and audio" || [ $$? -eq 5 ]
 	$(MAKE) --no-print-directory test-wheel
 
 test-quick: venv

@@ -53,6 +53,7 @@ def test_a_drive_comes_back_whole_through_the_server(pulse_server):
 
 
 @pytest.mark.slow
+@pytest.mark.audio
 def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_server):
     """identify_paths, then Newton ILC at its defaults with every measurement aligned to the
     model (measured_in_the_loop): the latency changes from one acquisition to the next.
@@ -119,6 +120,7 @@ def aligned_correlation(y: np.ndarray, x: np.ndarray, fs: float) -> float:
 
 
 @pytest.mark.slow
+@pytest.mark.audio
 @pytest.mark.parametrize(
     "sink,rate",
     [(48_000, 48_000.0), (44_100, 44_100.0), (None, 12_000.0)],
@@ -163,6 +165,7 @@ def test_no_silent_bad_record_on_a_busy_machine(pulse_server, busy, sink, rate):
 
 
 @pytest.mark.slow
+@pytest.mark.audio
 @pytest.mark.parametrize("rate", [48_000, 44_100], ids=["48k", "44.1k"])
 def test_with_a_loopback_every_record_on_a_busy_machine_is_the_drive_exactly(
     pulse_server, busy, rate
