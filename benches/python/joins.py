@@ -9,6 +9,7 @@ NEE of the last accepted run of each campaign, and the gap between them (the goa
 1 dB). Median and worst over the roads.
 
     python benches/python/joins.py [--targets 6] [--seconds 600] [--joins 0.1 0.3] [--runs 8]
+                                   [--quick]
 """
 
 from __future__ import annotations
@@ -81,7 +82,10 @@ def main() -> None:
     parser.add_argument("--joins", type=float, nargs="+", default=[edit.JOIN])
     parser.add_argument("--runs", type=int, default=8, help="updates of each campaign")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--quick", action="store_true", help="1 road of 60 s, 1 update (CI)")
     args = parser.parse_args()
+    if args.quick:
+        args.targets, args.seconds, args.runs = 1, 60.0, 1
     jobs = [(s, args.seconds, tuple(args.joins), args.runs) for s in range(args.targets)]
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = [r for rs in pool.map(_one, jobs) for r in rs]
