@@ -59,7 +59,7 @@ def bound(target: np.ndarray, fs: float, keep: float) -> float:
     share = (damage / damage.sum(axis=0)).reshape(damage.shape[0], -1)
     must = np.zeros(share.shape[0], bool)
     must[np.concatenate([target.argmax(axis=0), target.argmin(axis=0)]) // w] = True
-    return float(1 - _select(share, must, keep).mean())
+    return float(1 - _select(share, must, keep, 1, 0.0).mean())
 
 
 def _one(job: tuple[int, float, bool, float, list]) -> list[dict]:

@@ -18,7 +18,7 @@ use dfid_core::plant::{
     Plant as CorePlant,
 };
 use dfid_core::pulse_train::PulseTrainFxLms;
-use dfid_core::{lstsq, rainflow, slew, srs, welch, Error};
+use dfid_core::{cut, lstsq, rainflow, slew, srs, welch, Error};
 use numpy::{
     PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyReadonlyArray3, PyUntypedArrayMethods,
@@ -281,6 +281,23 @@ fn rainflow_window_damage<'py>(
         .map_err(CoreError)?;
     let windows = d.len() / ms.len();
     matrix(py, d, windows, ms.len())
+}
+
+/// The windows to keep, `(windows,)` bool, of the cheapest cut of `cost (windows,)` with a
+/// gap of at least `min_gap` windows costing `gap_cost` (see `dfid_core::cut::cheapest_cut`).
+#[pyfunction]
+fn cheapest_cut<'py>(
+    py: Python<'py>,
+    cost: PyReadonlyArray1<'py, f64>,
+    must: PyReadonlyArray1<'py, bool>,
+    min_gap: usize,
+    gap_cost: f64,
+) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    let (c, m) = (slice("cost", &cost)?, slice("must", &must)?);
+    let keep = py
+        .detach(|| cut::cheapest_cut(c, m, min_gap, gap_cost))
+        .map_err(CoreError)?;
+    Ok(PyArray1::from_vec(py, keep))
 }
 
 /// The drive nearest to `u (K, C)` within `lo (C,) ≤ u ≤ hi (C,)` and `|Δu| ≤ steps (C,)`.
@@ -581,6 +598,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rainflow_count, m)?)?;
     m.add_function(wrap_pyfunction!(rainflow_damage, m)?)?;
     m.add_function(wrap_pyfunction!(rainflow_window_damage, m)?)?;
+    m.add_function(wrap_pyfunction!(cheapest_cut, m)?)?;
     m.add_function(wrap_pyfunction!(srs_peaks, m)?)?;
     m.add_function(wrap_pyfunction!(welch_power, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_within, m)?)?;

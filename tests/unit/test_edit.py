@@ -116,6 +116,66 @@ def test_a_join_no_crossfade_length_mends_takes_more_of_its_gap_not_all_of_it():
     assert e.kept[0][0] == 0 and e.kept[-1][1] == n and len(e.joins) >= 1
 
 
+def _literal_cut(cost, must, gap, join):
+    """The cheapest cut by trying every one (a gap: a run of dropped windows, at least
+    ``gap`` long, each costing ``join``; the record kept beyond both ends)."""
+    from dfid.edit.fatigue import _time
+
+    best, choice = np.inf, None
+    for bits in range(1 << cost.size):
+        keep = (bits >> np.arange(cost.size)) & 1 == 1
+        edges = np.diff(np.concatenate([[1], keep.astype(np.int8), [1]]))
+        runs = np.flatnonzero(edges == 1) - np.flatnonzero(edges == -1)
+        if np.any(keep < must) or np.any(runs < gap):
+            continue
+        value = cost[keep].sum() + join * runs.size
+        if value < best - 1e-12:
+            best, choice = value, keep
+    assert _time(choice, gap, 0.0) == choice.sum()
+    return best, choice
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_cheapest_cut_is_the_cheapest_of_every_cut(seed):
+    from dfid import _core
+
+    rng = np.random.default_rng(seed)
+    cost = rng.uniform(-1.0, 1.0, 11)
+    must = rng.uniform(size=11) > 0.7
+    gap, join = int(rng.integers(1, 4)), float(rng.uniform(0.0, 2.0))
+    keep = _core.cheapest_cut(cost, must, gap, join)
+    best, _ = _literal_cut(cost, must, gap, join)
+    edges = np.diff(np.concatenate([[1], keep.astype(np.int8), [1]]))
+    assert np.all(keep >= must)
+    assert cost[keep].sum() + join * np.count_nonzero(edges == 1) == pytest.approx(best, abs=1e-12)
+
+
+def test_the_windows_chosen_cost_their_joins_a_block_beats_scattered_windows():
+    from dfid.edit.fatigue import _select, _time
+
+    # One constraint over 16 windows: two lone windows of 0.2 and a block of six of 0.1.
+    # The LP alone takes the lone ones and a block window (3 windows, but 4 gaps); with each
+    # gap costing 2 windows and needing 3, the block's last five are cheapest (window 15, a
+    # must, follows them: one gap). The prices alone keep all six: equal windows are kept
+    # whole or not at all, and the trim drops the sixth.
+    share = np.zeros((16, 1))
+    share[[3, 6], 0] = 0.2
+    share[9:15, 0] = 0.1
+    must = np.zeros(16, bool)
+    must[[0, 15]] = True
+    keep = _select(share, must, 0.5, 3, 2.0)
+    assert share[keep].sum() >= 0.5 - 1e-12 and keep[must].all()
+    feasible = [  # the literal search over the goal's cuts
+        k
+        for bits in range(1 << 16)
+        if share[(k := (bits >> np.arange(16)) & 1 == 1)].sum() >= 0.5 - 1e-12 and k[must].all()
+    ]
+    best = min(_time(k, 3, 2.0) for k in feasible)
+    assert _time(keep, 3, 2.0) == best == 9.0
+    assert np.array_equal(np.flatnonzero(keep), [0, 10, 11, 12, 13, 14, 15])
+    assert _time(_select(share, must, 0.5, 1, 0.0), 1, 0.0) == 5.0  # no joins: 2 lone + 1
+
+
 def test_the_edit_list_round_trips_and_redoes_the_edit(tmp_path):
     x, _ = events_record(seed=4)
     e = edit.fatigue_edit(x, FS, exponents=(4.0,))

@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .. import _core
 from .._arrays import as_signal, positive_float, warn_user
 from .._lazy import lazy
 from ..exceptions import ParameterError, ShapeError
@@ -31,12 +32,15 @@ WINDOW = 0.25
 #: 1.5 dB at 0.5 s and 0.2 dB at 0.8 s (worst 31.1, 18.0, 14.2 dB), for a cut of 48.8, 45.2
 #: and 43.5 % in the median of ``editing.py`` (worst 24.5, 19.2, 20.0 %; 1 s: 42.3 / 18.1 %).
 JOIN = 0.8
-#: Seconds either side of a join whose values it must stay within.
+#: Seconds either side of a join whose values it must stay within (or the join's length, if
+#: longer: a join made longer blends material from further into its gap).
 CONTEXT = 2.0
 #: The longest join, in joins: a join that still fails takes more of its gap instead.
 _LONGEST = 8
 #: Edits made, at most, in the search for the covering LP's goal.
 _ATTEMPTS = 6
+#: Halvings of the search for the scale of the LP's prices.
+_BISECTIONS = 16
 
 
 class EditWarning(UserWarning):
@@ -62,11 +66,12 @@ def _intervals(keep: np.ndarray, window: int, samples: int, join: int) -> list[l
 
 def _envelope_ok(edit: Edit, rows: np.ndarray) -> list[bool]:
     """Per join of the edited record ``rows`` ``(channels, length)``: its values lie within
-    those of the :data:`CONTEXT` seconds either side of it (per channel), so that a cycle it
-    takes part in is no bigger than the ones around it."""
-    reach = max(1, round(CONTEXT * edit.fs))
+    those of the :data:`CONTEXT` seconds either side of it, or of its own length if longer
+    (per channel), so that a cycle it takes part in is no bigger than the ones around it."""
+    context = max(1, round(CONTEXT * edit.fs))
     ok = []
     for a, b in edit.joins_at():
+        reach = max(context, b - a)
         left, right, bridge = rows[:, max(a - reach, 0) : a], rows[:, b : b + reach], rows[:, a:b]
         low = np.minimum(left.min(axis=1), right.min(axis=1))
         high = np.maximum(left.max(axis=1), right.max(axis=1))
@@ -167,12 +172,14 @@ def fatigue_edit(
     share = np.where(live, damage / np.where(live, total, 1.0), 0.0)
     must = np.zeros(share.shape[0], bool)
     must[np.concatenate([x.argmax(axis=0), x.argmin(axis=0)]) // w] = True
+    must[: -(-j // w)] = must[(n - j) // w :] = True  # the record's ends
+    gap = -(-2 * j // w)  # windows a gap needs to hold both ends of its join
     # The LP's goal is searched for the least that still measures keep_damage: a cut breaks
     # some cycles (below the goal) and the joins pair others anew (above it).
     best: Edit | None = None
     low, high, goal = 0.0, 1.0, keep
     for _ in range(_ATTEMPTS):
-        chosen = _select(share[:, live], must, goal)
+        chosen = _select(share[:, live], must, goal, gap, j / w)
         edit, edited = _joined(rows, u, bound, fs, chosen, w, j, n, ms, keep)
         kept = float(_damage_kept(edited, ms, total).min())
         if kept >= keep:
@@ -197,23 +204,81 @@ def fatigue_edit(
     return Edit(fs, n, ((0, n),), (), ms, keep, w)
 
 
-def _select(share: np.ndarray, must: np.ndarray, goal: float) -> np.ndarray:
-    """The fewest windows whose shares ``(windows, constraints)`` each sum to ``goal``,
-    ``must`` among them: the covering LP ``min Σ x`` s.t. ``shareᵀ x ≥ goal``, ``0 ≤ x ≤ 1``
-    (``x = 1`` on ``must``), every window with ``x > 0`` kept."""
+def _select(share: np.ndarray, must: np.ndarray, goal: float, gap: int, join: float) -> np.ndarray:
+    """The windows to keep: the least time, joins included, whose shares ``(windows,
+    constraints)`` each sum to ``goal``, ``must`` among them.
+
+    The covering LP ``min Σ x`` s.t. ``shareᵀ x ≥ goal``, ``0 ≤ x ≤ 1`` (``x = 1`` on
+    ``must``) prices each constraint (its dual). At those prices, scaled, each window is
+    worth its weighted share, and the cheapest cut whose every gap costs ``join`` windows and
+    is at least ``gap`` windows long (:func:`dfid._core.cheapest_cut`, exact on the chain) is
+    searched for the least scale that meets every constraint, then trimmed
+    (:func:`_trimmed`). The LP's own rounding (every window with ``x > 0``) is kept instead
+    when it costs less."""
     if share.shape[1] == 0:
         return must.copy()
-    lower = must.astype(float)
     result = scipy.optimize.linprog(
         np.ones(share.shape[0]),
         A_ub=-share.T,
         b_ub=np.full(share.shape[1], -goal),
-        bounds=np.column_stack([lower, np.ones(share.shape[0])]),
+        bounds=np.column_stack([must.astype(float), np.ones(share.shape[0])]),
         method="highs",
     )
     if result.status != 0:  # only a goal above what the windows hold: keep them all
         return np.ones(share.shape[0], bool)
-    return (result.x > 1e-9) | must
+    rounded = (result.x > 1e-9) | must
+    prices = np.maximum(-result.ineqlin.marginals, 0.0)
+    # Every constraint priced a little, so that a scale high enough keeps what each needs.
+    prices += 1e-6 * max(float(prices.sum()), 1.0) / prices.size
+    worth = share @ prices
+
+    def cut(scale: float) -> np.ndarray:
+        return _core.cheapest_cut(1.0 - scale * worth, must, gap, join)
+
+    def meets(keep: np.ndarray) -> bool:
+        return bool(np.all(share[keep].sum(axis=0) >= goal - 1e-12))
+
+    low, high = 0.0, 1.0
+    best = cut(high)
+    while not meets(best):
+        low, high = high, 2.0 * high
+        if high > 1e12:
+            return rounded
+        best = cut(high)
+    for _ in range(_BISECTIONS):
+        scale = 0.5 * (low + high)
+        keep = cut(scale)
+        if meets(keep):
+            high, best = scale, keep
+        else:
+            low = scale
+    return min((_trimmed(best, share, must, goal), rounded), key=lambda k: _time(k, gap, join))
+
+
+def _trimmed(keep: np.ndarray, share: np.ndarray, must: np.ndarray, goal: float) -> np.ndarray:
+    """``keep`` with kept windows next to a gap dropped while every constraint still meets
+    ``goal``, the smallest share first: the prices' cut keeps a block of equal windows whole
+    or not at all. A gap only grows, or two merge, so none becomes too short."""
+    keep = keep.copy()
+    slack = share[keep].sum(axis=0) - goal
+    while True:
+        dropped = np.concatenate([[False], ~keep, [False]])
+        edge = keep & ~must & (dropped[:-2] | dropped[2:])
+        fits = edge & np.all(share <= slack + 1e-15, axis=1)
+        if not fits.any():
+            return keep
+        i = int(np.flatnonzero(fits)[np.argmin(share[fits].sum(axis=1))])
+        keep[i] = False
+        slack -= share[i]
+
+
+def _time(keep: np.ndarray, gap: int, join: float) -> float:
+    """Windows of the record ``keep`` leaves, a gap shorter than ``gap`` kept and each other
+    costing ``join``."""
+    edges = np.diff(np.concatenate([[1], keep.astype(np.int8), [1]]))
+    starts, stops = np.flatnonzero(edges == -1), np.flatnonzero(edges == 1)
+    runs = stops - starts
+    return float(keep.size - runs[runs >= gap].sum() + join * np.count_nonzero(runs >= gap))
 
 
 def _joined(
