@@ -6,13 +6,15 @@ The method is the one the durability literature and nCode's fatigue editing desc
 1. each channel's rainflow cycles are placed in time (:func:`dfid.metrics.damage_in_time`:
    a cycle's Basquin damage ``n S^m`` split between the windows of its two reversals), for
    every exponent ``m`` asked for;
-2. the windows kept are the fewest (the least time) whose shares of every channel's damage
-   at every exponent each add up to ``keep_damage``: a covering linear programme over the
-   windows (HiGHS), whose solution has at most one fractional window per constraint, kept
-   whole; the windows that hold each channel's global peak and valley are always kept, and
-   so are the record's first and last join length (its start and end state);
-3. the cut times are the same on every channel, so the channels stay in phase; a gap too
-   short to be worth a join is kept;
+2. the windows kept are those of the least time, the joins' own included, whose shares of
+   every channel's damage at every exponent each add up to ``keep_damage``: a covering
+   linear programme over the windows (HiGHS) prices each channel and exponent; at those
+   prices, scaled until every share is met, the cheapest cut in which each gap costs its
+   join and is long enough to hold it is exact on the chain of windows
+   (:func:`dfid._core.cheapest_cut`); kept windows next to a gap are then dropped while the
+   shares allow. The windows that hold each channel's global peak and valley are always
+   kept, and so are the record's first and last join length (its start and end state);
+3. the cut times are the same on every channel, so the channels stay in phase;
 4. each join is a crossfade over ``join`` seconds from the material just after the kept
    stretch to the material just before the next (raised cosine): it is continuous with both
    sides, and its values are blends of removed, low-damage samples, so it adds no cycle
