@@ -265,11 +265,11 @@ def _trimmed(keep: np.ndarray, share: np.ndarray, must: np.ndarray, goal: float)
     slack = share[keep].sum(axis=0) - goal
     while True:
         dropped = np.concatenate([[False], ~keep, [False]])
-        edge = keep & ~must & (dropped[:-2] | dropped[2:])
-        fits = edge & np.all(share <= slack + 1e-15, axis=1)
-        if not fits.any():
+        edge = np.flatnonzero(keep & ~must & (dropped[:-2] | dropped[2:]))
+        fits = edge[np.all(share[edge] <= slack + 1e-15, axis=1)]
+        if fits.size == 0:
             return keep
-        i = int(np.flatnonzero(fits)[np.argmin(share[fits].sum(axis=1))])
+        i = int(fits[np.argmin(share[fits].sum(axis=1))])
         keep[i] = False
         slack -= share[i]
 
