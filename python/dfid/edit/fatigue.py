@@ -1,5 +1,5 @@
-"""The fatigue edit of a record: the fewest windows that keep every channel's damage, joined
-within the values around each join and within a drive's limits."""
+"""The fatigue edit of a record: the least time, joins included, that keeps every channel's
+damage, joined within the values around each join and within a drive's limits."""
 
 from __future__ import annotations
 
@@ -114,10 +114,10 @@ def fatigue_edit(
     drive: object | None = None,
     limits: DriveLimits | None = None,
 ) -> Edit:
-    """The fatigue edit of ``signal``: the shortest cut (at the window's resolution) that
-    keeps ``keep_damage`` of every channel's pseudo-damage at every exponent, every
-    channel's global peak and valley, and the record's first and last ``join`` seconds
-    (see the module docstring for the method).
+    """The fatigue edit of ``signal``: a short cut (at the window's resolution, each join's
+    time counted) that keeps ``keep_damage`` of every channel's pseudo-damage at every
+    exponent, every channel's global peak and valley, and the record's first and last
+    ``join`` seconds (see the module docstring for the method).
 
     Parameters
     ----------
