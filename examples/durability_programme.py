@@ -69,20 +69,10 @@ def main(argv: list[str] | None = None) -> None:
         f"(m 3-8, every channel); ASD shape within {summary['asd_shape_db'].max():.2f} dB; "
         f"every peak and valley kept: {bool(summary['extremes_kept'].all())}"
     )
-    before = worst(rig, short_target, short_drive)
-    slices = cut.slices(edit.join_margin(model.n_taps, rig.fs))  # ± 2 s: the body modes ring
-    runs = args.runs
-    joined = dfid.replicate(
-        rig, short_target, dfid.NewtonILC(model), runs + 1, drive=short_drive, slices=slices
-    )
-    after = float(joined.nee_db[joined.accepted][-1].max())
-    mask = slice_mask(slices, cut.length, rig.fs)
-    same = bool(np.array_equal(joined.drive[~mask], short_drive[~mask]))
-    print(
-        f"   the cut drive: worst NEE {before:.1f} dB; after {runs} updates of the joins "
-        f"alone ({mask.mean():.0%} of the record): {after:.1f} dB, against the full "
-        f"road's {full_nee:.1f}; outside the joins bit for bit: {same}"
-    )
+    if cut.joins:
+        joins_alone(rig, model, cut, short_target, short_drive, args.runs, full_nee)
+    else:
+        print("   nothing was cut (the road is too short to lose 5 % of its damage): no joins")
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.out or Path(tmp)
@@ -111,9 +101,10 @@ def main(argv: list[str] | None = None) -> None:
         )
         event = schedule.opened(out)["events"]["road"]
         nee = [max(r["metrics"]["nee_db"]) for r in Session.open(out / event["session"]).runs]
+        what = "its joins" if cut.joins else "the whole road"
         print(
-            f"   its event: the road's drive cut by the same edit at {nee[0]:.1f} dB, its "
-            f"joins iterated to {min(nee):.1f} dB"
+            f"   its event: the road's drive cut by the same edit at {nee[0]:.1f} dB, {what} "
+            f"iterated to {min(nee):.1f} dB"
         )
         done = play.play(out, wait=lambda seconds: None)
         report = play.report(out)
@@ -121,6 +112,23 @@ def main(argv: list[str] | None = None) -> None:
             f"   played {len(done)} passes; flagged: {sum(bool(e['flags']) for e in done)}; "
             f"report {report}"
         )
+
+
+def joins_alone(rig, model, cut, target, drive, runs, full_nee) -> None:
+    """Iterate only the joins of the cut drive, and print what that gives."""
+    before = worst(rig, target, drive)
+    slices = cut.slices(edit.join_margin(model.n_taps, rig.fs))  # ± 2 s: the body modes ring
+    joined = dfid.replicate(
+        rig, target, dfid.NewtonILC(model), runs + 1, drive=drive, slices=slices
+    )
+    after = float(joined.nee_db[joined.accepted][-1].max())
+    mask = slice_mask(slices, cut.length, rig.fs)
+    same = bool(np.array_equal(joined.drive[~mask], drive[~mask]))
+    print(
+        f"   the cut drive: worst NEE {before:.1f} dB; after {runs} updates of the joins "
+        f"alone ({mask.mean():.0%} of the record): {after:.1f} dB, against the full "
+        f"road's {full_nee:.1f}; outside the joins bit for bit: {same}"
+    )
 
 
 if __name__ == "__main__":

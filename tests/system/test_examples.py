@@ -25,7 +25,7 @@ SHORT = {
     "case_study_1.py": ["--runs", "1", "--bench", "linear"],
     "durability_programme.py": [
         "--minutes",
-        "0.3",
+        "1",
         "--runs",
         "1",
         "--repeats",

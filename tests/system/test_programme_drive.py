@@ -136,3 +136,26 @@ def test_an_events_missing_drive_file_is_one_line(iterated, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "[events.pave] drive:" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_an_event_the_edit_cannot_cut_starts_from_its_drive_whole(iterated, tmp_path, capsys):
+    folder, _, _, _ = iterated
+    for name in ("pave.npz", "pave.drive.npz"):
+        (tmp_path / name).write_bytes((folder / name).read_bytes())
+    text = PROGRAMME.format(drive="pave.drive.npz").replace(
+        "keep_damage = 0.95", "keep_damage = 1.0"
+    )
+    (tmp_path / "p.toml").write_text(text)
+    out = tmp_path / "o"
+    assert (
+        cli.main(["programme", str(tmp_path / "p.toml"), "--out", str(out), "--workers", "1"]) == 0
+    )
+    said = capsys.readouterr()
+    assert "the record is kept whole" in said.err
+    assert "nothing to join: its drive iterated whole" in said.out + said.err
+    record = json.loads((out / "programme.json").read_text())
+    session = Session.open(out / record["events"]["pave"]["session"])
+    assert edit.Edit.read(out / "targets" / "pave.edit.json").joins == ()
+    assert session.manifest["config"]["run"].get("slices") is None
+    drive = io.read(folder / "pave.drive.npz").data
+    np.testing.assert_array_equal(session.load_run(0)["drive"], drive)

@@ -228,8 +228,9 @@ def test_slices_cover_each_join_with_its_margin_in_the_edited_time():
 def test_a_record_with_no_quiet_stretch_is_kept_nearly_whole_and_a_constant_channel_is_no_trouble():
     rng = np.random.default_rng(7)
     x = np.column_stack([rng.standard_normal(int(60 * FS)), np.full(int(60 * FS), 3.0)])
-    e = edit.fatigue_edit(x, FS)
-    assert e.shortened < 0.1
+    with pytest.warns(edit.EditWarning, match="the record is kept whole"):
+        e = edit.fatigue_edit(x, FS)  # white noise: no stretch is worth a join
+    assert e.shortened == 0 and e.joins == ()
     assert np.all(pseudo_damage(e.apply(x)[:, :1], 3.0) >= 0.95 * pseudo_damage(x[:, :1], 3.0))
 
 

@@ -80,7 +80,9 @@ def _targets(programme: Programme, out: Path, say: Callable[[str], None]) -> dic
             cut = edited.with_name(f"{name}.drive.npz")
             io.write(cut, io.TimeHistory(e.apply(drive.data), drive.fs, drive.names, drive.units))
             keys[name]["run.drive"] = str(cut)
-            if "run.slices" not in event.overrides:
+            if not e.joins:
+                said += "; nothing to join: its drive iterated whole"
+            elif "run.slices" not in event.overrides:
                 margin = editing.join_margin(builders.model_taps(c, rig), rig.fs)
                 keys[name]["run.slices"] = [list(pair) for pair in e.slices(margin)]
                 said += f"; its drive cut, the joins ± {margin:g} s to iterate"

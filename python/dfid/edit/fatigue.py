@@ -196,7 +196,7 @@ def fatigue_edit(
             goal = min(high, goal + (keep - kept) + 1e-3) if best is None else 0.5 * (goal + high)
         if high - low < 2e-3:
             break
-    if best is not None:
+    if best is not None and best.joins:
         return best
     warn_user(
         f"the edit could not keep {keep:.0%} of every channel's damage by cutting: the "
