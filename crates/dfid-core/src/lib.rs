@@ -2,10 +2,11 @@
 //!
 //! Pure Rust, no Python: FIR banks with streaming state ([`fir`]), LMS identification
 //! ([`lms`]), least-squares FIR fits ([`lstsq`]), the simulated plants of the thesis test
-//! benches ([`plant`]), the cheapest cut of a record into windows ([`cut`]), the eigensystem realization algorithm ([`era`]), rainflow counting
-//! ([`rainflow`]), shock response spectra ([`srs`]), Welch spectra ([`welch`]) and the
-//! nearest drive within amplitude and rate limits ([`slew`]). Arrays are flat row-major
-//! slices; a time series is `(K samples, channels)`.
+//! benches ([`plant`]), the eigensystem realization algorithm ([`era`]), rainflow counting
+//! ([`rainflow`]) and the cheapest cut of a record's windows ([`cut`]), shock response
+//! spectra ([`srs`]), Welch spectra ([`welch`]) and the nearest drive within amplitude and
+//! rate limits ([`slew`]). Arrays are flat row-major slices; a time series is
+//! `(K samples, channels)`.
 
 pub mod cut;
 pub mod era;
