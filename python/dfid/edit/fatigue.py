@@ -50,19 +50,15 @@ class EditWarning(UserWarning):
 
 
 def _intervals(keep: np.ndarray, window: int, samples: int, join: int) -> list[list[int]]:
-    """Kept windows as sample intervals, with the record's ends, and the gaps too short for
-    a join (which takes ``join`` samples from each end of its gap) filled."""
-    out: list[list[int]] = [[0, join]]
+    """Kept windows (the first and last among them) as sample intervals, the gaps too short
+    for a join (which takes ``join`` samples from each end of its gap) filled."""
+    out: list[list[int]] = []
     for w in np.flatnonzero(keep):
         a, b = int(w) * window, min((int(w) + 1) * window, samples)
-        if a - out[-1][1] < 2 * join:
-            out[-1][1] = max(out[-1][1], b)
+        if out and a - out[-1][1] < 2 * join:
+            out[-1][1] = b
         else:
             out.append([a, b])
-    if samples - join - out[-1][1] < 2 * join:
-        out[-1][1] = samples
-    else:
-        out.append([samples - join, samples])
     return out
 
 
