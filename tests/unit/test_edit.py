@@ -111,9 +111,12 @@ def test_a_join_no_crossfade_length_mends_takes_more_of_its_gap_not_all_of_it():
     chosen[: int(20 * FS) // w] = chosen[int(40 * FS) // w :] = True
     e, edited = _joined(rows, None, None, FS, chosen, w, j, n, (3.0,), 0.95)
     assert all(_envelope_ok(e, edited))
-    # The gap was kept whole before (60 s); now about 40 s and the offsets' 3 s.
-    assert e.length < 45 * FS
-    assert e.kept[0][0] == 0 and e.kept[-1][1] == n and len(e.joins) >= 1
+    # The gap was kept whole before (60 s); now about 40 s and the offsets' 3 s, each side
+    # taking 1, 2 then 4 windows (1.75 s). A longer join would blend more of the gap, not
+    # less: the join keeps its length (it was made 8 times as long first until 2026-12-25).
+    assert e.length <= 40 * FS + 2 * 7 * w + j
+    assert e.joins == (j,)
+    assert e.kept[0][0] == 0 and e.kept[-1][1] == n
 
 
 def _literal_cut(cost, must, gap, join):

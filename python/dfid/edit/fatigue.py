@@ -41,6 +41,8 @@ CONTEXT = 2.0
 _LONGEST = 8
 #: Edits made, at most, in the search for the covering LP's goal.
 _ATTEMPTS = 6
+#: The least move of the covering LP's goal between two edits of its search.
+_GOAL_STEP = 1e-3
 #: Halvings of the search for the scale of the LP's prices.
 _BISECTIONS = 16
 
@@ -183,14 +185,15 @@ def fatigue_edit(
         if kept >= keep:
             if best is None or edit.length < best.length:
                 best = edit
-            high = goal
-            goal = max(low, goal - (kept - keep)) if kept - keep > 2e-3 else 0.5 * (low + goal)
+            high, nxt = goal, goal - (kept - keep) - _GOAL_STEP
         else:
             if goal >= 1.0:
                 break
-            low = goal
-            goal = min(high, goal + (keep - kept) + 1e-3) if best is None else 0.5 * (goal + high)
-        if high - low < 2e-3:
+            low, nxt = goal, goal + (keep - kept) + _GOAL_STEP
+        # The damage kept moves with the goal nearly one for one: step by the miss, but
+        # bisect once the step would leave the bracket.
+        goal = nxt if low < nxt < high else 0.5 * (low + high)
+        if high - low < _GOAL_STEP:
             break
     if best is not None and best.joins:
         return best
@@ -291,11 +294,12 @@ def _joined(
     exponents: tuple[float, ...],
     keep: float,
 ) -> tuple[Edit, np.ndarray]:
-    """The edit of the windows ``chosen``, and the edited ``rows``. A join that would leave
-    its neighbours' values, or over which the drive would break the limits, is made twice as
-    long (up to :data:`_LONGEST` times ``join``); past that, the stretches either side of it
-    keep more of its gap (one window, then two, four...), and the gap is kept whole only
-    once too little of it is left for the join."""
+    """The edit of the windows ``chosen``, and the edited ``rows``. A join over which the
+    drive would break the limits is made twice as long (up to :data:`_LONGEST` times
+    ``join``: a slower fade is a slower drive); one that would leave its neighbours' values,
+    or is as long as that and still breaks them, has the stretches either side of it keep
+    more of its gap (one window, then two, four...), and the gap is kept whole only once too
+    little of it is left for the join."""
 
     def make(intervals: list[list[int]], joins: list[int]) -> Edit:
         kept = tuple((a, b) for a, b in intervals)
@@ -308,22 +312,21 @@ def _joined(
     while True:  # ends: every failed join lengthens, or its gap shrinks by 2 windows or more
         edit = make(intervals, joins)
         edited = edit._assemble(rows, 1)
-        bad = [not ok for ok in _envelope_ok(edit, edited)]
+        outside = [not ok for ok in _envelope_ok(edit, edited)]
+        breaks = [False] * len(outside)
         if bound is not None and u is not None:
-            bad = [
-                a or b for a, b in zip(bad, _join_breaks(u, edit, bound, fs, judged), strict=True)
-            ]
-        if not any(bad):
+            breaks = _join_breaks(u, edit, bound, fs, judged)
+        if not any(outside) and not any(breaks):
             return edit, edited
         merged: list[list[int]] = [list(intervals[0])]
         lengths: list[int] = []
         grows: list[int] = []
-        for i, failed in enumerate(bad):
+        for i, (out, broke) in enumerate(zip(outside, breaks, strict=True)):
             nxt = list(intervals[i + 1])
             length, g = joins[i], grown[i]
-            if failed and 2 * length <= _LONGEST * join:
+            if broke and 2 * length <= _LONGEST * join:
                 length *= 2
-            elif failed:
+            elif out or broke:
                 merged[-1][1] += window << g
                 nxt[0] -= window << g
                 g += 1
