@@ -72,7 +72,7 @@ def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_ser
         paths.model,
         target,
         methods.build("newton", paths.model),
-        4,
+        6,
         band=(200.0, 3000.0),
         max_lag=0.1,
     )
@@ -82,8 +82,9 @@ def test_identify_and_replicate_a_band_noise_target_through_the_server(pulse_ser
         f"re-acquisitions per acquisition {rig.log}"
     )
     # Measured here: -38 to -154 dB after one to three updates, depending on how well each
-    # acquisition aligns to the model (the loaded CI machine gave the -38); each run is 4 s
-    # of the server's time, so three updates are all that is asked for.
+    # acquisition aligns to the model (the loaded CI machine gave the -38). Under CI's load
+    # the first update once reached -28.3 dB and the next two were rejected (ALSA underruns,
+    # no acquisition flagged), so five updates are asked for; each run is 4 s of the server's.
     assert spectral[1:].max(axis=1).min() <= -30.0
 
 
