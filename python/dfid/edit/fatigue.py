@@ -23,16 +23,17 @@ else:
 
 #: Seconds per damage window: the edit's resolution. With the joins priced it hardly matters
 #: (``benches/python/editing.py``, 16 7-post road loads of 20 minutes, 0.8 s joins: 0.1 s
-#: windows cut 48.5 / 20.6 % in the median / worst, 0.25 s 48.4 / 20.1 %, 0.5 s
-#: 48.1 / 20.3 %); chosen with the rounding alone, where 0.25 s cut the worst road most.
+#: windows cut 49.2 / 22.4 % in the median / worst, 0.25 s 49.2 / 22.6 %, 0.5 s
+#: 49.0 / 20.7 %; 0.1 s takes up to 25 s an edit); chosen with the rounding alone, where
+#: 0.25 s cut the worst road most.
 WINDOW = 0.25
 #: Seconds of each join's crossfade: a crossfade of responses is one the rig can follow only
 #: if it is slow against the specimen's dynamics. Chosen on the worst case of
 #: ``benches/python/joins.py`` (6 road loads of 10 minutes, the joins iterated as often as
 #: the whole road): by the LP's rounding alone the joins ended 14.2 dB above the whole
 #: road's NEE in the median at 0.1 s, 1.5 dB at 0.5 s and 0.2 dB at 0.8 s (worst 31.1, 18.0,
-#: 14.2 dB); priced, 0.3 dB at 0.8 s (worst 10.7). ``editing.py`` cuts 50.9, 48.9, 48.4 and
-#: 47.8 % in the median at 0.1, 0.5, 0.8 and 1 s (worst 24.8, 21.2, 20.1, 19.6 %).
+#: 14.2 dB); priced, 0.3 dB at 0.8 s (worst 10.7). ``editing.py`` cuts 51.0, 49.6, 49.2 and
+#: 49.0 % in the median at 0.1, 0.5, 0.8 and 1 s (worst 25.1, 22.9, 22.6, 22.0 %).
 JOIN = 0.8
 #: Seconds either side of a join whose values it must stay within (or the join's length, if
 #: longer: a join made longer blends material from further into its gap).
