@@ -93,6 +93,8 @@ def test_a_join_that_would_break_the_drives_rate_limit_is_lengthened_or_kept_out
     bound = edit.fatigue_edit(x, FS, drive=drive, limits=limits)
     assert not limits.violations(bound.apply(drive), FS)
     assert bound.shortened > 0.3
+    # Over the limits a join is made longer first: a slower fade is a slower drive.
+    assert max(bound.joins) > round(edit.JOIN * FS) == max(free.joins)
 
 
 def test_a_join_no_crossfade_length_mends_takes_more_of_its_gap_not_all_of_it():
