@@ -69,6 +69,29 @@ def test_the_default_step_is_stable_on_a_band_limited_mimo_drive():
         ident.lms(x, rig.run(x), 30, fs=1000, passes=3)  # no DivergenceError
 
 
+def test_the_default_is_the_plain_step_guarded_against_a_burst_of_drive():
+    # A drive 20 times louder over 2 % of its record: there a window carries 45 times the
+    # mean window energy, and the plain step at 0.1 of the eq 2.28 bound overshoots each
+    # sample's error 8 times over. The default takes the plain step elsewhere, and there
+    # shrinks it so that no sample's correction overshoots.
+    rng = np.random.default_rng(12)
+    truth = FirModel(random_fir(rng, 1, 1, 20), FS)
+    x = rng.standard_normal(20_000)
+    x[9_000:9_400] *= 20.0
+    d = truth.simulate(x)
+    with pytest.raises(DivergenceError):
+        ident.lms(x, d, 20, fs=FS, passes=2, normalized=False, safety=0.1)
+    model = ident.lms(x, d, 20, fs=FS, passes=2)
+    assert np.abs(model.taps - truth.taps).max() < 1e-6 * np.abs(truth.taps).max()
+    quiet = x[:8_000], d[:8_000]  # no window above 5 E: the plain LMS's weights
+    np.testing.assert_allclose(
+        ident.lms(*quiet, 20, fs=FS).taps,
+        ident.lms(*quiet, 20, fs=FS, normalized=False, safety=0.1).taps,
+        rtol=1e-12,
+        atol=1e-15,
+    )
+
+
 def test_a_step_too_large_raises_instead_of_returning_nan():
     rng = np.random.default_rng(5)
     x = rng.standard_normal(5_000)
@@ -77,7 +100,7 @@ def test_a_step_too_large_raises_instead_of_returning_nan():
     with pytest.raises(DivergenceError, match="reduce mu"):
         ident.lms(x, d, 10, fs=FS, mu=10 * bound, normalized=False)
     with pytest.raises(DivergenceError):
-        ident.lms(x, d, 10, fs=FS, normalized=True, mu=3.0)
+        ident.lms(x, d, 10, fs=FS, normalized=True, mu=3.0, eps=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +196,7 @@ def test_the_default_fits_the_thesis_drive_as_well_as_the_thesis_plain_lms(name)
     rig = BENCHES[name]()
     drive, held = _thesis_drive(1), _thesis_drive(2)
     y, y_held = rig.run(drive), rig.run(held)
-    for passes in (1, 5):
+    for passes in (1, 5, 20):
         default = ident.lms(drive, y, 1000, fs=FS, passes=passes, score_passes=False)
         plain = ident.lms(
             drive, y, 1000, fs=FS, passes=passes, safety=0.1, normalized=False, score_passes=False

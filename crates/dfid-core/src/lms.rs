@@ -3,7 +3,8 @@
 //! Each output is an adaptive linear combiner over the tap windows of all M inputs:
 //! `ŷ[k] = Σ_m w_m · x_m[k..k-Q+1]`, `e[k] = d[k] - ŷ[k]`, and the weights move by
 //! `w ← (1 - 2μγ) w + 2μ e[k] x[k]` (γ the leakage). The normalized variant divides the
-//! step by `ε + ‖x[k]‖²`, the energy of the whole regressor. Inputs are zero before k = 0.
+//! step by `max(ε, ‖x[k]‖²)`, the energy of the whole regressor floored at ε. Inputs are zero
+//! before k = 0.
 
 use crate::error::{check_finite, check_len, zeros, Error, Result, POLL_EVERY};
 use crate::fir::extended_columns;
@@ -17,7 +18,7 @@ const DIVERGED_NEE: f64 = 1e6;
 pub enum Variant {
     /// `2μ e x` (eq 2.25); stable for `0 < μ < 1 / λmax(R)`.
     Plain,
-    /// `2μ e x / (ε + ‖x‖²)`; stable for `0 < μ < 1`.
+    /// `2μ e x / max(ε, ‖x‖²)`; stable for `0 < μ < 1`.
     Normalized { eps: f64 },
 }
 
@@ -255,7 +256,7 @@ impl Block<'_> {
             }
             run.energy += e * e;
             let gain = if step.normalized {
-                2.0 * step.mu / (step.eps + run.norm2.max(0.0))
+                2.0 * step.mu / step.eps.max(run.norm2)
             } else {
                 2.0 * step.mu
             };
@@ -373,7 +374,7 @@ mod tests {
                     let e = d[t * n + o] - y;
                     let step = match opts.variant {
                         Variant::Plain => 2.0 * opts.mu,
-                        Variant::Normalized { eps } => 2.0 * opts.mu / (eps + norm2),
+                        Variant::Normalized { eps } => 2.0 * opts.mu / eps.max(norm2),
                     };
                     for i in 0..m {
                         for j in 0..q {
@@ -401,7 +402,9 @@ mod tests {
         let truth = noise(n * m * q, 7);
         let x = noise(k * m, 11);
         let d = plant_response(&truth, &x, n, m, q);
-        for variant in [Variant::Plain, Variant::Normalized { eps: 1e-3 }] {
+        let floors = [1e-3, 40.0]; // below every window's energy (about 42), and within its spread
+        let normalized = floors.map(|eps| Variant::Normalized { eps });
+        for variant in std::iter::once(Variant::Plain).chain(normalized) {
             let opts = Options {
                 mu: 0.004,
                 variant,

@@ -118,10 +118,11 @@ def identify_paths(
     passes : int
         LMS passes over each block.
     safety : float
-        LMS step as a fraction of the eq 2.28 bound. A chirp excites one frequency at a time,
-        and a step near the bound tracks the sweep instead of averaging over it: the frozen
-        model then fits only the last frequencies (0.5 gives ~0 dB NEE on the room, 0.005
-        with 20 passes ~-33 dB; least squares ~-44 dB).
+        LMS step as a fraction of the eq 2.28 bound (:func:`dfid.ident.lms`). A chirp excites
+        one frequency at a time, and a large step tracks the sweep instead of averaging over
+        it: the frozen model then fits only the last frequencies (0.5 with 2 passes gives
+        -0.4 dB NEE on the room's 10 s identification, 0.005 with 20 passes -44 dB, as least
+        squares).
     ridge : float
         Least-squares regularisation relative to the drive's energy: a chirp leaves the band
         above ``f1`` unexcited, which makes the exact normal equations singular.

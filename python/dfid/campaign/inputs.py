@@ -212,7 +212,7 @@ class IdentifiedModel(Table):
     passes: int = key("int", "LMS passes over the identification record.", 20, check=at_least(1))
     safety: float = key(
         "float",
-        "LMS step as a fraction of its stability bound (normalized LMS), in (0, 1].",
+        "LMS step as a fraction of the eq 2.28 bound, in (0, 1] (`dfid.ident.lms`).",
         ident.LMS_SAFETY,
         check=fraction,
     )

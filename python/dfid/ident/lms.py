@@ -16,11 +16,11 @@ from ..exceptions import ParameterError, ShapeError, SingularError
 from ..models import FirModel
 from .lstsq import _pair, lstsq_taps
 
-#: ``ident.lms``'s default step, as a fraction of its bound.
+#: ``ident.lms``'s default step, as a fraction of the eq 2.28 bound (the thesis's 0.1).
 LMS_SAFETY = 0.1
-#: ``ident.lms``'s default regularizer of the normalized step, relative to the drive's mean
-#: window energy.
-LMS_EPS = 1.0
+#: ``ident.lms``'s default μ of the normalized step: the largest at which no sample's
+#: correction overshoots that sample's own error.
+LMS_NORMALIZED_MU = 0.5
 #: ``ident.lms(check=True)`` compares with least squares up to this many input taps ``M Q``.
 CHECK_INPUT_TAPS = 4000
 #: How much worse than least squares (dB of error energy) an LMS model may predict its record.
@@ -36,7 +36,7 @@ def lms(
     mu: float | None = None,
     safety: float = LMS_SAFETY,
     normalized: bool = True,
-    eps: float = LMS_EPS,
+    eps: float | None = None,
     leakage: float = 0.0,
     passes: int = 1,
     score_passes: bool = True,
@@ -48,19 +48,31 @@ def lms(
 
     Each output is an adaptive linear combiner over the ``taps``-long windows of every
     input; the weights start at zero and move by ``2 μ e[k] x[k]`` per sample (plain), or by
-    ``2 μ e[k] x[k] / (eps E + ‖x[k]‖²)`` (normalized, with ``E = Q Σ_m mean(u_m²)`` the
+    ``2 μ e[k] x[k] / max(eps E, ‖x[k]‖²)`` (normalized, with ``E = Q Σ_m mean(u_m²)`` the
     drive's mean window energy), shrunk by ``1 - 2 μ leakage`` (leaky).
 
-    The defaults (normalized, ``safety`` 0.1, ``eps`` 1) were chosen on the worst case of
-    random SISO cases (the four spring benches; drives about 0, -3.5 and -5 kN at 1.7 and
-    3 kN RMS, tapered from zero; no noise to 20 dB SNR), against the thesis's plain LMS at
-    0.1 of the eq 2.28 bound with the same passes, on a held-out drive
-    (``benches/python/acceptance.py --suite lms``, 40 cases): never a divergence; better
-    by 2-4 dB in the median after 1, 5 and 20 passes; on every case without noise or at
-    60 dB SNR no worse by more than 0.2 dB; at 40 and 30 dB SNR at most 2.4 dB worse (one
-    case). With the textbook regularizer (an absolute ``eps`` of 1e-12), a drive tapered
-    in from zero divides the measurement noise of its first samples by ``‖x‖² ≈ 0``: the
-    weights were thrown 50-85 dB off on the noisy cases.
+    The default is the thesis's plain step with a guard. With ``μ`` 0.5 and ``eps`` at its
+    default ``0.5 / safety``, the normalized step is ``safety / E`` (the plain step at
+    ``safety`` of the eq 2.28 bound ``1 / E``) wherever a window's energy is at most
+    ``eps E``, and ``μ / ‖x‖²`` above it. At ``μ`` 0.5 no sample's correction then
+    overshoots that sample's own error, whatever the drive: a burst of drive energy, on
+    which the plain step can diverge at any fixed fraction of its bound, shrinks the step,
+    and a taper or a pause does not raise it, so the noise measured there cannot throw the
+    weights. (The textbook regularizer, ``eps`` an absolute 1e-12, divides the noise of a
+    taper's first samples by ``‖x‖² ≈ 0``: the weights were thrown 50-85 dB off on noisy
+    cases.)
+
+    Chosen on the worst case of random SISO cases (the four spring benches; drives about 0,
+    -3.5 and -5 kN at 1.7 and 3 kN RMS, tapered from zero; no noise to 20 dB SNR) against
+    the plain LMS at 0.1 with the same passes, on a held-out drive
+    (``benches/python/acceptance.py --suite lms``: 40 cases, and 80 more drawn alike): no
+    window of those drives reaches ``5 E``, so the default gives the plain LMS's model on
+    every one. A regularizer added to the window's energy (``eps E + ‖x‖²``) departs from
+    the plain step everywhere: at ``eps`` 1 and ``μ`` 0.1 (half the plain step at the mean
+    level) it was 0.6-0.8 dB better in the median but up to 2.4 dB worse on the cases where
+    a -5 kN offset dominates the drive's energy; at ``eps`` 4 and ``μ`` 0.5 (the plain
+    step at the mean level) up to 0.9 dB worse on those, and 2.7 dB worse on the thesis's
+    drive on the linear bench after 5 passes.
 
     Parameters
     ----------
@@ -71,11 +83,12 @@ def lms(
     fs : float
         Sample rate in Hz, kept on the model.
     mu : float, optional
-        The step. Default: ``safety`` itself for normalized LMS (stable for ``0 < μ < 1``
-        whatever the drive), ``safety`` times the eq 2.28 bound ``1 / (Q Σ_m power_m)`` for
-        plain LMS.
+        The step. Default: ``LMS_NORMALIZED_MU`` (0.5) for normalized LMS (stable for
+        ``0 < μ < 1`` whatever the drive), ``safety`` times the eq 2.28 bound
+        ``1 / (Q Σ_m power_m)`` for plain LMS.
     safety : float
-        Fraction of the bound used when ``mu`` is not given, in (0, 1]. A smaller step
+        The step as a fraction of the eq 2.28 bound, in (0, 1]: plain LMS's when ``mu`` is
+        not given, the normalized step's below its guard when ``eps`` is not. A smaller step
         converges more slowly but leaves less of the measurement noise and of the rig's
         nonlinearity in the weights.
     normalized : bool
@@ -84,10 +97,11 @@ def lms(
         correlated, it can diverge at any fixed fraction of that bound (a 1-20 Hz drive does
         at 0.25).
     eps : float
-        Regularizer of the normalized step, relative to the drive's mean window energy
-        ``E``. At 1 the step is ``μ / E`` where the drive runs at its mean level and at most
-        ``2 μ / E`` where it is quiet (a taper, a pause), so the noise measured there cannot
-        throw the weights; 0 is the textbook normalized step.
+        The floor of the normalized step's divisor, relative to the drive's mean window
+        energy ``E``: the step is ``μ / (eps E)`` where a window's energy is below ``eps E``
+        (the drive at its usual level, a taper, a pause). Default
+        ``LMS_NORMALIZED_MU / safety`` (5), which at the default ``mu`` makes that the plain
+        step at ``safety``; 0 is the textbook normalized step.
     leakage : float
         γ ≥ 0.
     passes : int
@@ -132,14 +146,14 @@ def lms(
     check_memory(3 * 8 * passes * y.shape[1], f"NEE histories of {passes} passes")
     fs = positive_float(fs, "fs")
     leakage = positive_float(leakage, "leakage", allow_zero=True)
-    eps = positive_float(eps, "eps", allow_zero=True)
+    safety = positive_float(safety, "safety")
+    if safety > 1:
+        raise ParameterError(f"safety must be in (0, 1], got {safety}")
     bound = _core.lms_step_bound(u, taps)  # 1 / (Q Σ_m power_m); refuses an all-zero drive
     if mu is None:
-        safety = positive_float(safety, "safety")
-        if safety > 1:
-            raise ParameterError(f"safety must be in (0, 1], got {safety}")
-        mu = safety if normalized else safety * bound
+        mu = LMS_NORMALIZED_MU if normalized else safety * bound
     mu = positive_float(mu, "mu")
+    eps = LMS_NORMALIZED_MU / safety if eps is None else positive_float(eps, "eps", allow_zero=True)
     model = _lms(
         u,
         y,
