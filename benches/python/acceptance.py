@@ -15,7 +15,10 @@ Suites:
   ``clean`` is the final drive's worst NEE on the noise-free rig.
 - ``lms``: ``ident.lms`` at its defaults against the thesis's plain LMS at 0.1 of the eq
   2.28 bound, with the same passes, on a held-out drive (worst over the cases of the
-  difference, and each one's median and worst NEE).
+  difference, and each one's median and worst NEE). The identification drive is the
+  thesis's white-pink noise about an offset, tapered in from zero; on one case in four it
+  carries an event, a burst at 6-12 times its RMS for 0.1-0.5 s (a pothole in a road
+  record).
 
 The distributions (case ``i`` of a bench draws from ``numpy.random.default_rng([b, i])``):
 
@@ -335,6 +338,8 @@ def lms_case(job: tuple) -> dict:
     mean = float(rng.choice([0.0, -3500.0, -5000.0]))
     rms = float(rng.choice([1700.0, 3000.0]))
     seed = int(rng.integers(10_000))
+    burst = (float(rng.uniform(6.0, 12.0)), float(rng.uniform(0.1, 0.5)), float(rng.uniform()))
+    event = bool(rng.integers(4) == 0)
     clean = benches.BENCHES[name].make()
     rig = clean if snr is None else clean.with_noise(snr, seed=index)
     fs = rig.fs
@@ -343,10 +348,16 @@ def lms_case(job: tuple) -> dict:
         return signals.taper(signals.white_pink_noise(25.0, fs, rms=rms, seed=s) + mean, fs, 0.5)
 
     u, held = drive(seed), drive(seed + 1)
+    if event:
+        gain, seconds, at = burst
+        start = int((1.0 + at * 22.0) * fs)
+        u[start : start + int(seconds * fs)] = (
+            mean + (u[start : start + int(seconds * fs)] - mean) * gain
+        )
     warnings.simplefilter("ignore")
     with threadpool_limits(1):
         y, y_held = rig.run(u), clean.run(held)
-        out = {"case": (name, snr, mean, rms), "passes": passes}
+        out = {"case": (name, snr, mean, rms, event), "passes": passes}
         for label, kw in (("default", {}), ("plain", {"normalized": False, "safety": 0.1})):
             try:
                 model = ident.lms(u, y, 1000, fs=fs, passes=passes, score_passes=False, **kw)
@@ -397,16 +408,20 @@ def report_methods(results: list[dict], runs: list[int]) -> None:
 
 def report_lms(results: list[dict]) -> None:
     print(
-        "\n| passes | cases | default (dB), median / worst | plain LMS at 0.1 (dB), median / "
-        "worst | default - plain (dB), worst |"
+        "\n| passes | cases (with an event) | default (dB), median / worst | plain LMS at 0.1 "
+        "(dB), median / worst | default - plain (dB), worst | diverged: default, plain |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|")
     for passes in sorted({r["passes"] for r in results}):
         rows = [r for r in results if r["passes"] == passes]
         d = [r["default"] for r in rows]
         p = [r["plain"] for r in rows]
-        gap = max(a - b for a, b in zip(d, p, strict=True))
-        print(f"| {passes} | {len(rows)} | {_median_worst(d)} | {_median_worst(p)} | {gap:+.1f} |")
+        both = [a - b for a, b in zip(d, p, strict=True) if np.isfinite(a) and np.isfinite(b)]
+        events = sum(bool(r["case"][4]) for r in rows)
+        print(
+            f"| {passes} | {len(rows)} ({events}) | {_median_worst(d)} | {_median_worst(p)} | "
+            f"{max(both):+.1f} | {np.isinf(d).sum()}, {np.isinf(p).sum()} |"
+        )
 
 
 def main() -> None:
