@@ -15,13 +15,14 @@ from .checks import (
     noise_floor,
     uncovered,
 )
-from .lms import LMS_SAFETY, LmsFitWarning, lms
+from .lms import LMS_NORMALIZED_MU, LMS_SAFETY, LmsFitWarning, lms
 from .lstsq import CAMPAIGN_RIDGE, RIDGES, lstsq, select_ridge
 from .realization import era, fit_tf
 from .spectral import ESTIMATORS, frf, h1
 
 __all__ = [
     "CAMPAIGN_RIDGE",
+    "LMS_NORMALIZED_MU",
     "LMS_SAFETY",
     "ESTIMATORS",
     "RIDGES",
