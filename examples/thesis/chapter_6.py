@@ -23,7 +23,7 @@ import numpy as np
 from _thesis import header, row
 
 import dfid
-from dfid import DivergenceError, benches, ident, inverse, metrics, signals
+from dfid import DaqError, DivergenceError, benches, ident, inverse, metrics, signals
 
 
 def smooth_drive(seconds: float, fs: float, channels: int, seed: int) -> np.ndarray:
@@ -38,6 +38,9 @@ def compare(label, rig, truth, model, methods, runs):
             r = dfid.replicate(rig, target, method, iterations=runs + 1, relax=False)
         except DivergenceError as e:  # the thesis has no step relaxation to catch it
             row(label, name, "", f"diverged: {str(e).split(':')[0]}", "")
+            continue
+        except DaqError as e:  # a drive blowing up: the gate refuses its measurement
+            row(label, name, "", f"diverged: {str(e).split(' failed')[0]} failed the gate", "")
             continue
         out = " / ".join(f"{v:.1f}" for v in r.nee_db[-1])
         drive = " / ".join(f"{v:.1f}" for v in metrics.nee_db(r.drive - truth, truth))
@@ -67,7 +70,8 @@ def two_by_two(runs: int) -> None:
     rig = benches.random_mimo(2, 2, 4, seed=3)
     x = signals.white_pink_noise(20.0, rig.fs, f1=20.0, f2=200.0, channels=2, seed=1)
     # The thesis's plain LMS diverges on this band-limited MIMO drive at half its eq 2.28
-    # bound (a bound in the mean only): the normalized step, dfid's default, is used instead.
+    # bound (a bound in the mean only): dfid's default, the plain step at 0.1 guarded by the
+    # normalized one, is used instead.
     model = ident.lms(x, rig.run(x), 60, fs=rig.fs, passes=20)
     truth = smooth_drive(1.0, rig.fs, 2, seed=2)
     inv = inverse.fxlms_inverse(model, 120, 60, rig.run(truth), passes=20)
