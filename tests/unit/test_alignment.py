@@ -118,3 +118,24 @@ def test_resample_is_band_limited_interpolation(noise):
     half = resample(noise, np.arange(noise.shape[0]) + 0.5)
     assert np.allclose(half[2000:-2000], shift(noise, 0.5)[2000:-2000], atol=2e-3 * noise.std())
     assert np.all(resample(noise, [-100.0, 1e6]) == 0)
+
+
+def test_an_aligned_rig_fills_what_the_acquisition_did_not_record_with_the_model(noise):
+    # An acquisition 40 samples late, advanced to line up with the model: its last 40
+    # samples were never recorded. They came back as zeros, and the error a method saw
+    # there was the whole target; Newton ILC drove the record's end toward the limits.
+    from dfid.acoustic import AlignedRig
+    from dfid.rig import ModelRig
+
+    rng = np.random.default_rng(3)
+    taps = np.zeros((1, 1, 48))
+    taps[0, 0, :8] = rng.standard_normal(8)
+    late = np.zeros((1, 1, 48))
+    late[0, 0, 40:] = 1.01 * taps[0, 0, :8]  # the rig 1 % above the model
+    model = dfid.FirModel(taps, FS)
+    u = noise[:, :1]
+    y = AlignedRig(ModelRig(dfid.FirModel(late, FS)), model, drift=False).run(u)
+    predicted = model.simulate(u)
+    np.testing.assert_array_equal(y[-40:], predicted[-40:])
+    peak = np.abs(predicted).max()
+    np.testing.assert_allclose(y[:-40], 1.01 * predicted[:-40], atol=1e-4 * peak)  # measured

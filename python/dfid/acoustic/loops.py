@@ -139,7 +139,10 @@ def model_in_the_loop(
 class AlignedRig(StandIn):
     """A rig whose every measurement is aligned to the model's prediction of its drive.
 
-    Used by :func:`measured_in_the_loop`; the delay of each acquisition is in ``lags``.
+    Used by :func:`measured_in_the_loop`; the delay of each acquisition is in ``lags``. The
+    samples an acquisition did not record (the last ``lag`` of a late one, once advanced)
+    are the model's prediction, not zeros: the error a method sees there is the one the
+    model predicts, not the whole target.
 
     Parameters
     ----------
@@ -180,7 +183,12 @@ class AlignedRig(StandIn):
         a = align(y, predicted, fs=self.fs, max_lag=self.max_lag, drift=self.drift)
         self.lags.append(a.lag)
         self.drifts.append(a.drift)
-        return a.aligned
+        k = y.shape[0]
+        read = np.arange(k) * (1.0 + a.drift) + a.lag  # where each aligned sample lies in y
+        unmeasured = (read < 0) | (read > k - 1)
+        out = a.aligned
+        out[unmeasured] = predicted[unmeasured]
+        return out
 
 
 def measured_in_the_loop(
