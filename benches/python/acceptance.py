@@ -350,10 +350,9 @@ def lms_case(job: tuple) -> dict:
     u, held = drive(seed), drive(seed + 1)
     if event:
         gain, seconds, at = burst
-        start = int((1.0 + at * 22.0) * fs)
-        u[start : start + int(seconds * fs)] = (
-            mean + (u[start : start + int(seconds * fs)] - mean) * gain
-        )
+        start = 1.0 + at * 22.0  # s, within the drive's 25 s
+        span = slice(int(start * fs), int((start + seconds) * fs))
+        u[span] = mean + (u[span] - mean) * gain
     warnings.simplefilter("ignore")
     with threadpool_limits(1):
         y, y_held = rig.run(u), clean.run(held)
