@@ -55,6 +55,14 @@ class Alignment:
     correlation: float
     drift: float = 0.0
 
+    @property
+    def recorded(self) -> np.ndarray:
+        """Which samples of ``aligned`` lie within the measured record (bool, shape
+        ``(samples,)``); the others are zeros shifted in."""
+        m = np.arange(self.aligned.shape[0])
+        read = m * (1.0 + self.drift) + self.lag
+        return (read >= 0) & (read <= m.size - 1)
+
 
 def sinc_kernel(frac: np.ndarray) -> np.ndarray:
     """Fractional-delay weights: a Kaiser-windowed sinc (β = 8) with unit DC gain.

@@ -120,6 +120,13 @@ def test_resample_is_band_limited_interpolation(noise):
     assert np.all(resample(noise, [-100.0, 1e6]) == 0)
 
 
+def test_an_alignment_knows_which_samples_it_recorded(noise):
+    a = dfid.align(shift(noise, -250.5), noise, fs=FS)  # 250.5 samples late
+    assert a.recorded[:-251].all() and not a.recorded[-251:].any()
+    early = dfid.align(shift(noise, 40.0), noise, fs=FS)
+    assert not early.recorded[:40].any() and early.recorded[40:].all()
+
+
 def test_an_aligned_rig_fills_what_the_acquisition_did_not_record_with_the_model(noise):
     # An acquisition 40 samples late, advanced to line up with the model: its last 40
     # samples were never recorded. They came back as zeros, and the error a method saw

@@ -183,11 +183,9 @@ class AlignedRig(StandIn):
         a = align(y, predicted, fs=self.fs, max_lag=self.max_lag, drift=self.drift)
         self.lags.append(a.lag)
         self.drifts.append(a.drift)
-        k = y.shape[0]
-        read = np.arange(k) * (1.0 + a.drift) + a.lag  # where each aligned sample lies in y
-        unmeasured = (read < 0) | (read > k - 1)
+        unrecorded = ~a.recorded
         out = a.aligned
-        out[unmeasured] = predicted[unmeasured]
+        out[unrecorded] = predicted[unrecorded]
         return out
 
 

@@ -10,9 +10,10 @@ from .._arrays import (
     check_memory,
     positive_float,
     positive_int,
+    unit_interval,
     warn_user,
 )
-from ..exceptions import ParameterError, ShapeError, SingularError
+from ..exceptions import ShapeError, SingularError
 from ..models import FirModel
 from .lstsq import _pair, lstsq_taps
 
@@ -146,9 +147,7 @@ def lms(
     check_memory(3 * 8 * passes * y.shape[1], f"NEE histories of {passes} passes")
     fs = positive_float(fs, "fs")
     leakage = positive_float(leakage, "leakage", allow_zero=True)
-    safety = positive_float(safety, "safety")
-    if safety > 1:
-        raise ParameterError(f"safety must be in (0, 1], got {safety}")
+    safety = unit_interval(safety, "safety")
     bound = _core.lms_step_bound(u, taps)  # 1 / (Q Σ_m power_m); refuses an all-zero drive
     if mu is None:
         mu = LMS_NORMALIZED_MU if normalized else safety * bound
