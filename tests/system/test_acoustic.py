@@ -168,8 +168,23 @@ def test_lms_identification_of_a_chirp_needs_a_small_step():
     assert fast.nee_db[0, 0] > -5  # the weights track the sweep and forget its start
 
 
+class _Late(dfid.rig.StandIn):
+    """The room, its every acquisition 200 samples later than the room's own latency
+    (at most 60 samples): whatever that latency drew, the response lags the model."""
+
+    def __init__(self, rig):
+        super().__init__(rig)
+        self.rig = rig
+
+    def run(self, drive):
+        y = self.rig.run(drive)
+        return np.r_[np.zeros((200, y.shape[1])), y[:-200]]
+
+
 def test_replicating_on_the_room_without_alignment_is_flagged(identified):
+    # The shared room's own latency depends on the acquisitions other tests made before
+    # this one; within a sample of the model's, it raised no warning.
     rig, pid = identified("SISO")
     target, _ = acoustic.record_target(room("SISO"), "sine")
     with pytest.warns(dfid.LagWarning, match="AlignedRig"):
-        dfid.replicate(rig, target, dfid.PTFxLMS(pid.model), 2)
+        dfid.replicate(_Late(rig), target, dfid.PTFxLMS(pid.model), 2)
