@@ -179,10 +179,7 @@ def _step(rig_name: str, k: int, step: str, cache: Path) -> dict:
     elif step == "lstsq":
         ident.lstsq(excite, measured, Q, fs=FS, ridge=ridge)
     elif step == "lms pass":
-        # A small step: the eq 2.28 default is not stable on a band-limited MIMO drive.
-        ident.lms(
-            excite, measured, Q, fs=FS, passes=1, safety=0.05, score_passes=False, check=False
-        )
+        ident.lms(excite, measured, Q, fs=FS, passes=1, score_passes=False, check=False)
     elif step == "simulate":
         model.simulate(drive)
     elif step == "pt start":
