@@ -290,6 +290,25 @@ def test_a_measurement_that_lags_the_model_is_reported(linear_setup):
         dfid.replicate(late, target, dfid.PTFxLMS(model), iterations=3)
 
 
+def test_the_acoustic_loops_time_nee_scores_only_what_a_late_acquisition_recorded(linear_setup):
+    # Aligned, a measurement 40 samples late ends in 40 samples it never recorded: scored
+    # as zeros, they were the whole target's error there. The service target ends at rest,
+    # so it is cut where its drive still plays (as a band-noise sound does).
+    from dfid import acoustic
+
+    rig, model, target, _ = linear_setup
+    target = target[:20_000]
+    nee = [
+        acoustic.model_in_the_loop(
+            Delayed(rig, delay), model, target, dfid.NewtonILC(model), 3, validate_every=2
+        ).nee_db[-1, 0]
+        for delay in (0, 40)
+    ]
+    # Scored on the fill: -39 dB. What is left is the lag's fractional estimate, a quarter
+    # of a sample off on this low-pass record (-75 dB on time, -63 late).
+    assert nee[0] < -70 and nee[1] < -55, nee
+
+
 def test_response_limits_warn_abort_and_are_checked():
     y = np.zeros((100, 2))
     y[40, 0], y[:, 1] = -3.0, 0.5

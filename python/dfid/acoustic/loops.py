@@ -35,7 +35,8 @@ class LoopResult:
     model_spectral_nee_db : ndarray, shape (runs, n_outputs)
         The same for the model's output.
     nee_db : ndarray, shape (runs, n_outputs)
-        Time-domain NEE of each measurement, after aligning it to the target.
+        Time-domain NEE of each measurement, after aligning it to the target, over the
+        samples the aligned measurement recorded (:attr:`dfid.alignment.Alignment.recorded`).
     band : (float, float)
     """
 
@@ -67,9 +68,11 @@ def _scored(
     for u, y in zip(drives, measured, strict=True):
         spec.append(spectral_nee_db(y, target, fs, band=band))
         model_spec.append(spectral_nee_db(model.simulate(u), target, fs, band=band))
-        if np.any(y):
-            y = align(y, target, fs=fs).aligned
-        time_nee.append(nee_db(target - y, target))
+        d = target
+        if np.any(y):  # scored where the aligned record was measured, not on its fill
+            a = align(y, target, fs=fs)
+            y, d = a.aligned[a.recorded], target[a.recorded]
+        time_nee.append(nee_db(d - y, d))
     return LoopResult(
         replication=replication,
         drives=np.array(drives),
