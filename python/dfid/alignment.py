@@ -219,7 +219,14 @@ def _lag(y: np.ndarray, d: np.ndarray, limit: int, fractional: bool) -> tuple[fl
     i = int(np.argmax(coefficient))
     lag, peak = float(lags[i]), float(values[i])
     if fractional:
-        lag, peak = _refine(spectrum, n, lag)
+        # Refined on the overlap at the whole-sample delay alone: over the whole records the
+        # overlap shrinks on one side of the peak, which pulls a broad (low-pass) peak
+        # toward it (a 20 Hz record 40 samples late was placed at 39.75).
+        whole = int(lags[i])
+        yo, do = (y[whole:], d[: k - whole]) if whole >= 0 else (y[: k + whole], d[-whole:])
+        spectrum = np.sum(np.fft.rfft(yo, n, axis=0) * np.conj(np.fft.rfft(do, n, axis=0)), axis=1)
+        fraction, peak = _refine(spectrum, n, 0.0)
+        lag = whole + fraction
     return lag, peak / np.sqrt(ey * ed)
 
 

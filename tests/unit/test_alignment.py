@@ -30,6 +30,38 @@ def test_a_fractional_delay_is_recovered(noise, lag):
     assert dfid.metrics.nee_db(err, noise[inner]).max() < -60
 
 
+@pytest.mark.parametrize("late", [40, -25])
+def test_a_low_pass_record_from_a_late_acquisition_is_placed_at_its_delay(late):
+    """A record whose correlation peak is a hundred samples wide (noise below 20 Hz at
+    1 kHz), acquired late (or early): where the records overlap less on one side of the
+    peak, the peak of their raw correlation leans to the other (40 samples late was
+    placed at 39.75)."""
+    rng = np.random.default_rng(3)
+    x = sps.sosfiltfilt(sps.butter(4, 20.0, fs=1000.0, output="sos"), rng.standard_normal(20_000))
+    x = x[:, None]
+    y = np.zeros_like(x)
+    if late >= 0:
+        y[late:] = x[: x.shape[0] - late]
+    else:
+        y[:late] = x[-late:]
+    a = dfid.align(y, x, fs=1000.0)
+    assert a.lag == pytest.approx(late, abs=1e-6)
+    r = a.recorded
+    assert dfid.metrics.nee_db(a.aligned[r] - x[r], x[r]).max() < -100
+
+
+def test_a_low_pass_fractional_delay_is_recovered():
+    rng = np.random.default_rng(3)
+    f, phase = rng.uniform(0.5, 20.0, 40), rng.uniform(0, 2 * np.pi, 40)
+    t = np.arange(20_000) / 1000.0
+
+    def tones(delay):  # 40 tones below 20 Hz, sampled ``delay`` samples late
+        return np.sin(2 * np.pi * f * (t[:, None] - delay / 1000.0) + phase).sum(axis=1)[:, None]
+
+    for lag in (12.3, -7.6):
+        assert dfid.align(tones(lag), tones(0.0), fs=1000.0).lag == pytest.approx(lag, abs=0.02)
+
+
 @pytest.mark.parametrize("late", [0, 37, 2049, -500])
 def test_a_tapered_tone_is_aligned_to_its_delay_not_whole_periods_off(late):
     """A 440 Hz tone at 48 kHz (109 samples a period), faded in and out: its raw

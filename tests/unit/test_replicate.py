@@ -304,9 +304,7 @@ def test_the_acoustic_loops_time_nee_scores_only_what_a_late_acquisition_recorde
         ).nee_db[-1, 0]
         for delay in (0, 40)
     ]
-    # Scored on the fill: -39 dB. What is left is the lag's fractional estimate, a quarter
-    # of a sample off on this low-pass record (-75 dB on time, -63 late).
-    assert nee[0] < -70 and nee[1] < -55, nee
+    assert max(nee) < -70, nee  # scored on the fill, the late one was -39 dB
 
 
 def test_response_limits_warn_abort_and_are_checked():
