@@ -221,7 +221,8 @@ def _lag(y: np.ndarray, d: np.ndarray, limit: int, fractional: bool) -> tuple[fl
     if fractional:
         # Refined on the overlap at the whole-sample delay alone: over the whole records the
         # overlap shrinks on one side of the peak, which pulls a broad (low-pass) peak
-        # toward it (a 20 Hz record 40 samples late was placed at 39.75).
+        # toward it (the linear bench's response, acquired 40 samples late, was placed at
+        # 39.75).
         whole = int(lags[i])
         yo, do = (y[whole:], d[: k - whole]) if whole >= 0 else (y[: k + whole], d[-whole:])
         spectrum = np.sum(np.fft.rfft(yo, n, axis=0) * np.conj(np.fft.rfft(do, n, axis=0)), axis=1)

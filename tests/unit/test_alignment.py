@@ -35,7 +35,7 @@ def test_a_low_pass_record_from_a_late_acquisition_is_placed_at_its_delay(late):
     """A record whose correlation peak is a hundred samples wide (noise below 20 Hz at
     1 kHz), acquired late (or early): where the records overlap less on one side of the
     peak, the peak of their raw correlation leans to the other (40 samples late was
-    placed at 39.75)."""
+    placed at 39.997; the linear bench's response, at 39.75)."""
     rng = np.random.default_rng(3)
     x = sps.sosfiltfilt(sps.butter(4, 20.0, fs=1000.0, output="sos"), rng.standard_normal(20_000))
     x = x[:, None]
