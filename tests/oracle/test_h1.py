@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.signal
@@ -141,9 +143,19 @@ def test_the_noise_floor_and_a_weak_identification_drive():
         floor.check(noisy.run(1e-3 * drive), names=None)
 
 
-def test_uncovered_finds_target_energy_the_drive_never_excited():
-    import warnings
+def test_a_rest_record_without_noise_is_flagged():
+    # A bench's snr_db noise scales with its response, so at rest there is none: the floor
+    # is zero and every drive clears it. A DAQ that returns zeros looks the same.
+    rig = benches.quarter_car().with_noise(40.0, seed=1)
+    with pytest.warns(ident.SilentFloorWarning, match=r"exactly, on .+, .+, .+: a converter"):
+        floor = ident.noise_floor(rig, 2.0)
+    assert np.all(floor.rms == 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ident.SilentFloorWarning)
+        ident.noise_floor(SimulatedRig(benches.linear().plant, noise_rms=1e-9, seed=1), 2.0)
 
+
+def test_uncovered_finds_target_energy_the_drive_never_excited():
     from dfid.campaign import lifecycle
     from dfid.io import TimeHistory
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 from .checks import (
     NoiseFitWarning,
     NoiseFloor,
+    SilentFloorWarning,
     UncoveredTargetWarning,
     WeakDriveWarning,
     dead_band_excess,
@@ -36,6 +37,7 @@ __all__ = [
     "NoiseFitWarning",
     "NoiseFloor",
     "UncoveredTargetWarning",
+    "SilentFloorWarning",
     "WeakDriveWarning",
     "noise_floor",
     "uncovered",

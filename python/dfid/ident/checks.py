@@ -139,6 +139,10 @@ class WeakDriveWarning(UserWarning):
     """An identification response stands too little above the rig's noise floor."""
 
 
+class SilentFloorWarning(UserWarning):
+    """A rig measured exactly the same value on an output all through its rest record."""
+
+
 @dataclass(frozen=True)
 class NoiseFloor:
     """What a rig measures with its drive at zero: the floor an identification must clear.
@@ -219,12 +223,32 @@ def noise_floor(rig, seconds: float = 10.0, *, nperseg: int | None = None) -> No
     Returns
     -------
     NoiseFloor
+
+    Warns
+    -----
+    SilentFloorWarning
+        An output held exactly one value: no converter measures that (it has noise of its
+        own, a least bit at least), so the channel is not measuring, or the rig is a
+        simulation whose noise scales with its response (``snr_db``: none at rest; give
+        ``noise_rms`` for a floor). Against a floor of zero every identification passes
+        :meth:`NoiseFloor.check`.
     """
     from ..metrics import default_nperseg, welch
 
     fs = positive_float(rig.fs, "fs")
     k = int(round(positive_float(seconds, "seconds") * fs))
     y = as_signal(rig.run(np.zeros((k, rig.n_inputs))), "response", rig.n_outputs)
+    silent = [int(i) for i in np.flatnonzero(np.ptp(y, axis=0) == 0)]
+    if silent:
+        names = getattr(rig, "output_names", None)
+        label = ", ".join(str(names[i]) if names else f"output {i}" for i in silent)
+        warn_user(
+            f"at rest for {seconds:g} s the rig measured one value, exactly, on {label}: a "
+            "converter always carries some noise, so the channel is not measuring (or the rig "
+            "is a simulation whose noise scales with its response: give it noise_rms); the "
+            "noise floor there is zero, and no drive is too weak against it",
+            SilentFloorWarning,
+        )
     y = y - y.mean(axis=0)  # the offset is the rig at rest, not noise
     seg = min(default_nperseg(fs) if nperseg is None else positive_int(nperseg, "nperseg"), k)
     freqs, psd = welch(y, fs, seg)
