@@ -198,7 +198,8 @@ class IdentifiedModel(Table):
     noise_floor: float | None = key(
         "float",
         "Measure the rig at rest for this long (s) before identifying, and warn on each "
-        "output the identification drive leaves less than 30 dB above that floor.",
+        "output the identification drive leaves less than 30 dB above that floor, and on "
+        "each that held exactly one value at rest (not measuring).",
         words="none",
         check=positive,
     )
