@@ -245,7 +245,7 @@ def noise_floor(rig, seconds: float = 10.0, *, nperseg: int | None = None) -> No
         warn_user(
             f"at rest for {seconds:g} s the rig measured one value, exactly, on {label}: a "
             "converter always carries some noise, so the channel is not measuring (or the rig "
-            "is a simulation whose noise scales with its response: give it noise_rms); the "
+            "is a simulation whose noise scales with its response, as snr_db's does); the "
             "noise floor there is zero, and no drive is too weak against it",
             SilentFloorWarning,
         )
