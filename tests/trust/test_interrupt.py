@@ -31,6 +31,9 @@ def ctrl_c_after(delay: float):
     try:
         yield sent
     finally:
+        # A block that ended first must fail as itself, not take the SIGINT on the way out
+        # (pytest then stops the whole worker).
+        timer.cancel()
         timer.join()
         signal.signal(signal.SIGINT, previous)
 
@@ -50,9 +53,13 @@ def _stops_at_once(call, whole: float) -> float:
 
 
 def _timed(call) -> float:
-    start = time.perf_counter()
-    call()
-    return time.perf_counter() - start
+    """The faster of two calls: the first also touches its output's pages for the first time."""
+    times = []
+    for _ in range(2):
+        start = time.perf_counter()
+        call()
+        times.append(time.perf_counter() - start)
+    return min(times)
 
 
 @pytest.mark.slow
